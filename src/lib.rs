@@ -1,0 +1,10 @@
+//! `handover`: plan, fly and check tool-handover missions for multirotors from a Signal
+//! Temporal Logic specification.
+//!
+//! Data flows one way: [`mission`] (file model, validation, geometry, frames) feeds the rest.
+//! Each module has one job; see `docs/` for the user's guide.
+
+#![warn(missing_docs)]
+
+pub mod exit;
+pub mod mission;

@@ -1,0 +1,207 @@
+//! The mission: the site and the job, read from a TOML file and checked once.
+//!
+//! `TOML text -> raw::RawMission (serde) -> Mission (validated, typed)`. Everything downstream
+//! takes a [`Mission`] and trusts it: every box is well formed, every duration is a whole
+//! number of samples, the start is free, every operator has a handover box. The file format
+//! is documented in `docs/mission-format.md`.
+//!
+//! This module owns the file model, validation, geometry ([`Box3`]) and frames ([`Enu`],
+//! [`Ned`]); it knows nothing of STL, tours or flight.
+
+pub mod frame;
+pub mod geometry;
+mod raw;
+pub mod shorthand;
+pub mod source;
+mod summary;
+mod validate;
+
+pub use frame::{Enu, Ned};
+pub use geometry::Box3;
+pub use raw::key_paths;
+pub use shorthand::{Shorthand, Side};
+pub use source::{Diagnostic, FieldPath};
+pub use summary::{explain, rest_to_rest_time, summary, Summary};
+
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+
+/// A checked mission.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Mission {
+    /// The mission's name.
+    pub name: String,
+    /// Timing, in seconds and in samples.
+    pub timing: Timing,
+    /// The vehicle: start, limits, tool capacity.
+    pub vehicle: Vehicle,
+    /// The region the vehicle must stay inside.
+    pub workspace: Box3,
+    /// Regions the vehicle must never enter.
+    pub obstacles: Vec<Region>,
+    /// Refill stations (the mission also ends in one).
+    pub stations: Vec<Region>,
+    /// The people to serve, each once.
+    pub operators: Vec<Operator>,
+    /// The shorthand dimensions in force (defaults unless `[shorthand]` changed them).
+    pub shorthand: Shorthand,
+}
+
+/// `[timing]`, checked: every duration is a whole number of samples.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Timing {
+    /// Mission horizon `T_N`, seconds.
+    pub horizon: f64,
+    /// Sample time `T_s`, seconds.
+    pub sample_time: f64,
+    /// Handover dwell `T_han`, seconds.
+    pub handover_time: f64,
+    /// Refill dwell `T_rs`, seconds.
+    pub refill_time: f64,
+    /// Approach window `T_app`, seconds (default 2).
+    pub approach_window: f64,
+    /// `N = T_N / T_s`.
+    pub n: usize,
+    /// `n_han = T_han / T_s`.
+    pub n_han: usize,
+    /// `n_rs = T_rs / T_s`.
+    pub n_rs: usize,
+    /// `n_app = T_app / T_s`.
+    pub n_app: usize,
+}
+
+/// `[vehicle]`, checked.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Vehicle {
+    /// The depot: hovering here at rest at `t = 0`.
+    pub start: Enu,
+    /// Per-axis velocity limit `vmax^j`, m/s.
+    pub max_velocity: [f64; 3],
+    /// Per-axis acceleration limit `amax^j`, m/s².
+    pub max_acceleration: [f64; 3],
+    /// Tools carried at once (at least 1).
+    pub capacity: usize,
+}
+
+/// A named box: an obstacle or a station.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Region {
+    /// Unique name.
+    pub name: String,
+    /// Where it is.
+    pub region: Box3,
+}
+
+/// A person to hand a tool to.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Operator {
+    /// Unique name.
+    pub name: String,
+    /// Where the operator stands (feet), when given.
+    pub position: Option<Enu>,
+    /// ENU heading, radians, when given.
+    pub heading: Option<f64>,
+    /// The operator's body: never entered.
+    pub body: Option<Box3>,
+    /// Where the handover happens: the vehicle dwells inside for `T_han`.
+    pub handover: Box3,
+    /// The region behind the operator: never entered.
+    pub behind: Option<Box3>,
+    /// Approach boxes: one of them is passed at most `T_app` before the handover starts.
+    pub approach: Vec<Approach>,
+    /// Which boxes were derived by the shorthand rather than written.
+    pub derived: Vec<&'static str>,
+}
+
+impl Operator {
+    /// The regions of this operator the vehicle must never enter (body, behind).
+    pub fn keep_out(&self) -> impl Iterator<Item = (&'static str, &Box3)> {
+        self.body
+            .iter()
+            .map(|b| ("body", b))
+            .chain(self.behind.iter().map(|b| ("behind", b)))
+    }
+}
+
+/// One approach box, with the side it was derived from when it came from the shorthand.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Approach {
+    /// The side name, for derived boxes.
+    pub side: Option<Side>,
+    /// The box.
+    pub region: Box3,
+}
+
+impl Mission {
+    /// Every region the vehicle must stay out of: obstacles, bodies and behind regions,
+    /// with a label such as `obstacle tower` or `ho1 behind`.
+    pub fn keep_out(&self) -> Vec<(String, Box3)> {
+        let mut v: Vec<(String, Box3)> = self
+            .obstacles
+            .iter()
+            .map(|o| (format!("obstacle {}", o.name), o.region))
+            .collect();
+        for op in &self.operators {
+            for (what, b) in op.keep_out() {
+                v.push((format!("{} {what}", op.name), *b));
+            }
+        }
+        v
+    }
+}
+
+/// Why a mission could not be loaded.
+#[derive(Debug, thiserror::Error)]
+pub enum LoadError {
+    /// The file could not be read.
+    #[error("cannot read mission file {path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The I/O error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The file was read but is not a valid mission.
+    #[error("{}", render_all(.file, .problems))]
+    Invalid {
+        /// The file name as given.
+        file: String,
+        /// Every problem found, in file order.
+        problems: Vec<Diagnostic>,
+    },
+}
+
+fn render_all(file: &str, problems: &[Diagnostic]) -> String {
+    let mut s: Vec<String> = problems.iter().map(|d| d.render(file)).collect();
+    s.push(format!(
+        "{file}: {} problem{} found",
+        problems.len(),
+        if problems.len() == 1 { "" } else { "s" }
+    ));
+    s.join("\n")
+}
+
+/// Reads and checks a mission file.
+///
+/// # Errors
+/// [`LoadError::Io`] when the file cannot be read, [`LoadError::Invalid`] with every problem
+/// found when it is not a valid mission.
+pub fn load(path: &Path) -> Result<Mission, LoadError> {
+    let text = std::fs::read_to_string(path).map_err(|source| LoadError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    parse(&text, &path.display().to_string())
+}
+
+/// Checks mission text; `file` names it in messages.
+///
+/// # Errors
+/// [`LoadError::Invalid`] with every problem found.
+pub fn parse(text: &str, file: &str) -> Result<Mission, LoadError> {
+    validate::parse(text).map_err(|problems| LoadError::Invalid {
+        file: file.to_string(),
+        problems,
+    })
+}

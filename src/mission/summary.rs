@@ -1,0 +1,261 @@
+//! What `handover check` prints: the mission at a glance and a first feasibility figure.
+
+use super::{Box3, Enu, Mission};
+use std::fmt;
+
+/// Time of a rest-to-rest move of length `d` on one axis under `|v| <= vmax`, `|a| <= amax`
+/// (bang-bang, with a cruise phase when the distance allows reaching `vmax`):
+/// `t = 2 sqrt(d / amax)` if `d <= vmax² / amax`, else `t = d / vmax + vmax / amax`.
+pub fn rest_to_rest_time(d: f64, vmax: f64, amax: f64) -> f64 {
+    let d = d.abs();
+    if d <= vmax * vmax / amax {
+        2.0 * (d / amax).sqrt()
+    } else {
+        d / vmax + vmax / amax
+    }
+}
+
+/// Per-axis gap between two axis-aligned intervals (0 when they overlap).
+fn gap(lo1: f64, hi1: f64, lo2: f64, hi2: f64) -> f64 {
+    (lo2 - hi1).max(lo1 - hi2).max(0.0)
+}
+
+/// The axis-aligned bounds of a (possibly turned) box.
+fn bounds(b: &Box3) -> (Enu, Enu) {
+    let c = b.corners();
+    let lo = c.iter().fold(
+        Enu::new(f64::INFINITY, f64::INFINITY, f64::INFINITY),
+        |m, p| Enu::new(m.x.min(p.x), m.y.min(p.y), m.z.min(p.z)),
+    );
+    let hi = c.iter().fold(
+        Enu::new(f64::NEG_INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY),
+        |m, p| Enu::new(m.x.max(p.x), m.y.max(p.y), m.z.max(p.z)),
+    );
+    (lo, hi)
+}
+
+/// Shortest rest-to-rest time between any point of `a` and any point of `b` along a straight
+/// line (the slowest axis decides).
+fn box_to_box_time(m: &Mission, a: (Enu, Enu), b: (Enu, Enu)) -> f64 {
+    let (alo, ahi) = (a.0.to_array(), a.1.to_array());
+    let (blo, bhi) = (b.0.to_array(), b.1.to_array());
+    (0..3)
+        .map(|j| {
+            rest_to_rest_time(
+                gap(alo[j], ahi[j], blo[j], bhi[j]),
+                m.vehicle.max_velocity[j],
+                m.vehicle.max_acceleration[j],
+            )
+        })
+        .fold(0.0, f64::max)
+}
+
+/// The figures `handover check` reports.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Summary<'m> {
+    /// The mission.
+    pub mission: &'m Mission,
+    /// A lower bound on the mission time, seconds: the dwells of the shortest valid sequence
+    /// plus, for the farthest operator, the straight-line rest-to-rest time from the start to
+    /// its handover box and on to the nearest station. Obstacles, other operators and the
+    /// order can only add to it.
+    pub time_lower_bound: f64,
+    /// Refills the shortest valid sequence needs: `ceil(operators / capacity) - 1`.
+    pub min_refills: usize,
+}
+
+/// Builds the summary of a checked mission.
+pub fn summary(m: &Mission) -> Summary<'_> {
+    let t = &m.timing;
+    let ops = m.operators.len();
+    let min_refills = ops.div_ceil(m.vehicle.capacity).saturating_sub(1);
+    let dwell = ops as f64 * t.handover_time + min_refills as f64 * t.refill_time;
+    let start = (m.vehicle.start, m.vehicle.start);
+    let travel = m
+        .operators
+        .iter()
+        .map(|op| {
+            let h = bounds(&op.handover);
+            let out = box_to_box_time(m, start, h);
+            let back = m
+                .stations
+                .iter()
+                .map(|s| box_to_box_time(m, h, bounds(&s.region)))
+                .fold(f64::INFINITY, f64::min);
+            out + back
+        })
+        .fold(0.0, f64::max);
+    Summary {
+        mission: m,
+        time_lower_bound: dwell + travel,
+        min_refills,
+    }
+}
+
+fn p3(p: Enu) -> String {
+    format!("[{}, {}, {}]", r(p.x), r(p.y), r(p.z))
+}
+
+fn r(x: f64) -> f64 {
+    (x * 1000.0).round() / 1000.0 + 0.0
+}
+
+fn per_axis(a: [f64; 3]) -> String {
+    if a[0] == a[1] && a[1] == a[2] {
+        format!("{}", a[0])
+    } else {
+        format!("[{}, {}, {}]", a[0], a[1], a[2])
+    }
+}
+
+impl fmt::Display for Summary<'_> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let m = self.mission;
+        let t = &m.timing;
+        let v = &m.vehicle;
+        writeln!(f, "mission \"{}\"", m.name)?;
+        writeln!(
+            f,
+            "  timing     horizon {} s = {} samples of {} s; handover {} s, refill {} s, approach window {} s",
+            t.horizon, t.n, t.sample_time, t.handover_time, t.refill_time, t.approach_window
+        )?;
+        writeln!(
+            f,
+            "  vehicle    start {}, max velocity {} m/s, max acceleration {} m/s², capacity {}",
+            p3(v.start),
+            per_axis(v.max_velocity),
+            per_axis(v.max_acceleration),
+            v.capacity
+        )?;
+        writeln!(
+            f,
+            "  workspace  {} .. {}{}",
+            p3(m.workspace.min),
+            p3(m.workspace.max),
+            if m.workspace.yaw != 0.0 {
+                format!(", yaw {}", m.workspace.yaw)
+            } else {
+                String::new()
+            }
+        )?;
+        let names: Vec<&str> = m.obstacles.iter().map(|o| o.name.as_str()).collect();
+        writeln!(
+            f,
+            "  obstacles  {}: {}",
+            names.len(),
+            if names.is_empty() {
+                "none".into()
+            } else {
+                names.join(", ")
+            }
+        )?;
+        writeln!(f)?;
+        writeln!(
+            f,
+            "  {:<12} {:<20} {:>8}  {:<22} {:<16} derived",
+            "operator", "position", "heading", "handover centre", "approach"
+        )?;
+        for op in &m.operators {
+            let pos = op.position.map_or("-".to_string(), p3);
+            let heading = op
+                .heading
+                .map_or("-".to_string(), |h| format!("{:.1}°", h.to_degrees()));
+            let approach = if op.approach.is_empty() {
+                "any".to_string()
+            } else {
+                op.approach
+                    .iter()
+                    .map(|a| a.side.map_or("box", |s| s.name()))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            };
+            let derived = if op.derived.is_empty() {
+                "-".to_string()
+            } else {
+                op.derived.join(", ")
+            };
+            writeln!(
+                f,
+                "  {:<12} {:<20} {:>8}  {:<22} {:<16} {}",
+                op.name,
+                pos,
+                heading,
+                p3(op.handover.center()),
+                approach,
+                derived
+            )?;
+        }
+        writeln!(f)?;
+        writeln!(f, "  {:<12} centre", "station")?;
+        for s in &m.stations {
+            writeln!(f, "  {:<12} {}", s.name, p3(s.region.center()))?;
+        }
+        writeln!(f)?;
+        let slack = t.horizon - self.time_lower_bound;
+        writeln!(
+            f,
+            "  mission time >= {:.2} s (dwells with {} refill(s), straight-line rest-to-rest legs); horizon {} s, slack <= {:.2} s",
+            self.time_lower_bound, self.min_refills, t.horizon, slack
+        )
+    }
+}
+
+/// The boxes of every operator, marking those the shorthand derived (`check --explain`).
+pub fn explain(m: &Mission) -> String {
+    let mut out = String::new();
+    let sh = &m.shorthand;
+    out.push_str(&format!(
+        "shorthand: reach {} m, handover height {} m, handover size {} m, body {:?} m, behind depth {} m width {} m height {} m, approach depth {} m margin {} m\n",
+        sh.reach, sh.handover_height, sh.handover_size, sh.body_size, sh.behind_depth, sh.behind_width, sh.behind_height, sh.approach_depth, sh.approach_margin
+    ));
+    let line = |name: &str, b: &Box3, derived: bool| {
+        let yaw = if b.yaw != 0.0 {
+            format!(" yaw {:.4}", b.yaw)
+        } else {
+            String::new()
+        };
+        format!(
+            "    {:<16} min {:<22} max {:<22}{yaw}{}\n",
+            name,
+            p3(b.min),
+            p3(b.max),
+            if derived { "  (derived)" } else { "" }
+        )
+    };
+    for op in &m.operators {
+        out.push_str(&format!("operator \"{}\"\n", op.name));
+        let d = |k: &str| op.derived.contains(&k);
+        if let Some(b) = &op.body {
+            out.push_str(&line("body", b, d("body")));
+        }
+        out.push_str(&line("handover", &op.handover, d("handover")));
+        if let Some(b) = &op.behind {
+            out.push_str(&line("behind", b, d("behind")));
+        }
+        for a in &op.approach {
+            let name = match a.side {
+                Some(s) => format!("approach {}", s.name()),
+                None => "approach".to_string(),
+            };
+            out.push_str(&line(&name, &a.region, a.side.is_some()));
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rest_to_rest_matches_the_closed_form() {
+        // Triangle profile: 1 m at 1 m/s² peaks at 1 m/s after 1 s: 2 s total.
+        assert!((rest_to_rest_time(1.0, 2.0, 1.0) - 2.0).abs() < 1e-12);
+        // Trapezoid: 4 m at vmax 1, amax 1: 1 s up, 3 s cruise... t = 4/1 + 1/1 = 5 s.
+        assert!((rest_to_rest_time(4.0, 1.0, 1.0) - 5.0).abs() < 1e-12);
+        // Continuous at the switch point d = vmax² / amax.
+        let d = 1.1 * 1.1 / 1.1;
+        assert!((rest_to_rest_time(d, 1.1, 1.1) - (d / 1.1 + 1.0)).abs() < 1e-12);
+        assert_eq!(rest_to_rest_time(0.0, 1.0, 1.0), 0.0);
+    }
+}

@@ -1,0 +1,196 @@
+//! `handover check`: every shipped mission passes, broken files get precise messages.
+
+mod common;
+use common::*;
+use handover::mission;
+
+#[test]
+fn every_shipped_mission_is_valid_and_summarized() {
+    let all = missions();
+    assert!(
+        all.len() >= 5,
+        "missions/ holds the mock-up, three variants and a larger site"
+    );
+    for m in all {
+        let r = handover(&["check".to_string(), arg(&m)]);
+        assert_eq!(r.code, 0, "{}: {}", m.display(), r.stderr);
+        assert_contains(&r.stdout, "samples of");
+        assert_contains(&r.stdout, "mission time >=");
+        assert_contains(&r.stdout, ": ok");
+    }
+}
+
+#[test]
+fn shipped_mockup_is_the_shared_reference_verbatim() {
+    let ours = std::fs::read(at("missions/mockup.toml")).unwrap();
+    let shared = at("../shared/missions/mockup.toml");
+    if let Ok(theirs) = std::fs::read(&shared) {
+        assert_eq!(
+            ours, theirs,
+            "missions/mockup.toml differs from shared/missions/mockup.toml"
+        );
+    }
+}
+
+#[test]
+fn shorthand_reproduces_the_mockup_boxes() {
+    let explicit = mission::load(&at("missions/mockup.toml")).unwrap();
+    // The mock-up's operators in shorthand: ho1 from the front, ho2 from either side.
+    let front = std::fs::read_to_string(at("missions/mockup-front.toml")).unwrap();
+    // ... with ho2 (the last operator) given the mock-up's side preference.
+    let i = front.rfind("approach = [\"front\"]").unwrap();
+    let text = format!("{}approach = [\"left\", \"right\"]\n", &front[..i]);
+    let short = mission::parse(&text, "shorthand").unwrap();
+    for (a, b) in explicit.operators.iter().zip(&short.operators) {
+        let same = |x: &mission::Box3, y: &mission::Box3| {
+            let d = (x.min - y.min).norm() + (x.max - y.max).norm() + (x.yaw - y.yaw).abs();
+            assert!(d < 1e-9, "{}: {x:?} != {y:?}", a.name);
+        };
+        same(a.body.as_ref().unwrap(), b.body.as_ref().unwrap());
+        same(&a.handover, &b.handover);
+        same(a.behind.as_ref().unwrap(), b.behind.as_ref().unwrap());
+        assert_eq!(a.approach.len(), b.approach.len(), "{}", a.name);
+        for (x, y) in a.approach.iter().zip(&b.approach) {
+            same(&x.region, &y.region);
+        }
+        assert!(b.derived.contains(&"handover") && b.derived.contains(&"approach"));
+    }
+}
+
+#[test]
+fn explain_prints_derived_boxes() {
+    let r = handover(&["check", "--explain", "missions/mockup-top.toml"]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    assert_contains(&r.stdout, "approach top");
+    assert_contains(&r.stdout, "min [1, -0.3, 1.5]");
+    assert_contains(&r.stdout, "(derived)");
+}
+
+/// A file with ten different mistakes gets ten messages, each at its line and field.
+#[test]
+fn ten_mistakes_ten_messages() {
+    let r = handover(&["check", "tests/data/ten-mistakes.toml"]);
+    assert_eq!(r.code, 2, "bad input exits 2\n{}", r.stderr);
+    let f = "tests/data/ten-mistakes.toml";
+    let expected = [
+        format!("{f}:7:11: timing.horizon: 23.02 s is not a whole number of samples of 0.05 s"),
+        "fix: use a multiple of sample_time, e.g. 23 or 23.05".to_string(),
+        format!("{f}:9:15: timing.refill_time: must be a positive number of seconds, not -3"),
+        format!("{f}:10:1: timing.approach_windw: unknown key `approach_windw` in timing"),
+        "fix: did you mean `approach_window`?".to_string(),
+        format!("{f}:14:9: vehicle.start: the start [9, 2, 1] is not inside the workspace (by 5.500 m)"),
+        format!("{f}:15:16: vehicle.max_velocity: the z limit must be a positive number of m/s, not 0"),
+        format!("{f}:17:12: vehicle.capacity: the vehicle must carry at least 1 tool, not 0"),
+        format!("{f}:25:7: obstacles[0].min: min.x = 0.2 is not below max.x = -0.2"),
+        format!("{f}:34:8: operators[0].name: the name \"ho1\" is already used by stations[0]"),
+        format!("{f}:40:13: operators[1].approach[0]: unknown approach side \"frnt\""),
+        "fix: did you mean \"front\"?".to_string(),
+        format!("{f}:41:12: operators[1].handover: the handover box of \"ho2\" is not inside the workspace"),
+    ];
+
+    for e in &expected {
+        assert_contains(&r.stderr, e);
+    }
+    assert_contains(&r.stderr, "10 problems found");
+    assert_eq!(
+        r.stderr.matches("\n  fix: ").count(),
+        10,
+        "every problem comes with a fix\n{}",
+        r.stderr
+    );
+    assert!(r.stdout.is_empty());
+}
+
+#[test]
+fn syntax_errors_point_at_the_line() {
+    let (_d, p) = temp_file("bad.toml", "name = \"x\"\n[timing\nhorizon = 1\n");
+    let r = handover(&["check".to_string(), arg(&p)]);
+    assert_eq!(r.code, 2);
+    assert_contains(&r.stderr, "bad.toml:2:");
+    assert_contains(&r.stderr, "not valid TOML");
+}
+
+#[test]
+fn missing_and_mistyped_fields_are_named() {
+    let text = std::fs::read_to_string(at("missions/mockup.toml")).unwrap();
+    let (_d, p) = temp_file(
+        "m.toml",
+        &text.replace("capacity = 1", "capacity = \"one\""),
+    );
+    let r = handover(&["check".to_string(), arg(&p)]);
+    assert_eq!(r.code, 2);
+    assert_contains(
+        &r.stderr,
+        "m.toml:18:12: vehicle.capacity: invalid type: string \"one\", expected i64",
+    );
+    let (_d, p) = temp_file("m.toml", &text.replace("horizon = 23.0", ""));
+    let r = handover(&["check".to_string(), arg(&p)]);
+    assert_eq!(r.code, 2);
+    assert_contains(&r.stderr, "missing field `horizon`");
+}
+
+#[test]
+fn exit_codes_follow_the_table() {
+    assert_eq!(handover(&["check", "missions/mockup.toml"]).code, 0);
+    // Unreadable file: runtime failure, 1, naming the file.
+    let r = handover(&["check", "missions/no-such-file.toml"]);
+    assert_eq!(r.code, 1);
+    assert_contains(
+        &r.stderr,
+        "cannot read mission file missions/no-such-file.toml",
+    );
+    // Usage error: 2.
+    assert_eq!(handover(&["check"]).code, 2);
+    assert_eq!(handover(&["no-such-command"]).code, 2);
+    // Help is success.
+    let r = handover(&["check", "--help"]);
+    assert_eq!(r.code, 0);
+    assert_contains(&r.stdout, "Examples:");
+}
+
+#[test]
+fn dwells_that_cannot_fit_are_reported_with_numbers() {
+    let text = std::fs::read_to_string(at("missions/mockup.toml")).unwrap();
+    let (_d, p) = temp_file("m.toml", &text.replace("horizon = 23.0", "horizon = 8.0"));
+    let r = handover(&["check".to_string(), arg(&p)]);
+    assert_eq!(r.code, 2);
+    assert_contains(&r.stderr, "the dwells alone need 9.00 s (2 handover(s) of 3 s and 1 refill(s) of 3 s) but the horizon is 8 s");
+}
+
+#[test]
+fn start_inside_a_keep_out_region_is_refused() {
+    let text = std::fs::read_to_string(at("missions/mockup.toml")).unwrap();
+    let (_d, p) = temp_file(
+        "m.toml",
+        &text.replace("start = [0.5, 2.0, 1.0]", "start = [2.5, 0.0, 1.0]"),
+    );
+    let r = handover(&["check".to_string(), arg(&p)]);
+    assert_eq!(r.code, 2);
+    assert_contains(
+        &r.stderr,
+        "vehicle.start: the start [2.5, 0, 1] is inside ho1 behind",
+    );
+}
+
+#[test]
+fn no_station_and_no_operator_are_reported() {
+    let text = std::fs::read_to_string(at("missions/mockup.toml")).unwrap();
+    let cut = text.find("[[stations]]").unwrap();
+    let (_d, p) = temp_file("m.toml", &text[..cut]);
+    let r = handover(&["check".to_string(), arg(&p)]);
+    assert_eq!(r.code, 2);
+    assert_contains(&r.stderr, "the mission has no refill station");
+    assert_contains(&r.stderr, "the mission has no operator");
+}
+
+#[test]
+fn the_format_reference_documents_every_key() {
+    let doc = std::fs::read_to_string(at("docs/mission-format.md")).unwrap();
+    for path in mission::key_paths() {
+        let last = path.rsplit('.').next().unwrap();
+        assert!(
+            doc.contains(&format!("`{last}`")) || doc.contains(&format!(" {last}`")),
+            "docs/mission-format.md does not mention `{path}`"
+        );
+    }
+}

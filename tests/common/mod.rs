@@ -1,0 +1,68 @@
+//! One harness for the binary tests: run `handover` with arguments, capture everything.
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// The result of one run of the binary.
+pub struct Run {
+    pub code: i32,
+    pub stdout: String,
+    pub stderr: String,
+}
+
+/// The repository root (where `missions/` is).
+pub fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// A file under the repository root.
+pub fn at(rel: &str) -> PathBuf {
+    root().join(rel)
+}
+
+/// Runs `handover ARGS` from the repository root.
+pub fn handover<S: AsRef<std::ffi::OsStr>>(args: &[S]) -> Run {
+    let out = Command::new(env!("CARGO_BIN_EXE_handover"))
+        .args(args)
+        .current_dir(root())
+        .output()
+        .expect("the handover binary runs");
+    Run {
+        code: out.status.code().unwrap_or(-1),
+        stdout: String::from_utf8_lossy(&out.stdout).into_owned(),
+        stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
+    }
+}
+
+/// Writes `text` to a fresh temporary file named `name` and returns its directory and path.
+pub fn temp_file(name: &str, text: &str) -> (tempfile::TempDir, PathBuf) {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let path = dir.path().join(name);
+    std::fs::write(&path, text).expect("write temp file");
+    (dir, path)
+}
+
+/// Every mission in `missions/`, sorted.
+pub fn missions() -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(at("missions"))
+        .expect("missions/ exists")
+        .map(|e| e.expect("dir entry").path())
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+        .collect();
+    v.sort();
+    v
+}
+
+/// Asserts that `haystack` contains `needle`, printing both when it does not.
+pub fn assert_contains(haystack: &str, needle: &str) {
+    assert!(
+        haystack.contains(needle),
+        "expected to find\n  {needle}\nin\n{haystack}"
+    );
+}
+
+/// The path as a string argument.
+pub fn arg(p: &Path) -> String {
+    p.display().to_string()
+}
