@@ -189,7 +189,9 @@ fn the_format_reference_documents_every_key() {
     for path in mission::key_paths() {
         let last = path.rsplit('.').next().unwrap();
         assert!(
-            doc.contains(&format!("`{last}`")) || doc.contains(&format!(" {last}`")),
+            doc.contains(&format!("`{last}`"))
+                || doc.contains(&format!(" {last}`"))
+                || doc.contains(&format!("[{last}]")),
             "docs/mission-format.md does not mention `{path}`"
         );
     }
