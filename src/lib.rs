@@ -8,3 +8,4 @@
 
 pub mod exit;
 pub mod mission;
+pub mod stl;
