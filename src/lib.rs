@@ -8,4 +8,5 @@
 
 pub mod exit;
 pub mod mission;
+pub mod spec;
 pub mod stl;

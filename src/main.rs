@@ -4,6 +4,7 @@
 use clap::{Parser, Subcommand};
 use handover::exit::Exit;
 use handover::mission::{self, LoadError};
+use handover::spec;
 use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -35,6 +36,50 @@ handover check --explain missions/mockup-front.toml   # show the boxes the short
         /// Also print every operator's boxes, marking those derived from the shorthand.
         #[arg(long)]
         explain: bool,
+    },
+    /// Print the mission's STL formula, exactly what planning, monitoring and scoring check.
+    ///
+    /// The formula is `safety and (sequence_1 or sequence_2 or ...)` over every valid order of
+    /// handovers and refills (written out for up to 4 operators; above that, the formula of one
+    /// sequence with a note). Its text syntax is documented in docs/stl.md and parses back.
+    #[command(after_help = "Examples:\n  handover spec missions/mockup.toml\n  \
+handover spec missions/substation.toml --width 120")]
+    Spec {
+        /// The mission file.
+        mission: PathBuf,
+        /// Break lines longer than this many characters.
+        #[arg(long, default_value_t = 100)]
+        width: usize,
+        /// Write every sequence out for up to this many operators.
+        #[arg(long, default_value_t = 4)]
+        max_operators: usize,
+    },
+    /// Score a trajectory against a mission: exact robustness, safety, schedule, energy.
+    ///
+    /// Prints the exact mission robustness rho (docs/stl.md, mission semantics), the safety
+    /// margin S, the best sequence with its start times, the energy E, the seed's smooth AGM and
+    /// LSE values, and every violation of the vehicle model. The last line is `rho = VALUE`.
+    /// Exit 0 when satisfied (rho > 0 and feasible), 3 when not, 2 for bad input.
+    #[command(
+        after_help = "The trajectory CSV has the header t,x,y,z,vx,vy,vz,ax,ay,az, one row \
+per sample from t = 0 to the horizon, in the mission's ENU frame.\n\nExamples:\n  \
+handover eval missions/mockup.toml plan.csv\n  \
+handover eval missions/mockup.toml flown.csv --trace --json"
+    )]
+    Eval {
+        /// The mission file.
+        mission: PathBuf,
+        /// The trajectory (CSV).
+        trajectory: PathBuf,
+        /// Print one JSON object instead of the text report.
+        #[arg(long)]
+        json: bool,
+        /// The CSV is a measured flight: score rho and E, do not check the vehicle model.
+        #[arg(long)]
+        trace: bool,
+        /// Temperature of the reported LSE smooth robustness.
+        #[arg(long, default_value_t = 200.0)]
+        lse_k: f64,
     },
 }
 
@@ -100,6 +145,26 @@ impl From<std::io::Error> for Failure {
     }
 }
 
+impl From<spec::CsvError> for Failure {
+    fn from(e: spec::CsvError) -> Self {
+        let exit = match &e {
+            spec::CsvError::Io { .. } => Exit::Failure,
+            spec::CsvError::Format { .. } => Exit::BadInput,
+        };
+        Failure {
+            exit,
+            message: format!("error: {e}"),
+        }
+    }
+}
+
+fn bad_input(message: String) -> Failure {
+    Failure {
+        exit: Exit::BadInput,
+        message: format!("error: {message}"),
+    }
+}
+
 fn run(cli: Cli) -> Result<Exit, Failure> {
     let mut out = std::io::stdout().lock();
     match cli.command {
@@ -115,6 +180,43 @@ fn run(cli: Cli) -> Result<Exit, Failure> {
             }
             writeln!(out, "{}: ok", path.display())?;
             Ok(Exit::Success)
+        }
+        Command::Spec {
+            mission: path,
+            width,
+            max_operators,
+        } => {
+            let m = mission::load(&path)?;
+            write!(out, "{}", spec::spec_text(&m, max_operators, width))?;
+            Ok(Exit::Success)
+        }
+        Command::Eval {
+            mission: path,
+            trajectory,
+            json,
+            trace,
+            lse_k,
+        } => {
+            let m = mission::load(&path)?;
+            let traj = spec::Trajectory::read_csv(&trajectory)?;
+            if !(lse_k.is_finite() && lse_k > 0.0) {
+                return Err(bad_input(format!(
+                    "--lse-k must be a positive number, not {lse_k}"
+                )));
+            }
+            let settings = spec::EvalSettings { trace, lse_k };
+            let ev = spec::evaluate(&m, &traj, &settings)
+                .map_err(|e| bad_input(format!("{}: {e}", trajectory.display())))?;
+            if json {
+                writeln!(out, "{}", ev.to_json())?;
+            } else {
+                writeln!(out, "{ev}")?;
+            }
+            Ok(if ev.satisfied() {
+                Exit::Success
+            } else {
+                Exit::Unsatisfied
+            })
         }
     }
 }

@@ -94,9 +94,12 @@ fn fold(
     out
 }
 
-#[derive(Clone, Copy, PartialEq)]
-enum Extreme {
+/// Which extreme a window takes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Extreme {
+    /// The minimum.
     Min,
+    /// The maximum.
     Max,
 }
 
@@ -110,7 +113,8 @@ impl Extreme {
         }
     }
 
-    fn empty(self) -> f64 {
+    /// The extreme of an empty window.
+    pub fn empty(self) -> f64 {
         match self {
             Extreme::Min => f64::INFINITY,
             Extreme::Max => f64::NEG_INFINITY,
@@ -119,22 +123,28 @@ impl Extreme {
 }
 
 /// A monotone deque of indices whose front holds the extreme of the current window.
-struct MonoDeque {
+///
+/// Fed values one at a time (by index), it answers the extreme of a sliding window in O(1)
+/// amortized: an index that a later, at least as extreme, value dominates can never be the
+/// extreme again and leaves at once.
+#[derive(Clone, Debug)]
+pub struct MonoDeque {
     dq: VecDeque<usize>,
     ext: Extreme,
 }
 
 impl MonoDeque {
-    fn new(ext: Extreme) -> Self {
+    /// An empty window.
+    pub fn new(ext: Extreme) -> Self {
         MonoDeque {
             dq: VecDeque::new(),
             ext,
         }
     }
 
-    /// Adds index `i`; indices it dominates can never be the extreme again.
+    /// Adds index `i` (of the value slice `v`); indices it dominates can never be the extreme again.
     #[inline]
-    fn push(&mut self, v: &[f64], i: usize) {
+    pub fn push(&mut self, v: &[f64], i: usize) {
         while let Some(&b) = self.dq.back() {
             if self.ext.dominates(v[i], v[b]) {
                 self.dq.pop_back();
@@ -145,9 +155,9 @@ impl MonoDeque {
         self.dq.push_back(i);
     }
 
-    /// Drops front indices for which `gone` holds.
+    /// Drops the oldest indices for which `gone` holds.
     #[inline]
-    fn expire(&mut self, gone: impl Fn(usize) -> bool) {
+    pub fn expire(&mut self, gone: impl Fn(usize) -> bool) {
         while let Some(&f) = self.dq.front() {
             if gone(f) {
                 self.dq.pop_front();
@@ -157,8 +167,9 @@ impl MonoDeque {
         }
     }
 
+    /// The extreme of the window (`+inf` for an empty min window, `-inf` for max).
     #[inline]
-    fn extreme(&self, v: &[f64]) -> f64 {
+    pub fn extreme(&self, v: &[f64]) -> f64 {
         self.dq.front().map_or(self.ext.empty(), |&i| v[i])
     }
 }

@@ -17,7 +17,7 @@ mod smooth;
 pub mod syntax;
 
 pub use compile::{CompileError, Compiled};
-pub use exact::{Convention, Trace};
+pub use exact::{Convention, Extreme, MonoDeque, Trace};
 pub use formula::{Cmp, Formula, Interval, LinExpr, Predicate, VectorRef};
 pub use signal::{Signal, SignalError};
 pub use smooth::{agm_and, agm_or, lse_max, lse_min, Smooth, SmoothValue};

@@ -19,6 +19,8 @@
 //! CMP      := "<=" | "<" | ">=" | ">"
 //! ```
 //!
+//! `#` starts a comment that runs to the end of the line.
+//!
 //! For example `always[0,23](x >= -3.5 and x <= 3.5)` or
 //! `eventually[0,20](always[0,3](in_box(p, [1,-0.2,1.1], [1.4,0.2,1.5])))`.
 //! The printer writes every compound subformula in parentheses, so that
@@ -104,6 +106,13 @@ fn lex(text: &str) -> Result<Lexer, (usize, String)> {
         let col = i + 1;
         if c.is_whitespace() {
             i += 1;
+            continue;
+        }
+        if c == '#' {
+            // A comment runs to the end of the line.
+            while i < chars.len() && chars[i] != '\n' {
+                i += 1;
+            }
             continue;
         }
         let single = match c {
@@ -663,7 +672,7 @@ fn write_node(f: &Formula, width: usize, indent: usize, out: &mut String) {
         }
     };
     out.push('(');
-    out.push_str(&open);
+    out.push_str(open.trim_end());
     for (i, p) in parts.iter().enumerate() {
         out.push('\n');
         out.push_str(&pad(indent + 1));

@@ -1,0 +1,263 @@
+//! Scoring a trajectory file against a mission: what `handover eval` reports.
+
+use super::formula;
+use super::online::{score, Score, ScoreError};
+use super::tasks::{Graph, Task};
+use super::trajectory::Trajectory;
+use crate::mission::Mission;
+use crate::stl::Smooth;
+use serde_json::json;
+use std::fmt;
+
+/// How to evaluate.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EvalSettings {
+    /// The trajectory is a measured flight: score it, do not check the vehicle model.
+    pub trace: bool,
+    /// LSE temperature for the reported smooth value. Default 200.
+    pub lse_k: f64,
+}
+
+impl Default for EvalSettings {
+    fn default() -> Self {
+        EvalSettings {
+            trace: false,
+            lse_k: 200.0,
+        }
+    }
+}
+
+/// Everything `eval` reports.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Evaluation {
+    /// The mission's name.
+    pub mission: String,
+    /// Sample time.
+    pub dt: f64,
+    /// The exact score.
+    pub score: Score,
+    /// Energy `E`.
+    pub energy: f64,
+    /// AGM robustness of `safety and` the attaining sequence.
+    pub agm: f64,
+    /// LSE robustness of the same formula.
+    pub lse: f64,
+    /// The LSE temperature used.
+    pub lse_k: f64,
+    /// Vehicle-model violations (not checked for a measured trace).
+    pub violations: Vec<String>,
+    /// Whether the vehicle model was checked.
+    pub checked_model: bool,
+    names: Vec<(String, String, f64)>,
+}
+
+impl Evaluation {
+    /// Satisfied: `rho > 0` and, unless a trace, feasible.
+    pub fn satisfied(&self) -> bool {
+        self.score.rho > 0.0 && self.violations.is_empty()
+    }
+
+    /// One JSON object: `rho`, `safety`, `energy`, `agm`, `lse`, `feasible`, `violations`,
+    /// `sequence` (`kind`, `name`, `start` seconds), and more.
+    pub fn to_json(&self) -> serde_json::Value {
+        let seq: Vec<_> = self
+            .names
+            .iter()
+            .zip(&self.score.schedule)
+            .map(|((kind, name, start), s)| json!({"kind": kind, "name": name, "start": start, "robustness": finite(s.value)}))
+            .collect();
+        json!({
+            "mission": self.mission,
+            "rho": finite(self.score.rho),
+            "satisfied": self.satisfied(),
+            "safety": finite(self.score.safety),
+            "safety_time": self.score.safety_at as f64 * self.dt,
+            "energy": self.energy,
+            "agm": finite(self.agm),
+            "lse": finite(self.lse),
+            "lse_k": self.lse_k,
+            "feasible": self.violations.is_empty(),
+            "model_checked": self.checked_model,
+            "violations": self.violations,
+            "sequence": seq,
+        })
+    }
+}
+
+/// JSON has no infinities: write them as strings.
+fn finite(x: f64) -> serde_json::Value {
+    if x.is_finite() {
+        json!(x)
+    } else {
+        json!(if x > 0.0 { "inf" } else { "-inf" })
+    }
+}
+
+/// Scores `traj` against `m`.
+///
+/// # Errors
+/// A trajectory of the wrong length or sample time, or too many operators.
+pub fn evaluate(
+    m: &Mission,
+    traj: &Trajectory,
+    s: &EvalSettings,
+) -> Result<Evaluation, ScoreError> {
+    if traj.len() != m.timing.n + 1 {
+        return Err(ScoreError::Length {
+            got: traj.len(),
+            want: m.timing.n + 1,
+        });
+    }
+    let sc = score(m, &traj.p)?;
+    let seq: Vec<Task> = sc.schedule.iter().map(|t| t.task).collect();
+    let agm = super::smooth(m, &seq, &traj.p, Smooth::Agm).value;
+    let lse = super::smooth(m, &seq, &traj.p, Smooth::Lse { k: s.lse_k }).value;
+    let violations = if s.trace {
+        Vec::new()
+    } else {
+        traj.violations(m)
+    };
+    let names = sc
+        .schedule
+        .iter()
+        .map(|t| {
+            (
+                t.task.kind().to_string(),
+                t.task.name(m).to_string(),
+                t.start as f64 * m.timing.sample_time,
+            )
+        })
+        .collect();
+    Ok(Evaluation {
+        mission: m.name.clone(),
+        dt: m.timing.sample_time,
+        score: sc,
+        energy: traj.energy(),
+        agm,
+        lse,
+        lse_k: s.lse_k,
+        violations,
+        checked_model: !s.trace,
+        names,
+    })
+}
+
+impl fmt::Display for Evaluation {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let sc = &self.score;
+        writeln!(f, "mission \"{}\"", self.mission)?;
+        let verdict = if self.satisfied() {
+            "satisfied"
+        } else if sc.rho > 0.0 {
+            "robust, but the trajectory breaks the vehicle model"
+        } else {
+            "NOT satisfied"
+        };
+        writeln!(
+            f,
+            "  safety S   {:.4} m (closest at t = {:.2} s)",
+            sc.safety,
+            sc.safety_at as f64 * self.dt
+        )?;
+        writeln!(f, "  tasks      {:.4} m (best sequence, below)", sc.tasks)?;
+        for ((kind, name, start), s) in self.names.iter().zip(&sc.schedule) {
+            writeln!(
+                f,
+                "    {kind:<9} {name:<16} at {start:>7.2} s   robustness {:.4}",
+                s.value
+            )?;
+        }
+        writeln!(f, "  energy E   {:.4}", self.energy)?;
+        writeln!(
+            f,
+            "  smooth     AGM {:.4}, LSE (k = {}) {:.4}",
+            self.agm, self.lse_k, self.lse
+        )?;
+        if !self.checked_model {
+            writeln!(f, "  vehicle    not checked (a measured trace)")?;
+        } else if self.violations.is_empty() {
+            writeln!(
+                f,
+                "  vehicle    feasible (dynamics, limits, start and end at rest)"
+            )?;
+        } else {
+            writeln!(f, "  vehicle    {} violation(s):", self.violations.len())?;
+            for v in &self.violations {
+                writeln!(f, "    - the trajectory {v}")?;
+            }
+        }
+        writeln!(f, "  verdict    {verdict}")?;
+        write!(f, "rho = {:.6}", sc.rho)
+    }
+}
+
+/// A sequence for missions too large to write out: nearest unserved operator first (by box
+/// centres), refilling at the nearest station when the tools run out, ending at the station
+/// nearest the last task.
+pub fn greedy_sequence(m: &Mission) -> Vec<Task> {
+    let mut at = m.vehicle.start;
+    let mut left: Vec<usize> = (0..m.operators.len()).collect();
+    let mut tools = m.vehicle.capacity;
+    let mut seq = Vec::new();
+    let nearest_station = |p: crate::mission::Enu| {
+        (0..m.stations.len())
+            .min_by(|&a, &b| {
+                let da = (m.stations[a].region.center() - p).norm();
+                let db = (m.stations[b].region.center() - p).norm();
+                da.total_cmp(&db)
+            })
+            .expect("a mission has a station")
+    };
+    while !left.is_empty() {
+        if tools == 0 {
+            let s = nearest_station(at);
+            seq.push(Task::Refill(s));
+            at = m.stations[s].region.center();
+            tools = m.vehicle.capacity;
+        }
+        let (i, _) = left
+            .iter()
+            .enumerate()
+            .min_by(|a, b| {
+                let da = (m.operators[*a.1].handover.center() - at).norm();
+                let db = (m.operators[*b.1].handover.center() - at).norm();
+                da.total_cmp(&db)
+            })
+            .expect("operators left");
+        let q = left.remove(i);
+        seq.push(Task::Handover(q));
+        at = m.operators[q].handover.center();
+        tools -= 1;
+    }
+    seq.push(Task::End(nearest_station(at)));
+    seq
+}
+
+/// The mission formula as text: written out for every sequence when there are at most
+/// `max_ops` operators, otherwise the formula of one sequence with a note saying so.
+pub fn spec_text(m: &Mission, max_ops: usize, width: usize) -> String {
+    let count = Graph::of(m).count_sequences();
+    if m.operators.len() <= max_ops {
+        let f = formula::mission(m, usize::MAX).expect("no limit");
+        format!(
+            "# mission \"{}\": {} valid sequence(s); rho = min(safety, max over sequences)\n{}\n",
+            m.name,
+            count,
+            crate::stl::pretty(&f, width)
+        )
+    } else {
+        let seq = greedy_sequence(m);
+        let names: Vec<String> = seq
+            .iter()
+            .map(|t| format!("{} {}", t.kind(), t.name(m)))
+            .collect();
+        format!(
+            "# mission \"{}\": {} operators give {} valid sequences, too many to write out.\n# Shown: the formula of one sequence ({}).\n# The exact score maximizes over all of them by dynamic programming.\n{}\n",
+            m.name,
+            m.operators.len(),
+            count,
+            names.join(", "),
+            crate::stl::pretty(&formula::mission_for(m, &seq), width)
+        )
+    }
+}

@@ -1,0 +1,48 @@
+//! The mission specification: the STL formula of a mission and its exact robustness.
+//!
+//! This is the only place a mission becomes a formula (`../shared/spec/mission-semantics.md`
+//! is the contract). [`score`] computes the exact mission robustness `rho`, the safety margin
+//! `S` and the sequence and start times attaining it by dynamic programming ([`online`]); the
+//! same DP, fed sample by sample, is the online [`Monitor`]. [`formula`] writes the mission in
+//! the STL text syntax; [`smooth`] evaluates the seed's smooth robustness on it.
+//! [`Trajectory`] is the vehicle model, the energy figure and the CSV file.
+
+mod evaluate;
+pub mod formula;
+pub mod online;
+mod regions;
+pub mod tasks;
+pub mod trajectory;
+
+pub use evaluate::{evaluate, greedy_sequence, spec_text, EvalSettings, Evaluation};
+pub use online::{score, Monitor, Scheduled, Score, ScoreError, Status, TaskState};
+pub use tasks::{Graph, Task};
+pub use trajectory::{CsvError, Trajectory};
+
+use crate::mission::{Enu, Mission};
+use crate::stl::{Compiled, Signal, Smooth, SmoothValue};
+
+/// The positions as an STL signal: channels `x`, `y`, `z` and the vector `p = [x, y, z]`.
+pub fn signal(dt: f64, positions: &[Enu]) -> Signal {
+    let col = |f: fn(&Enu) -> f64| positions.iter().map(f).collect::<Vec<f64>>();
+    Signal::new(
+        dt,
+        vec![
+            ("x".into(), col(|p| p.x)),
+            ("y".into(), col(|p| p.y)),
+            ("z".into(), col(|p| p.z)),
+        ],
+    )
+    .and_then(|s| s.with_vector("p", &["x", "y", "z"]))
+    .expect("three finite channels of one length")
+}
+
+/// The seed's smooth robustness of `safety and sequence(seq)` with its gradient with respect
+/// to every position sample (`gradient[axis][k]`).
+pub fn smooth(m: &Mission, seq: &[Task], positions: &[Enu], sm: Smooth) -> SmoothValue {
+    let f = formula::mission_for(m, seq);
+    let s = signal(m.timing.sample_time, positions);
+    Compiled::new(&f, &s)
+        .expect("mission formulas compile against p = [x, y, z]")
+        .smooth(&s, sm)
+}

@@ -1,0 +1,514 @@
+//! The mission robustness, sample by sample: exact offline scoring and the online monitor are
+//! one dynamic program fed in time order.
+//!
+//! For a state `σ` of the sequence graph ([`super::tasks::Graph`]) whose last task `τ` has
+//! dwell `n`, let `B_σ(s)` be the best value of a partial sequence in state `σ` whose last task
+//! starts at `s`, and `P_σ(u) = max_{s <= u - n} B_σ(s)` the best one finished by `u`:
+//!
+//! ```text
+//! B_σ(s)    = min( v_τ(s), Pred_σ(s) ),      Pred_σ(s) = max_{σ' -> σ} P_{σ'}(s),   P_start = +inf
+//! v_τ(s)    = min( min_{k=s..s+n} r_τ(p_k), app_τ(s) )
+//! rho       = min( S, max_{σ complete, m} min( r_{R_m}(p_N), P_σ(N) ) )
+//! ```
+//!
+//! `P_σ(u)` needs `v_τ(u - n)`, which is known at sample `u`: a monotone deque per box gives
+//! the window minimum, another the approach window's maximum, so each sample costs O(1)
+//! amortized per state. This is the nested formula `eventually(τ_1 and eventually(τ_2 and
+//! ...))` of the semantics page, maximized over sequences, without writing out the
+//! disjunction.
+//!
+//! **Robust satisfaction interval.** Before the last sample, the unseen samples may hold any
+//! value. The lowest `rho` still possible is `-inf` (an unseen sample may leave the
+//! workspace). The highest is `min(S_seen, U)`, where `U` is the best partial sequence that
+//! can be completed in the unseen future (every unseen task value `+inf`): a closed `P_σ(u)`
+//! with room for the rest (`u + 1 + rest(σ) <= N`), or a task still dwelling, whose value so
+//! far `min(Pred_σ(s), app_τ(s), min_{k=s..u} r_τ(p_k))` a second monotone structure keeps
+//! (older candidates that a newer one matches are dropped; a new sample caps them all).
+
+use super::regions::{Regions, Values};
+use super::tasks::{Graph, Task};
+use crate::mission::{Enu, Mission};
+use crate::stl::{Extreme, MonoDeque};
+use std::collections::VecDeque;
+
+/// A task of the best sequence and when it starts.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Scheduled {
+    /// The task.
+    pub task: Task,
+    /// Start sample `s`.
+    pub start: usize,
+    /// The task's own value `v(s)` at that start (its robustness).
+    pub value: f64,
+}
+
+/// The exact mission robustness and what attains it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Score {
+    /// `rho = min(S, max_sigma rho_sigma)`.
+    pub rho: f64,
+    /// The safety margin `S`.
+    pub safety: f64,
+    /// The sample where `S` is attained.
+    pub safety_at: usize,
+    /// `max_sigma rho_sigma`, the tasks' part.
+    pub tasks: f64,
+    /// The sequence attaining `max_sigma rho_sigma`, with its start samples.
+    pub schedule: Vec<Scheduled>,
+}
+
+/// What the monitor knows of each operator.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TaskState {
+    /// The handover is done (a satisfying partial sequence includes it).
+    Served,
+    /// The vehicle is in the operator's handover box now.
+    InProgress,
+    /// Not yet.
+    Pending,
+}
+
+/// The monitor's view of the mission's progress.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Status {
+    /// Per operator.
+    pub operators: Vec<TaskState>,
+    /// Tools on board.
+    pub tools_left: usize,
+    /// The next task of the plan (when a plan was given) not yet done.
+    pub next: Option<Task>,
+}
+
+#[derive(Clone, Debug)]
+struct StateData {
+    task: Option<Task>,
+    dwell: usize,
+    rest: usize,
+    /// `P_σ(u)` for `u = 0..` and the start attaining it.
+    p: Vec<f64>,
+    p_arg: Vec<u32>,
+    /// `Pred_σ(s)` for `s = 0..` and the predecessor attaining it.
+    pred: Vec<f64>,
+    pred_arg: Vec<u32>,
+    /// Open candidates `(start, value so far)`, oldest first, values decreasing.
+    open: VecDeque<(usize, f64)>,
+}
+
+/// The mission DP, fed one position per sample.
+#[derive(Clone, Debug)]
+pub struct Monitor {
+    graph: Graph,
+    regions: Regions,
+    states: Vec<StateData>,
+    n: usize,
+    n_app: usize,
+    han: Vec<Vec<f64>>,
+    app: Vec<Vec<f64>>,
+    app_win: Vec<Vec<f64>>,
+    rs: Vec<Vec<f64>>,
+    han_min: Vec<MonoDeque>,
+    app_max: Vec<MonoDeque>,
+    rs_min: Vec<MonoDeque>,
+    safety: f64,
+    safety_at: usize,
+    len: usize,
+    scratch: Values,
+}
+
+/// Why a mission cannot be scored.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum ScoreError {
+    /// Too many operators for the exact DP.
+    #[error("the mission has {0} operators; exact scoring handles at most {max}", max = super::tasks::MAX_OPERATORS)]
+    TooManyOperators(usize),
+    /// A trajectory of the wrong length.
+    #[error("the trajectory has {got} samples; the mission has N + 1 = {want}")]
+    Length {
+        /// Samples given.
+        got: usize,
+        /// Samples expected.
+        want: usize,
+    },
+}
+
+impl Monitor {
+    /// A monitor for mission `m`, before its first sample.
+    ///
+    /// # Errors
+    /// More operators than [`super::tasks::MAX_OPERATORS`].
+    pub fn new(m: &Mission) -> Result<Self, ScoreError> {
+        if m.operators.len() > super::tasks::MAX_OPERATORS {
+            return Err(ScoreError::TooManyOperators(m.operators.len()));
+        }
+        let graph = Graph::of(m);
+        let t = &m.timing;
+        let cap = t.n + 1;
+        let states = (0..graph.states.len())
+            .map(|i| {
+                let task = graph.states[i].last;
+                StateData {
+                    task,
+                    dwell: task.map_or(0, |t| t.dwell(m)),
+                    rest: graph.rest_dwell(i, t.n_han, t.n_rs),
+                    p: Vec::with_capacity(cap),
+                    p_arg: Vec::with_capacity(cap),
+                    pred: Vec::with_capacity(cap),
+                    pred_arg: Vec::with_capacity(cap),
+                    open: VecDeque::new(),
+                }
+            })
+            .collect();
+        let ops = m.operators.len();
+        let sts = m.stations.len();
+        Ok(Monitor {
+            graph,
+            regions: Regions::new(m),
+            states,
+            n: t.n,
+            n_app: t.n_app,
+            han: vec![Vec::with_capacity(cap); ops],
+            app: vec![Vec::with_capacity(cap); ops],
+            app_win: vec![Vec::with_capacity(cap); ops],
+            rs: vec![Vec::with_capacity(cap); sts],
+            han_min: vec![MonoDeque::new(Extreme::Min); ops],
+            app_max: vec![MonoDeque::new(Extreme::Max); ops],
+            rs_min: vec![MonoDeque::new(Extreme::Min); sts],
+            safety: f64::INFINITY,
+            safety_at: 0,
+            len: 0,
+            scratch: Values::default(),
+        })
+    }
+
+    /// Samples seen so far.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// Whether no sample has been seen.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// Whether all `N + 1` samples have been seen.
+    pub fn complete(&self) -> bool {
+        self.len == self.n + 1
+    }
+
+    /// Feeds the position at the next sample. Samples past `N` are ignored.
+    pub fn push(&mut self, p: Enu) {
+        if self.complete() {
+            return;
+        }
+        let k = self.len;
+        self.regions.eval(p, &mut self.scratch);
+        let v = &self.scratch;
+        if v.safety < self.safety {
+            self.safety = v.safety;
+            self.safety_at = k;
+        }
+        let (n_han, n_rs) = (self.han_len(), self.rs_len());
+        for q in 0..self.han.len() {
+            self.han[q].push(v.handover[q]);
+            self.han_min[q].push(&self.han[q], k);
+            self.han_min[q].expire(|i| i + n_han < k);
+            self.app[q].push(v.approach[q]);
+            self.app_max[q].push(&self.app[q], k);
+            let n_app = self.n_app;
+            self.app_max[q].expire(|i| i + n_app < k);
+            let a = self.app_max[q].extreme(&self.app[q]);
+            self.app_win[q].push(a);
+        }
+        for m in 0..self.rs.len() {
+            self.rs[m].push(v.station[m]);
+            self.rs_min[m].push(&self.rs[m], k);
+            self.rs_min[m].expire(|i| i + n_rs < k);
+        }
+        self.len += 1;
+
+        // Closed tasks: P_σ(k).
+        for i in 0..self.states.len() {
+            let (p, arg) = match self.states[i].task {
+                None => (f64::INFINITY, 0),
+                Some(task) => {
+                    let st = &self.states[i];
+                    let (prev, prev_arg) = match k {
+                        0 => (f64::NEG_INFINITY, 0),
+                        _ => (st.p[k - 1], st.p_arg[k - 1]),
+                    };
+                    if k >= st.dwell {
+                        let s = k - st.dwell;
+                        let b = self.task_value_closed(task, s).min(st.pred[s]);
+                        if b > prev {
+                            (b, s as u32)
+                        } else {
+                            (prev, prev_arg)
+                        }
+                    } else {
+                        (prev, prev_arg)
+                    }
+                }
+            };
+            self.states[i].p.push(p);
+            self.states[i].p_arg.push(arg);
+        }
+        // Pred_σ(k), then the open candidates.
+        for i in 1..self.states.len() {
+            let (mut best, mut arg) = (f64::NEG_INFINITY, 0u32);
+            for &j in &self.graph.preds[i] {
+                let pj = self.states[j].p[k];
+                if pj > best {
+                    best = pj;
+                    arg = j as u32;
+                }
+            }
+            self.states[i].pred.push(best);
+            self.states[i].pred_arg.push(arg);
+            let task = self.states[i]
+                .task
+                .expect("non-start states have a last task");
+            let (r, w) = match task {
+                Task::Handover(q) => (self.han[q][k], self.app_win[q][k]),
+                Task::Refill(m) | Task::End(m) => (self.rs[m][k], f64::INFINITY),
+            };
+            let st = &mut self.states[i];
+            let dwell = st.dwell;
+            while st.open.front().is_some_and(|&(s, _)| s + dwell <= k) {
+                st.open.pop_front();
+            }
+            let mut capped = None;
+            while st.open.front().is_some_and(|&(_, val)| val >= r) {
+                capped = st.open.pop_front();
+            }
+            if let Some((s, _)) = capped {
+                st.open.push_front((s, r));
+            }
+            if k + dwell + st.rest <= self.n {
+                let val = best.min(w).min(r);
+                while st.open.back().is_some_and(|&(_, b)| b <= val) {
+                    st.open.pop_back();
+                }
+                st.open.push_back((k, val));
+            }
+        }
+    }
+
+    fn han_len(&self) -> usize {
+        self.states
+            .iter()
+            .find(|s| matches!(s.task, Some(Task::Handover(_))))
+            .map_or(0, |s| s.dwell)
+    }
+
+    fn rs_len(&self) -> usize {
+        self.states
+            .iter()
+            .find(|s| matches!(s.task, Some(Task::Refill(_))))
+            .map_or(usize::MAX / 2, |s| s.dwell)
+    }
+
+    /// `v_τ(s)` for a window that closed at the current sample (`s + dwell = len - 1`).
+    fn task_value_closed(&self, task: Task, _s: usize) -> f64 {
+        match task {
+            Task::Handover(q) => self.han_min[q]
+                .extreme(&self.han[q])
+                .min(self.app_win[q][_s]),
+            Task::Refill(m) | Task::End(m) => self.rs_min[m].extreme(&self.rs[m]),
+        }
+    }
+
+    /// `v_τ(s)` from the stored samples (for reports; O(dwell)).
+    fn task_value(&self, task: Task, s: usize, dwell: usize) -> f64 {
+        match task {
+            Task::Handover(q) => self.han[q][s..=s + dwell]
+                .iter()
+                .copied()
+                .fold(f64::INFINITY, f64::min)
+                .min(self.app_win[q][s]),
+            Task::Refill(m) => self.rs[m][s..=s + dwell]
+                .iter()
+                .copied()
+                .fold(f64::INFINITY, f64::min),
+            Task::End(m) => self.rs[m][s..]
+                .iter()
+                .copied()
+                .fold(f64::INFINITY, f64::min),
+        }
+    }
+
+    /// The robust satisfaction interval `[lo, hi]`: the lowest and highest `rho` still
+    /// possible for any continuation of the samples seen. Collapses to `rho` at the end.
+    pub fn interval(&self) -> (f64, f64) {
+        if self.complete() {
+            let r = self.best().0;
+            return (r, r);
+        }
+        if self.len == 0 {
+            return (f64::NEG_INFINITY, f64::INFINITY);
+        }
+        let k = self.len - 1;
+        let mut u = f64::NEG_INFINITY;
+        for st in &self.states {
+            if k + 1 + st.rest <= self.n {
+                u = u.max(st.p[k]);
+            }
+            if let Some(&(_, v)) = st.open.front() {
+                u = u.max(v);
+            }
+        }
+        (f64::NEG_INFINITY, self.safety.min(u))
+    }
+
+    /// `(rho, best complete state, end station)` once complete.
+    fn best(&self) -> (f64, usize, usize) {
+        let n = self.n;
+        let (mut best, mut at) = (f64::NEG_INFINITY, (0, 0));
+        for (i, st) in self.states.iter().enumerate() {
+            if !self.graph.complete(i) {
+                continue;
+            }
+            for (m, r) in self.rs.iter().enumerate() {
+                let v = r[n].min(st.p[n]);
+                if v > best {
+                    best = v;
+                    at = (i, m);
+                }
+            }
+        }
+        (self.safety.min(best), at.0, at.1)
+    }
+
+    /// The exact score of the samples seen.
+    ///
+    /// # Errors
+    /// [`ScoreError::Length`] unless all `N + 1` samples were fed.
+    pub fn score(&self) -> Result<Score, ScoreError> {
+        if !self.complete() {
+            return Err(ScoreError::Length {
+                got: self.len,
+                want: self.n + 1,
+            });
+        }
+        let (rho, mut i, m) = self.best();
+        let n = self.n;
+        let tasks = self.rs[m][n].min(self.states[i].p[n]);
+        // Walk back through the argmax pointers.
+        let mut schedule = Vec::new();
+        let mut u = n;
+        while let Some(task) = self.states[i].task {
+            let st = &self.states[i];
+            let s = st.p_arg[u] as usize;
+            schedule.push(Scheduled {
+                task,
+                start: s,
+                value: self.task_value(task, s, st.dwell),
+            });
+            i = st.pred_arg[s] as usize;
+            u = s;
+        }
+        schedule.reverse();
+        let finish = schedule
+            .last()
+            .map_or(0, |t| t.start + self.states_dwell(t.task));
+        let r = &self.rs[m];
+        let mut s = n;
+        while s > finish && r[s - 1] >= r[n] {
+            s -= 1;
+        }
+        schedule.push(Scheduled {
+            task: Task::End(m),
+            start: s,
+            value: r[n],
+        });
+        Ok(Score {
+            rho,
+            safety: self.safety,
+            safety_at: self.safety_at,
+            tasks,
+            schedule,
+        })
+    }
+
+    fn states_dwell(&self, t: Task) -> usize {
+        self.states
+            .iter()
+            .find(|s| s.task == Some(t))
+            .map_or(0, |s| s.dwell)
+    }
+
+    /// The predicted `rho` of the samples seen followed by `rest` (the remaining plan),
+    /// which must bring the trace to exactly `N + 1` samples.
+    ///
+    /// # Errors
+    /// [`ScoreError::Length`] when the samples do not add up to `N + 1`.
+    pub fn predict(&self, rest: &[Enu]) -> Result<f64, ScoreError> {
+        if self.len + rest.len() != self.n + 1 {
+            return Err(ScoreError::Length {
+                got: self.len + rest.len(),
+                want: self.n + 1,
+            });
+        }
+        let mut m = self.clone();
+        for p in rest {
+            m.push(*p);
+        }
+        Ok(m.best().0)
+    }
+
+    /// The progress seen so far; `plan` (a sequence) lets it name the next task.
+    pub fn status(&self, plan: Option<&[Task]>) -> Status {
+        let ops = self.han.len();
+        let mut lead = 0usize;
+        if let Some(k) = self.len.checked_sub(1) {
+            let mut key = (0u32, f64::NEG_INFINITY);
+            for (i, st) in self.states.iter().enumerate().skip(1) {
+                let (served, v) = (self.graph.states[i].mask.count_ones(), st.p[k]);
+                if v > 0.0 && (served > key.0 || (served == key.0 && v > key.1)) {
+                    key = (served, v);
+                    lead = i;
+                }
+            }
+        }
+        let s = self.graph.states[lead];
+        let operators = (0..ops)
+            .map(|q| {
+                if s.mask & (1 << q) != 0 {
+                    TaskState::Served
+                } else if self.len > 0 && self.han[q][self.len - 1] > 0.0 {
+                    TaskState::InProgress
+                } else {
+                    TaskState::Pending
+                }
+            })
+            .collect::<Vec<_>>();
+        let next = plan.and_then(|p| {
+            p.iter().copied().find(|t| match t {
+                Task::Handover(q) => operators[*q] != TaskState::Served,
+                _ => false,
+            })
+        });
+        Status {
+            operators,
+            tools_left: s.tools,
+            next,
+        }
+    }
+}
+
+/// The exact mission score of a whole trajectory (positions `p_0..p_N`).
+///
+/// # Errors
+/// A trajectory of the wrong length, or too many operators.
+pub fn score(m: &Mission, positions: &[Enu]) -> Result<Score, ScoreError> {
+    if positions.len() != m.timing.n + 1 {
+        return Err(ScoreError::Length {
+            got: positions.len(),
+            want: m.timing.n + 1,
+        });
+    }
+    let mut mon = Monitor::new(m)?;
+    for p in positions {
+        mon.push(*p);
+    }
+    mon.score()
+}
