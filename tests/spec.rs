@@ -231,3 +231,26 @@ fn prediction_of_the_rest_equals_the_offline_score() {
         mon.push(*x);
     }
 }
+
+#[test]
+fn the_online_monitor_ends_with_the_batch_score() {
+    for m in [
+        load("mockup.toml"),
+        three_operators(),
+        load("substation.toml"),
+    ] {
+        for seed in 0..15 {
+            let p = wander(&m, seed);
+            let mut mon = Monitor::new(&m).unwrap();
+            for x in &p {
+                mon.push(*x);
+            }
+            assert_eq!(
+                mon.score().unwrap(),
+                spec::score(&m, &p).unwrap(),
+                "{} seed {seed}",
+                m.name
+            );
+        }
+    }
+}

@@ -1,7 +1,7 @@
 //! Scoring a trajectory file against a mission: what `handover eval` reports.
 
 use super::formula;
-use super::online::{score, Score, ScoreError};
+use super::score::{score, Score, ScoreError};
 use super::tasks::{Graph, Task};
 use super::trajectory::Trajectory;
 use crate::mission::Mission;

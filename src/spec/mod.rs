@@ -2,8 +2,8 @@
 //!
 //! This is the only place a mission becomes a formula (`../shared/spec/mission-semantics.md`
 //! is the contract). [`score`] computes the exact mission robustness `rho`, the safety margin
-//! `S` and the sequence and start times attaining it by dynamic programming ([`online`]); the
-//! same DP, fed sample by sample, is the online [`Monitor`]. [`formula`] writes the mission in
+//! `S` and the sequence and start times attaining it by dynamic programming ([`score`]); the
+//! same recursion, fed sample by sample, is the online [`Monitor`]. [`formula`] writes the mission in
 //! the STL text syntax; [`smooth`] evaluates the seed's smooth robustness on it.
 //! [`Trajectory`] is the vehicle model, the energy figure and the CSV file.
 
@@ -11,16 +11,18 @@ mod evaluate;
 pub mod formula;
 pub mod online;
 mod regions;
+pub mod score;
 pub mod tasks;
 pub mod trajectory;
 
 pub use evaluate::{evaluate, greedy_sequence, spec_text, EvalSettings, Evaluation};
-pub use online::{score, Monitor, Scheduled, Score, ScoreError, Status, TaskState};
+pub use online::{Monitor, Status, TaskState};
+pub use score::{score, Scheduled, Score, ScoreError};
 pub use tasks::{Graph, Task};
 pub use trajectory::{CsvError, Trajectory};
 
 use crate::mission::{Enu, Mission};
-use crate::stl::{Compiled, Signal, Smooth, SmoothValue};
+use crate::stl::{Compiled, Signal, Smooth, SmoothValue, Workspace};
 
 /// The positions as an STL signal: channels `x`, `y`, `z` and the vector `p = [x, y, z]`.
 pub fn signal(dt: f64, positions: &[Enu]) -> Signal {
@@ -40,9 +42,36 @@ pub fn signal(dt: f64, positions: &[Enu]) -> Signal {
 /// The seed's smooth robustness of `safety and sequence(seq)` with its gradient with respect
 /// to every position sample (`gradient[axis][k]`).
 pub fn smooth(m: &Mission, seq: &[Task], positions: &[Enu], sm: Smooth) -> SmoothValue {
-    let f = formula::mission_for(m, seq);
-    let s = signal(m.timing.sample_time, positions);
-    Compiled::new(&f, &s)
-        .expect("mission formulas compile against p = [x, y, z]")
-        .smooth(&s, sm)
+    SmoothMission::new(m, seq).eval(positions, sm)
+}
+
+/// The smooth robustness of one sequence's formula, compiled once and evaluated many times
+/// (what an optimizer calls).
+#[derive(Clone, Debug)]
+pub struct SmoothMission {
+    compiled: Compiled,
+    dt: f64,
+    ws: Workspace,
+}
+
+impl SmoothMission {
+    /// Compiles `safety and sequence(seq)` for mission `m`.
+    pub fn new(m: &Mission, seq: &[Task]) -> Self {
+        let f = formula::mission_for(m, seq);
+        let dt = m.timing.sample_time;
+        let schema = signal(dt, &[Enu::default()]);
+        let compiled =
+            Compiled::new(&f, &schema).expect("mission formulas compile against p = [x, y, z]");
+        SmoothMission {
+            compiled,
+            dt,
+            ws: Workspace::default(),
+        }
+    }
+
+    /// The smooth value at sample 0 and its gradient (`gradient[axis][k]`).
+    pub fn eval(&mut self, positions: &[Enu], sm: Smooth) -> SmoothValue {
+        self.compiled
+            .smooth_in(&signal(self.dt, positions), sm, &mut self.ws)
+    }
 }

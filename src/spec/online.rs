@@ -1,5 +1,5 @@
-//! The mission robustness, sample by sample: exact offline scoring and the online monitor are
-//! one dynamic program fed in time order.
+//! The online monitor: the mission DP of [`super::score`], fed one sample at a time as
+//! telemetry arrives.
 //!
 //! For a state `σ` of the sequence graph ([`super::tasks::Graph`]) whose last task `τ` has
 //! dwell `n`, let `B_σ(s)` be the best value of a partial sequence in state `σ` whose last task
@@ -26,36 +26,11 @@
 //! (older candidates that a newer one matches are dropped; a new sample caps them all).
 
 use super::regions::{Regions, Values};
+use super::score::{Scheduled, Score, ScoreError};
 use super::tasks::{Graph, Task};
 use crate::mission::{Enu, Mission};
 use crate::stl::{Extreme, MonoDeque};
 use std::collections::VecDeque;
-
-/// A task of the best sequence and when it starts.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Scheduled {
-    /// The task.
-    pub task: Task,
-    /// Start sample `s`.
-    pub start: usize,
-    /// The task's own value `v(s)` at that start (its robustness).
-    pub value: f64,
-}
-
-/// The exact mission robustness and what attains it.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Score {
-    /// `rho = min(S, max_sigma rho_sigma)`.
-    pub rho: f64,
-    /// The safety margin `S`.
-    pub safety: f64,
-    /// The sample where `S` is attained.
-    pub safety_at: usize,
-    /// `max_sigma rho_sigma`, the tasks' part.
-    pub tasks: f64,
-    /// The sequence attaining `max_sigma rho_sigma`, with its start samples.
-    pub schedule: Vec<Scheduled>,
-}
 
 /// What the monitor knows of each operator.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -94,7 +69,8 @@ struct StateData {
     open: VecDeque<(usize, f64)>,
 }
 
-/// The mission DP, fed one position per sample.
+/// The mission DP, fed one position per sample. At the end its score equals
+/// [`super::score`]'s (a test checks it).
 #[derive(Clone, Debug)]
 pub struct Monitor {
     graph: Graph,
@@ -113,22 +89,6 @@ pub struct Monitor {
     safety_at: usize,
     len: usize,
     scratch: Values,
-}
-
-/// Why a mission cannot be scored.
-#[derive(Clone, Debug, PartialEq, thiserror::Error)]
-pub enum ScoreError {
-    /// Too many operators for the exact DP.
-    #[error("the mission has {0} operators; exact scoring handles at most {max}", max = super::tasks::MAX_OPERATORS)]
-    TooManyOperators(usize),
-    /// A trajectory of the wrong length.
-    #[error("the trajectory has {got} samples; the mission has N + 1 = {want}")]
-    Length {
-        /// Samples given.
-        got: usize,
-        /// Samples expected.
-        want: usize,
-    },
 }
 
 impl Monitor {
@@ -493,22 +453,4 @@ impl Monitor {
             next,
         }
     }
-}
-
-/// The exact mission score of a whole trajectory (positions `p_0..p_N`).
-///
-/// # Errors
-/// A trajectory of the wrong length, or too many operators.
-pub fn score(m: &Mission, positions: &[Enu]) -> Result<Score, ScoreError> {
-    if positions.len() != m.timing.n + 1 {
-        return Err(ScoreError::Length {
-            got: positions.len(),
-            want: m.timing.n + 1,
-        });
-    }
-    let mut mon = Monitor::new(m)?;
-    for p in positions {
-        mon.push(*p);
-    }
-    mon.score()
 }

@@ -1,5 +1,6 @@
 //! Compiling a formula against a signal's channels and sample time: names become channel
-//! indices, intervals become sample counts, `in_box` becomes a conjunction of half-spaces.
+//! indices, intervals become sample counts, `in_box` becomes a polytope (a conjunction of
+//! half-spaces).
 
 use super::formula::{Cmp, Formula, Interval, LinExpr, Predicate, VectorRef};
 use super::signal::Signal;
@@ -63,6 +64,8 @@ pub(crate) enum Op {
     True,
     False,
     Affine(Affine),
+    /// The conjunction of half-spaces (an `in_box`), evaluated without a node per face.
+    Polytope(Vec<Affine>),
     Not(usize),
     And(Vec<usize>),
     Or(Vec<usize>),
@@ -186,12 +189,7 @@ impl Compiled {
                     .iter()
                     .map(|c| channel(c, s))
                     .collect::<Result<_, _>>()?;
-                let faces = box_faces(&idx, lo, hi, *yaw);
-                let kids: Vec<usize> = faces
-                    .into_iter()
-                    .map(|a| self.push(Op::Affine(a)))
-                    .collect();
-                Ok(self.push(Op::And(kids)))
+                Ok(self.push(Op::Polytope(box_faces(&idx, lo, hi, *yaw))))
             }
         }
     }

@@ -55,6 +55,13 @@ impl Compiled {
                 Op::True => vec![f64::INFINITY; n],
                 Op::False => vec![f64::NEG_INFINITY; n],
                 Op::Affine(a) => (0..n).map(|k| a.eval(signal, k)).collect(),
+                Op::Polytope(faces) => (0..n)
+                    .map(|k| {
+                        faces
+                            .iter()
+                            .fold(f64::INFINITY, |m, a| m.min(a.eval(signal, k)))
+                    })
+                    .collect(),
                 Op::Not(c) => values[*c].iter().map(|x| -x).collect(),
                 Op::And(cs) => fold(&values, cs, n, f64::INFINITY, f64::min),
                 Op::Or(cs) => fold(&values, cs, n, f64::NEG_INFINITY, f64::max),
@@ -172,6 +179,19 @@ impl MonoDeque {
     pub fn extreme(&self, v: &[f64]) -> f64 {
         self.dq.front().map_or(self.ext.empty(), |&i| v[i])
     }
+}
+
+/// `out[k] = ext_{j in [k + lo, k + hi]} v[j]` for every sample `k`, windows in samples, in
+/// O(n): the sliding-window extreme of a finite trace under a convention (`Strict` makes a
+/// window that runs past the end `-inf`, for universal operators).
+pub fn window_ahead(v: &[f64], lo: usize, hi: usize, ext: Extreme, conv: Convention) -> Vec<f64> {
+    future(v, Some(Window { lo, hi }), ext, conv)
+}
+
+/// `out[k] = ext_{j in [k - hi, k - lo]} v[j]` for every sample `k`, in O(n) (`Strict` makes a
+/// window that reaches before sample 0 `-inf`, for universal operators).
+pub fn window_behind(v: &[f64], lo: usize, hi: usize, ext: Extreme, conv: Convention) -> Vec<f64> {
+    past(v, Window { lo, hi }, ext, conv)
 }
 
 /// `out[k] = ext_{j in [k + lo, k + hi]} v[j]` over the samples that exist; with `Strict`

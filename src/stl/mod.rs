@@ -17,8 +17,8 @@ mod smooth;
 pub mod syntax;
 
 pub use compile::{CompileError, Compiled};
-pub use exact::{Convention, Extreme, MonoDeque, Trace};
+pub use exact::{window_ahead, window_behind, Convention, Extreme, MonoDeque, Trace};
 pub use formula::{Cmp, Formula, Interval, LinExpr, Predicate, VectorRef};
 pub use signal::{Signal, SignalError};
-pub use smooth::{agm_and, agm_or, lse_max, lse_min, Smooth, SmoothValue};
+pub use smooth::{agm_and, agm_or, lse_max, lse_min, Smooth, SmoothValue, Workspace};
 pub use syntax::{parse, pretty, print, ParseError};
