@@ -46,6 +46,8 @@ MISSION = ROOT / "missions" / "mockup.toml"
 TRACE = ROOT / "tests" / "data" / "mockup-flight.csv"
 CRITERION = ROOT / "target" / "criterion"
 OFFLINE_BENCH = "mockup/exact_rho"
+# The general STL engine on the written-out formula (the same formula rtamt evaluates).
+ENGINE_BENCH = "mockup/stl_engine_formula"
 ONLINE_BENCH = "online/monitor_100k_samples"
 TARGET_RATIO = 100.0
 TOL = 1e-9
@@ -302,6 +304,7 @@ def measure(bin_path):
         raise Failure("rtamt counted sampling-period violations in the online timestamps")
 
     off_ns, off_elems = criterion(OFFLINE_BENCH)
+    eng_ns, eng_elems = criterion(ENGINE_BENCH)
     on_ns, on_elems = criterion(ONLINE_BENCH)
     if off_elems != n:
         raise Failure("%s evaluates %d samples, the trace has %d" % (OFFLINE_BENCH, off_elems, n))
@@ -315,6 +318,7 @@ def measure(bin_path):
         "rtamt_offline_samples_per_s": n / off_s,
         "rtamt_offline_runs": off_runs,
         "ours_offline_samples_per_s": off_elems / (off_ns * 1e-9),
+        "ours_engine_samples_per_s": eng_elems / (eng_ns * 1e-9),
         "rtamt_online_us_per_sample": on_s / n * 1e6,
         "rtamt_online_passes": on_runs,
         "ours_online_ns_per_sample": on_ns / on_elems,
@@ -324,6 +328,7 @@ def measure(bin_path):
         "rtamt_online_pastified": pastified,
     }
     r["offline_ratio"] = r["ours_offline_samples_per_s"] / r["rtamt_offline_samples_per_s"]
+    r["engine_ratio"] = r["ours_engine_samples_per_s"] / r["rtamt_offline_samples_per_s"]
     r["online_ratio"] = r["rtamt_online_us_per_sample"] * 1e3 / r["ours_online_ns_per_sample"]
     return r
 
@@ -332,6 +337,8 @@ def table(r):
     rows = [
         ("offline", "samples/s", r["rtamt_offline_samples_per_s"],
          r["ours_offline_samples_per_s"], r["offline_ratio"]),
+        ("engine", "samples/s", r["rtamt_offline_samples_per_s"],
+         r["ours_engine_samples_per_s"], r["engine_ratio"]),
         ("online", "us/sample | ns/sample", r["rtamt_online_us_per_sample"],
          r["ours_online_ns_per_sample"], r["online_ratio"]),
     ]

@@ -4,7 +4,7 @@
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
 use handover::mission::{self, Enu};
 use handover::spec::{self, Monitor, Task, Trajectory};
-use handover::stl::Smooth;
+use handover::stl::{Compiled, Convention, Smooth};
 use std::path::Path;
 
 fn data(rel: &str) -> std::path::PathBuf {
@@ -27,6 +27,13 @@ fn bench(c: &mut Criterion) {
     g.throughput(Throughput::Elements(p.len() as u64));
     g.bench_function("exact_rho", |b| {
         b.iter(|| spec::score(&m, std::hint::black_box(&p)).unwrap().rho)
+    });
+    // The general engine on the written-out formula (every sequence), as rtamt evaluates it.
+    let f = spec::formula::mission(&m, 100).unwrap();
+    let s = spec::signal(m.timing.sample_time, &p);
+    let compiled = Compiled::new(&f, &s).unwrap();
+    g.bench_function("stl_engine_formula", |b| {
+        b.iter(|| compiled.robustness(std::hint::black_box(&s), Convention::Strict))
     });
     // Compiled once, evaluated many times, as the optimizer uses it.
     let mut sm = spec::SmoothMission::new(&m, &seq);
