@@ -254,3 +254,46 @@ fn the_online_monitor_ends_with_the_batch_score() {
         }
     }
 }
+
+#[test]
+fn monitor_status_follows_the_flight() {
+    use handover::spec::{TaskState, Trajectory};
+    let m = load("mockup.toml");
+    let flight = Trajectory::read_csv(&common::at("tests/data/mockup-flight.csv")).unwrap();
+    let plan = [
+        Task::Handover(0),
+        Task::Refill(0),
+        Task::Handover(1),
+        Task::End(0),
+    ];
+    let mut mon = Monitor::new(&m).unwrap();
+    let at = |s: f64| (s / m.timing.sample_time).round() as usize;
+    for (k, p) in flight.p.iter().enumerate() {
+        mon.push(*p);
+        let st = mon.status(Some(&plan));
+        if k == at(3.0) {
+            // Dwelling at ho1: in progress, the tool still on board, ho1 still next.
+            assert_eq!(
+                st.operators,
+                vec![TaskState::InProgress, TaskState::Pending]
+            );
+            assert_eq!(st.tools_left, 1);
+            assert_eq!(st.next, Some(Task::Handover(0)));
+        }
+        if k == at(8.0) {
+            // ho1 served on the way to the station: no tool left, ho2 next.
+            assert_eq!(st.operators, vec![TaskState::Served, TaskState::Pending]);
+            assert_eq!(st.tools_left, 0);
+            assert_eq!(st.next, Some(Task::Handover(1)));
+        }
+        if k == at(11.0) {
+            assert_eq!(st.tools_left, 1, "refilled at rs1");
+        }
+        if k == at(20.0) {
+            assert_eq!(st.operators, vec![TaskState::Served, TaskState::Served]);
+            assert_eq!(st.next, None);
+        }
+    }
+    let (lo, hi) = mon.interval();
+    assert!((lo - 0.2).abs() < 1e-9 && lo == hi);
+}

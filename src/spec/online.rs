@@ -420,11 +420,21 @@ impl Monitor {
         let ops = self.han.len();
         let mut lead = 0usize;
         if let Some(k) = self.len.checked_sub(1) {
-            let mut key = (0u32, f64::NEG_INFINITY);
+            // The most advanced satisfying partial sequence: most operators served, then a
+            // refill after them, then the best value.
+            let mut key = (0u32, false, f64::NEG_INFINITY);
             for (i, st) in self.states.iter().enumerate().skip(1) {
-                let (served, v) = (self.graph.states[i].mask.count_ones(), st.p[k]);
-                if v > 0.0 && (served > key.0 || (served == key.0 && v > key.1)) {
-                    key = (served, v);
+                let g = &self.graph.states[i];
+                let here = (
+                    g.mask.count_ones(),
+                    matches!(g.last, Some(Task::Refill(_))),
+                    st.p[k],
+                );
+                if here.2 > 0.0
+                    && (here.0, here.1) >= (key.0, key.1)
+                    && ((here.0, here.1) > (key.0, key.1) || here.2 > key.2)
+                {
+                    key = here;
                     lead = i;
                 }
             }
