@@ -10,3 +10,5 @@ pub mod exit;
 pub mod mission;
 pub mod spec;
 pub mod stl;
+pub mod tour;
+pub mod traj;

@@ -1,10 +1,12 @@
 //! The `handover` command: parses arguments, calls the library, maps the outcome to an exit
 //! code (`docs/exit-codes.md`). Nothing else lives here.
 
-use clap::{Parser, Subcommand};
+use clap::{Parser, Subcommand, ValueEnum};
 use handover::exit::Exit;
 use handover::mission::{self, LoadError};
 use handover::spec;
+use handover::tour;
+use handover::traj;
 use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -54,6 +56,49 @@ handover spec missions/substation.toml --width 120")]
         #[arg(long, default_value_t = 4)]
         max_operators: usize,
     },
+    /// Choose the order of handovers and refills: the tour, exact up to 12 operators.
+    ///
+    /// Every operator is served once, never more than `capacity` handovers between refills,
+    /// ending at a station. `--cost time` (default) minimizes flight time along obstacle-free
+    /// paths (rest-to-rest legs under the vehicle's limits, entering each handover through an
+    /// approach box); `--cost distance` minimizes the straight-line distance between box
+    /// centres, the seed paper's objective. Prints each leg, the dwells and the total against
+    /// the horizon. Exit 3 when the tour cannot fit the horizon.
+    #[command(after_help = "Examples:\n  handover tour missions/mockup.toml\n  \
+handover tour missions/substation.toml --cost distance --json")]
+    Tour {
+        /// The mission file.
+        mission: PathBuf,
+        /// What to minimize.
+        #[arg(long, value_enum, default_value_t = CostArg::Time)]
+        cost: CostArg,
+        /// Print one JSON object instead of the table.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Plan a trajectory: the tour, then the initial rest-to-rest trajectory along it.
+    ///
+    /// With `--guess-only` the plan is the initial trajectory (motion primitives along the
+    /// tour's obstacle-free legs, dwelling in every handover box after its approach box and in
+    /// every station), which satisfies the vehicle model exactly. Prints the tour and the
+    /// trajectory's exact robustness and energy; `--csv` writes it (docs/stl.md for the format).
+    #[command(
+        after_help = "Examples:\n  handover plan missions/mockup.toml --guess-only --csv guess.csv\n  \
+handover eval missions/mockup.toml guess.csv"
+    )]
+    Plan {
+        /// The mission file.
+        mission: PathBuf,
+        /// Stop after the initial trajectory (the optimizer is not run).
+        #[arg(long)]
+        guess_only: bool,
+        /// Write the trajectory CSV here.
+        #[arg(long, value_name = "OUT")]
+        csv: Option<PathBuf>,
+        /// What the tour minimizes.
+        #[arg(long, value_enum, default_value_t = CostArg::Time)]
+        cost: CostArg,
+    },
     /// Score a trajectory against a mission: exact robustness, safety, schedule, energy.
     ///
     /// Prints the exact mission robustness rho (docs/stl.md, mission semantics), the safety
@@ -81,6 +126,24 @@ handover eval missions/mockup.toml flown.csv --trace --json"
         #[arg(long, default_value_t = 200.0)]
         lse_k: f64,
     },
+}
+
+/// `--cost`.
+#[derive(Clone, Copy, ValueEnum)]
+enum CostArg {
+    /// Flight time along obstacle-free paths.
+    Time,
+    /// Straight-line distance between box centres (the seed's objective).
+    Distance,
+}
+
+impl From<CostArg> for tour::Cost {
+    fn from(c: CostArg) -> Self {
+        match c {
+            CostArg::Time => tour::Cost::Time,
+            CostArg::Distance => tour::Cost::Distance,
+        }
+    }
 }
 
 fn main() -> ExitCode {
@@ -158,6 +221,15 @@ impl From<spec::CsvError> for Failure {
     }
 }
 
+impl From<tour::SiteError> for Failure {
+    fn from(e: tour::SiteError) -> Self {
+        Failure {
+            exit: Exit::Failure,
+            message: format!("error: {e}"),
+        }
+    }
+}
+
 fn bad_input(message: String) -> Failure {
     Failure {
         exit: Exit::BadInput,
@@ -187,8 +259,79 @@ fn run(cli: Cli) -> Result<Exit, Failure> {
             max_operators,
         } => {
             let m = mission::load(&path)?;
-            write!(out, "{}", spec::spec_text(&m, max_operators, width))?;
+            // Too many operators to write every sequence: show the tour's.
+            let one = if m.operators.len() > max_operators {
+                let t = tour::plan(&m, tour::Cost::Time, &tour::TourSettings::default())?;
+                traj::tasks_of(&t.tour.stops)
+            } else {
+                Vec::new()
+            };
+            write!(out, "{}", spec::spec_text(&m, max_operators, width, &one))?;
             Ok(Exit::Success)
+        }
+        Command::Tour {
+            mission: path,
+            cost,
+            json,
+        } => {
+            let m = mission::load(&path)?;
+            let t = tour::plan(&m, cost.into(), &tour::TourSettings::default())?;
+            if json {
+                writeln!(out, "{}", t.to_json())?;
+            } else {
+                writeln!(out, "{t}")?;
+            }
+            Ok(if t.fits() {
+                Exit::Success
+            } else {
+                Exit::Unsatisfied
+            })
+        }
+        Command::Plan {
+            mission: path,
+            guess_only,
+            csv,
+            cost,
+        } => {
+            if !guess_only {
+                return Err(bad_input(
+                    "handover plan runs only with --guess-only for now: the trajectory optimizer is not part of this version"
+                        .to_string(),
+                ));
+            }
+            let m = mission::load(&path)?;
+            let t = tour::plan(&m, cost.into(), &tour::TourSettings::default())?;
+            writeln!(out, "{t}")?;
+            let guess = match traj::initial(&m, &t, &traj::GuessSettings::default()) {
+                Ok(g) => g,
+                Err(e) => {
+                    return Err(Failure {
+                        exit: Exit::Unsatisfied,
+                        message: format!("error: {e}"),
+                    })
+                }
+            };
+            if let Some(csv) = &csv {
+                std::fs::write(csv, guess.to_csv()).map_err(|e| Failure {
+                    exit: Exit::Failure,
+                    message: format!("error: cannot write {}: {e}", csv.display()),
+                })?;
+            }
+            let ev = spec::evaluate(&m, &guess, &spec::EvalSettings::default())
+                .map_err(|e| bad_input(e.to_string()))?;
+            writeln!(out)?;
+            writeln!(
+                out,
+                "initial trajectory{}",
+                csv.as_ref()
+                    .map_or(String::new(), |c| format!(" (written to {})", c.display()))
+            )?;
+            writeln!(out, "{ev}")?;
+            Ok(if ev.satisfied() {
+                Exit::Success
+            } else {
+                Exit::Unsatisfied
+            })
         }
         Command::Eval {
             mission: path,

@@ -191,51 +191,9 @@ impl fmt::Display for Evaluation {
     }
 }
 
-/// A sequence for missions too large to write out: nearest unserved operator first (by box
-/// centres), refilling at the nearest station when the tools run out, ending at the station
-/// nearest the last task.
-pub fn greedy_sequence(m: &Mission) -> Vec<Task> {
-    let mut at = m.vehicle.start;
-    let mut left: Vec<usize> = (0..m.operators.len()).collect();
-    let mut tools = m.vehicle.capacity;
-    let mut seq = Vec::new();
-    let nearest_station = |p: crate::mission::Enu| {
-        (0..m.stations.len())
-            .min_by(|&a, &b| {
-                let da = (m.stations[a].region.center() - p).norm();
-                let db = (m.stations[b].region.center() - p).norm();
-                da.total_cmp(&db)
-            })
-            .expect("a mission has a station")
-    };
-    while !left.is_empty() {
-        if tools == 0 {
-            let s = nearest_station(at);
-            seq.push(Task::Refill(s));
-            at = m.stations[s].region.center();
-            tools = m.vehicle.capacity;
-        }
-        let (i, _) = left
-            .iter()
-            .enumerate()
-            .min_by(|a, b| {
-                let da = (m.operators[*a.1].handover.center() - at).norm();
-                let db = (m.operators[*b.1].handover.center() - at).norm();
-                da.total_cmp(&db)
-            })
-            .expect("operators left");
-        let q = left.remove(i);
-        seq.push(Task::Handover(q));
-        at = m.operators[q].handover.center();
-        tools -= 1;
-    }
-    seq.push(Task::End(nearest_station(at)));
-    seq
-}
-
 /// The mission formula as text: written out for every sequence when there are at most
-/// `max_ops` operators, otherwise the formula of one sequence with a note saying so.
-pub fn spec_text(m: &Mission, max_ops: usize, width: usize) -> String {
+/// `max_ops` operators, otherwise the formula of `one` sequence (the tour's) with a note.
+pub fn spec_text(m: &Mission, max_ops: usize, width: usize, one: &[Task]) -> String {
     let count = Graph::of(m).count_sequences();
     if m.operators.len() <= max_ops {
         let f = formula::mission(m, usize::MAX).expect("no limit");
@@ -246,18 +204,18 @@ pub fn spec_text(m: &Mission, max_ops: usize, width: usize) -> String {
             crate::stl::pretty(&f, width)
         )
     } else {
-        let seq = greedy_sequence(m);
+        let seq = one;
         let names: Vec<String> = seq
             .iter()
             .map(|t| format!("{} {}", t.kind(), t.name(m)))
             .collect();
         format!(
-            "# mission \"{}\": {} operators give {} valid sequences, too many to write out.\n# Shown: the formula of one sequence ({}).\n# The exact score maximizes over all of them by dynamic programming.\n{}\n",
+            "# mission \"{}\": {} operators give {} valid sequences, too many to write out.\n# Shown: the formula of the tour's sequence ({}).\n# The exact score maximizes over all of them by dynamic programming.\n{}\n",
             m.name,
             m.operators.len(),
             count,
             names.join(", "),
-            crate::stl::pretty(&formula::mission_for(m, &seq), width)
+            crate::stl::pretty(&formula::mission_for(m, seq), width)
         )
     }
 }

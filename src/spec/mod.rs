@@ -15,7 +15,7 @@ pub mod score;
 pub mod tasks;
 pub mod trajectory;
 
-pub use evaluate::{evaluate, greedy_sequence, spec_text, EvalSettings, Evaluation};
+pub use evaluate::{evaluate, spec_text, EvalSettings, Evaluation};
 pub use online::{Monitor, Status, TaskState};
 pub use score::{score, Scheduled, Score, ScoreError};
 pub use tasks::{Graph, Task};
