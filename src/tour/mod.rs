@@ -17,6 +17,7 @@ mod site;
 
 pub use site::{plan, problem_for, Cost, Leg, SiteError, SiteTour};
 
+use crate::mission::Enu;
 use serde::Serialize;
 
 /// One stop of a tour.
@@ -47,6 +48,25 @@ pub struct Problem {
 }
 
 impl Problem {
+    /// The seed's problem (Eq. 4): straight-line distances between points, the depot first,
+    /// then the operators, then the stations.
+    pub fn euclidean(depot: Enu, operators: &[Enu], stations: &[Enu], capacity: usize) -> Problem {
+        let pts: Vec<Enu> = std::iter::once(depot)
+            .chain(operators.iter().copied())
+            .chain(stations.iter().copied())
+            .collect();
+        let k = pts.len();
+        let cost = (0..k * k)
+            .map(|i| (pts[i % k] - pts[i / k]).norm())
+            .collect();
+        Problem {
+            operators: operators.len(),
+            stations: stations.len(),
+            capacity,
+            cost,
+        }
+    }
+
     /// The number of nodes `1 + n + m`.
     pub fn nodes(&self) -> usize {
         1 + self.operators + self.stations

@@ -258,34 +258,36 @@ fn build(m: &Mission, cost: Cost, clearance: f64) -> Result<(Problem, Moves, Poi
     let mv = moves(m, &planner, &pts);
     let n = m.operators.len();
     let nodes = mv.nodes;
-    let mut c = vec![0.0; nodes * nodes];
-    for i in 0..nodes {
-        for j in 1..nodes {
-            if i == j {
-                continue;
-            }
-            c[i * nodes + j] = match cost {
-                Cost::Distance => (node_point(&pts, n, j) - node_point(&pts, n, i)).norm(),
-                Cost::Time => match &mv.legs[i * nodes + j] {
-                    Some(l) => l.time,
-                    None => {
-                        // A move from a node nothing reaches does not matter (the depot is
-                        // only left); any other gap is an error.
-                        return Err(SiteError::Unreachable {
-                            from: node_name(m, i),
-                            to: node_name(m, j),
-                            clearance,
-                        });
-                    }
-                },
-            };
+    let p = match cost {
+        Cost::Distance => {
+            Problem::euclidean(pts.depot, &pts.handover, &pts.station, m.vehicle.capacity)
         }
-    }
-    let p = Problem {
-        operators: n,
-        stations: m.stations.len(),
-        capacity: m.vehicle.capacity,
-        cost: c,
+        Cost::Time => {
+            let mut c = vec![0.0; nodes * nodes];
+            for i in 0..nodes {
+                for j in 1..nodes {
+                    if i == j {
+                        continue;
+                    }
+                    c[i * nodes + j] = match &mv.legs[i * nodes + j] {
+                        Some(l) => l.time,
+                        None => {
+                            return Err(SiteError::Unreachable {
+                                from: node_name(m, i),
+                                to: node_name(m, j),
+                                clearance,
+                            });
+                        }
+                    };
+                }
+            }
+            Problem {
+                operators: n,
+                stations: m.stations.len(),
+                capacity: m.vehicle.capacity,
+                cost: c,
+            }
+        }
     };
     Ok((p, mv, pts))
 }
