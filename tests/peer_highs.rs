@@ -4,38 +4,14 @@
 //! test; elsewhere it skips, saying why.
 
 mod common;
-use handover::mission::Enu;
 use handover::tour::{self, Problem, TourSettings};
-use std::process::Command;
-
-fn point(v: &serde_json::Value) -> Enu {
-    let a: Vec<f64> = v
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|x| x.as_f64().unwrap())
-        .collect();
-    Enu::new(a[0], a[1], a[2])
-}
 
 #[test]
 fn tours_are_as_short_as_highs_proves_optimal() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("tours.json");
-    let run = Command::new("python3")
-        .arg(common::at("tests/peer/highs_tour.py"))
-        .args(["--generate", "30", "--seed", "3", "--solve", "--out"])
-        .arg(&out)
-        .output();
-    if !matches!(&run, Ok(o) if o.status.success()) {
-        let why = match &run {
-            Ok(o) => String::from_utf8_lossy(&o.stderr).into_owned(),
-            Err(e) => e.to_string(),
-        };
-        if std::env::var_os("CI").is_some() {
-            panic!("the HiGHS peer check could not run: {why}");
-        }
-        eprintln!("skipping the HiGHS peer check (install tests/peer/requirements.txt): {why}");
+    let args = ["--generate", "30", "--seed", "3", "--solve", "--out"];
+    if !common::run_peer("tests/peer/highs_tour.py", &args, &out) {
         return;
     }
     let json: serde_json::Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
@@ -44,20 +20,7 @@ fn tours_are_as_short_as_highs_proves_optimal() {
     let mut sizes = std::collections::BTreeSet::new();
     for inst in instances {
         assert_eq!(inst["highs_status"], "Optimal", "{}", inst["name"]);
-        let ops: Vec<Enu> = inst["operators"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(point)
-            .collect();
-        let sts: Vec<Enu> = inst["stations"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(point)
-            .collect();
-        let cap = inst["capacity"].as_u64().unwrap() as usize;
-        let p = Problem::euclidean(point(&inst["start"]), &ops, &sts, cap);
+        let p = Problem::from_instance(inst).unwrap();
         let t = tour::solve(&p, &TourSettings::default()).unwrap();
         assert!(t.optimal && p.is_valid(&t.stops));
         let theirs = inst["highs_cost"].as_f64().unwrap();
@@ -67,9 +30,10 @@ fn tours_are_as_short_as_highs_proves_optimal() {
             inst["name"],
             t.cost
         );
-        sizes.insert((ops.len(), sts.len(), cap));
+        sizes.insert((p.operators, p.stations, p.capacity));
     }
     assert!(sizes.len() >= 10, "the instances vary in size: {sizes:?}");
+    assert!(sizes.iter().any(|s| s.0 >= 11) && sizes.iter().any(|s| s.0 <= 4));
 }
 
 #[test]
@@ -78,24 +42,7 @@ fn bench_instances_match_their_recorded_optimum() {
         serde_json::from_slice(&std::fs::read(common::at("tests/data/tour-bench.json")).unwrap())
             .unwrap();
     for inst in data["instances"].as_array().unwrap() {
-        let ops: Vec<Enu> = inst["operators"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(point)
-            .collect();
-        let sts: Vec<Enu> = inst["stations"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(point)
-            .collect();
-        let p = Problem::euclidean(
-            point(&inst["start"]),
-            &ops,
-            &sts,
-            inst["capacity"].as_u64().unwrap() as usize,
-        );
+        let p = Problem::from_instance(inst).unwrap();
         let t = tour::solve(&p, &TourSettings::default()).unwrap();
         let theirs = inst["highs_cost"].as_f64().unwrap();
         assert!(

@@ -4,27 +4,13 @@
 
 mod common;
 use handover::stl::{self, Compiled, Convention, Signal};
-use std::process::Command;
 
 #[test]
 fn exact_robustness_agrees_with_rtamt() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("cases.json");
-    let run = Command::new("python3")
-        .arg(common::at("tests/peer/rtamt_cases.py"))
-        .args(["--count", "300", "--seed", "7", "--out"])
-        .arg(&out)
-        .output();
-    let ok = matches!(&run, Ok(o) if o.status.success());
-    if !ok {
-        let why = match &run {
-            Ok(o) => String::from_utf8_lossy(&o.stderr).into_owned(),
-            Err(e) => e.to_string(),
-        };
-        if std::env::var_os("CI").is_some() {
-            panic!("the rtamt peer check could not run: {why}");
-        }
-        eprintln!("skipping the rtamt peer check (install tests/peer/requirements.txt): {why}");
+    let args = ["--count", "300", "--seed", "7", "--out"];
+    if !common::run_peer("tests/peer/rtamt_cases.py", &args, &out) {
         return;
     }
     let json: serde_json::Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();

@@ -371,10 +371,7 @@ impl Monitor {
             .last()
             .map_or(0, |t| t.start + self.states_dwell(t.task));
         let r = &self.rs[m];
-        let mut s = n;
-        while s > finish && r[s - 1] >= r[n] {
-            s -= 1;
-        }
+        let s = super::score::end_start(r, finish);
         schedule.push(Scheduled {
             task: Task::End(m),
             start: s,

@@ -213,10 +213,7 @@ pub fn score(m: &Mission, p: &[Enu]) -> Result<Score, ScoreError> {
     schedule.reverse();
     let finish = schedule.last().map_or(0, |t| t.start + t.task.dwell(m));
     let r = &tv.station[station];
-    let mut s = n;
-    while s > finish && r[s - 1] >= r[n] {
-        s -= 1;
-    }
+    let s = end_start(r, finish);
     schedule.push(Scheduled {
         task: Task::End(station),
         start: s,
@@ -229,4 +226,15 @@ pub fn score(m: &Mission, p: &[Enu]) -> Result<Score, ScoreError> {
         tasks,
         schedule,
     })
+}
+
+/// The start reported for the end task: the earliest `s >= finish` whose stay
+/// `min_{k=s..N} r(p_k)` attains the end's value `r(p_N)` (semantics page, "Tasks").
+pub(crate) fn end_start(r: &[f64], finish: usize) -> usize {
+    let n = r.len() - 1;
+    let mut s = n;
+    while s > finish && r[s - 1] >= r[n] {
+        s -= 1;
+    }
+    s
 }

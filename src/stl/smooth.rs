@@ -51,9 +51,24 @@ pub struct SmoothValue {
 
 /// LSE max with temperature `k`; `w` receives `d/dx_i` (the softmax weights).
 pub fn lse_max(x: &[f64], k: f64, w: &mut Vec<f64>) -> f64 {
+    lse(x, k, w)
+}
+
+/// LSE min with temperature `k`: `-max_k(-x)`; `w` receives `d/dx_i`.
+pub fn lse_min(x: &[f64], k: f64, w: &mut Vec<f64>) -> f64 {
+    lse(x, -k, w)
+}
+
+/// `(1/k) ln sum_i e^{k x_i}` for either sign of `k` (negative `k` is the smooth min),
+/// shifted by the extreme for stability; `w` receives the softmax weights.
+fn lse(x: &[f64], k: f64, w: &mut Vec<f64>) -> f64 {
     w.clear();
     w.resize(x.len(), 0.0);
-    let m = x.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let m = if k > 0.0 {
+        x.iter().copied().fold(f64::NEG_INFINITY, f64::max)
+    } else {
+        x.iter().copied().fold(f64::INFINITY, f64::min)
+    };
     if !m.is_finite() {
         return m;
     }
@@ -66,25 +81,6 @@ pub fn lse_max(x: &[f64], k: f64, w: &mut Vec<f64>) -> f64 {
         *wi /= s;
     }
     m + s.ln() / k
-}
-
-/// LSE min with temperature `k`: `-max_k(-x)`; `w` receives `d/dx_i`.
-pub fn lse_min(x: &[f64], k: f64, w: &mut Vec<f64>) -> f64 {
-    w.clear();
-    w.resize(x.len(), 0.0);
-    let m = x.iter().copied().fold(f64::INFINITY, f64::min);
-    if !m.is_finite() {
-        return m;
-    }
-    let mut s = 0.0;
-    for (wi, xi) in w.iter_mut().zip(x) {
-        *wi = (-k * (xi - m)).exp();
-        s += *wi;
-    }
-    for wi in w.iter_mut() {
-        *wi /= s;
-    }
-    m - s.ln() / k
 }
 
 /// AGM conjunction; `w` receives `d/dx_i`.

@@ -67,6 +67,29 @@ impl Problem {
         }
     }
 
+    /// A problem from an instance file entry (`tests/peer/README.md`): `{"start": [x, y, z],
+    /// "operators": [[x, y, z], ...], "stations": [...], "capacity": C}`, straight-line costs.
+    /// `None` when a field is missing or malformed.
+    pub fn from_instance(v: &serde_json::Value) -> Option<Problem> {
+        let point = |p: &serde_json::Value| -> Option<Enu> {
+            let a = p.as_array()?;
+            Some(Enu::new(
+                a.first()?.as_f64()?,
+                a.get(1)?.as_f64()?,
+                a.get(2)?.as_f64()?,
+            ))
+        };
+        let points =
+            |key: &str| -> Option<Vec<Enu>> { v.get(key)?.as_array()?.iter().map(point).collect() };
+        let capacity = usize::try_from(v.get("capacity")?.as_u64()?).ok()?;
+        Some(Problem::euclidean(
+            point(v.get("start")?)?,
+            &points("operators")?,
+            &points("stations")?,
+            capacity,
+        ))
+    }
+
     /// The number of nodes `1 + n + m`.
     pub fn nodes(&self) -> usize {
         1 + self.operators + self.stations

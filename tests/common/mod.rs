@@ -66,3 +66,26 @@ pub fn assert_contains(haystack: &str, needle: &str) {
 pub fn arg(p: &Path) -> String {
     p.display().to_string()
 }
+
+/// Runs a peer-check script `python3 SCRIPT ARGS OUT`. Returns whether it ran; when it could
+/// not (no Python, a missing package), CI (`CI` set) fails and elsewhere the test skips,
+/// saying why.
+pub fn run_peer(script: &str, args: &[&str], out: &Path) -> bool {
+    let run = Command::new("python3")
+        .arg(at(script))
+        .args(args)
+        .arg(out)
+        .output();
+    if matches!(&run, Ok(o) if o.status.success()) {
+        return true;
+    }
+    let why = match &run {
+        Ok(o) => String::from_utf8_lossy(&o.stderr).into_owned(),
+        Err(e) => e.to_string(),
+    };
+    if std::env::var_os("CI").is_some() {
+        panic!("the peer check {script} could not run: {why}");
+    }
+    eprintln!("skipping the peer check {script} (install tests/peer/requirements.txt): {why}");
+    false
+}
