@@ -96,7 +96,7 @@ fn a_tower_between_two_operators_lengthens_the_move() {
 /// Brute force over every sequence of the spec's graph (which leaves out only dominated
 /// refills).
 fn brute(p: &Problem) -> f64 {
-    Graph::new(p.operators, p.stations, p.capacity)
+    Graph::starting_with(p.operators, p.stations, p.capacity, p.tools_at_start)
         .sequences()
         .iter()
         .map(|seq| {
@@ -138,10 +138,13 @@ fn the_dp_is_optimal_against_brute_force() {
                 }
             })
             .collect();
+        // Sometimes part of the load is already handed out (a replan in flight).
+        let tools_at_start = if case % 5 == 4 { case % (cap + 1) } else { cap };
         let p = Problem {
             operators: n,
             stations: m,
             capacity: cap,
+            tools_at_start,
             cost,
         };
         let t = tour::solve(&p, &TourSettings::default()).unwrap();

@@ -81,6 +81,9 @@ pub struct Vehicle {
     pub max_acceleration: [f64; 3],
     /// Tools carried at once (at least 1).
     pub capacity: usize,
+    /// Tools on board at the start: `capacity` for a mission file; fewer for the rest of a
+    /// mission that has already served some operators ([`Mission::remaining`]).
+    pub tools_at_start: usize,
 }
 
 /// A named box: an obstacle or a station.
@@ -133,6 +136,26 @@ pub struct Approach {
 }
 
 impl Mission {
+    /// What is left of this mission at sample `k0`, standing at `p` with `tools` on board,
+    /// the operators with `served[q]` already served: a mission over the remaining
+    /// `N - k0` samples whose start is `p`. Used to replan in flight.
+    pub fn remaining(&self, k0: usize, p: Enu, served: &[bool], tools: usize) -> Mission {
+        let mut m = self.clone();
+        let t = &mut m.timing;
+        t.n = t.n.saturating_sub(k0);
+        t.horizon = t.n as f64 * t.sample_time;
+        m.vehicle.start = p;
+        m.vehicle.tools_at_start = tools.min(m.vehicle.capacity);
+        m.operators = self
+            .operators
+            .iter()
+            .zip(served.iter().chain(std::iter::repeat(&false)))
+            .filter(|(_, s)| !**s)
+            .map(|(o, _)| o.clone())
+            .collect();
+        m
+    }
+
     /// Every region the vehicle must stay out of: obstacles, bodies and behind regions,
     /// with a label such as `obstacle tower` or `ho1 behind`.
     pub fn keep_out(&self) -> Vec<(String, Box3)> {

@@ -323,6 +323,7 @@ impl Checker {
             max_velocity: vmax?,
             max_acceleration: amax?,
             capacity: capacity?,
+            tools_at_start: capacity?,
         })
     }
 

@@ -82,15 +82,22 @@ pub struct Graph {
     pub stations: usize,
     /// Tool capacity.
     pub capacity: usize,
+    /// Tools on board at the start.
+    pub tools_at_start: usize,
 }
 
 impl Graph {
-    /// The graph of a mission with `operators <= MAX_OPERATORS`.
+    /// The graph of a mission with `operators <= MAX_OPERATORS`, starting full.
     pub fn new(operators: usize, stations: usize, capacity: usize) -> Self {
+        Graph::starting_with(operators, stations, capacity, capacity)
+    }
+
+    /// The graph starting with `tools` on board (the rest of a mission in flight).
+    pub fn starting_with(operators: usize, stations: usize, capacity: usize, tools: usize) -> Self {
         assert!(operators <= MAX_OPERATORS, "checked by the caller");
         let start = State {
             mask: 0,
-            tools: capacity,
+            tools: tools.min(capacity),
             last: None,
         };
         let mut index: HashMap<State, usize> = HashMap::from([(start, 0)]);
@@ -150,12 +157,18 @@ impl Graph {
             operators,
             stations,
             capacity,
+            tools_at_start: start.tools,
         }
     }
 
     /// The graph of a mission.
     pub fn of(m: &Mission) -> Self {
-        Graph::new(m.operators.len(), m.stations.len(), m.vehicle.capacity)
+        Graph::starting_with(
+            m.operators.len(),
+            m.stations.len(),
+            m.vehicle.capacity,
+            m.vehicle.tools_at_start,
+        )
     }
 
     /// Whether state `i` has served every operator.
@@ -192,8 +205,7 @@ impl Graph {
     pub fn sequences(&self) -> Vec<Vec<Task>> {
         let mut out = Vec::new();
         let mut path = Vec::new();
-        let start = self.states[0];
-        walk(start, self, &mut path, &mut out);
+        walk(self.states[0], self, &mut path, &mut out);
         out
     }
 }

@@ -5,13 +5,14 @@
 //! station `r` just after a refill (`t = C`). With `c` the cost matrix:
 //!
 //! ```text
-//! f(S, t, q) = min( c(depot, q)                 if S = {q}, t = C - 1,
+//! f(S, t, q) = min( c(depot, q)                 if S = {q}, t = t_0 - 1,
 //!                   min_{p ∈ S∖q} f(S∖q, t+1, p) + c(p, q),
 //!                   min_r g(S∖q, r) + c(r, q)   if t = C - 1 )
 //! g(S, r)    = min_{t < C, q ∈ S} f(S, t, q) + c(q, r)
 //! tour       = min_{t, q, r} f(all, t, q) + c(q, r)
 //! ```
 //!
+//! with `t_0` the tools at the depot and, when `t_0 < C`, `g(∅, r) = c(depot, r)`.
 //! O(2^n · C · n · (n + m)) time and O(2^n · (C n + m)) memory.
 
 use super::{Problem, Stop, Tour};
@@ -41,7 +42,15 @@ pub fn solve(p: &Problem) -> Tour {
     let mut g_from = vec![(0u8, 0u8); g.len()];
     let station = |r: usize| p.station_node(r);
     let op = |q: usize| p.operator_node(q);
-    // Tools left after serving, counted from a full load: a refill or the start gives `cap`.
+    // Tools on board at the depot (a full load counts as `cap`).
+    let start_tools = p.tools_at_start.min(cap);
+    // A first stop at a station, when the vehicle does not start full.
+    if p.tools_at_start < p.capacity {
+        for r in 0..m {
+            g[gi(0, r)] = p.c(0, station(r));
+            g_from[gi(0, r)] = (u8::MAX, 0);
+        }
+    }
     for mask in 1..=full {
         for q in 0..n {
             if mask & (1 << q) == 0 {
@@ -51,17 +60,16 @@ pub fn solve(p: &Problem) -> Tour {
             for t in 0..cap {
                 let mut best = f64::INFINITY;
                 let mut from = From::None;
+                if prev == 0 && start_tools >= 1 && t == start_tools - 1 {
+                    best = p.c(0, op(q));
+                    from = From::Depot;
+                }
                 if t == cap - 1 {
-                    if prev == 0 {
-                        best = p.c(0, op(q));
-                        from = From::Depot;
-                    } else {
-                        for r in 0..m {
-                            let v = g[gi(prev, r)] + p.c(station(r), op(q));
-                            if v < best {
-                                best = v;
-                                from = From::Station(r as u8);
-                            }
+                    for r in 0..m {
+                        let v = g[gi(prev, r)] + p.c(station(r), op(q));
+                        if v < best {
+                            best = v;
+                            from = From::Station(r as u8);
                         }
                     }
                 }
@@ -145,6 +153,10 @@ pub fn solve(p: &Problem) -> Tour {
                 mask &= !(1 << q);
                 stops.push(Stop::Refill(r as usize));
                 let (pq, pt) = g_from[gi(mask, r as usize)];
+                if pq == u8::MAX {
+                    // The refill was the first stop, straight from the depot.
+                    break;
+                }
                 q = pq as usize;
                 t = pt as usize;
             }

@@ -26,7 +26,7 @@ fn split(p: &Problem, order: &[usize]) -> (f64, Vec<Stop>) {
     // h[i][t], with the choice that led there: refill station or none.
     let mut h = vec![vec![inf; cap + 1]; n + 1];
     let mut how: Vec<Vec<(usize, Option<usize>)>> = vec![vec![(0, None); cap + 1]; n + 1];
-    h[0][cap] = 0.0;
+    h[0][p.tools_at_start] = 0.0;
     for i in 0..n {
         let at = if i == 0 {
             0
@@ -43,7 +43,7 @@ fn split(p: &Problem, order: &[usize]) -> (f64, Vec<Stop>) {
                 h[i + 1][t - 1] = base + p.c(at, to);
                 how[i + 1][t - 1] = (t, None);
             }
-            if i > 0 && t < cap {
+            if t < cap && (i > 0 || p.tools_at_start < cap) {
                 let (c, r) = best_station(at, Some(to));
                 if base + c < h[i + 1][cap - 1] {
                     h[i + 1][cap - 1] = base + c;
@@ -176,6 +176,7 @@ mod tests {
             operators: n,
             stations: m,
             capacity: cap,
+            tools_at_start: cap,
             cost,
         }
     }

@@ -42,6 +42,8 @@ pub struct Problem {
     pub stations: usize,
     /// Tools carried at once, `>= 1`.
     pub capacity: usize,
+    /// Tools on board at the depot, `<= capacity` (fewer when replanning in flight).
+    pub tools_at_start: usize,
     /// `(1 + n + m)²` directed costs, row-major: `cost[i * (1 + n + m) + j]` from node `i`
     /// to node `j`.
     pub cost: Vec<f64>,
@@ -63,6 +65,7 @@ impl Problem {
             operators: operators.len(),
             stations: stations.len(),
             capacity,
+            tools_at_start: capacity,
             cost,
         }
     }
@@ -132,7 +135,7 @@ impl Problem {
     /// station, last.
     pub fn is_valid(&self, stops: &[Stop]) -> bool {
         let mut seen = vec![false; self.operators];
-        let mut tools = self.capacity;
+        let mut tools = self.tools_at_start;
         for (i, s) in stops.iter().enumerate() {
             match *s {
                 Stop::Handover(q) => {
@@ -163,6 +166,12 @@ impl Problem {
         }
         if self.capacity == 0 {
             return Err(TourError::NoCapacity);
+        }
+        if self.tools_at_start > self.capacity {
+            return Err(TourError::Tools {
+                tools: self.tools_at_start,
+                capacity: self.capacity,
+            });
         }
         if self.cost.len() != n * n {
             return Err(TourError::Dimension {
@@ -232,6 +241,14 @@ pub enum TourError {
     /// Capacity 0.
     #[error("the capacity must be at least 1")]
     NoCapacity,
+    /// More tools on board than the capacity.
+    #[error("{tools} tools on board exceed the capacity {capacity}")]
+    Tools {
+        /// On board.
+        tools: usize,
+        /// Capacity.
+        capacity: usize,
+    },
     /// A cost matrix of the wrong size.
     #[error("the cost matrix has {got} entries; {want} expected")]
     Dimension {

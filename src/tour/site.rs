@@ -259,9 +259,10 @@ fn build(m: &Mission, cost: Cost, clearance: f64) -> Result<(Problem, Moves, Poi
     let n = m.operators.len();
     let nodes = mv.nodes;
     let p = match cost {
-        Cost::Distance => {
-            Problem::euclidean(pts.depot, &pts.handover, &pts.station, m.vehicle.capacity)
-        }
+        Cost::Distance => Problem {
+            tools_at_start: m.vehicle.tools_at_start,
+            ..Problem::euclidean(pts.depot, &pts.handover, &pts.station, m.vehicle.capacity)
+        },
         Cost::Time => {
             let mut c = vec![0.0; nodes * nodes];
             for i in 0..nodes {
@@ -285,6 +286,7 @@ fn build(m: &Mission, cost: Cost, clearance: f64) -> Result<(Problem, Moves, Poi
                 operators: n,
                 stations: m.stations.len(),
                 capacity: m.vehicle.capacity,
+                tools_at_start: m.vehicle.tools_at_start,
                 cost: c,
             }
         }
