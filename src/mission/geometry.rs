@@ -63,6 +63,33 @@ impl Box3 {
             .min(hi.z - q.z)
     }
 
+    /// The six faces as affine functions `f_i(p) = c_i · p + d_i`, so that
+    /// `r_B(p) = min_i f_i(p)` (each is the signed distance to one face, positive inside).
+    pub fn faces(&self) -> [(Enu, f64); 6] {
+        let (s, co) = if self.yaw == 0.0 {
+            (0.0, 1.0)
+        } else {
+            self.yaw.sin_cos()
+        };
+        let c = self.center();
+        // Box-frame coordinates: q_x = c_x + co (x - c_x) + s (y - c_y),
+        //                        q_y = c_y - s (x - c_x) + co (y - c_y), q_z = z.
+        let ux = Enu::new(co, s, 0.0);
+        let uy = Enu::new(-s, co, 0.0);
+        let uz = Enu::new(0.0, 0.0, 1.0);
+        let dot = |a: Enu, b: Enu| a.x * b.x + a.y * b.y + a.z * b.z;
+        let ox = c.x - dot(ux, c);
+        let oy = c.y - dot(uy, c);
+        [
+            (ux, ox - self.min.x),
+            (ux * -1.0, self.max.x - ox),
+            (uy, oy - self.min.y),
+            (uy * -1.0, self.max.y - oy),
+            (uz, -self.min.z),
+            (uz * -1.0, self.max.z),
+        ]
+    }
+
     /// Whether `p` lies in the closed box.
     pub fn contains(&self, p: Enu) -> bool {
         self.robustness(p) >= 0.0
@@ -189,6 +216,39 @@ mod tests {
             yaw: FRAC_PI_4,
         };
         assert!(!a.overlaps(&diamond));
+    }
+
+    #[test]
+    fn faces_give_the_robustness() {
+        let boxes = [
+            unit(),
+            Box3 {
+                min: Enu::new(-1.0, -0.1, 0.0),
+                max: Enu::new(1.0, 0.1, 1.0),
+                yaw: FRAC_PI_4,
+            },
+            Box3 {
+                min: Enu::new(2.0, 1.0, 0.5),
+                max: Enu::new(3.0, 1.5, 2.0),
+                yaw: -2.0,
+            },
+        ];
+        for b in boxes {
+            for i in 0..50 {
+                let t = i as f64;
+                let p = Enu::new(
+                    (t * 0.37).sin() * 3.0,
+                    (t * 0.71).cos() * 2.0,
+                    (t * 0.13).sin() + 1.0,
+                );
+                let via = b
+                    .faces()
+                    .iter()
+                    .map(|(c, d)| c.x * p.x + c.y * p.y + c.z * p.z + d)
+                    .fold(f64::INFINITY, f64::min);
+                assert!((via - b.robustness(p)).abs() < 1e-12, "{b:?} {p:?}");
+            }
+        }
     }
 
     #[test]

@@ -84,6 +84,9 @@ pub struct Vehicle {
     /// Tools on board at the start: `capacity` for a mission file; fewer for the rest of a
     /// mission that has already served some operators ([`Mission::remaining`]).
     pub tools_at_start: usize,
+    /// Velocity at the start: at rest for a mission file; the vehicle's velocity for the rest
+    /// of a mission in flight.
+    pub start_velocity: Enu,
 }
 
 /// A named box: an obstacle or a station.
@@ -136,15 +139,16 @@ pub struct Approach {
 }
 
 impl Mission {
-    /// What is left of this mission at sample `k0`, standing at `p` with `tools` on board,
+    /// What is left of this mission at sample `k0`, at `p` moving at `v` with `tools` on board,
     /// the operators with `served[q]` already served: a mission over the remaining
     /// `N - k0` samples whose start is `p`. Used to replan in flight.
-    pub fn remaining(&self, k0: usize, p: Enu, served: &[bool], tools: usize) -> Mission {
+    pub fn remaining(&self, k0: usize, p: Enu, v: Enu, served: &[bool], tools: usize) -> Mission {
         let mut m = self.clone();
         let t = &mut m.timing;
         t.n = t.n.saturating_sub(k0);
         t.horizon = t.n as f64 * t.sample_time;
         m.vehicle.start = p;
+        m.vehicle.start_velocity = v;
         m.vehicle.tools_at_start = tools.min(m.vehicle.capacity);
         m.operators = self
             .operators

@@ -324,6 +324,7 @@ impl Checker {
             max_acceleration: amax?,
             capacity: capacity?,
             tools_at_start: capacity?,
+            start_velocity: Enu::default(),
         })
     }
 

@@ -101,11 +101,15 @@ impl Trajectory {
         if d0 > REST_TOL {
             out.push(format!("starts {d0:.4} m from the start point"));
         }
-        if self.v[0].norm() > REST_TOL {
-            out.push(format!(
-                "does not start at rest (|v_0| = {:.4} m/s)",
-                self.v[0].norm()
-            ));
+        let dv0 = (self.v[0] - m.vehicle.start_velocity).norm();
+        if dv0 > REST_TOL {
+            if m.vehicle.start_velocity.norm() == 0.0 {
+                out.push(format!("does not start at rest (|v_0| = {dv0:.4} m/s)"));
+            } else {
+                out.push(format!(
+                    "does not start at the vehicle's velocity (off by {dv0:.4} m/s)"
+                ));
+            }
         }
         if self.v[n].norm() > REST_TOL {
             out.push(format!(
@@ -302,8 +306,13 @@ impl Trajectory {
 
     /// Integrates the double integrator from rest at `start` under accelerations `a_0..a_{N-1}`.
     pub fn integrate(start: Enu, dt: f64, accel: &[Enu]) -> Self {
-        let mut p = vec![start];
-        let mut v = vec![Enu::default()];
+        Self::integrate_from(start, Enu::default(), dt, accel)
+    }
+
+    /// Integrates the double integrator from `(p0, v0)` under accelerations `a_0..a_{N-1}`.
+    pub fn integrate_from(p0: Enu, v0: Enu, dt: f64, accel: &[Enu]) -> Self {
+        let mut p = vec![p0];
+        let mut v = vec![v0];
         for a in accel {
             let (pk, vk) = (*p.last().expect("non-empty"), *v.last().expect("non-empty"));
             p.push(pk + vk * dt + *a * (0.5 * dt * dt));

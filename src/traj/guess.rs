@@ -21,17 +21,25 @@ use crate::mission::{Enu, Mission};
 use crate::spec::Trajectory;
 use crate::tour::{path_limits, SiteTour, Stop};
 
-/// How to build the guess.
-#[derive(Clone, Debug, PartialEq)]
-pub struct GuessSettings {
-    /// Spread slack over the dwells (`true`, default) or hold it all at the end.
-    pub spread_slack: bool,
+/// Where the guess puts its slack.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Slack {
+    /// Lengthen every dwell equally (default): room for timing errors in flight.
+    #[default]
+    Dwells,
+    /// Slow every move down, in proportion to the square root of its length (the split that
+    /// minimizes the energy `12 d²/T³` of rest-to-rest moves for a given total time): the
+    /// optimizer's starting point.
+    Moves,
+    /// Hold it all at the end.
+    End,
 }
 
-impl Default for GuessSettings {
-    fn default() -> Self {
-        GuessSettings { spread_slack: true }
-    }
+/// How to build the guess.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct GuessSettings {
+    /// Where the slack goes.
+    pub slack: Slack,
 }
 
 /// Why no guess fits.
@@ -72,6 +80,32 @@ pub fn move_samples(d: Enu, vmax: [f64; 3], amax: [f64; 3], dt: f64) -> (usize, 
     let (ka, kc) = best.expect("at least one candidate");
     let (ta, tc) = (ka as f64 * dt, kc as f64 * dt);
     (ka, kc, d * (1.0 / (ta * (ta + tc))))
+}
+
+/// A rest-to-rest move of `d` in exactly `2 K_a + K_c = K_min + extra` samples, the profile
+/// of least energy `2 K_a T_s |a|²` within the limits.
+fn move_in(d: Enu, vmax: [f64; 3], amax: [f64; 3], dt: f64, extra: usize) -> (usize, usize, Enu) {
+    let (ka0, kc0, a0) = move_samples(d, vmax, amax, dt);
+    if extra == 0 || ka0 == 0 {
+        return (ka0, kc0, a0);
+    }
+    let k = 2 * ka0 + kc0 + extra;
+    let (v, a) = path_limits(d.to_array(), vmax, amax);
+    let mut best = (ka0, k - 2 * ka0, f64::INFINITY);
+    for ka in 1..=k / 2 {
+        let kc = k - 2 * ka;
+        let (ta, tc) = (ka as f64 * dt, kc as f64 * dt);
+        let s = 1.0 / (ta * (ta + tc));
+        if s > a * (1.0 + 1e-12) || s * ta > v * (1.0 + 1e-12) {
+            continue;
+        }
+        let energy = 2.0 * ta * s * s;
+        if energy < best.2 {
+            best = (ka, kc, energy);
+        }
+    }
+    let (ta, tc) = (best.0 as f64 * dt, best.1 as f64 * dt);
+    (best.0, best.1, d * (1.0 / (ta * (ta + tc))))
 }
 
 enum Piece {
@@ -117,24 +151,45 @@ pub fn initial(m: &Mission, tour: &SiteTour, s: &GuessSettings) -> Result<Trajec
         });
     }
     let slack = t.n - needed;
-    if s.spread_slack && !dwell_at.is_empty() {
-        let share = slack / (dwell_at.len() + 1);
-        for &i in &dwell_at {
-            if let Piece::Hold(n) = &mut pieces[i] {
-                *n += share;
+    // Extra samples per piece.
+    let mut extra = vec![0usize; pieces.len()];
+    match s.slack {
+        Slack::Dwells if !dwell_at.is_empty() => {
+            let share = slack / (dwell_at.len() + 1);
+            for &i in &dwell_at {
+                extra[i] = share;
             }
         }
+        Slack::Moves => {
+            let w: Vec<f64> = pieces
+                .iter()
+                .map(|p| {
+                    if let Piece::Move(d) = p {
+                        d.norm().sqrt()
+                    } else {
+                        0.0
+                    }
+                })
+                .collect();
+            let total: f64 = w.iter().sum();
+            if total > 0.0 {
+                for (e, wi) in extra.iter_mut().zip(&w) {
+                    *e = (slack as f64 * wi / total).floor() as usize;
+                }
+            }
+        }
+        _ => {}
     }
     let mut accel: Vec<Enu> = Vec::with_capacity(t.n);
-    for p in &pieces {
+    for (p, e) in pieces.iter().zip(&extra) {
         match p {
             Piece::Move(d) => {
-                let (ka, kc, a) = move_samples(*d, vmax, amax, dt);
+                let (ka, kc, a) = move_in(*d, vmax, amax, dt, *e);
                 accel.extend(std::iter::repeat_n(a, ka));
                 accel.extend(std::iter::repeat_n(Enu::default(), kc));
                 accel.extend(std::iter::repeat_n(a * -1.0, ka));
             }
-            Piece::Hold(n) => accel.extend(std::iter::repeat_n(Enu::default(), *n)),
+            Piece::Hold(n) => accel.extend(std::iter::repeat_n(Enu::default(), n + e)),
         }
     }
     accel.resize(t.n, Enu::default());

@@ -4,8 +4,13 @@
 //! [`crate::spec::Trajectory`]); the exact mission robustness is the score.
 
 pub mod guess;
+pub mod optimize;
+pub mod problem;
 
-pub use guess::{initial, GuessError, GuessSettings};
+pub use guess::{initial, GuessError, GuessSettings, Slack};
+pub use optimize::{
+    plan, replan, Plan, PlanError, ReplanFrom, Robustness, StageTimes, TrajSettings,
+};
 
 use crate::spec::Task;
 use crate::tour::Stop;
