@@ -8,6 +8,7 @@
 
 pub mod exit;
 pub mod mission;
+pub mod plot;
 pub mod spec;
 pub mod stl;
 pub mod tour;

@@ -76,25 +76,55 @@ handover tour missions/substation.toml --cost distance --json")]
         #[arg(long)]
         json: bool,
     },
-    /// Plan a trajectory: the tour, then the initial rest-to-rest trajectory along it.
+    /// Plan the mission: the tour, an initial trajectory, then the STL optimizer.
     ///
-    /// With `--guess-only` the plan is the initial trajectory (motion primitives along the
-    /// tour's obstacle-free legs, dwelling in every handover box after its approach box and in
-    /// every station), which satisfies the vehicle model exactly. Prints the tour and the
-    /// trajectory's exact robustness and energy; `--csv` writes it (docs/stl.md for the format).
+    /// The optimizer maximizes the exact mission robustness rho minus `--energy-weight` times
+    /// the energy E (or, with `--min-rho R`, uses the least energy with rho >= R) under the
+    /// vehicle model, by sequential convex QPs (docs/planner.md). It never returns a plan worse
+    /// than the initial trajectory. Prints the tour, rho, the safety margin S, E, the task
+    /// schedule, the QP count and each stage's time; the last line is `rho = VALUE`. Exit 0
+    /// when satisfied, 3 when not (saying which task or safety margin fails), 2 for bad input.
     #[command(
-        after_help = "Examples:\n  handover plan missions/mockup.toml --guess-only --csv guess.csv\n  \
-handover eval missions/mockup.toml guess.csv"
+        after_help = "Examples:\n  handover plan missions/mockup.toml --out plan.json --svg plan.svg\n  \
+handover plan missions/mockup.toml --energy-weight 0.01 --csv plan.csv\n  \
+handover plan missions/mockup.toml --min-rho 0.15 --json\n  \
+handover plan missions/mockup.toml --guess-only --csv guess.csv"
     )]
     Plan {
         /// The mission file.
         mission: PathBuf,
-        /// Stop after the initial trajectory (the optimizer is not run).
+        /// Weight W of the energy in the objective rho - W E (W >= 0).
+        #[arg(
+            long,
+            default_value_t = 0.0,
+            value_name = "W",
+            allow_negative_numbers = true
+        )]
+        energy_weight: f64,
+        /// Least energy subject to rho >= R (metres), instead of rho - W E.
+        #[arg(long, value_name = "R", allow_negative_numbers = true)]
+        min_rho: Option<f64>,
+        /// Which robustness the optimizer climbs; the reported rho is always the exact one.
+        #[arg(long, value_enum, default_value_t = RobustnessArg::Exact)]
+        robustness: RobustnessArg,
+        /// LSE temperature for `--robustness lse`.
+        #[arg(long, default_value_t = 200.0)]
+        lse_k: f64,
+        /// Stop after the initial trajectory (no optimizer).
         #[arg(long)]
         guess_only: bool,
         /// Write the trajectory CSV here.
         #[arg(long, value_name = "OUT")]
         csv: Option<PathBuf>,
+        /// Write the plan file (JSON, read by `fly --plan`) here.
+        #[arg(long, value_name = "PLAN.json")]
+        out: Option<PathBuf>,
+        /// Draw the plan (views of the site, speed, acceleration, robustness) to this SVG.
+        #[arg(long, value_name = "OUT.svg")]
+        svg: Option<PathBuf>,
+        /// Print one JSON object instead of the text report.
+        #[arg(long)]
+        json: bool,
         /// What the tour minimizes.
         #[arg(long, value_enum, default_value_t = CostArg::Time)]
         cost: CostArg,
@@ -126,6 +156,17 @@ handover eval missions/mockup.toml flown.csv --trace --json"
         #[arg(long, default_value_t = 200.0)]
         lse_k: f64,
     },
+}
+
+/// `--robustness`.
+#[derive(Clone, Copy, ValueEnum)]
+enum RobustnessArg {
+    /// The exact max-min (default).
+    Exact,
+    /// The seed's arithmetic-geometric mean robustness.
+    Agm,
+    /// Log-sum-exp with temperature --lse-k.
+    Lse,
 }
 
 /// `--cost`.
@@ -230,6 +271,19 @@ impl From<tour::SiteError> for Failure {
     }
 }
 
+fn plan_failure(e: traj::PlanError) -> Failure {
+    let exit = match &e {
+        traj::PlanError::Settings { .. } => Exit::BadInput,
+        // The tour cannot fit the horizon: the mission cannot be satisfied.
+        traj::PlanError::Guess(_) => Exit::Unsatisfied,
+        traj::PlanError::Site(_) | traj::PlanError::Score(_) => Exit::Failure,
+    };
+    Failure {
+        exit,
+        message: format!("error: {e}"),
+    }
+}
+
 fn bad_input(message: String) -> Failure {
     Failure {
         exit: Exit::BadInput,
@@ -289,45 +343,72 @@ fn run(cli: Cli) -> Result<Exit, Failure> {
         }
         Command::Plan {
             mission: path,
+            energy_weight,
+            min_rho,
+            robustness,
+            lse_k,
             guess_only,
             csv,
+            out: plan_out,
+            svg,
+            json,
             cost,
         } => {
-            if !guess_only {
-                return Err(bad_input(
-                    "handover plan runs only with --guess-only for now: the trajectory optimizer is not part of this version"
-                        .to_string(),
-                ));
-            }
-            let m = mission::load(&path)?;
-            let t = tour::plan(&m, cost.into(), &tour::TourSettings::default())?;
-            writeln!(out, "{t}")?;
-            let guess = match traj::initial(&m, &t, &traj::GuessSettings::default()) {
-                Ok(g) => g,
-                Err(e) => {
-                    return Err(Failure {
-                        exit: Exit::Unsatisfied,
-                        message: format!("error: {e}"),
-                    })
-                }
-            };
-            if let Some(csv) = &csv {
-                std::fs::write(csv, guess.to_csv()).map_err(|e| Failure {
-                    exit: Exit::Failure,
-                    message: format!("error: cannot write {}: {e}", csv.display()),
-                })?;
-            }
-            let ev = spec::evaluate(&m, &guess, &spec::EvalSettings::default())
-                .map_err(|e| bad_input(e.to_string()))?;
-            writeln!(out)?;
-            writeln!(
-                out,
-                "initial trajectory{}",
-                csv.as_ref()
-                    .map_or(String::new(), |c| format!(" (written to {})", c.display()))
+            let bytes = std::fs::read(&path).map_err(|source| LoadError::Io {
+                path: path.clone(),
+                source,
+            })?;
+            let m = mission::parse(
+                &String::from_utf8_lossy(&bytes),
+                &path.display().to_string(),
             )?;
-            writeln!(out, "{ev}")?;
-            Ok(if ev.satisfied() {
+            let settings = traj::TrajSettings {
+                energy_weight,
+                min_rho,
+                robustness: match robustness {
+                    RobustnessArg::Exact => traj::Robustness::Exact,
+                    RobustnessArg::Agm => traj::Robustness::Agm,
+                    RobustnessArg::Lse => traj::Robustness::Lse { k: lse_k },
+                },
+                max_iterations: if matches!(robustness, RobustnessArg::Exact) {
+                    6
+                } else {
+                    30
+                },
+                cost: cost.into(),
+                ..traj::TrajSettings::default()
+            };
+            let plan = if guess_only {
+                traj::plan_guess(&m, &settings)
+            } else {
+                traj::plan(&m, &settings)
+            };
+            let plan = plan.map_err(plan_failure)?;
+            let report = traj::PlanReport::new(&m, &plan, &settings)
+                .map_err(|e| bad_input(e.to_string()))?;
+            let write_err = |p: &PathBuf, e: String| Failure {
+                exit: Exit::Failure,
+                message: format!("error: cannot write {}: {e}", p.display()),
+            };
+            if let Some(p) = &csv {
+                std::fs::write(p, plan.trajectory.to_csv())
+                    .map_err(|e| write_err(p, e.to_string()))?;
+            }
+            if let Some(p) = &plan_out {
+                traj::PlanFile::new(&m, &bytes, &plan, report.settings_record())
+                    .write(p)
+                    .map_err(|e| write_err(p, e.to_string()))?;
+            }
+            if let Some(p) = &svg {
+                handover::plot::plan_svg(&m, &plan.trajectory, &plan.score, p)
+                    .map_err(|e| write_err(p, e.to_string()))?;
+            }
+            if json {
+                writeln!(out, "{}", report.to_json())?;
+            } else {
+                writeln!(out, "{report}")?;
+            }
+            Ok(if report.satisfied() {
                 Exit::Success
             } else {
                 Exit::Unsatisfied

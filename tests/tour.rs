@@ -227,10 +227,6 @@ fn plan_writes_a_guess_that_eval_accepts() {
         "feasible (dynamics, limits, start and end at rest)",
     );
     assert_contains(&r.stdout, "rho = 0.200000");
-    // Without --guess-only there is no optimizer yet: a clear usage error.
-    let r = handover(&["plan", "missions/mockup.toml"]);
-    assert_eq!(r.code, 2);
-    assert_contains(&r.stderr, "--guess-only");
 }
 
 #[test]

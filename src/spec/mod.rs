@@ -19,7 +19,7 @@ pub use evaluate::{evaluate, spec_text, EvalSettings, Evaluation};
 pub use online::{Monitor, Status, TaskState};
 pub use score::{score, Scheduled, Score, ScoreError};
 pub use tasks::{Graph, Task};
-pub use trajectory::{CsvError, Trajectory};
+pub use trajectory::{CsvError, Trajectory, CSV_HEADER};
 
 use crate::mission::{Enu, Mission};
 use crate::stl::{Compiled, Signal, Smooth, SmoothValue, Workspace};

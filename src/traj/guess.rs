@@ -40,6 +40,64 @@ pub enum Slack {
 pub struct GuessSettings {
     /// Where the slack goes.
     pub slack: Slack,
+    /// When the tour does not fit the horizon, still return a trajectory: dwells shortened
+    /// alike, then the moves that no longer fit dropped (holding where the vehicle is). Its
+    /// robustness says how far the mission is from being satisfied. Default off (an error).
+    pub best_effort: bool,
+}
+
+/// The tour squeezed into `n` samples: every dwell shortened by the same fraction, and if the
+/// moves alone are too long, the vehicle stops (at rest, between two moves) where the horizon
+/// ends.
+fn best_effort(m: &Mission, pieces: Vec<Piece>, n: usize) -> Trajectory {
+    let t = &m.timing;
+    let (vmax, amax) = (m.vehicle.max_velocity, m.vehicle.max_acceleration);
+    let flight: usize = pieces
+        .iter()
+        .map(|p| match p {
+            Piece::Move(d) => {
+                let (ka, kc, _) = move_samples(*d, vmax, amax, t.sample_time);
+                2 * ka + kc
+            }
+            Piece::Brake(k, _) => *k,
+            Piece::Hold(_) => 0,
+        })
+        .sum();
+    let dwell: usize = pieces
+        .iter()
+        .map(|p| if let Piece::Hold(h) = p { *h } else { 0 })
+        .sum();
+    let keep = if dwell == 0 {
+        0.0
+    } else {
+        (n.saturating_sub(flight) as f64 / dwell as f64).min(1.0)
+    };
+    let mut accel: Vec<Enu> = Vec::with_capacity(n);
+    for p in &pieces {
+        match p {
+            Piece::Brake(k, a) => accel.extend(std::iter::repeat_n(*a, (*k).min(n))),
+            Piece::Move(d) => {
+                let (ka, kc, a) = move_samples(*d, vmax, amax, t.sample_time);
+                if accel.len() + 2 * ka + kc > n {
+                    break;
+                }
+                accel.extend(std::iter::repeat_n(a, ka));
+                accel.extend(std::iter::repeat_n(Enu::default(), kc));
+                accel.extend(std::iter::repeat_n(a * -1.0, ka));
+            }
+            Piece::Hold(h) => {
+                let h = ((*h as f64) * keep).floor() as usize;
+                accel.extend(std::iter::repeat_n(Enu::default(), h.min(n - accel.len())));
+            }
+        }
+    }
+    accel.resize(n, Enu::default());
+    Trajectory::integrate_from(
+        m.vehicle.start,
+        m.vehicle.start_velocity,
+        t.sample_time,
+        &accel,
+    )
 }
 
 /// Why no guess fits.
@@ -109,6 +167,8 @@ fn move_in(d: Enu, vmax: [f64; 3], amax: [f64; 3], dt: f64, extra: usize) -> (us
 }
 
 enum Piece {
+    /// Come to rest from the start velocity: `K` samples of a constant acceleration.
+    Brake(usize, Enu),
     Move(Enu),
     Hold(usize),
 }
@@ -141,7 +201,36 @@ pub fn initial(m: &Mission, tour: &SiteTour, s: &GuessSettings) -> Result<Trajec
             dwell += n;
         }
     }
+    // Starting in motion (a replan in flight): brake to rest first, as hard as the limits
+    // allow, and aim the first move from where the vehicle stops.
+    let v0 = m.vehicle.start_velocity;
+    if v0.norm() > 0.0 {
+        let t_brake = v0
+            .to_array()
+            .iter()
+            .zip(amax)
+            .map(|(v, a)| v.abs() / a)
+            .fold(0.0, f64::max);
+        let k = ((t_brake / dt) - 1e-9).ceil().max(1.0) as usize;
+        let tb = k as f64 * dt;
+        let a = v0 * (-1.0 / tb);
+        let shift = v0 * (0.5 * tb);
+        if let Some(Piece::Move(d)) = pieces.iter_mut().find(|p| matches!(p, Piece::Move(_))) {
+            let (ka, kc, _) = move_samples(*d, vmax, amax, dt);
+            *d = *d - shift;
+            let (ka2, kc2, _) = move_samples(*d, vmax, amax, dt);
+            flight = flight + 2 * ka2 + kc2 - 2 * ka - kc;
+        }
+        for i in &mut dwell_at {
+            *i += 1;
+        }
+        pieces.insert(0, Piece::Brake(k, a));
+        flight += k;
+    }
     let needed = flight + dwell;
+    if needed > t.n && s.best_effort {
+        return Ok(best_effort(m, pieces, t.n));
+    }
     if needed > t.n {
         return Err(GuessError::DoesNotFit {
             needs: needed as f64 * dt,
@@ -183,6 +272,7 @@ pub fn initial(m: &Mission, tour: &SiteTour, s: &GuessSettings) -> Result<Trajec
     let mut accel: Vec<Enu> = Vec::with_capacity(t.n);
     for (p, e) in pieces.iter().zip(&extra) {
         match p {
+            Piece::Brake(k, a) => accel.extend(std::iter::repeat_n(*a, *k)),
             Piece::Move(d) => {
                 let (ka, kc, a) = move_in(*d, vmax, amax, dt, *e);
                 accel.extend(std::iter::repeat_n(a, ka));
@@ -193,7 +283,12 @@ pub fn initial(m: &Mission, tour: &SiteTour, s: &GuessSettings) -> Result<Trajec
         }
     }
     accel.resize(t.n, Enu::default());
-    Ok(Trajectory::integrate(m.vehicle.start, dt, &accel))
+    Ok(Trajectory::integrate_from(
+        m.vehicle.start,
+        m.vehicle.start_velocity,
+        dt,
+        &accel,
+    ))
 }
 
 #[cfg(test)]

@@ -5,12 +5,16 @@
 
 pub mod guess;
 pub mod optimize;
+pub mod planfile;
 pub mod problem;
+mod report;
 
 pub use guess::{initial, GuessError, GuessSettings, Slack};
 pub use optimize::{
-    plan, replan, Plan, PlanError, ReplanFrom, Robustness, StageTimes, TrajSettings,
+    plan, plan_guess, replan, Plan, PlanError, ReplanFrom, Robustness, StageTimes, TrajSettings,
 };
+pub use planfile::{PlanFile, PlanFileError};
+pub use report::PlanReport;
 
 use crate::spec::Task;
 use crate::tour::Stop;

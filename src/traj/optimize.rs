@@ -188,6 +188,8 @@ pub struct Plan {
     pub violations: Vec<String>,
     /// What limits the plan when it is not satisfied: the weakest task or the safety margin.
     pub weakest: Option<String>,
+    /// Why the tour could not be flown as planned (it does not fit the horizon), when so.
+    pub note: Option<String>,
 }
 
 /// A scored candidate.
@@ -523,14 +525,17 @@ pub fn plan(m: &Mission, s: &TrajSettings) -> Result<Plan, PlanError> {
     let t0 = Instant::now();
     let tour = tour::plan(m, s.cost, &TourSettings::default())?;
     let t1 = Instant::now();
-    let guess = initial(m, &tour, &GuessSettings::default())?;
-    let moves = initial(
-        m,
-        &tour,
-        &GuessSettings {
-            slack: Slack::Moves,
-        },
-    )?;
+    // A tour that does not fit still gets a plan, the best the optimizer finds, with the
+    // reason beside it.
+    let note = initial(m, &tour, &GuessSettings::default())
+        .err()
+        .map(|e| e.to_string());
+    let effort = |slack| GuessSettings {
+        slack,
+        best_effort: true,
+    };
+    let guess = initial(m, &tour, &effort(Slack::Dwells))?;
+    let moves = initial(m, &tour, &effort(Slack::Moves))?;
     let t2 = Instant::now();
     let seq = tasks_of(&tour.tour.stops);
     let plan = optimize(m, s, &seq, vec![guess, moves], tour)?;
@@ -541,7 +546,39 @@ pub fn plan(m: &Mission, s: &TrajSettings) -> Result<Plan, PlanError> {
             guess: t2 - t1,
             optimize: t3 - t2,
         },
+        note,
         ..plan
+    })
+}
+
+/// The tour and the initial trajectory alone, as a plan (`plan --guess-only`).
+///
+/// # Errors
+/// As [`plan`].
+pub fn plan_guess(m: &Mission, s: &TrajSettings) -> Result<Plan, PlanError> {
+    s.validate()?;
+    let t0 = Instant::now();
+    let tour = tour::plan(m, s.cost, &TourSettings::default())?;
+    let t1 = Instant::now();
+    let c = candidate(m, initial(m, &tour, &GuessSettings::default())?, false)?;
+    let t2 = Instant::now();
+    let violations = c.traj.violations(m);
+    Ok(Plan {
+        weakest: weakest(m, &c.score),
+        energy: c.energy,
+        guess: (c.score.rho, c.energy),
+        trajectory: c.traj,
+        score: c.score,
+        tour,
+        iterations: 0,
+        source: "initial guess",
+        times: StageTimes {
+            tour: t1 - t0,
+            guess: t2 - t1,
+            optimize: std::time::Duration::ZERO,
+        },
+        violations,
+        note: None,
     })
 }
 
@@ -585,42 +622,46 @@ pub fn replan(
     let tour = tour::plan(&rest, s.cost, &TourSettings::default())?;
     let t1 = Instant::now();
     let seq = tasks_of(&tour.tour.stops);
-    // Warm start: the previous plan from this sample on (shifted to start where the vehicle
-    // is), when it flies the same remaining order; else a fresh guess from here.
+    // Warm start: the previous plan from this sample on, shifted to start where the vehicle
+    // is; the optimizer starts from the last of the starts, so it goes last.
     let mut starts = Vec::new();
-    if let Some(prev) = previous {
-        let offset = m.timing.n + 1 - prev.trajectory.len();
-        if let Some(k) = from.sample.checked_sub(offset) {
-            if k < prev.trajectory.len() {
-                let shift = from.position - prev.trajectory.p[k];
-                let p: Vec<Enu> = prev.trajectory.p[k..].iter().map(|x| *x + shift).collect();
-                let n = p.len();
-                starts.push(Trajectory {
-                    dt: prev.trajectory.dt,
-                    p,
-                    v: prev.trajectory.v[k..].to_vec(),
-                    a: prev.trajectory.a[k..k + n].to_vec(),
-                });
-            }
-        }
-    }
-    if let Ok(g) = initial(
+    let note = initial(&rest, &tour, &GuessSettings::default())
+        .err()
+        .map(|e| e.to_string());
+    starts.push(initial(
         &rest,
         &tour,
         &GuessSettings {
             slack: Slack::Moves,
+            best_effort: true,
         },
-    ) {
-        starts.push(g);
+    )?);
+    if let Some(prev) = previous {
+        let offset = m.timing.n + 1 - prev.trajectory.len();
+        if let Some(k) = from
+            .sample
+            .checked_sub(offset)
+            .filter(|k| *k < prev.trajectory.len())
+        {
+            let shift = from.position - prev.trajectory.p[k];
+            let p: Vec<Enu> = prev.trajectory.p[k..].iter().map(|x| *x + shift).collect();
+            let n = p.len();
+            starts.push(Trajectory {
+                dt: prev.trajectory.dt,
+                p,
+                v: prev.trajectory.v[k..].to_vec(),
+                a: prev.trajectory.a[k..k + n].to_vec(),
+            });
+        }
     }
     let t2 = Instant::now();
-    if starts.is_empty() {
-        // Nothing fits from here: still say how badly, with the tour's numbers.
-        initial(&rest, &tour, &GuessSettings::default())?;
-    }
-    let quick = TrajSettings {
-        max_iterations: s.replan_iterations.max(1),
-        ..s.clone()
+    // Warm-started, one update of the branches is enough (and quick); cold, iterate.
+    let quick = match previous {
+        Some(_) => TrajSettings {
+            max_iterations: s.replan_iterations.max(1),
+            ..s.clone()
+        },
+        None => s.clone(),
     };
     let plan = optimize(&rest, &quick, &seq, starts, tour)?;
     let t3 = Instant::now();
@@ -630,6 +671,7 @@ pub fn replan(
             guess: t2 - t1,
             optimize: t3 - t2,
         },
+        note,
         ..plan
     })
 }
@@ -687,6 +729,7 @@ fn optimize(
         times: StageTimes::default(),
         violations,
         weakest,
+        note: None,
     })
 }
 

@@ -1,0 +1,45 @@
+//! Planning speed (criterion): the whole plan of the mock-up (tour, guess, optimizer) and a
+//! replan from mid-mission (t0 = 8 s) warm-started from the first plan. Numbers:
+//! docs/performance.md; `benches/casadi_plan.py` runs the seed's toolchain beside ours.
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use handover::mission;
+use handover::spec::Task;
+use handover::traj::{self, ReplanFrom, TrajSettings};
+use std::path::Path;
+
+fn bench(c: &mut Criterion) {
+    let m =
+        mission::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("missions/mockup.toml")).unwrap();
+    let s = TrajSettings::default();
+    let mut g = c.benchmark_group("plan");
+    g.sample_size(20);
+    g.bench_function("mockup_whole_plan", |b| {
+        b.iter(|| traj::plan(&m, &s).unwrap().score.rho)
+    });
+    let first = traj::plan(&m, &s).unwrap();
+    let k0 = (8.0 / m.timing.sample_time).round() as usize;
+    let served: Vec<bool> = (0..m.operators.len())
+        .map(|q| {
+            first
+                .score
+                .schedule
+                .iter()
+                .any(|t| t.task == Task::Handover(q) && t.start + m.timing.n_han <= k0)
+        })
+        .collect();
+    let from = ReplanFrom {
+        sample: k0,
+        position: first.trajectory.p[k0],
+        velocity: first.trajectory.v[k0],
+        served,
+        tools: 0,
+    };
+    g.bench_function("mockup_replan_t8", |b| {
+        b.iter(|| traj::replan(&m, &from, Some(&first), &s).unwrap().score.rho)
+    });
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

@@ -1,0 +1,349 @@
+//! The optimizer: quality rules on every mission, the energy trade-off, honest failure,
+//! replanning, the plan file and the command line.
+
+mod common;
+use common::*;
+use handover::mission::{self, Enu, Mission};
+use handover::spec::{self, Task};
+use handover::traj::{self, PlanFile, ReplanFrom, Robustness, TrajSettings};
+
+fn load(name: &str) -> Mission {
+    mission::load(&at(&format!("missions/{name}"))).unwrap()
+}
+
+fn plan(m: &Mission, s: &TrajSettings) -> traj::Plan {
+    traj::plan(m, s).unwrap()
+}
+
+#[test]
+fn every_mission_plans_at_least_as_robust_as_its_guess() {
+    for path in missions() {
+        let m = mission::load(&path).unwrap();
+        let p = plan(&m, &TrajSettings::default());
+        // The reported score is the exact one, recomputed here.
+        let sc = spec::score(&m, &p.trajectory.p).unwrap();
+        assert_eq!(sc.rho, p.score.rho);
+        assert!(
+            p.violations.is_empty() && p.trajectory.violations(&m).is_empty(),
+            "{}: {:?}",
+            m.name,
+            p.violations
+        );
+        assert!(
+            p.score.rho >= p.guess.0 - 1e-6,
+            "{}: rho {} below the guess {}",
+            m.name,
+            p.score.rho,
+            p.guess.0
+        );
+        // Every shipped mission has 0.4 m handover boxes: 0.2 is the most any plan reaches.
+        assert!(p.score.rho > 0.2 - 1e-6, "{}: rho {}", m.name, p.score.rho);
+        assert!(
+            p.energy <= p.guess.1 + 1e-9,
+            "{}: at equal robustness the plan spends less energy",
+            m.name
+        );
+    }
+}
+
+#[test]
+fn the_energy_weight_trades_robustness_for_energy() {
+    let m = load("mockup.toml");
+    let w0 = plan(&m, &TrajSettings::default());
+    let w1 = plan(
+        &m,
+        &TrajSettings {
+            energy_weight: 0.01,
+            ..TrajSettings::default()
+        },
+    );
+    assert!(w1.score.rho > 0.0);
+    assert!(
+        w1.energy <= 0.9 * w0.energy,
+        "weight 0.01 lowers E by at least 10%: {} vs {}",
+        w1.energy,
+        w0.energy
+    );
+    // Both CasADi+IPOPT points of the seed's method are dominated (rho as high, E no higher).
+    assert!(
+        w1.score.rho >= 0.191 && w1.energy <= 13.1,
+        "({}, {})",
+        w1.score.rho,
+        w1.energy
+    );
+    let w2 = plan(
+        &m,
+        &TrajSettings {
+            energy_weight: 0.025,
+            ..TrajSettings::default()
+        },
+    );
+    assert!(
+        w2.score.rho >= 0.172 && w2.energy <= 4.69,
+        "({}, {})",
+        w2.score.rho,
+        w2.energy
+    );
+}
+
+#[test]
+fn min_rho_spends_the_least_energy_that_meets_it() {
+    let m = load("mockup.toml");
+    let most = plan(&m, &TrajSettings::default());
+    let p = plan(
+        &m,
+        &TrajSettings {
+            min_rho: Some(0.172),
+            ..TrajSettings::default()
+        },
+    );
+    assert!(p.score.rho >= 0.172 - 1e-9, "{}", p.score.rho);
+    assert!(
+        p.energy <= p.guess.1 && p.energy < most.energy,
+        "{} vs guess {} and most robust {}",
+        p.energy,
+        p.guess.1,
+        most.energy
+    );
+    assert!(p.energy <= 4.69);
+    // An unreachable margin falls back to the most robust plan and says so by its rho.
+    let q = plan(
+        &m,
+        &TrajSettings {
+            min_rho: Some(0.5),
+            ..TrajSettings::default()
+        },
+    );
+    assert!(q.score.rho < 0.5 && q.score.rho > 0.19);
+}
+
+#[test]
+fn plans_are_deterministic() {
+    let m = load("mockup-side.toml");
+    let a = plan(&m, &TrajSettings::default());
+    let b = plan(&m, &TrajSettings::default());
+    assert_eq!(a.trajectory, b.trajectory);
+    assert_eq!(a.score, b.score);
+}
+
+#[test]
+fn smooth_robustness_options_report_the_exact_score() {
+    let m = load("mockup.toml");
+    for r in [Robustness::Agm, Robustness::Lse { k: 200.0 }] {
+        let s = TrajSettings {
+            robustness: r,
+            max_iterations: 8,
+            ..TrajSettings::default()
+        };
+        let p = plan(&m, &s);
+        assert_eq!(spec::score(&m, &p.trajectory.p).unwrap().rho, p.score.rho);
+        assert!(
+            p.score.rho >= p.guess.0 - 1e-6,
+            "{r:?}: never below the guess"
+        );
+        assert!(p.violations.is_empty());
+    }
+}
+
+/// Half the handover box of ho2 turned into an approach box 3 m away that must be passed
+/// 0.2 s before the handover: no vehicle can do it.
+#[test]
+fn an_unsatisfiable_mission_returns_its_best_plan_and_says_why() {
+    let text = std::fs::read_to_string(at("missions/mockup.toml")).unwrap();
+    let text = text
+        .replace("approach_window = 2.0   # T_app: an approach box is passed at most this long before a handover starts", "approach_window = 0.2")
+        .replace("{ min = [-1.4, 0.2, 1.0], max = [-1.0, 0.7, 1.6] },\n  { min = [-1.4, -0.7, 1.0], max = [-1.0, -0.2, 1.6] },", "{ min = [-1.4, 2.2, 1.0], max = [-1.0, 2.7, 1.6] },");
+    let (_d, path) = temp_file("far.toml", &text);
+    let m = mission::load(&path).unwrap();
+    let p = plan(&m, &TrajSettings::default());
+    assert!(p.score.rho <= 0.0);
+    assert!(p.violations.is_empty(), "still a flyable trajectory");
+    let why = p.weakest.clone().unwrap();
+    assert!(why.contains("handover ho2"), "{why}");
+    let r = handover(&["plan".to_string(), arg(&path)]);
+    assert_eq!(r.code, 3, "{}", r.stdout);
+    assert_contains(&r.stdout, "NOT satisfied: handover ho2");
+}
+
+#[test]
+fn a_replan_in_flight_joins_the_flown_prefix_and_still_satisfies_the_mission() {
+    let m = load("mockup.toml");
+    let first = plan(&m, &TrajSettings::default());
+    let k0 = (8.0 / m.timing.sample_time).round() as usize;
+    let done: Vec<bool> = (0..m.operators.len())
+        .map(|q| {
+            first
+                .score
+                .schedule
+                .iter()
+                .any(|t| t.task == Task::Handover(q) && t.start + m.timing.n_han <= k0)
+        })
+        .collect();
+    assert_eq!(done, [true, false], "ho1 is served by 8 s");
+    let from = ReplanFrom {
+        sample: k0,
+        position: first.trajectory.p[k0],
+        velocity: first.trajectory.v[k0],
+        served: done.clone(),
+        tools: 0,
+    };
+    let again = traj::replan(&m, &from, Some(&first), &TrajSettings::default()).unwrap();
+    assert_eq!(again.trajectory.len(), m.timing.n + 1 - k0);
+    assert_eq!(
+        (again.trajectory.p[0], again.trajectory.v[0]),
+        (from.position, from.velocity)
+    );
+    let rest = m.remaining(k0, from.position, from.velocity, &done, 0);
+    assert!(again.trajectory.violations(&rest).is_empty());
+    assert!(again.score.rho > 0.19, "{}", again.score.rho);
+    // The flown prefix and the new plan together satisfy the whole mission.
+    let mut p: Vec<Enu> = first.trajectory.p[..k0].to_vec();
+    p.extend_from_slice(&again.trajectory.p);
+    let whole = spec::score(&m, &p).unwrap();
+    assert!(whole.rho > 0.19, "{}", whole.rho);
+    // Knocked 10 cm off the plan, the replan still makes it.
+    let off = ReplanFrom {
+        position: from.position + Enu::new(0.1, -0.05, 0.05),
+        ..from.clone()
+    };
+    let again = traj::replan(&m, &off, Some(&first), &TrajSettings::default()).unwrap();
+    assert!(
+        again.score.rho > 0.1 && again.violations.is_empty(),
+        "{}",
+        again.score.rho
+    );
+    // Without a warm start too.
+    let cold = traj::replan(&m, &off, None, &TrajSettings::default()).unwrap();
+    assert!(
+        cold.score.rho > 0.1 && cold.violations.is_empty(),
+        "{}",
+        cold.score.rho
+    );
+}
+
+#[test]
+fn plan_writes_csv_json_and_svg_that_the_rest_reads() {
+    let dir = tempfile::tempdir().unwrap();
+    let (csv, json, svg) = (
+        dir.path().join("p.csv"),
+        dir.path().join("p.json"),
+        dir.path().join("p.svg"),
+    );
+    let r = handover(&[
+        "plan".to_string(),
+        "missions/mockup.toml".into(),
+        "--csv".into(),
+        arg(&csv),
+        "--out".into(),
+        arg(&json),
+        "--svg".into(),
+        arg(&svg),
+    ]);
+    assert_eq!(r.code, 0, "{}\n{}", r.stdout, r.stderr);
+    assert_contains(&r.stdout, "QP solve(s)");
+    assert!(
+        r.stdout.trim_end().ends_with("rho = 0.200000"),
+        "{}",
+        r.stdout
+    );
+    let ev = handover(&["eval".to_string(), "missions/mockup.toml".into(), arg(&csv)]);
+    assert_eq!(ev.code, 0, "{}", ev.stdout);
+    // The plan file reads back, for this mission only.
+    let f = PlanFile::read(&json).unwrap();
+    let bytes = std::fs::read(at("missions/mockup.toml")).unwrap();
+    let m = load("mockup.toml");
+    f.check_mission(&m, &bytes, &json).unwrap();
+    assert_eq!(
+        f.sequence
+            .iter()
+            .map(|t| t.name.as_str())
+            .collect::<Vec<_>>(),
+        ["ho1", "rs1", "ho2", "rs1"]
+    );
+    assert!((spec::score(&m, &f.trajectory().p).unwrap().rho - f.rho).abs() < 1e-9);
+    let other = load("mockup-side.toml");
+    let e = f
+        .check_mission(
+            &other,
+            &std::fs::read(at("missions/mockup-side.toml")).unwrap(),
+            &json,
+        )
+        .unwrap_err();
+    assert!(
+        e.to_string().contains("the plan is for mission \"mockup\""),
+        "{e}"
+    );
+    let mut edited = bytes.clone();
+    edited.extend_from_slice(b"\n# edited\n");
+    let e = f.check_mission(&m, &edited, &json).unwrap_err();
+    assert!(e.to_string().contains("another version of mission"), "{e}");
+    // A newer format version is refused with the reason.
+    let text =
+        std::fs::read_to_string(&json)
+            .unwrap()
+            .replacen("\"version\": 1", "\"version\": 9", 1);
+    std::fs::write(&json, text).unwrap();
+    let e = PlanFile::read(&json).unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("plan format version 9 is not supported"),
+        "{e}"
+    );
+    // The picture has the views and the plots.
+    let s = std::fs::read_to_string(&svg).unwrap();
+    for needle in [
+        "<svg",
+        "top view",
+        "side view",
+        "velocity",
+        "acceleration",
+        "robustness",
+        "handover ho1",
+    ] {
+        assert!(s.contains(needle), "the SVG lacks {needle}");
+    }
+}
+
+#[test]
+fn plan_json_has_the_eval_keys_and_stage_times() {
+    let r = handover(&[
+        "plan",
+        "missions/mockup.toml",
+        "--json",
+        "--energy-weight",
+        "0.01",
+    ]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    let j: serde_json::Value = serde_json::from_str(&r.stdout).unwrap();
+    for key in [
+        "rho",
+        "safety",
+        "energy",
+        "agm",
+        "lse",
+        "feasible",
+        "violations",
+        "sequence",
+        "iterations",
+        "times",
+        "guess",
+    ] {
+        assert!(j.get(key).is_some(), "{key}: {j}");
+    }
+    assert!(j["times"]["total"].as_f64().unwrap() > 0.0);
+    assert_eq!(j["settings"]["energy_weight"], 0.01);
+    // Bad settings are bad input.
+    let r = handover(&["plan", "missions/mockup.toml", "--energy-weight", "-1"]);
+    assert_eq!(r.code, 2);
+    assert_contains(&r.stderr, "energy_weight: must be a finite number >= 0");
+    let r = handover(&[
+        "plan",
+        "missions/mockup.toml",
+        "--min-rho",
+        "0.1",
+        "--robustness",
+        "agm",
+    ]);
+    assert_eq!(r.code, 2);
+    assert_contains(&r.stderr, "needs the exact robustness");
+}
