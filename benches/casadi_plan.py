@@ -4,7 +4,7 @@
 Usage:
     python3 benches/casadi_plan.py [--mission FILE] [--bin PATH] [--k K]
         [--energy-weight W ...] [--ours-flags "FLAGS" ...] [--guess CSV]
-        [--max-iter N] [--keep DIR] [--json] [--no-check]
+        [--windows direct|suffix] [--max-iter N] [--keep DIR] [--json] [--no-check]
 
 The seed's problem, rebuilt with CasADi (SX) and solved by IPOPT with a limited-memory
 (L-BFGS) Hessian, as the seed does:
@@ -26,20 +26,29 @@ negation. The strict end-of-trace convention makes a start whose later dwells do
 where the rest of the sequence fits: the same function, without infinities.
 
 The initial guess is ours (`handover plan MISSION --guess-only --csv`), in the role of the
-seed's motion primitives. Before solving, the smooth robustness of the guess is checked
-against `handover eval --json` (key "lse"), which evaluates the same formula.
+seed's motion primitives. The smooth robustness of the guess is checked against
+`handover eval --json` (key "lse"), which evaluates the same formula (a warning if they
+differ by more than 1e-6).
+
+--windows suffix computes the windows that run to a fixed last sample (every eventually
+window, the end task's always) by suffix recursion, smax(x_j..x_M) = smax2(x_j,
+smax(x_{j+1}..x_M)): LSE is associative, so it is the same function with a graph of O(N)
+instead of O(N^2) nodes. The default, direct, writes every window over its samples.
 
 Each solution is written as a trajectory CSV (mission-semantics.md) and scored with our
 exact scorer (`handover eval MISSION CSV --json`: rho, energy, feasible). Times: "build" is
 the symbolic construction plus nlpsol; "solve" is the IPOPT call (wall clock, including
 CasADi's derivative generation on first use); "total" is their sum. Reading the mission,
-running our tour and guess and scoring are not counted.
+running our tour and guess and scoring are not counted. IPOPT's return status and iteration
+count are reported, not judged: whatever its status, its last iterate is what is scored.
 
 Ours: `handover plan MISSION --json FLAGS` for each setting; its JSON gives rho, energy,
 feasible and times.total (when times.total is missing, the process's wall time is used).
 Settings pair CasADi's weight W with our flags, in order. Defaults: W = 0 with
 `--energy-weight 0`, and W = 0.01 with `--min-rho 0.172`; given weights without
---ours-flags pair each with `--energy-weight W`.
+--ours-flags pair each with `--energy-weight W`. In our flags, `{casadi_rho}` and
+`{casadi_energy}` stand for CasADi's exact rho and E at the same setting, e.g.
+`--ours-flags "--min-rho {casadi_rho}"`.
 
 "ours dominates" means rho_ours >= rho_CasADi - 1e-6, E_ours <= E_CasADi + 1e-6 and ours
 feasible. The speed ratio is CasADi total / ours total.
@@ -47,7 +56,7 @@ feasible. The speed ratio is CasADi total / ours total.
 Exits 0 when every setting passes (or ours is not available yet: `plan` rejects --json or
 the flags; prints "ours: not available"), 1 when ours is available and at some setting does
 not dominate or is less than 20 times faster (--no-check: report only), 2 on any other
-failure (IPOPT error, unreadable output of `handover`).
+failure (CasADi raises, `handover` prints no JSON, the mission is not what this reads).
 """
 
 import argparse
@@ -73,7 +82,7 @@ BINARY = ROOT / "target" / "release" / "handover"
 TARGET_RATIO = 20.0
 DOMINANCE_TOL = 1e-6
 LSE_CHECK_TOL = 1e-6
-DEFAULT_SETTINGS = [(0.0, "--energy-weight 0"), (0.01, "--min-rho 0.172")]
+DEFAULT_SETTINGS = [(0.0, "--energy-weight 0"), (0.01, "--energy-weight 0.025")]
 # What the seed's CasADi planner is reported to reach elsewhere: weight -> (rho, E).
 SEED_REPORTED = {0.0: (0.191, 13.1), 0.01: (0.172, 4.69)}
 # The binary is rebuilt from time to time: retry a run that cannot start.
@@ -413,8 +422,11 @@ def run_casadi(args, mission, sequence, guess, weight, workdir):
     }, planner
 
 
-def run_ours(args, flags):
-    """Our planner's result, or (None, reason) when `plan --json FLAGS` does not exist yet."""
+def run_ours(args, flags, cas):
+    """Our planner's result, or (None, reason) when `plan --json FLAGS` does not exist yet.
+    `{casadi_rho}` and `{casadi_energy}` in FLAGS become CasADi's exact figures."""
+    flags = (flags.replace("{casadi_rho}", repr(cas["rho"]))
+             .replace("{casadi_energy}", repr(cas["energy"])))
     cmd = ["plan", args.mission, "--json", *shlex.split(flags)]
     proc, wall = handover(args.bin, *cmd)
     try:
@@ -457,14 +469,14 @@ def compare(cas, ours):
 
 def table(header, rows):
     lines = [header, "",
-             "%-34s | %-50s | %-28s | %-7s |" % ("", "CasADi + IPOPT (L-BFGS)", "ours",
+             "%-44s | %-50s | %-28s | %-7s |" % ("", "CasADi + IPOPT (L-BFGS)", "ours",
                                                 "CasADi/"),
-             "%-34s | %7s %7s %7s %5s %7s %7s %4s | %7s %7s %7s %4s | %7s | %s"
+             "%-44s | %7s %7s %7s %5s %7s %7s %4s | %7s %7s %7s %4s | %7s | %s"
              % ("setting", "build s", "solve s", "total s", "iters", "rho", "E", "feas",
                 "total s", "rho", "E", "feas", "ours", "ours dominates")]
     for r in rows:
         c, o, cmp = r["casadi"], r["ours"], r["comparison"]
-        name = "W=%g vs %s" % (c["energy_weight"], r["ours_flags"])
+        name = "W=%g vs %s" % (c["energy_weight"], o["flags"] if o else r["ours_flags"])
         cas = "%7.2f %7.2f %7.2f %5s %7.4f %7.3f %4s" % (
             c["build_s"], c["solve_s"], c["total_s"], c["ipopt_iterations"], c["rho"],
             c["energy"], "yes" if c["feasible"] else "NO")
@@ -475,7 +487,7 @@ def table(header, rows):
                                              "yes" if o["feasible"] else "NO")
             ratio = "%7.1f" % cmp["ratio"]
             dom = "yes" if cmp["dominates"] else "NO"
-        lines.append("%-34s | %s | %s | %s | %s" % (name[:34], cas, mine, ratio, dom))
+        lines.append("%-44s | %s | %s | %s | %s" % (name[:44], cas, mine, ratio, dom))
     for r in rows:
         c = r["casadi"]
         seed = r["seed_reported"]
@@ -510,12 +522,14 @@ def main(argv=None):
                          "default: 0 and 0.01)")
     ap.add_argument("--ours-flags", action="append",
                     help="flags for `handover plan --json`, one per setting (repeatable; "
-                         "default: '--energy-weight 0' and '--min-rho 0.172')")
+                         "default: '--energy-weight 0' and '--energy-weight 0.025'; {casadi_rho}, "
+                         "{casadi_energy} are replaced; write --ours-flags=--FLAG for a "
+                         "single word)")
     ap.add_argument("--guess", help="initial guess CSV (default: `handover plan --guess-only`)")
-    ap.add_argument("--windows", choices=("direct", "suffix"), default="direct",
-                    help="direct: every window's LSE written over its samples (default, as "
-                         "the seed); suffix: the same function with windows that run to a "
-                         "fixed end computed by suffix recursion (a smaller graph)")
+    ap.add_argument("--windows", choices=("direct", "suffix"), default="suffix",
+                    help="direct: every window's LSE written over its samples; "
+                         "suffix: the same function, the windows that run to a fixed end "
+                         "computed by suffix recursion (a smaller graph, the faster baseline; default)")
     ap.add_argument("--max-iter", type=int, default=3000,
                     help="IPOPT max_iter (default 3000, IPOPT's own)")
     ap.add_argument("--keep", help="write the CasADi trajectories into this directory")
@@ -563,7 +577,8 @@ def main(argv=None):
 
         ours_missing = None
         for r in rows:
-            ours, why = (None, None) if ours_missing else run_ours(args, r["ours_flags"])
+            ours, why = ((None, None) if ours_missing
+                         else run_ours(args, r["ours_flags"], r["casadi"]))
             if ours is None and ours_missing is None:
                 ours_missing = why
             r["ours"] = ours
@@ -577,7 +592,7 @@ def main(argv=None):
         c, o, cmp = r["casadi"], r["ours"], r["comparison"]
         if cmp is None:
             continue
-        tag = "W=%g vs `%s`" % (c["energy_weight"], r["ours_flags"])
+        tag = "W=%g vs `%s`" % (c["energy_weight"], o["flags"])
         if not cmp["dominates"]:
             failures.append("%s: ours (rho %.6f, E %.4f%s) does not dominate CasADi "
                             "(rho %.6f, E %.4f)" % (tag, o["rho"], o["energy"],

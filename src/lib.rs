@@ -7,8 +7,10 @@
 #![warn(missing_docs)]
 
 pub mod exit;
+pub mod link;
 pub mod mission;
 pub mod plot;
+pub mod sim;
 pub mod spec;
 pub mod stl;
 pub mod tour;

@@ -399,6 +399,9 @@ fn integrate(m: &Mission, accel: &[Enu]) -> Trajectory {
 /// QP at first, metres (they are added back when the solution comes near them).
 const PRUNE_DISTANCE: f64 = 0.8;
 
+/// What `--min-rho R` asks the QP for above `R`, metres.
+const MIN_RHO_HEADROOM: f64 = 1e-5;
+
 /// Exact SCP from `start`; returns the candidates and the QP count.
 fn exact_scp(
     m: &Mission,
@@ -407,7 +410,8 @@ fn exact_scp(
     start: &Trajectory,
 ) -> (Vec<Candidate>, usize) {
     let goal = match s.min_rho {
-        Some(r) => Goal::MinEnergy { margin: r },
+        // A hair above R, so that the solver's tolerance cannot leave rho just below it.
+        Some(r) => Goal::MinEnergy { margin: r + MIN_RHO_HEADROOM },
         None => Goal::MaxMargin {
             energy_weight: s.energy_weight,
         },
