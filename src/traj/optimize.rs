@@ -411,7 +411,9 @@ fn exact_scp(
 ) -> (Vec<Candidate>, usize) {
     let goal = match s.min_rho {
         // A hair above R, so that the solver's tolerance cannot leave rho just below it.
-        Some(r) => Goal::MinEnergy { margin: r + MIN_RHO_HEADROOM },
+        Some(r) => Goal::MinEnergy {
+            margin: r + MIN_RHO_HEADROOM,
+        },
         None => Goal::MaxMargin {
             energy_weight: s.energy_weight,
         },

@@ -1,0 +1,8 @@
+//! The MAVLink transport: where a connection goes ([`Address`]) and its signing key.
+//!
+//! Parsed once from the command line; the transports (UDP, TCP, serial) build on the
+//! `mavlink` crate and are the only owners of their sockets.
+
+mod address;
+
+pub use address::{signing_key, Address, AddressError, GRAMMAR};
