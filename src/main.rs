@@ -129,6 +129,43 @@ handover plan missions/mockup.toml --guess-only --csv guess.csv"
         #[arg(long, value_enum, default_value_t = CostArg::Time)]
         cost: CostArg,
     },
+    /// Run the built-in simulated vehicle: a MAVLink quadrotor that behaves like PX4 or
+    /// ArduPilot on the points that matter for offboard/guided flight.
+    ///
+    /// It sends MAVLink 2 over UDP to `--udp-out` (PX4 SITL's offboard port by default) and
+    /// answers whoever talks back, so `handover fly --connect udpin:0.0.0.0:14540` or pymavlink's
+    /// `udpin:0.0.0.0:14540` find it with no flags. `time_boot_ms` is sim time. Stop it with
+    /// Ctrl-C. Its rules are listed in sitl/README.md.
+    #[command(after_help = "Examples:\n  handover sim\n  \
+handover sim --autopilot ardupilot --speed 5\n  \
+handover sim --udp-out 127.0.0.1:14550 --param COM_OBL_RC_ACT=0 --wind 0,2,0")]
+    Sim {
+        /// Which autopilot to behave like.
+        #[arg(long, value_enum, default_value_t = AutopilotArg::Px4)]
+        autopilot: AutopilotArg,
+        /// Where to send telemetry until someone talks back (HOST:PORT).
+        #[arg(long, default_value = "127.0.0.1:14540", value_name = "HOST:PORT")]
+        udp_out: std::net::SocketAddr,
+        /// Run this many times faster than real time (0 < K <= 100); timeouts scale with it.
+        #[arg(long, default_value_t = 1.0, value_name = "K")]
+        speed: f64,
+        /// The vehicle's MAVLink system id.
+        #[arg(long, default_value_t = 1, value_name = "N")]
+        system_id: u8,
+        /// Set a parameter at start, e.g. COM_OBL_RC_ACT=0 (repeatable).
+        #[arg(long = "param", value_name = "NAME=VALUE")]
+        params: Vec<String>,
+        /// Steady wind in the local NED frame, m/s: NORTH,EAST,DOWN.
+        #[arg(long, value_name = "N,E,D", allow_negative_numbers = true)]
+        wind: Option<String>,
+        /// Sim seconds after boot until the position estimate is valid (default: PX4 2, ArduPilot 20).
+        #[arg(long, value_name = "SECONDS")]
+        ready_after: Option<f64>,
+        /// MAVLink 2 signing key file (64 hex characters, or a passphrase): unsigned or badly
+        /// signed messages are then rejected.
+        #[arg(long, value_name = "FILE")]
+        signing_key: Option<PathBuf>,
+    },
     /// Score a trajectory against a mission: exact robustness, safety, schedule, energy.
     ///
     /// Prints the exact mission robustness rho (docs/stl.md, mission semantics), the safety
@@ -156,6 +193,15 @@ handover eval missions/mockup.toml flown.csv --trace --json"
         #[arg(long, default_value_t = 200.0)]
         lse_k: f64,
     },
+}
+
+/// `--autopilot`.
+#[derive(Clone, Copy, ValueEnum)]
+enum AutopilotArg {
+    /// PX4 (OFFBOARD).
+    Px4,
+    /// ArduPilot copter (GUIDED).
+    Ardupilot,
 }
 
 /// `--robustness`.
@@ -413,6 +459,96 @@ fn run(cli: Cli) -> Result<Exit, Failure> {
             } else {
                 Exit::Unsatisfied
             })
+        }
+        Command::Sim {
+            autopilot,
+            udp_out,
+            speed,
+            system_id,
+            params,
+            wind,
+            ready_after,
+            signing_key,
+        } => {
+            let personality = match autopilot {
+                AutopilotArg::Px4 => handover::sim::Personality::Px4,
+                AutopilotArg::Ardupilot => handover::sim::Personality::ArduPilot,
+            };
+            let mut ap = handover::sim::AutopilotConfig::new(personality);
+            ap.system_id = system_id;
+            if let Some(r) = ready_after {
+                ap.ready_after = r;
+            }
+            let mut settings = handover::sim::SimSettings::new(ap);
+            settings.udp_out = udp_out;
+            settings.speed = speed;
+            if let Some(w) = wind {
+                let v: Vec<f64> = w
+                    .split(',')
+                    .map(|x| x.trim().parse::<f64>())
+                    .collect::<Result<_, _>>()
+                    .map_err(|_| {
+                        bad_input(format!("--wind {w}: expected NORTH,EAST,DOWN in m/s"))
+                    })?;
+                if v.len() != 3 {
+                    return Err(bad_input(format!(
+                        "--wind {w}: expected three numbers NORTH,EAST,DOWN"
+                    )));
+                }
+                settings.wind = handover::mission::Ned {
+                    north: v[0],
+                    east: v[1],
+                    down: v[2],
+                };
+            }
+            if let Some(f) = signing_key {
+                let text = std::fs::read_to_string(&f).map_err(|e| Failure {
+                    exit: Exit::Failure,
+                    message: format!("error: cannot read {}: {e}", f.display()),
+                })?;
+                settings.signing_key = Some(
+                    handover::link::signing_key(&text)
+                        .map_err(|e| bad_input(format!("{}: {e}", f.display())))?,
+                );
+            }
+            let known = handover::sim::autopilot::default_params(personality);
+            let mut overrides = Vec::new();
+            for p in &params {
+                let (name, value) = p
+                    .split_once('=')
+                    .ok_or_else(|| bad_input(format!("--param {p}: expected NAME=VALUE")))?;
+                if !known.contains_key(name) {
+                    let names: Vec<&str> = known.keys().map(String::as_str).collect();
+                    return Err(bad_input(format!(
+                        "--param {p}: unknown parameter {name}; known: {}",
+                        names.join(", ")
+                    )));
+                }
+                let v: f32 = value
+                    .parse()
+                    .map_err(|_| bad_input(format!("--param {p}: {value} is not a number")))?;
+                overrides.push((name.to_string(), v));
+            }
+            settings.autopilot.params = overrides;
+            eprintln!("handover sim: {} vehicle, system id {system_id}, sending to {udp_out}, {speed}x real time; Ctrl-C stops it", match personality { handover::sim::Personality::Px4 => "PX4", handover::sim::Personality::ArduPilot => "ArduPilot" });
+            let rt = tokio::runtime::Builder::new_current_thread()
+                .enable_all()
+                .build()
+                .map_err(|e| Failure {
+                    exit: Exit::Failure,
+                    message: format!("error: {e}"),
+                })?;
+            rt.block_on(handover::sim::run(settings, async {
+                let _ = tokio::signal::ctrl_c().await;
+            }))
+            .map_err(|e| Failure {
+                exit: match e {
+                    handover::sim::SimError::Settings(_) => Exit::BadInput,
+                    _ => Exit::Failure,
+                },
+                message: format!("error: {e}"),
+            })?;
+            Ok(Exit::Success)
         }
         Command::Eval {
             mission: path,

@@ -4,5 +4,7 @@
 //! `mavlink` crate and are the only owners of their sockets.
 
 mod address;
+mod frame;
 
 pub use address::{signing_key, Address, AddressError, GRAMMAR};
+pub use frame::{dialect, Codec, DecodeError, Message};

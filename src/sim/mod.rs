@@ -3,6 +3,10 @@
 //! [`vehicle`] is its physics and flight controller. The MAVLink personalities (PX4 and
 //! ArduPilot rules, telemetry, faults) build on it.
 
+pub mod autopilot;
+mod run;
 pub mod vehicle;
 
+pub use autopilot::{Autopilot, AutopilotConfig, Mode, Personality};
+pub use run::{run, SimError, SimSettings};
 pub use vehicle::{Setpoint, Vehicle, VehicleParams};

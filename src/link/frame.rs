@@ -1,0 +1,128 @@
+//! MAVLink 2 frames on the wire, through the `mavlink` crate (never parsed by hand): the
+//! dialect, the sender's identity and sequence, and message signing.
+
+use mavlink::{MavHeader, MavlinkVersion, SigningConfig, SigningData};
+
+/// The dialect spoken everywhere: ArduPilot's, a superset of `common`.
+pub use mavlink::dialects::ardupilotmega as dialect;
+/// A message of the dialect.
+pub type Message = dialect::MavMessage;
+
+/// Encodes and decodes frames for one endpoint.
+pub struct Codec {
+    system_id: u8,
+    component_id: u8,
+    sequence: u8,
+    signing: Option<SigningData>,
+}
+
+/// A frame that was not accepted.
+#[derive(Debug, thiserror::Error)]
+pub enum DecodeError {
+    /// Not a valid frame of the dialect (bad CRC, unknown id, truncated), or a frame whose
+    /// signature is missing or wrong when signing is required.
+    #[error("rejected frame: {0}")]
+    Rejected(String),
+}
+
+impl Codec {
+    /// An endpoint with identity `system_id/component_id`; with a key, outgoing frames are
+    /// signed and incoming frames must be signed with it.
+    pub fn new(system_id: u8, component_id: u8, key: Option<[u8; 32]>) -> Self {
+        let signing = key.map(|k| SigningData::from_config(SigningConfig::new(k, 0, true, false)));
+        Codec {
+            system_id,
+            component_id,
+            sequence: 0,
+            signing,
+        }
+    }
+
+    /// The frame of `msg`, with the next sequence number.
+    pub fn encode(&mut self, msg: &Message) -> Vec<u8> {
+        let header = MavHeader {
+            system_id: self.system_id.into(),
+            component_id: self.component_id,
+            sequence: self.sequence,
+        };
+        self.sequence = self.sequence.wrapping_add(1);
+        let mut out = Vec::with_capacity(64);
+        // Writing into a Vec cannot fail.
+        let _ = mavlink::write_v2_msg_signed(&mut out, header, msg, self.signing.as_ref());
+        out
+    }
+
+    /// Every message in a datagram (a datagram may carry several frames).
+    pub fn decode(&self, bytes: &[u8]) -> Vec<Result<(MavHeader, Message), DecodeError>> {
+        let mut reader = mavlink::MavlinkReader::new(bytes);
+        let mut out = Vec::new();
+        loop {
+            match reader.read_message_signed::<Message>(MavlinkVersion::V2, self.signing.as_ref()) {
+                Ok(m) => out.push(Ok(m)),
+                Err(mavlink::error::MessageReadError::Io(_)) => break,
+                Err(e) => {
+                    out.push(Err(DecodeError::Rejected(e.to_string())));
+                    break;
+                }
+            }
+        }
+        if out.is_empty() && !bytes.is_empty() {
+            // The reader skips what it cannot accept; say so rather than return nothing.
+            let why = if self.signing.is_some() {
+                "no valid frame: unsigned, badly signed or corrupt"
+            } else {
+                "no valid frame: corrupt or of another dialect"
+            };
+            out.push(Err(DecodeError::Rejected(why.to_string())));
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mavlink::dialects::ardupilotmega::{
+        MavAutopilot, MavModeFlag, MavState, MavType, HEARTBEAT_DATA,
+    };
+
+    fn heartbeat() -> Message {
+        Message::HEARTBEAT(HEARTBEAT_DATA {
+            custom_mode: 6 << 16,
+            mavtype: MavType::MAV_TYPE_QUADROTOR,
+            autopilot: MavAutopilot::MAV_AUTOPILOT_PX4,
+            base_mode: MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+            system_status: MavState::MAV_STATE_STANDBY,
+            mavlink_version: 3,
+        })
+    }
+
+    #[test]
+    fn frames_round_trip_and_count_their_sequence() {
+        let mut a = Codec::new(1, 1, None);
+        let b = Codec::new(255, 190, None);
+        let mut bytes = a.encode(&heartbeat());
+        bytes.extend(a.encode(&heartbeat()));
+        let got = b.decode(&bytes);
+        assert_eq!(got.len(), 2);
+        let (h0, m0) = got[0].as_ref().unwrap();
+        let (h1, _) = got[1].as_ref().unwrap();
+        assert_eq!(
+            (h0.system_id, h0.component_id, h0.sequence, h1.sequence),
+            (1, 1, 0, 1)
+        );
+        assert_eq!(*m0, heartbeat());
+    }
+
+    #[test]
+    fn signing_rejects_unsigned_and_wrongly_signed_frames() {
+        let key = [7u8; 32];
+        let mut signed = Codec::new(1, 1, Some(key));
+        let mut plain = Codec::new(1, 1, None);
+        let mut other = Codec::new(1, 1, Some([8u8; 32]));
+        let receiver = Codec::new(2, 1, Some(key));
+        assert!(receiver.decode(&signed.encode(&heartbeat()))[0].is_ok());
+        assert!(receiver.decode(&plain.encode(&heartbeat()))[0].is_err());
+        assert!(receiver.decode(&other.encode(&heartbeat()))[0].is_err());
+    }
+}

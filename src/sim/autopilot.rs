@@ -1,0 +1,1131 @@
+//! The simulated autopilot: PX4's and ArduPilot's rules for offboard/guided flight, as a pure
+//! state machine over sim time (no sockets, no clock: the caller feeds messages and time).
+//!
+//! The rules are those the issue lists as seen on the real stacks (PX4 main branch SIH,
+//! ArduCopter SITL): see `sitl/README.md`. Positions are the autopilot's local NED frame,
+//! whose origin is the estimator's: on the ground the local `z` is `ground_z` (not 0).
+
+use super::vehicle::{Setpoint, Vehicle, VehicleParams};
+use crate::link::dialect::{self as d, MavMessage as Msg};
+use crate::mission::Ned;
+use std::collections::{BTreeMap, VecDeque};
+
+/// Which firmware the sim behaves like.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Personality {
+    /// PX4 (OFFBOARD).
+    Px4,
+    /// ArduPilot copter (GUIDED).
+    ArduPilot,
+}
+
+/// Flight modes, named by what they do; each personality encodes them its own way.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Mode {
+    /// PX4 MANUAL / ArduPilot STABILIZE.
+    Manual,
+    /// PX4 POSCTL / ArduPilot POSHOLD: the pilot's sticks; with no RC it sinks.
+    Position,
+    /// PX4 AUTO.LOITER / ArduPilot LOITER: hold where it is.
+    Hold,
+    /// PX4 OFFBOARD / ArduPilot GUIDED: the companion's setpoints.
+    External,
+    /// PX4 AUTO.TAKEOFF.
+    Takeoff,
+    /// PX4 AUTO.LAND / ArduPilot LAND.
+    Land,
+    /// PX4 AUTO.RTL / ArduPilot RTL.
+    Rtl,
+}
+
+impl Personality {
+    /// `custom_mode` of the heartbeat.
+    pub fn encode(self, m: Mode) -> u32 {
+        match self {
+            Personality::Px4 => {
+                let (main, sub) = match m {
+                    Mode::Manual => (1, 0),
+                    Mode::Position => (3, 0),
+                    Mode::Hold => (4, 3),
+                    Mode::External => (6, 0),
+                    Mode::Takeoff => (4, 2),
+                    Mode::Land => (4, 6),
+                    Mode::Rtl => (4, 5),
+                };
+                (main << 16) | (sub << 24)
+            }
+            Personality::ArduPilot => match m {
+                Mode::Manual => 0,
+                Mode::Position => 16,
+                Mode::Hold => 5,
+                Mode::External | Mode::Takeoff => 4,
+                Mode::Land => 9,
+                Mode::Rtl => 6,
+            },
+        }
+    }
+
+    /// The mode DO_SET_MODE asks for (`param2`, `param3`).
+    pub fn decode(self, p2: f32, p3: f32) -> Option<Mode> {
+        match self {
+            Personality::Px4 => match (p2 as u32, p3 as u32) {
+                (1, _) => Some(Mode::Manual),
+                (2, _) | (3, _) => Some(Mode::Position),
+                (6, _) => Some(Mode::External),
+                (4, 2) => Some(Mode::Takeoff),
+                (4, 3) => Some(Mode::Hold),
+                (4, 5) => Some(Mode::Rtl),
+                (4, 6) => Some(Mode::Land),
+                _ => None,
+            },
+            Personality::ArduPilot => match p2 as u32 {
+                0 => Some(Mode::Manual),
+                16 => Some(Mode::Position),
+                5 => Some(Mode::Hold),
+                4 => Some(Mode::External),
+                6 => Some(Mode::Rtl),
+                9 => Some(Mode::Land),
+                _ => None,
+            },
+        }
+    }
+}
+
+/// The parameters the sim knows (PARAM_* protocol), with the stacks' defaults.
+pub fn default_params(p: Personality) -> BTreeMap<String, f32> {
+    let mut m = BTreeMap::new();
+    match p {
+        Personality::Px4 => {
+            m.insert("COM_OF_LOSS_T".into(), 1.0);
+            m.insert("COM_OBL_RC_ACT".into(), 5.0);
+            m.insert("COM_DISARM_PRFLT".into(), 10.0);
+            m.insert("MIS_TAKEOFF_ALT".into(), 2.5);
+            m.insert("RTL_RETURN_ALT".into(), 3.0);
+        }
+        Personality::ArduPilot => {
+            m.insert("GUID_TIMEOUT".into(), 3.0);
+            m.insert("RTL_ALT".into(), 300.0);
+            m.insert("LAND_SPEED".into(), 50.0);
+        }
+    }
+    m
+}
+
+/// The sim's configuration for one vehicle.
+#[derive(Clone, Debug, PartialEq)]
+pub struct AutopilotConfig {
+    /// PX4 or ArduPilot.
+    pub personality: Personality,
+    /// MAVLink system id. Default 1.
+    pub system_id: u8,
+    /// Sim seconds after boot before the position estimate is valid (PX4 ~2 s, ArduPilot
+    /// ~20 s for its EKF origin).
+    pub ready_after: f64,
+    /// Local `z` (NED, m) of the estimator's frame on the ground. Default 0.15.
+    pub ground_z: f64,
+    /// Geodetic origin (lat, lon degrees, alt m AMSL) of the local frame.
+    pub origin: (f64, f64, f64),
+    /// Vehicle physics and controller.
+    pub vehicle: VehicleParams,
+    /// Parameters set at start (`--param NAME=VALUE`), over the personality's defaults.
+    pub params: Vec<(String, f32)>,
+}
+
+impl AutopilotConfig {
+    /// The defaults of a personality.
+    pub fn new(personality: Personality) -> Self {
+        AutopilotConfig {
+            personality,
+            system_id: 1,
+            ready_after: match personality {
+                Personality::Px4 => 2.0,
+                Personality::ArduPilot => 20.0,
+            },
+            ground_z: 0.15,
+            origin: (47.397742, 8.545594, 488.0),
+            vehicle: VehicleParams::default(),
+            params: Vec::new(),
+        }
+    }
+}
+
+/// The target the companion's setpoints give.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+struct Target {
+    sp: Setpoint,
+    /// Whether the target holds only a velocity (ArduPilot times those out).
+    velocity_only: bool,
+}
+
+/// Message ids the sim streams.
+mod ids {
+    pub const HEARTBEAT: u32 = 0;
+    pub const SYS_STATUS: u32 = 1;
+    pub const ATTITUDE: u32 = 30;
+    pub const LOCAL_POSITION_NED: u32 = 32;
+    pub const GLOBAL_POSITION_INT: u32 = 33;
+    pub const AUTOPILOT_VERSION: u32 = 148;
+    pub const BATTERY_STATUS: u32 = 147;
+    pub const ESTIMATOR_STATUS: u32 = 230;
+    pub const EXTENDED_SYS_STATE: u32 = 245;
+    pub const HOME_POSITION: u32 = 242;
+}
+
+/// The autopilot.
+pub struct Autopilot {
+    /// Configuration.
+    pub config: AutopilotConfig,
+    /// The vehicle (true position; its `ground` is the local ground `z`).
+    pub vehicle: Vehicle,
+    /// Parameters.
+    pub params: BTreeMap<String, f32>,
+    /// The current mode.
+    pub mode: Mode,
+    /// The mode to go back to after an offboard-loss failsafe (PX4) or after landing.
+    restore: Option<Mode>,
+    /// Sim time, seconds since boot.
+    pub now: f64,
+    target: Target,
+    setpoint_times: VecDeque<f64>,
+    hold_at: Ned,
+    takeoff_alt: f64,
+    armed_at: f64,
+    was_airborne: bool,
+    /// Stream intervals (seconds) by message id; `None`: not streamed.
+    intervals: BTreeMap<u32, f64>,
+    last_sent: BTreeMap<u32, f64>,
+    battery: f64,
+    failsafe: bool,
+    rejected: u64,
+    outbox: Vec<Msg>,
+}
+
+impl Autopilot {
+    /// A vehicle on the ground at the local origin, just booted.
+    pub fn new(config: AutopilotConfig) -> Self {
+        let ground = Ned {
+            north: 0.0,
+            east: 0.0,
+            down: config.ground_z,
+        };
+        let vehicle = Vehicle::on_ground(ground, config.vehicle.clone());
+        let mut intervals = BTreeMap::new();
+        intervals.insert(ids::HEARTBEAT, 1.0);
+        if config.personality == Personality::Px4 {
+            for (id, hz) in [
+                (ids::LOCAL_POSITION_NED, 50.0),
+                (ids::ATTITUDE, 50.0),
+                (ids::EXTENDED_SYS_STATE, 5.0),
+                (ids::SYS_STATUS, 2.0),
+                (ids::BATTERY_STATUS, 2.0),
+                (ids::HOME_POSITION, 1.0),
+                (ids::ESTIMATOR_STATUS, 2.0),
+                (ids::GLOBAL_POSITION_INT, 10.0),
+            ] {
+                intervals.insert(id, 1.0 / hz);
+            }
+        }
+        let mut params = default_params(config.personality);
+        for (k, v) in &config.params {
+            params.insert(k.clone(), *v);
+        }
+        let mode = match config.personality {
+            Personality::Px4 => Mode::Hold,
+            Personality::ArduPilot => Mode::Manual,
+        };
+        Autopilot {
+            config,
+            vehicle,
+            params,
+            mode,
+            restore: None,
+            now: 0.0,
+            target: Target::default(),
+            setpoint_times: VecDeque::new(),
+            hold_at: ground,
+            takeoff_alt: 2.5,
+            armed_at: 0.0,
+            was_airborne: false,
+            intervals,
+            last_sent: BTreeMap::new(),
+            battery: 1.0,
+            failsafe: false,
+            rejected: 0,
+            outbox: Vec::new(),
+        }
+    }
+
+    fn param(&self, name: &str) -> f64 {
+        f64::from(self.params.get(name).copied().unwrap_or(0.0))
+    }
+
+    /// Whether the position estimate is valid.
+    pub fn ready(&self) -> bool {
+        self.now >= self.config.ready_after
+    }
+
+    /// Setpoints arrived at more than 2 Hz over the last second (PX4's offboard condition).
+    fn stream_live(&self) -> bool {
+        self.setpoint_times
+            .iter()
+            .filter(|t| self.now - **t <= 1.0)
+            .count()
+            > 2
+    }
+
+    fn last_setpoint_age(&self) -> f64 {
+        self.setpoint_times
+            .back()
+            .map_or(f64::INFINITY, |t| self.now - t)
+    }
+
+    fn text(&mut self, severity: d::MavSeverity, s: &str) {
+        self.outbox.push(Msg::STATUSTEXT(d::STATUSTEXT_DATA {
+            severity,
+            text: s.into(),
+        }));
+    }
+
+    fn set_mode(&mut self, m: Mode) {
+        if m != self.mode {
+            self.hold_at = self.vehicle.p;
+            if m == Mode::Takeoff
+                || (m == Mode::External && self.config.personality == Personality::ArduPilot)
+            {
+                self.hold_at = self.vehicle.p;
+            }
+            self.mode = m;
+        }
+    }
+
+    fn ack(&mut self, command: d::MavCmd, result: d::MavResult) {
+        self.outbox.push(Msg::COMMAND_ACK(d::COMMAND_ACK_DATA {
+            command,
+            result,
+        }));
+    }
+
+    /// Handles one message from the companion.
+    pub fn handle(&mut self, msg: &Msg) {
+        match msg {
+            Msg::COMMAND_LONG(c) => self.command(c),
+            Msg::SET_POSITION_TARGET_LOCAL_NED(s) => self.setpoint(s),
+            Msg::PARAM_REQUEST_LIST(_) => {
+                let n = self.params.len() as u16;
+                let all: Vec<(String, f32)> =
+                    self.params.iter().map(|(k, v)| (k.clone(), *v)).collect();
+                for (i, (k, v)) in all.into_iter().enumerate() {
+                    self.param_value(&k, v, i as u16, n);
+                }
+            }
+            Msg::PARAM_REQUEST_READ(r) => {
+                let name = r
+                    .param_id
+                    .to_str()
+                    .unwrap_or("")
+                    .trim_end_matches('\0')
+                    .to_string();
+                let found = if r.param_index >= 0 {
+                    self.params
+                        .iter()
+                        .nth(r.param_index as usize)
+                        .map(|(k, v)| (k.clone(), *v))
+                } else {
+                    self.params.get(&name).map(|v| (name.clone(), *v))
+                };
+                if let Some((k, v)) = found {
+                    let i = self.params.keys().position(|x| *x == k).unwrap_or(0) as u16;
+                    self.param_value(&k, v, i, self.params.len() as u16);
+                }
+            }
+            Msg::PARAM_SET(s) => {
+                let name = s
+                    .param_id
+                    .to_str()
+                    .unwrap_or("")
+                    .trim_end_matches('\0')
+                    .to_string();
+                if self.params.contains_key(&name) {
+                    self.params.insert(name.clone(), s.param_value);
+                    let i = self.params.keys().position(|x| *x == name).unwrap_or(0) as u16;
+                    self.param_value(&name, s.param_value, i, self.params.len() as u16);
+                }
+            }
+            _ => {}
+        }
+    }
+
+    /// Notes a frame the link rejected (unsigned or badly signed with signing on).
+    pub fn reject(&mut self, why: &str) {
+        self.rejected += 1;
+        if self.rejected == 1 || self.rejected.is_multiple_of(100) {
+            let t = format!("Rejected {} frame(s): {why}", self.rejected);
+            self.text(d::MavSeverity::MAV_SEVERITY_WARNING, &t[..t.len().min(50)]);
+        }
+    }
+
+    fn param_value(&mut self, name: &str, v: f32, index: u16, count: u16) {
+        self.outbox.push(Msg::PARAM_VALUE(d::PARAM_VALUE_DATA {
+            param_value: v,
+            param_count: count,
+            param_index: index,
+            param_id: name.into(),
+            param_type: d::MavParamType::MAV_PARAM_TYPE_REAL32,
+        }));
+    }
+
+    fn setpoint(&mut self, s: &d::SET_POSITION_TARGET_LOCAL_NED_DATA) {
+        use d::PositionTargetTypemask as T;
+        let frame = s.coordinate_frame;
+        // PX4 honours MAV_FRAME_BODY_NED (8) still, though MAVLink deprecates it.
+        #[allow(deprecated)]
+        let body = d::MavFrame::MAV_FRAME_BODY_NED;
+        if frame != d::MavFrame::MAV_FRAME_LOCAL_NED && frame != body {
+            // Other frames are dropped without an ack, as PX4 does.
+            return;
+        }
+        let m = s.type_mask;
+        // An ignore bit inside a group drops the whole group (PX4).
+        let group = |bits: [T; 3]| !bits.iter().any(|b| m.contains(*b));
+        let pos = group([
+            T::POSITION_TARGET_TYPEMASK_X_IGNORE,
+            T::POSITION_TARGET_TYPEMASK_Y_IGNORE,
+            T::POSITION_TARGET_TYPEMASK_Z_IGNORE,
+        ]);
+        let vel = group([
+            T::POSITION_TARGET_TYPEMASK_VX_IGNORE,
+            T::POSITION_TARGET_TYPEMASK_VY_IGNORE,
+            T::POSITION_TARGET_TYPEMASK_VZ_IGNORE,
+        ]);
+        let acc = group([
+            T::POSITION_TARGET_TYPEMASK_AX_IGNORE,
+            T::POSITION_TARGET_TYPEMASK_AY_IGNORE,
+            T::POSITION_TARGET_TYPEMASK_AZ_IGNORE,
+        ]) && !m.contains(T::POSITION_TARGET_TYPEMASK_FORCE_SET);
+        let v3 = |x: f32, y: f32, z: f32| Ned {
+            north: f64::from(x),
+            east: f64::from(y),
+            down: f64::from(z),
+        };
+        let mut sp = Setpoint {
+            position: pos.then(|| v3(s.x, s.y, s.z)),
+            velocity: vel.then(|| v3(s.vx, s.vy, s.vz)),
+            acceleration: acc.then(|| v3(s.afx, s.afy, s.afz)),
+        };
+        if frame == body {
+            // Body frame: offsets from the vehicle (yaw kept at 0 in this sim).
+            if let Some(p) = sp.position.as_mut() {
+                p.north += self.vehicle.p.north;
+                p.east += self.vehicle.p.east;
+                p.down += self.vehicle.p.down;
+            }
+        }
+        if sp.position.is_none() && sp.velocity.is_none() && sp.acceleration.is_none() {
+            return;
+        }
+        self.target = Target {
+            velocity_only: sp.position.is_none(),
+            sp,
+        };
+        self.setpoint_times.push_back(self.now);
+        while self
+            .setpoint_times
+            .front()
+            .is_some_and(|t| self.now - *t > 2.0)
+        {
+            self.setpoint_times.pop_front();
+        }
+        // PX4 takes a resumed stream back to OFFBOARD by itself after an offboard-loss
+        // failsafe.
+        if self.config.personality == Personality::Px4
+            && self.failsafe
+            && self.vehicle.armed
+            && self.stream_live()
+        {
+            self.failsafe = false;
+            self.set_mode(Mode::External);
+            self.text(
+                d::MavSeverity::MAV_SEVERITY_INFO,
+                "Offboard control regained",
+            );
+        }
+    }
+
+    fn command(&mut self, c: &d::COMMAND_LONG_DATA) {
+        use d::MavCmd as C;
+        use d::MavResult as R;
+        let px4 = self.config.personality == Personality::Px4;
+        match c.command {
+            C::MAV_CMD_COMPONENT_ARM_DISARM => {
+                let force = (c.param2 - 21196.0).abs() < 0.5;
+                if c.param1 >= 0.5 {
+                    if self.vehicle.armed {
+                        return self.ack(c.command, R::MAV_RESULT_ACCEPTED);
+                    }
+                    if !self.ready() {
+                        self.text(
+                            d::MavSeverity::MAV_SEVERITY_CRITICAL,
+                            "Arming denied: no valid position estimate",
+                        );
+                        return self.ack(c.command, R::MAV_RESULT_DENIED);
+                    }
+                    if px4 && self.mode == Mode::External && !self.stream_live() {
+                        self.text(
+                            d::MavSeverity::MAV_SEVERITY_CRITICAL,
+                            "Arming denied: offboard signal lost",
+                        );
+                        return self.ack(c.command, R::MAV_RESULT_TEMPORARILY_REJECTED);
+                    }
+                    self.vehicle.armed = true;
+                    self.armed_at = self.now;
+                    self.was_airborne = false;
+                    self.hold_at = self.vehicle.p;
+                    self.text(d::MavSeverity::MAV_SEVERITY_INFO, "Armed");
+                    self.ack(c.command, R::MAV_RESULT_ACCEPTED)
+                } else {
+                    if self.vehicle.armed && !self.vehicle.on_the_ground() && !force {
+                        self.text(
+                            d::MavSeverity::MAV_SEVERITY_CRITICAL,
+                            "Disarming denied: not landed",
+                        );
+                        return self.ack(c.command, R::MAV_RESULT_DENIED);
+                    }
+                    self.disarm();
+                    self.ack(c.command, R::MAV_RESULT_ACCEPTED)
+                }
+            }
+            C::MAV_CMD_DO_SET_MODE => {
+                let Some(m) = self.config.personality.decode(c.param2, c.param3) else {
+                    return self.ack(c.command, R::MAV_RESULT_UNSUPPORTED);
+                };
+                if px4 && m == Mode::External && self.vehicle.armed && !self.stream_live() {
+                    self.text(
+                        d::MavSeverity::MAV_SEVERITY_CRITICAL,
+                        "Switching to Offboard is currently not available",
+                    );
+                    return self.ack(c.command, R::MAV_RESULT_TEMPORARILY_REJECTED);
+                }
+                self.failsafe = false;
+                self.set_mode(m);
+                self.ack(c.command, R::MAV_RESULT_ACCEPTED)
+            }
+            C::MAV_CMD_NAV_TAKEOFF => {
+                if !self.vehicle.armed {
+                    return self.ack(c.command, R::MAV_RESULT_TEMPORARILY_REJECTED);
+                }
+                let alt = if c.param7.is_finite() && c.param7 > 0.0 {
+                    f64::from(c.param7)
+                } else {
+                    self.param("MIS_TAKEOFF_ALT").max(2.5)
+                };
+                self.takeoff_alt = alt;
+                if px4 {
+                    self.set_mode(Mode::Takeoff);
+                } else {
+                    if self.mode != Mode::External {
+                        return self.ack(c.command, R::MAV_RESULT_TEMPORARILY_REJECTED);
+                    }
+                    // ArduPilot GUIDED takeoff: climb, then hold (still GUIDED).
+                    self.target = Target {
+                        sp: Setpoint {
+                            position: Some(Ned {
+                                down: self.config.ground_z - alt,
+                                ..self.vehicle.p
+                            }),
+                            ..Setpoint::default()
+                        },
+                        velocity_only: false,
+                    };
+                }
+                self.ack(c.command, R::MAV_RESULT_ACCEPTED)
+            }
+            C::MAV_CMD_NAV_LAND => {
+                self.set_mode(Mode::Land);
+                self.ack(c.command, R::MAV_RESULT_ACCEPTED)
+            }
+            C::MAV_CMD_NAV_RETURN_TO_LAUNCH => {
+                self.set_mode(Mode::Rtl);
+                self.ack(c.command, R::MAV_RESULT_ACCEPTED)
+            }
+            C::MAV_CMD_SET_MESSAGE_INTERVAL => {
+                let id = c.param1 as u32;
+                if px4 && id == ids::HEARTBEAT {
+                    // PX4 keeps its heartbeat at 1 Hz.
+                    return self.ack(c.command, R::MAV_RESULT_FAILED);
+                }
+                let us = c.param2;
+                if us < 0.0 {
+                    self.intervals.remove(&id);
+                } else if us == 0.0 {
+                    self.intervals.insert(id, 0.5);
+                } else {
+                    self.intervals.insert(id, f64::from(us) * 1e-6);
+                }
+                self.ack(c.command, R::MAV_RESULT_ACCEPTED)
+            }
+            C::MAV_CMD_REQUEST_MESSAGE => {
+                let id = c.param1 as u32;
+                match self.message(id) {
+                    Some(m) => {
+                        self.ack(c.command, R::MAV_RESULT_ACCEPTED);
+                        self.outbox.push(m);
+                    }
+                    None => self.ack(c.command, R::MAV_RESULT_DENIED),
+                }
+            }
+            other => self.ack(other, R::MAV_RESULT_UNSUPPORTED),
+        }
+    }
+
+    fn disarm(&mut self) {
+        if self.vehicle.armed {
+            self.vehicle.armed = false;
+            self.text(d::MavSeverity::MAV_SEVERITY_INFO, "Disarmed");
+            if self.config.personality == Personality::Px4 {
+                // PX4 shows the last mode again after landing and disarming.
+                if let Some(m) = self.restore.take() {
+                    self.mode = m;
+                }
+            }
+        }
+    }
+
+    /// The setpoint the current mode flies.
+    fn mode_setpoint(&mut self, dt: f64) -> Setpoint {
+        let here = self.vehicle.p;
+        let hold = Setpoint {
+            position: Some(self.hold_at),
+            ..Setpoint::default()
+        };
+        match self.mode {
+            Mode::External => {
+                let px4 = self.config.personality == Personality::Px4;
+                if !px4
+                    && self.target.velocity_only
+                    && self.last_setpoint_age() > self.param("GUID_TIMEOUT")
+                {
+                    // ArduPilot stops a velocity target after GUID_TIMEOUT.
+                    return Setpoint {
+                        velocity: Some(Ned::default()),
+                        position: None,
+                        acceleration: None,
+                    };
+                }
+                if self.target.sp.position.is_none() && self.target.sp.velocity.is_none() {
+                    return hold;
+                }
+                self.target.sp
+            }
+            Mode::Hold | Mode::Manual => hold,
+            Mode::Position => {
+                // No RC: the sticks are centred... and the vehicle sinks.
+                Setpoint {
+                    velocity: Some(Ned {
+                        north: 0.0,
+                        east: 0.0,
+                        down: 0.5,
+                    }),
+                    ..Setpoint::default()
+                }
+            }
+            Mode::Takeoff => {
+                let top = self.config.ground_z - self.takeoff_alt;
+                if here.down <= top + 0.1 {
+                    self.hold_at = Ned { down: top, ..here };
+                    self.set_mode(Mode::Hold);
+                }
+                Setpoint {
+                    position: Some(Ned {
+                        down: top,
+                        ..self.hold_at
+                    }),
+                    ..Setpoint::default()
+                }
+            }
+            Mode::Land => {
+                let _ = dt;
+                Setpoint {
+                    position: Some(Ned {
+                        down: here.down,
+                        ..self.hold_at
+                    }),
+                    velocity: Some(Ned {
+                        north: 0.0,
+                        east: 0.0,
+                        down: 0.7,
+                    }),
+                    acceleration: None,
+                }
+            }
+            Mode::Rtl => {
+                let home = Ned {
+                    north: 0.0,
+                    east: 0.0,
+                    down: self.config.ground_z,
+                };
+                let d = (here.north - home.north).hypot(here.east - home.east);
+                if d > 0.3 {
+                    let alt = self.config.ground_z - self.param("RTL_RETURN_ALT").max(2.0);
+                    Setpoint {
+                        position: Some(Ned {
+                            down: here.down.min(alt),
+                            ..home
+                        }),
+                        ..Setpoint::default()
+                    }
+                } else {
+                    self.hold_at = Ned {
+                        down: here.down,
+                        ..home
+                    };
+                    self.set_mode(Mode::Land);
+                    hold
+                }
+            }
+        }
+    }
+
+    /// Advances the sim by `dt` seconds (physics, timers, failsafes) and returns the messages
+    /// due (telemetry, acks, status texts).
+    pub fn step(&mut self, dt: f64, wind: Ned) -> Vec<Msg> {
+        self.now += dt;
+        let px4 = self.config.personality == Personality::Px4;
+        // Offboard loss (PX4): no setpoint for COM_OF_LOSS_T while flying offboard.
+        if px4
+            && self.vehicle.armed
+            && self.mode == Mode::External
+            && self.last_setpoint_age() > self.param("COM_OF_LOSS_T")
+        {
+            let act = self.param("COM_OBL_RC_ACT") as i64;
+            self.failsafe = true;
+            self.restore = Some(Mode::External);
+            self.set_mode(if act == 5 { Mode::Hold } else { Mode::Position });
+            self.text(
+                d::MavSeverity::MAV_SEVERITY_WARNING,
+                "Failsafe: offboard control lost",
+            );
+        }
+        if self.mode == Mode::External && px4 {
+            self.restore = Some(Mode::External);
+        }
+        let sp = self.mode_setpoint(dt);
+        self.vehicle.step(&sp, wind, dt);
+        if self.vehicle.armed && !self.vehicle.on_the_ground() {
+            self.was_airborne = true;
+        }
+        // Landed after a landing: disarm.
+        if self.vehicle.armed
+            && self.was_airborne
+            && self.vehicle.landed()
+            && matches!(self.mode, Mode::Land | Mode::Position | Mode::Rtl)
+        {
+            self.disarm();
+        }
+        // PX4 disarms a vehicle that does not take off within COM_DISARM_PRFLT.
+        if px4
+            && self.vehicle.armed
+            && !self.was_airborne
+            && self.now - self.armed_at > self.param("COM_DISARM_PRFLT")
+        {
+            self.text(d::MavSeverity::MAV_SEVERITY_INFO, "Disarmed: no takeoff");
+            self.disarm();
+        }
+        self.battery = (self.battery
+            - dt * if self.vehicle.armed {
+                1.0 / 1200.0
+            } else {
+                0.0
+            })
+        .max(0.0);
+        let mut out = std::mem::take(&mut self.outbox);
+        let due: Vec<u32> = self
+            .intervals
+            .iter()
+            .filter(|(id, iv)| {
+                self.last_sent
+                    .get(id)
+                    .is_none_or(|t| self.now - t + 1e-9 >= **iv)
+            })
+            .map(|(id, _)| *id)
+            .collect();
+        for id in due {
+            if let Some(m) = self.message(id) {
+                out.push(m);
+            }
+            self.last_sent.insert(id, self.now);
+        }
+        out
+    }
+
+    fn time_ms(&self) -> u32 {
+        (self.now * 1000.0) as u32
+    }
+
+    /// The message `id` now, when the sim has it.
+    pub fn message(&self, id: u32) -> Option<Msg> {
+        let v = &self.vehicle;
+        let landed = if v.on_the_ground() {
+            d::MavLandedState::MAV_LANDED_STATE_ON_GROUND
+        } else if self.mode == Mode::Land {
+            d::MavLandedState::MAV_LANDED_STATE_LANDING
+        } else {
+            d::MavLandedState::MAV_LANDED_STATE_IN_AIR
+        };
+        let (lat0, lon0, alt0) = self.config.origin;
+        let lat = lat0 + v.p.north / 6_371_000.0 * 180.0 / std::f64::consts::PI;
+        let lon = lon0
+            + v.p.east / (6_371_000.0 * lat0.to_radians().cos()) * 180.0 / std::f64::consts::PI;
+        Some(match id {
+            ids::HEARTBEAT => {
+                let mut base = d::MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED;
+                if v.armed {
+                    base |= d::MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED;
+                }
+                Msg::HEARTBEAT(d::HEARTBEAT_DATA {
+                    custom_mode: self.config.personality.encode(self.mode),
+                    mavtype: d::MavType::MAV_TYPE_QUADROTOR,
+                    autopilot: match self.config.personality {
+                        Personality::Px4 => d::MavAutopilot::MAV_AUTOPILOT_PX4,
+                        Personality::ArduPilot => d::MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
+                    },
+                    base_mode: base,
+                    system_status: if v.armed { d::MavState::MAV_STATE_ACTIVE } else { d::MavState::MAV_STATE_STANDBY },
+                    mavlink_version: 3,
+                })
+            }
+            ids::LOCAL_POSITION_NED => {
+                if self.config.personality == Personality::ArduPilot && !self.ready() {
+                    return None;
+                }
+                Msg::LOCAL_POSITION_NED(d::LOCAL_POSITION_NED_DATA {
+                    time_boot_ms: self.time_ms(),
+                    x: v.p.north as f32,
+                    y: v.p.east as f32,
+                    z: v.p.down as f32,
+                    vx: v.v.north as f32,
+                    vy: v.v.east as f32,
+                    vz: v.v.down as f32,
+                })
+            }
+            ids::ATTITUDE => {
+                let f = v.force;
+                let up = (-f[2]).max(1e-6);
+                Msg::ATTITUDE(d::ATTITUDE_DATA { time_boot_ms: self.time_ms(), roll: (f[1] / up).atan() as f32, pitch: (-f[0] / up).atan() as f32, ..Default::default() })
+            }
+            ids::EXTENDED_SYS_STATE => Msg::EXTENDED_SYS_STATE(d::EXTENDED_SYS_STATE_DATA { vtol_state: d::MavVtolState::MAV_VTOL_STATE_MC, landed_state: landed }),
+            ids::SYS_STATUS => Msg::SYS_STATUS(d::SYS_STATUS_DATA {
+                voltage_battery: (14_000.0 + 2_800.0 * self.battery) as u16,
+                current_battery: if v.armed { 1200 } else { 50 },
+                battery_remaining: (100.0 * self.battery) as i8,
+                ..Default::default()
+            }),
+            ids::BATTERY_STATUS => Msg::BATTERY_STATUS(d::BATTERY_STATUS_DATA {
+                battery_remaining: (100.0 * self.battery) as i8,
+                current_battery: if v.armed { 1200 } else { 50 },
+                ..Default::default()
+            }),
+            ids::HOME_POSITION => {
+                if !self.ready() {
+                    return None;
+                }
+                Msg::HOME_POSITION(d::HOME_POSITION_DATA {
+                    latitude: (lat0 * 1e7) as i32,
+                    longitude: (lon0 * 1e7) as i32,
+                    altitude: (alt0 * 1000.0) as i32,
+                    z: self.config.ground_z as f32,
+                    q: [1.0, 0.0, 0.0, 0.0],
+                    ..Default::default()
+                })
+            }
+            ids::ESTIMATOR_STATUS => {
+                use d::EstimatorStatusFlags as E;
+                let flags = if self.ready() {
+                    E::ESTIMATOR_ATTITUDE | E::ESTIMATOR_VELOCITY_HORIZ | E::ESTIMATOR_VELOCITY_VERT | E::ESTIMATOR_POS_HORIZ_REL | E::ESTIMATOR_POS_HORIZ_ABS | E::ESTIMATOR_POS_VERT_ABS
+                } else {
+                    E::ESTIMATOR_ATTITUDE
+                };
+                Msg::ESTIMATOR_STATUS(d::ESTIMATOR_STATUS_DATA { time_usec: (self.now * 1e6) as u64, flags, ..Default::default() })
+            }
+            ids::GLOBAL_POSITION_INT => Msg::GLOBAL_POSITION_INT(d::GLOBAL_POSITION_INT_DATA {
+                time_boot_ms: self.time_ms(),
+                lat: (lat * 1e7) as i32,
+                lon: (lon * 1e7) as i32,
+                alt: ((alt0 - (v.p.down - self.config.ground_z)) * 1000.0) as i32,
+                relative_alt: (-(v.p.down - self.config.ground_z) * 1000.0) as i32,
+                vx: (v.v.north * 100.0) as i16,
+                vy: (v.v.east * 100.0) as i16,
+                vz: (v.v.down * 100.0) as i16,
+                hdg: 0,
+            }),
+            ids::AUTOPILOT_VERSION => Msg::AUTOPILOT_VERSION(d::AUTOPILOT_VERSION_DATA {
+                capabilities: d::MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MAVLINK2
+                    | d::MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED,
+                flight_sw_version: match self.config.personality {
+                    Personality::Px4 => (1 << 24) | (16 << 16),
+                    Personality::ArduPilot => (4 << 24) | (6 << 16),
+                },
+                uid: 0x48414e444f564552,
+                ..Default::default()
+            }),
+            _ => return None,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cmd(command: d::MavCmd, p: [f32; 7]) -> Msg {
+        Msg::COMMAND_LONG(d::COMMAND_LONG_DATA {
+            param1: p[0],
+            param2: p[1],
+            param3: p[2],
+            param4: p[3],
+            param5: p[4],
+            param6: p[5],
+            param7: p[6],
+            command,
+            target_system: 1,
+            target_component: 1,
+            confirmation: 0,
+        })
+    }
+
+    fn target(x: f32, y: f32, z: f32) -> Msg {
+        Msg::SET_POSITION_TARGET_LOCAL_NED(d::SET_POSITION_TARGET_LOCAL_NED_DATA {
+            x,
+            y,
+            z,
+            type_mask: d::PositionTargetTypemask::from_bits_truncate(0b1101_1111_1000),
+            coordinate_frame: d::MavFrame::MAV_FRAME_LOCAL_NED,
+            ..Default::default()
+        })
+    }
+
+    fn acks(out: &[Msg]) -> Vec<(d::MavCmd, d::MavResult)> {
+        out.iter()
+            .filter_map(|m| {
+                if let Msg::COMMAND_ACK(a) = m {
+                    Some((a.command, a.result))
+                } else {
+                    None
+                }
+            })
+            .collect()
+    }
+
+    /// Runs for `secs` of sim time, streaming `sp` every 50 ms when given.
+    fn fly(ap: &mut Autopilot, secs: f64, sp: Option<(f32, f32, f32)>) -> Vec<Msg> {
+        let mut out = Vec::new();
+        let steps = (secs / 0.004).round() as usize;
+        for i in 0..steps {
+            if let Some((x, y, z)) = sp {
+                if i % 12 == 0 {
+                    ap.handle(&target(x, y, z));
+                }
+            }
+            out.extend(ap.step(0.004, Ned::default()));
+        }
+        out
+    }
+
+    fn px4() -> Autopilot {
+        let mut ap = Autopilot::new(AutopilotConfig::new(Personality::Px4));
+        fly(&mut ap, 3.0, None);
+        assert!(ap.ready());
+        ap
+    }
+
+    #[test]
+    fn px4_flies_offboard_after_prestreaming() {
+        let mut ap = px4();
+        fly(&mut ap, 1.2, Some((0.0, 0.0, -2.0)));
+        ap.handle(&cmd(
+            d::MavCmd::MAV_CMD_DO_SET_MODE,
+            [1.0, 6.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        ));
+        ap.handle(&cmd(
+            d::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+            [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        ));
+        let out = fly(&mut ap, 6.0, Some((1.0, 0.0, -2.0)));
+        assert_eq!(
+            acks(&out),
+            vec![
+                (
+                    d::MavCmd::MAV_CMD_DO_SET_MODE,
+                    d::MavResult::MAV_RESULT_ACCEPTED
+                ),
+                (
+                    d::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+                    d::MavResult::MAV_RESULT_ACCEPTED
+                )
+            ]
+        );
+        assert_eq!(ap.mode, Mode::External);
+        assert!(
+            (ap.vehicle.p.north - 1.0).abs() < 0.1 && (ap.vehicle.p.down + 2.0).abs() < 0.1,
+            "{:?}",
+            ap.vehicle.p
+        );
+    }
+
+    #[test]
+    fn px4_offboard_refusals() {
+        let mut ap = px4();
+        // Disarmed: OFFBOARD is accepted with no stream at all.
+        ap.handle(&cmd(
+            d::MavCmd::MAV_CMD_DO_SET_MODE,
+            [1.0, 6.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        ));
+        // ... but arming in it without a stream is refused.
+        ap.handle(&cmd(
+            d::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+            [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        ));
+        let out = fly(&mut ap, 0.1, None);
+        assert_eq!(
+            acks(&out),
+            vec![
+                (
+                    d::MavCmd::MAV_CMD_DO_SET_MODE,
+                    d::MavResult::MAV_RESULT_ACCEPTED
+                ),
+                (
+                    d::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+                    d::MavResult::MAV_RESULT_TEMPORARILY_REJECTED
+                )
+            ]
+        );
+        assert_eq!(ap.mode, Mode::External);
+        // Armed in hold, OFFBOARD without a stream is refused.
+        ap.handle(&cmd(
+            d::MavCmd::MAV_CMD_DO_SET_MODE,
+            [1.0, 4.0, 3.0, 0.0, 0.0, 0.0, 0.0],
+        ));
+        ap.handle(&cmd(
+            d::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+            [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        ));
+        ap.handle(&cmd(
+            d::MavCmd::MAV_CMD_DO_SET_MODE,
+            [1.0, 6.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        ));
+        let out = fly(&mut ap, 0.1, None);
+        assert_eq!(
+            acks(&out)[2],
+            (
+                d::MavCmd::MAV_CMD_DO_SET_MODE,
+                d::MavResult::MAV_RESULT_TEMPORARILY_REJECTED
+            )
+        );
+        // An armed vehicle that never takes off disarms after COM_DISARM_PRFLT.
+        fly(&mut ap, 10.5, None);
+        assert!(!ap.vehicle.armed);
+        // Heartbeat interval requests fail.
+        ap.handle(&cmd(
+            d::MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
+            [0.0, 100000.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        ));
+        assert_eq!(
+            acks(&fly(&mut ap, 0.01, None)),
+            vec![(
+                d::MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
+                d::MavResult::MAV_RESULT_FAILED
+            )]
+        );
+    }
+
+    #[test]
+    fn px4_fails_safe_when_the_stream_stops_and_resumes_by_itself() {
+        let mut ap = px4();
+        fly(&mut ap, 1.2, Some((0.0, 0.0, -2.0)));
+        ap.handle(&cmd(
+            d::MavCmd::MAV_CMD_DO_SET_MODE,
+            [1.0, 6.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        ));
+        ap.handle(&cmd(
+            d::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+            [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        ));
+        fly(&mut ap, 5.0, Some((0.0, 0.0, -2.0)));
+        let stop = ap.now;
+        let mut when = None;
+        for _ in 0..500 {
+            ap.step(0.004, Ned::default());
+            if ap.mode != Mode::External && when.is_none() {
+                when = Some(ap.now - stop);
+            }
+        }
+        let when = when.expect("fails safe");
+        assert!((0.9..=1.5).contains(&when), "after {when} s");
+        assert_eq!(ap.mode, Mode::Hold, "COM_OBL_RC_ACT = 5 holds");
+        assert!(
+            (ap.vehicle.p.down + 2.0).abs() < 0.2,
+            "holding, not sinking"
+        );
+        fly(&mut ap, 1.0, Some((0.0, 0.0, -2.0)));
+        assert_eq!(
+            ap.mode,
+            Mode::External,
+            "a resumed stream takes it back to OFFBOARD"
+        );
+        // Land: it lands, disarms, and shows OFFBOARD again.
+        ap.handle(&cmd(d::MavCmd::MAV_CMD_NAV_LAND, [0.0; 7]));
+        fly(&mut ap, 8.0, None);
+        assert!(!ap.vehicle.armed && ap.vehicle.on_the_ground());
+        assert_eq!(ap.mode, Mode::External);
+    }
+
+    #[test]
+    fn ardupilot_streams_only_when_asked_and_takes_off_in_guided() {
+        let mut ap = Autopilot::new(AutopilotConfig::new(Personality::ArduPilot));
+        let out = fly(&mut ap, 2.0, None);
+        assert!(
+            out.iter().all(|m| matches!(m, Msg::HEARTBEAT(_))),
+            "only heartbeats until asked"
+        );
+        ap.handle(&cmd(
+            d::MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
+            [32.0, 20000.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        ));
+        fly(&mut ap, 20.0, None);
+        let out = fly(&mut ap, 1.0, None);
+        assert!(
+            out.iter()
+                .filter(|m| matches!(m, Msg::LOCAL_POSITION_NED(_)))
+                .count()
+                >= 45
+        );
+        ap.handle(&cmd(
+            d::MavCmd::MAV_CMD_DO_SET_MODE,
+            [1.0, 4.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        ));
+        ap.handle(&cmd(
+            d::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+            [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        ));
+        ap.handle(&cmd(
+            d::MavCmd::MAV_CMD_NAV_TAKEOFF,
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 2.0],
+        ));
+        fly(&mut ap, 5.0, None);
+        assert!(
+            (ap.vehicle.p.down - (0.15 - 2.0)).abs() < 0.1,
+            "{:?}",
+            ap.vehicle.p
+        );
+        // A stopped position stream just holds the last target.
+        fly(&mut ap, 3.0, Some((1.0, 1.0, -1.85)));
+        fly(&mut ap, 5.0, None);
+        assert_eq!(ap.mode, Mode::External);
+        assert!((ap.vehicle.p.north - 1.0).abs() < 0.1);
+        ap.handle(&cmd(
+            d::MavCmd::MAV_CMD_DO_SET_MODE,
+            [1.0, 9.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        ));
+        fly(&mut ap, 6.0, None);
+        assert!(!ap.vehicle.armed, "LAND disarms on the ground");
+    }
+}
