@@ -155,9 +155,42 @@ handover sim --udp-out 127.0.0.1:14550 --param COM_OBL_RC_ACT=0 --wind 0,2,0")]
         /// Set a parameter at start, e.g. COM_OBL_RC_ACT=0 (repeatable).
         #[arg(long = "param", value_name = "NAME=VALUE")]
         params: Vec<String>,
+        /// Disturbances and faults from a TOML file (sitl/README.md); the flags below add to it.
+        #[arg(long, value_name = "FILE")]
+        scenario: Option<PathBuf>,
         /// Steady wind in the local NED frame, m/s: NORTH,EAST,DOWN.
         #[arg(long, value_name = "N,E,D", allow_negative_numbers = true)]
         wind: Option<String>,
+        /// A gust: START,DURATION,NORTH,EAST,DOWN (s, s, m/s); repeatable.
+        #[arg(long = "gust", value_name = "T,D,N,E,D", allow_negative_numbers = true)]
+        gusts: Vec<String>,
+        /// Standard deviation of the position estimate's noise, m.
+        #[arg(long, value_name = "M")]
+        position_noise: Option<f64>,
+        /// Drift of the position estimate from boot, NED m/s: NORTH,EAST,DOWN.
+        #[arg(long, value_name = "N,E,D", allow_negative_numbers = true)]
+        position_drift: Option<String>,
+        /// Fraction of frames lost in each direction (0..1).
+        #[arg(long, value_name = "FRACTION")]
+        loss: Option<f64>,
+        /// Added one-way latency, seconds.
+        #[arg(long, value_name = "SECONDS")]
+        latency: Option<f64>,
+        /// No frame gets through between these sim times: START,END seconds.
+        #[arg(long, value_name = "START,END")]
+        blackout: Option<String>,
+        /// The estimator fails at this sim time (seconds).
+        #[arg(long, value_name = "SECONDS")]
+        estimator_failure_at: Option<f64>,
+        /// The battery drops to 15% at this sim time (seconds).
+        #[arg(long, value_name = "SECONDS")]
+        low_battery_at: Option<f64>,
+        /// A pilot takes the vehicle out of offboard/guided at this sim time (seconds).
+        #[arg(long, value_name = "SECONDS")]
+        pilot_at: Option<f64>,
+        /// Seed of the random faults (noise, loss).
+        #[arg(long, value_name = "N")]
+        seed: Option<u64>,
         /// Sim seconds after boot until the position estimate is valid (default: PX4 2, ArduPilot 20).
         #[arg(long, value_name = "SECONDS")]
         ready_after: Option<f64>,
@@ -466,7 +499,18 @@ fn run(cli: Cli) -> Result<Exit, Failure> {
             speed,
             system_id,
             params,
+            scenario,
             wind,
+            gusts,
+            position_noise,
+            position_drift,
+            loss,
+            latency,
+            blackout,
+            estimator_failure_at,
+            low_battery_at,
+            pilot_at,
+            seed,
             ready_after,
             signing_key,
         } => {
@@ -482,25 +526,43 @@ fn run(cli: Cli) -> Result<Exit, Failure> {
             let mut settings = handover::sim::SimSettings::new(ap);
             settings.udp_out = udp_out;
             settings.speed = speed;
-            if let Some(w) = wind {
-                let v: Vec<f64> = w
-                    .split(',')
-                    .map(|x| x.trim().parse::<f64>())
-                    .collect::<Result<_, _>>()
-                    .map_err(|_| {
-                        bad_input(format!("--wind {w}: expected NORTH,EAST,DOWN in m/s"))
-                    })?;
-                if v.len() != 3 {
-                    return Err(bad_input(format!(
-                        "--wind {w}: expected three numbers NORTH,EAST,DOWN"
-                    )));
-                }
-                settings.wind = handover::mission::Ned {
-                    north: v[0],
-                    east: v[1],
-                    down: v[2],
-                };
+            let mut sc = match &scenario {
+                Some(f) => handover::sim::Scenario::read(f).map_err(bad_input)?,
+                None => handover::sim::Scenario::default(),
+            };
+            let triple = |flag: &str, v: &str, n: usize| {
+                handover::sim::scenario::numbers(v, n)
+                    .map_err(|e| bad_input(format!("--{flag} {v}: {e}")))
+            };
+            if let Some(w) = &wind {
+                let v = triple("wind", w, 3)?;
+                sc.wind = [v[0], v[1], v[2]];
             }
+            for g in &gusts {
+                let v = triple("gust", g, 5)?;
+                sc.gusts.push(handover::sim::Gust {
+                    start: v[0],
+                    duration: v[1],
+                    velocity: [v[2], v[3], v[4]],
+                });
+            }
+            if let Some(d) = &position_drift {
+                let v = triple("position-drift", d, 3)?;
+                sc.position_drift = [v[0], v[1], v[2]];
+            }
+            if let Some(b) = &blackout {
+                let v = triple("blackout", b, 2)?;
+                sc.blackout = Some([v[0], v[1]]);
+            }
+            sc.position_noise = position_noise.unwrap_or(sc.position_noise);
+            sc.loss = loss.unwrap_or(sc.loss);
+            sc.latency = latency.unwrap_or(sc.latency);
+            sc.estimator_failure_at = estimator_failure_at.or(sc.estimator_failure_at);
+            sc.low_battery_at = low_battery_at.or(sc.low_battery_at);
+            sc.pilot_at = pilot_at.or(sc.pilot_at);
+            sc.seed = seed.unwrap_or(sc.seed);
+            sc.validate().map_err(bad_input)?;
+            settings.autopilot.scenario = sc;
             if let Some(f) = signing_key {
                 let text = std::fs::read_to_string(&f).map_err(|e| Failure {
                     exit: Exit::Failure,

@@ -129,6 +129,8 @@ pub struct AutopilotConfig {
     pub vehicle: VehicleParams,
     /// Parameters set at start (`--param NAME=VALUE`), over the personality's defaults.
     pub params: Vec<(String, f32)>,
+    /// Disturbances and faults.
+    pub scenario: super::scenario::Scenario,
 }
 
 impl AutopilotConfig {
@@ -145,6 +147,7 @@ impl AutopilotConfig {
             origin: (47.397742, 8.545594, 488.0),
             vehicle: VehicleParams::default(),
             params: Vec::new(),
+            scenario: super::scenario::Scenario::default(),
         }
     }
 }
@@ -197,6 +200,10 @@ pub struct Autopilot {
     battery: f64,
     failsafe: bool,
     rejected: u64,
+    /// A pilot with sticks (the `pilot_at` fault): POSCTL then holds rather than sinks.
+    rc_present: bool,
+    faults_done: [bool; 3],
+    rng: rand::rngs::StdRng,
     outbox: Vec<Msg>,
 }
 
@@ -233,6 +240,7 @@ impl Autopilot {
             Personality::Px4 => Mode::Hold,
             Personality::ArduPilot => Mode::Manual,
         };
+        let rng = rand::SeedableRng::seed_from_u64(config.scenario.seed);
         Autopilot {
             config,
             vehicle,
@@ -251,6 +259,9 @@ impl Autopilot {
             battery: 1.0,
             failsafe: false,
             rejected: 0,
+            rc_present: false,
+            faults_done: [false; 3],
+            rng,
             outbox: Vec::new(),
         }
     }
@@ -262,6 +273,89 @@ impl Autopilot {
     /// Whether the position estimate is valid.
     pub fn ready(&self) -> bool {
         self.now >= self.config.ready_after
+            && self
+                .config
+                .scenario
+                .estimator_failure_at
+                .is_none_or(|t| self.now < t)
+    }
+
+    /// The estimate's error now (drift since boot), NED.
+    fn estimate_error(&self) -> Ned {
+        let d = self.config.scenario.position_drift;
+        Ned {
+            north: d[0] * self.now,
+            east: d[1] * self.now,
+            down: d[2] * self.now,
+        }
+    }
+
+    /// The position the estimator reports: true + drift (+ noise, drawn per report).
+    fn estimate(&mut self) -> Ned {
+        let e = self.estimate_error();
+        let s = self.config.scenario.position_noise;
+        let mut n = [0.0; 3];
+        if s > 0.0 {
+            use rand::RngExt;
+            for x in &mut n {
+                // Box-Muller.
+                let (u1, u2): (f64, f64) = (
+                    self.rng.random::<f64>().max(1e-12),
+                    self.rng.random::<f64>(),
+                );
+                *x = s * (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos();
+            }
+        }
+        let p = self.vehicle.p;
+        Ned {
+            north: p.north + e.north + n[0],
+            east: p.east + e.east + n[1],
+            down: p.down + e.down + n[2],
+        }
+    }
+
+    fn faults(&mut self) {
+        let s = self.config.scenario.clone();
+        if let Some(t) = s.estimator_failure_at {
+            if self.now >= t && !self.faults_done[0] {
+                self.faults_done[0] = true;
+                self.text(
+                    d::MavSeverity::MAV_SEVERITY_CRITICAL,
+                    "Position estimate lost",
+                );
+                if self.vehicle.armed && !self.vehicle.on_the_ground() {
+                    self.text(
+                        d::MavSeverity::MAV_SEVERITY_CRITICAL,
+                        "Failsafe: no position, landing",
+                    );
+                    self.set_mode(Mode::Land);
+                }
+            }
+        }
+        if let Some(t) = s.low_battery_at {
+            if self.now >= t && !self.faults_done[1] {
+                self.faults_done[1] = true;
+                self.battery = self.battery.min(0.15);
+                self.text(
+                    d::MavSeverity::MAV_SEVERITY_WARNING,
+                    "Low battery: 15% remaining",
+                );
+            }
+        }
+        if let Some(t) = s.pilot_at {
+            if self.now >= t && !self.faults_done[2] {
+                self.faults_done[2] = true;
+                self.rc_present = true;
+                self.failsafe = false;
+                self.restore = None;
+                let m = match self.config.personality {
+                    Personality::Px4 => Mode::Position,
+                    Personality::ArduPilot => Mode::Hold,
+                };
+                self.set_mode(m);
+                self.text(d::MavSeverity::MAV_SEVERITY_WARNING, "Pilot took control");
+            }
+        }
     }
 
     /// Setpoints arrived at more than 2 Hz over the last second (PX4's offboard condition).
@@ -299,10 +393,8 @@ impl Autopilot {
     }
 
     fn ack(&mut self, command: d::MavCmd, result: d::MavResult) {
-        self.outbox.push(Msg::COMMAND_ACK(d::COMMAND_ACK_DATA {
-            command,
-            result,
-        }));
+        self.outbox
+            .push(Msg::COMMAND_ACK(d::COMMAND_ACK_DATA { command, result }));
     }
 
     /// Handles one message from the companion.
@@ -617,8 +709,11 @@ impl Autopilot {
                 self.target.sp
             }
             Mode::Hold | Mode::Manual => hold,
+            // A pilot with sticks centred holds.
+            Mode::Position if self.rc_present => hold,
             Mode::Position => {
-                // No RC: the sticks are centred... and the vehicle sinks.
+                // No RC: nothing holds the altitude and the vehicle sinks (PX4 with
+                // COM_OBL_RC_ACT = 0 and no RC).
                 Setpoint {
                     velocity: Some(Ned {
                         north: 0.0,
@@ -687,8 +782,10 @@ impl Autopilot {
 
     /// Advances the sim by `dt` seconds (physics, timers, failsafes) and returns the messages
     /// due (telemetry, acks, status texts).
-    pub fn step(&mut self, dt: f64, wind: Ned) -> Vec<Msg> {
+    pub fn step(&mut self, dt: f64) -> Vec<Msg> {
         self.now += dt;
+        self.faults();
+        let wind = self.config.scenario.wind_at(self.now);
         let px4 = self.config.personality == Personality::Px4;
         // Offboard loss (PX4): no setpoint for COM_OF_LOSS_T while flying offboard.
         if px4
@@ -708,7 +805,14 @@ impl Autopilot {
         if self.mode == Mode::External && px4 {
             self.restore = Some(Mode::External);
         }
-        let sp = self.mode_setpoint(dt);
+        let mut sp = self.mode_setpoint(dt);
+        // The controller flies the estimate: a drifting estimate moves the true vehicle.
+        let e = self.estimate_error();
+        if let Some(p) = sp.position.as_mut() {
+            p.north -= e.north;
+            p.east -= e.east;
+            p.down -= e.down;
+        }
         self.vehicle.step(&sp, wind, dt);
         if self.vehicle.armed && !self.vehicle.on_the_ground() {
             self.was_airborne = true;
@@ -762,7 +866,8 @@ impl Autopilot {
     }
 
     /// The message `id` now, when the sim has it.
-    pub fn message(&self, id: u32) -> Option<Msg> {
+    pub fn message(&mut self, id: u32) -> Option<Msg> {
+        let est = self.estimate();
         let v = &self.vehicle;
         let landed = if v.on_the_ground() {
             d::MavLandedState::MAV_LANDED_STATE_ON_GROUND
@@ -799,9 +904,9 @@ impl Autopilot {
                 }
                 Msg::LOCAL_POSITION_NED(d::LOCAL_POSITION_NED_DATA {
                     time_boot_ms: self.time_ms(),
-                    x: v.p.north as f32,
-                    y: v.p.east as f32,
-                    z: v.p.down as f32,
+                    x: est.north as f32,
+                    y: est.east as f32,
+                    z: est.down as f32,
                     vx: v.v.north as f32,
                     vy: v.v.east as f32,
                     vz: v.v.down as f32,
@@ -925,7 +1030,7 @@ mod tests {
                     ap.handle(&target(x, y, z));
                 }
             }
-            out.extend(ap.step(0.004, Ned::default()));
+            out.extend(ap.step(0.004));
         }
         out
     }
@@ -1053,7 +1158,7 @@ mod tests {
         let stop = ap.now;
         let mut when = None;
         for _ in 0..500 {
-            ap.step(0.004, Ned::default());
+            ap.step(0.004);
             if ap.mode != Mode::External && when.is_none() {
                 when = Some(ap.now - stop);
             }
@@ -1127,5 +1232,165 @@ mod tests {
         ));
         fly(&mut ap, 6.0, None);
         assert!(!ap.vehicle.armed, "LAND disarms on the ground");
+    }
+
+    fn offboard_hover(scenario: crate::sim::Scenario) -> Autopilot {
+        let mut c = AutopilotConfig::new(Personality::Px4);
+        c.scenario = scenario;
+        let mut ap = Autopilot::new(c);
+        fly(&mut ap, 3.0, None);
+        fly(&mut ap, 1.2, Some((0.0, 0.0, -2.0)));
+        ap.handle(&cmd(
+            d::MavCmd::MAV_CMD_DO_SET_MODE,
+            [1.0, 6.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        ));
+        ap.handle(&cmd(
+            d::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+            [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        ));
+        fly(&mut ap, 5.0, Some((0.0, 0.0, -2.0)));
+        ap
+    }
+
+    #[test]
+    fn every_fault_acts_at_its_time() {
+        use crate::sim::{Gust, Scenario};
+        // A sideways gust pushes the vehicle off its setpoint while it blows.
+        let mut ap = offboard_hover(Scenario {
+            gusts: vec![Gust {
+                start: 10.0,
+                duration: 1.5,
+                velocity: [0.0, 4.0, 0.0],
+            }],
+            ..Scenario::default()
+        });
+        let mut worst: f64 = 0.0;
+        for _ in 0..(3.0 / 0.004) as usize {
+            if (ap.now * 250.0).round() as i64 % 12 == 0 {
+                ap.handle(&target(0.0, 0.0, -2.0));
+            }
+            ap.step(0.004);
+            worst = worst.max(ap.vehicle.p.east.abs());
+        }
+        assert!(worst > 0.1, "the gust moved it {worst} m");
+        // The estimator fails: the vehicle lands.
+        let mut ap = offboard_hover(Scenario {
+            estimator_failure_at: Some(10.0),
+            ..Scenario::default()
+        });
+        let out = fly(&mut ap, 1.0, Some((0.0, 0.0, -2.0)));
+        assert_eq!(ap.mode, Mode::Land);
+        assert!(out.iter().any(|m| matches!(m, Msg::STATUSTEXT(t) if t.text.to_str().unwrap_or("").starts_with("Position estimate lost"))));
+        assert!(!ap.ready());
+        // A low battery is reported.
+        let mut ap = offboard_hover(Scenario {
+            low_battery_at: Some(10.0),
+            ..Scenario::default()
+        });
+        fly(&mut ap, 1.0, Some((0.0, 0.0, -2.0)));
+        assert!(ap.battery <= 0.15);
+        // A pilot takes over: out of OFFBOARD, holding with the sticks.
+        let mut ap = offboard_hover(Scenario {
+            pilot_at: Some(10.0),
+            ..Scenario::default()
+        });
+        fly(&mut ap, 3.0, Some((0.0, 0.0, -2.0)));
+        assert_eq!(ap.mode, Mode::Position);
+        assert!(
+            (ap.vehicle.p.down + 2.0).abs() < 0.2,
+            "holds, does not sink: {}",
+            ap.vehicle.p.down
+        );
+        // A drifting estimate moves the true vehicle while the reported position stays put.
+        let mut ap = offboard_hover(Scenario {
+            position_drift: [0.05, 0.0, 0.0],
+            ..Scenario::default()
+        });
+        fly(&mut ap, 4.0, Some((0.0, 0.0, -2.0)));
+        let Some(Msg::LOCAL_POSITION_NED(l)) = ap.message(ids::LOCAL_POSITION_NED) else {
+            panic!("a local position")
+        };
+        assert!(l.x.abs() < 0.1, "reported {}", l.x);
+        assert!(ap.vehicle.p.north < -0.4, "true {}", ap.vehicle.p.north);
+    }
+
+    #[test]
+    fn type_mask_groups_and_frames_follow_px4() {
+        let mut ap = px4();
+        let with_mask = |bits: u16, frame: d::MavFrame| {
+            Msg::SET_POSITION_TARGET_LOCAL_NED(d::SET_POSITION_TARGET_LOCAL_NED_DATA {
+                x: 1.0,
+                y: 2.0,
+                z: -3.0,
+                vx: 0.5,
+                type_mask: d::PositionTargetTypemask::from_bits_truncate(bits),
+                coordinate_frame: frame,
+                ..Default::default()
+            })
+        };
+        // Position and velocity, yaw ignored.
+        ap.handle(&with_mask(
+            0b1100_0000_0000 | 0b1_1100_0000,
+            d::MavFrame::MAV_FRAME_LOCAL_NED,
+        ));
+        assert!(
+            ap.target.sp.position.is_some()
+                && ap.target.sp.velocity.is_some()
+                && ap.target.sp.acceleration.is_none()
+        );
+        // One ignore bit inside the position group drops the whole group.
+        ap.handle(&with_mask(
+            0b0000_0001 | 0b1_1100_0000,
+            d::MavFrame::MAV_FRAME_LOCAL_NED,
+        ));
+        assert!(ap.target.sp.position.is_none() && ap.target.sp.velocity.is_some());
+        // Other frames are dropped without an ack.
+        let before = ap.target;
+        ap.handle(&with_mask(0, d::MavFrame::MAV_FRAME_GLOBAL));
+        assert_eq!(ap.target, before);
+        assert!(acks(&fly(&mut ap, 0.01, None)).is_empty());
+    }
+
+    #[test]
+    fn params_read_and_write() {
+        let mut ap = px4();
+        ap.handle(&Msg::PARAM_SET(d::PARAM_SET_DATA {
+            param_value: 0.0,
+            param_id: "COM_OBL_RC_ACT".into(),
+            ..Default::default()
+        }));
+        let out = fly(&mut ap, 0.01, None);
+        let v: Vec<(String, f32)> = out
+            .iter()
+            .filter_map(|m| {
+                if let Msg::PARAM_VALUE(p) = m {
+                    Some((
+                        p.param_id
+                            .to_str()
+                            .unwrap_or("")
+                            .trim_end_matches('\0')
+                            .to_string(),
+                        p.param_value,
+                    ))
+                } else {
+                    None
+                }
+            })
+            .collect();
+        assert_eq!(v, vec![("COM_OBL_RC_ACT".to_string(), 0.0)]);
+        // With COM_OBL_RC_ACT = 0 a lost stream leaves the vehicle sinking in POSCTL.
+        fly(&mut ap, 1.2, Some((0.0, 0.0, -2.0)));
+        ap.handle(&cmd(
+            d::MavCmd::MAV_CMD_DO_SET_MODE,
+            [1.0, 6.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        ));
+        ap.handle(&cmd(
+            d::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+            [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        ));
+        fly(&mut ap, 5.0, Some((0.0, 0.0, -2.0)));
+        fly(&mut ap, 4.0, None);
+        assert_eq!(ap.mode, Mode::Position);
+        assert!(ap.vehicle.p.down > -1.0, "sinking: {}", ap.vehicle.p.down);
     }
 }

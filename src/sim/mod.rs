@@ -5,8 +5,10 @@
 
 pub mod autopilot;
 mod run;
+pub mod scenario;
 pub mod vehicle;
 
 pub use autopilot::{Autopilot, AutopilotConfig, Mode, Personality};
 pub use run::{run, SimError, SimSettings};
+pub use scenario::{Gust, Scenario};
 pub use vehicle::{Setpoint, Vehicle, VehicleParams};

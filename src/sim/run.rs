@@ -7,8 +7,9 @@
 //! out at once.
 
 use super::autopilot::{Autopilot, AutopilotConfig};
+use super::scenario::Scenario;
 use crate::link::Codec;
-use crate::mission::Ned;
+use std::collections::VecDeque;
 use std::future::Future;
 use std::net::SocketAddr;
 use tokio::net::UdpSocket;
@@ -25,8 +26,6 @@ pub struct SimSettings {
     pub bind: SocketAddr,
     /// Sim seconds per wall second. Default 1.
     pub speed: f64,
-    /// Steady wind, NED, m/s. Default none.
-    pub wind: Ned,
     /// MAVLink 2 signing key: with one, unsigned or badly signed messages are rejected.
     pub signing_key: Option<[u8; 32]>,
     /// Physics step, sim seconds. Default 0.004.
@@ -41,7 +40,6 @@ impl SimSettings {
             udp_out: SocketAddr::from(([127, 0, 0, 1], 14540)),
             bind: SocketAddr::from(([0, 0, 0, 0], 0)),
             speed: 1.0,
-            wind: Ned::default(),
             signing_key: None,
             physics_dt: 0.004,
         }
@@ -84,7 +82,9 @@ pub async fn run(s: SimSettings, shutdown: impl Future<Output = ()>) -> Result<(
         })?;
     let mut peer = s.udp_out;
     let mut codec = Codec::new(s.autopilot.system_id, 1, s.signing_key);
+    let scenario = s.autopilot.scenario.clone();
     let mut ap = Autopilot::new(s.autopilot.clone());
+    let mut link = LinkFaults::new(&scenario);
     let wall = Duration::from_millis(10);
     let per_tick = wall.as_secs_f64() * s.speed;
     let steps = ((per_tick / s.physics_dt).round() as usize).max(1);
@@ -100,23 +100,90 @@ pub async fn run(s: SimSettings, shutdown: impl Future<Output = ()>) -> Result<(
                 // A receive error (for example ICMP port unreachable from a closed peer)
                 // does not stop the vehicle.
                 let Ok((n, from)) = got else { continue };
-                peer = from;
-                for m in codec.decode(&buf[..n]) {
-                    match m {
-                        Ok((_, msg)) => ap.handle(&msg),
-                        Err(e) => ap.reject(&e.to_string()),
-                    }
+                if link.pass(ap.now) {
+                    peer = from;
+                    link.inbound.push_back((ap.now + scenario.latency, buf[..n].to_vec()));
                 }
             }
             _ = tick.tick() => {
                 for _ in 0..steps {
-                    for msg in ap.step(dt, s.wind) {
+                    while link.inbound.front().is_some_and(|(t, _)| *t <= ap.now) {
+                        let (_, bytes) = link.inbound.pop_front().expect("checked non-empty");
+                        for m in codec.decode(&bytes) {
+                            match m {
+                                Ok((_, msg)) => ap.handle(&msg),
+                                Err(e) => ap.reject(&e.to_string()),
+                            }
+                        }
+                    }
+                    for msg in ap.step(dt) {
                         let frame = codec.encode(&msg);
+                        if link.pass(ap.now) {
+                            link.outbound.push_back((ap.now + scenario.latency, frame));
+                        }
+                    }
+                    while link.outbound.front().is_some_and(|(t, _)| *t <= ap.now) {
+                        let (_, frame) = link.outbound.pop_front().expect("checked non-empty");
                         // Sending is best effort, like a radio link.
                         let _ = sock.send_to(&frame, peer).await;
                     }
                 }
             }
         }
+    }
+}
+
+/// The link's faults: frames lost at random, held back by the latency, or all dropped
+/// during a blackout (sim time).
+struct LinkFaults {
+    loss: f64,
+    blackout: Option<[f64; 2]>,
+    rng: rand::rngs::StdRng,
+    inbound: VecDeque<(f64, Vec<u8>)>,
+    outbound: VecDeque<(f64, Vec<u8>)>,
+}
+
+impl LinkFaults {
+    fn new(s: &Scenario) -> Self {
+        LinkFaults {
+            loss: s.loss,
+            blackout: s.blackout,
+            rng: rand::SeedableRng::seed_from_u64(s.seed.wrapping_add(1)),
+            inbound: VecDeque::new(),
+            outbound: VecDeque::new(),
+        }
+    }
+
+    /// Whether a frame gets through at sim time `t`.
+    fn pass(&mut self, t: f64) -> bool {
+        use rand::RngExt;
+        if self.blackout.is_some_and(|[a, b]| t >= a && t < b) {
+            return false;
+        }
+        self.loss <= 0.0 || self.rng.random::<f64>() >= self.loss
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_link_loses_what_the_scenario_says() {
+        let s = Scenario {
+            loss: 0.3,
+            blackout: Some([5.0, 6.0]),
+            ..Scenario::default()
+        };
+        let mut l = LinkFaults::new(&s);
+        let passed = (0..10_000).filter(|_| l.pass(1.0)).count();
+        assert!(
+            (6_700..7_300).contains(&passed),
+            "{passed} of 10000 passed at 30% loss"
+        );
+        assert!((0..100).all(|_| !l.pass(5.5)), "nothing passes a blackout");
+        // Seeded: the same scenario loses the same frames.
+        let (mut a, mut b) = (LinkFaults::new(&s), LinkFaults::new(&s));
+        assert!((0..1000).all(|_| a.pass(1.0) == b.pass(1.0)));
     }
 }

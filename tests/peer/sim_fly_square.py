@@ -81,6 +81,7 @@ INT_PARAM_TYPES = {
     mav.MAV_PARAM_TYPE_UINT32: "<I", mav.MAV_PARAM_TYPE_INT32: "<i",
 }
 FORCE_DISARM = 21196.0
+SILENCE_S = 3.0  # s of real time (plus two heartbeat periods) without a message: it is gone
 
 
 class Fail(Exception):
@@ -136,6 +137,7 @@ class Link:
         if speed <= 0:
             raise Fail("--speed must be positive")
         self.speed = float(speed)
+        self.silence = SILENCE_S + 2.0 / self.speed
         self.conn = mavutil.mavlink_connection(
             "udpin:%s:%d" % (host, port), source_system=255,
             source_component=mav.MAV_COMP_ID_MISSIONPLANNER)
@@ -164,6 +166,7 @@ class Link:
         self._boot_last = None
         self._offset = 0.0
         self._now_last = 0.0
+        self._real_last_msg = None  # real time of the last message from the vehicle
         # Setpoint stream.
         self.target = None
         self._next_sp = 0.0
@@ -230,6 +233,7 @@ class Link:
             self.sysid, self.compid, self.autopilot = src, m.get_srcComponent(), m.autopilot
         if self.sysid is None or src != self.sysid:
             return
+        self._real_last_msg = time.monotonic()
         if kind in TIME_MESSAGES:
             self._see_boot(m.time_boot_ms)
         t = self.now()
@@ -248,7 +252,7 @@ class Link:
             self.landed_t = t
         elif kind == "HOME_POSITION":
             if self.home is None:
-                log("  HOME_POSITION at sim t=%.2f s" % t)
+                log("  HOME_POSITION at boot time %.2f s" % self.boot_time(t))
             self.home = m
             self.home_t = t
         elif kind == "COMMAND_ACK":
@@ -256,18 +260,27 @@ class Link:
         elif kind == "PARAM_VALUE":
             self.params[m.param_id] = decode_param(m.param_value, m.param_type)
         elif kind == "STATUSTEXT":
-            log("  [sim t=%.2f] %s" % (t, m.text))
+            log("  [sim %.2f s] STATUSTEXT %s" % (self.boot_time(t), m.text))
         for hook in self.hooks:
             hook(m, t)
 
     # ----- waiting -----
 
+    def silent_for(self):
+        """Real seconds since the vehicle last sent anything (0 before it was heard)."""
+        return 0.0 if self._real_last_msg is None else time.monotonic() - self._real_last_msg
+
+    def real_limit(self, timeout):
+        """The real-time guard of a wait of `timeout` s of sim time: 3 x timeout / speed + 2 s
+        (the sim may fall behind --speed on a loaded machine)."""
+        return 3.0 * timeout / self.speed + 2.0
+
     def wait(self, cond, timeout, what):
         """Pumps until cond() is truthy and returns its value; Fail after `timeout` s of sim
-        time (or 3 x timeout / speed + 5 s of real time) with `what` (a string, or a function
-        giving one) in the reason."""
+        time, after `real_limit(timeout)` s of real time, or when the vehicle has been silent
+        for SILENCE s, with `what` (a string, or a function giving one) in the reason."""
         t0 = self.now()
-        real_limit = time.monotonic() + 3.0 * timeout / self.speed + 5.0
+        real_end = time.monotonic() + self.real_limit(timeout)
         while True:
             value = cond()
             if value:
@@ -275,11 +288,15 @@ class Link:
             if self.now() - t0 > timeout:
                 what = what() if callable(what) else what
                 raise Fail("timed out after %.1f s of sim time waiting for %s" % (timeout, what))
-            if time.monotonic() > real_limit:
+            if time.monotonic() > real_end:
                 what = what() if callable(what) else what
-                raise Fail("timed out after %.1f s of real time waiting for %s (the sim went "
-                           "quiet or runs slower than --speed %g)"
-                           % (3.0 * timeout / self.speed + 5.0, what, self.speed))
+                raise Fail("timed out after %.1f s of real time waiting for %s (the sim runs "
+                           "slower than --speed %g)" % (self.real_limit(timeout), what,
+                                                        self.speed))
+            if self.silent_for() > self.silence:
+                what = what() if callable(what) else what
+                raise Fail("the vehicle has sent nothing for %.1f s of real time (waiting for "
+                           "%s)" % (self.silence, what))
             self.pump(min(0.02 / self.speed, 0.01))
 
     def sleep(self, span):
@@ -287,9 +304,12 @@ class Link:
         t_end = self.now() + span
         self.wait(lambda: self.now() >= t_end, span + 1.0, "%.1f s of sim time to pass" % span)
 
-    def connect(self, autopilot, timeout=30.0):
-        log("waiting for a heartbeat on udp port %s" % self.conn.address)
-        self.wait(lambda: self.sysid is not None, timeout, "a vehicle HEARTBEAT")
+    def connect(self, autopilot, real_timeout=20.0):
+        """Waits (up to `real_timeout` s of real time: the sim may still be starting) for the
+        first autopilot heartbeat and checks its autopilot id."""
+        log("waiting for a heartbeat on udp %s" % self.conn.address)
+        self.wait(lambda: self.sysid is not None, real_timeout * self.speed,
+                  "a vehicle HEARTBEAT")
         if self.autopilot != autopilot:
             raise Fail("the vehicle's HEARTBEAT says autopilot %d, expected %d"
                        % (self.autopilot, autopilot))
@@ -336,14 +356,17 @@ class Link:
                     return (result,)
                 return None
             t0 = self.now()
-            real_limit = time.monotonic() + 3.0 * ack_timeout / self.speed + 5.0
+            real_end = time.monotonic() + self.real_limit(ack_timeout)
             while True:
                 got = answered()
                 if got:
                     return got[0]
                 limit = ack_timeout * (10 if progress[0] else 1)
-                if self.now() - t0 > limit or time.monotonic() > real_limit:
+                if self.now() - t0 > limit or time.monotonic() > real_end:
                     break
+                if self.silent_for() > self.silence:
+                    raise Fail("the vehicle has sent nothing for %.1f s of real time (waiting "
+                               "for the COMMAND_ACK of %s)" % (self.silence, cmd_name(command)))
                 self.pump(min(0.02 / self.speed, 0.01))
         raise Fail("no COMMAND_ACK for %s after %d tries" % (cmd_name(command), tries))
 
@@ -496,6 +519,9 @@ class Link:
             self.stream(None)
             if self.sysid is None or not self.armed:
                 return
+            if self.silent_for() > self.silence:
+                log("cleanup: the vehicle is silent; nothing to land")
+                return
             log("cleanup: vehicle still armed (%s)" % self.mode_name())
             if self.airborne():
                 log("cleanup: landing")
@@ -508,6 +534,10 @@ class Link:
                               and self.ground_z - self.pos[2] < 0.2
                               and abs(self.pos[5]) < 0.1),
                           timeout, "the vehicle to land")
+                try:
+                    self.wait_armed(False, 3.0)
+                except Fail:
+                    pass
             if self.armed:
                 log("cleanup: disarming")
                 self.arm(False, force=True)
@@ -546,7 +576,8 @@ def fly(link, autopilot_name):
     log("waiting for a valid position estimate")
     link.wait_ready(60.0 if px4 else 120.0)
     start = link.average_position()
-    log("start position (%.3f, %.3f, %.3f) at sim t=%.2f s" % (start + (link.now(),)))
+    log("start position (%.3f, %.3f, %.3f) at boot time %.2f s"
+        % (start + (link.boot_time(link.now()),)))
     x0, y0, z0 = start
     link.ground_z = z0
     hover = (x0, y0, z0 - 2.0)

@@ -156,7 +156,8 @@ def check_d(link, start, loss_t, fail_mode):
     link.wait(lambda: link.now() >= t_cut, 3.0, "the moment to stop the stream")
     link.stream(None)
     t_stop = link.sp_last_t
-    log("  stream stopped at sim t=%.3f s (%d setpoints sent)" % (t_stop, link.sp_count))
+    log("  stream stopped at boot time %.3f s (%d setpoints sent)"
+        % (link.boot_time(t_stop), link.sp_count))
 
     observed = []  # (seconds after t_stop, (main, sub), armed) of each heartbeat from now on
     next_hb = [len(link.heartbeats)]

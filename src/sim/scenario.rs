@@ -1,0 +1,207 @@
+//! Disturbances and faults: wind and gusts, estimate noise and drift, a lossy, late or dead
+//! link, an estimator failure, a low battery and a pilot who takes over — from flags or a
+//! TOML file (`sitl/*.toml`, documented in `sitl/README.md`). All times are sim seconds
+//! since boot; everything random draws from one generator seeded by `seed`, so a scenario
+//! replays exactly.
+
+use crate::mission::Ned;
+use serde::Deserialize;
+use std::path::Path;
+
+/// A gust: extra wind for a while.
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Gust {
+    /// Start, s.
+    pub start: f64,
+    /// Duration, s.
+    pub duration: f64,
+    /// Wind added, NED m/s.
+    pub velocity: [f64; 3],
+}
+
+/// Everything that can go wrong.
+#[derive(Clone, Debug, Default, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct Scenario {
+    /// Seed of the random generator. Default 0.
+    pub seed: u64,
+    /// Steady wind, NED m/s.
+    pub wind: [f64; 3],
+    /// Gusts.
+    pub gusts: Vec<Gust>,
+    /// Standard deviation of the position estimate's noise, m.
+    pub position_noise: f64,
+    /// Drift of the position estimate, NED m/s (it grows from boot).
+    pub position_drift: [f64; 3],
+    /// Fraction of frames lost, each direction, 0..1.
+    pub loss: f64,
+    /// Added one-way latency, s.
+    pub latency: f64,
+    /// A window `[start, end)` in which no frame gets through either way.
+    pub blackout: Option<[f64; 2]>,
+    /// The estimator fails (no valid position) from this time on.
+    pub estimator_failure_at: Option<f64>,
+    /// The battery drops to 15% at this time.
+    pub low_battery_at: Option<f64>,
+    /// A pilot switches the vehicle out of offboard/guided at this time.
+    pub pilot_at: Option<f64>,
+}
+
+impl Scenario {
+    /// Reads a scenario file.
+    ///
+    /// # Errors
+    /// The file cannot be read, or is not a valid scenario (the message names the line).
+    pub fn read(path: &Path) -> Result<Self, String> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+        let s: Scenario = toml::from_str(&text).map_err(|e| {
+            let at = e
+                .span()
+                .map(|r| crate::mission::source::line_col(&text, r.start));
+            match at {
+                Some((l, c)) => format!("{}:{l}:{c}: {}", path.display(), e.message().trim()),
+                None => format!("{}: {}", path.display(), e.message().trim()),
+            }
+        })?;
+        s.validate()
+            .map_err(|e| format!("{}: {e}", path.display()))?;
+        Ok(s)
+    }
+
+    /// Checks ranges.
+    ///
+    /// # Errors
+    /// The first field out of range.
+    pub fn validate(&self) -> Result<(), String> {
+        if !(0.0..=1.0).contains(&self.loss) {
+            return Err(format!("loss = {} must be between 0 and 1", self.loss));
+        }
+        if !(self.latency >= 0.0 && self.latency.is_finite()) {
+            return Err(format!("latency = {} must be >= 0 seconds", self.latency));
+        }
+        if !(self.position_noise >= 0.0 && self.position_noise.is_finite()) {
+            return Err(format!(
+                "position_noise = {} must be >= 0 metres",
+                self.position_noise
+            ));
+        }
+        if let Some([a, b]) = self.blackout {
+            if b.is_nan() || a.is_nan() || b <= a {
+                return Err(format!("blackout = [{a}, {b}] must end after it starts"));
+            }
+        }
+        for g in &self.gusts {
+            if g.duration.is_nan() || g.duration <= 0.0 {
+                return Err(format!(
+                    "a gust at {} s has duration {}; it must be positive",
+                    g.start, g.duration
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// The wind at sim time `t`: steady plus every gust in progress.
+    pub fn wind_at(&self, t: f64) -> Ned {
+        let mut w = self.wind;
+        for g in &self.gusts {
+            if t >= g.start && t < g.start + g.duration {
+                for (wj, gj) in w.iter_mut().zip(g.velocity) {
+                    *wj += gj;
+                }
+            }
+        }
+        Ned {
+            north: w[0],
+            east: w[1],
+            down: w[2],
+        }
+    }
+
+    /// Whether the link is dead at `t`.
+    pub fn blacked_out(&self, t: f64) -> bool {
+        self.blackout.is_some_and(|[a, b]| t >= a && t < b)
+    }
+}
+
+/// `n` comma-separated numbers, as the flags write them (`0,4,0`).
+///
+/// # Errors
+/// Not numbers, or not `n` of them.
+pub fn numbers(text: &str, n: usize) -> Result<Vec<f64>, String> {
+    let v: Vec<f64> = text
+        .split(',')
+        .map(|x| {
+            x.trim()
+                .parse::<f64>()
+                .map_err(|_| format!("\"{}\" is not a number", x.trim()))
+        })
+        .collect::<Result<_, _>>()?;
+    if v.len() != n || v.iter().any(|x| !x.is_finite()) {
+        return Err(format!("expected {n} finite numbers separated by commas"));
+    }
+    Ok(v)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn gusts_add_to_the_steady_wind_while_they_last() {
+        let s = Scenario {
+            wind: [1.0, 0.0, 0.0],
+            gusts: vec![Gust {
+                start: 2.0,
+                duration: 1.5,
+                velocity: [0.0, 4.0, 0.0],
+            }],
+            ..Scenario::default()
+        };
+        assert_eq!(
+            s.wind_at(1.9),
+            Ned {
+                north: 1.0,
+                east: 0.0,
+                down: 0.0
+            }
+        );
+        assert_eq!(
+            s.wind_at(2.0),
+            Ned {
+                north: 1.0,
+                east: 4.0,
+                down: 0.0
+            }
+        );
+        assert_eq!(
+            s.wind_at(3.5),
+            Ned {
+                north: 1.0,
+                east: 0.0,
+                down: 0.0
+            }
+        );
+    }
+
+    #[test]
+    fn scenario_files_are_checked() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("s.toml");
+        std::fs::write(&p, "loss = 0.1\nblackout = [10.0, 12.0]\n[[gusts]]\nstart = 8.0\nduration = 1.5\nvelocity = [0.0, 4.0, 0.0]\n").unwrap();
+        let s = Scenario::read(&p).unwrap();
+        assert!(s.blacked_out(11.0) && !s.blacked_out(12.0));
+        std::fs::write(&p, "los = 0.1\n").unwrap();
+        let e = Scenario::read(&p).unwrap_err();
+        assert!(
+            e.contains("s.toml:1:1") && e.contains("unknown field `los`"),
+            "{e}"
+        );
+        std::fs::write(&p, "loss = 2.0\n").unwrap();
+        assert!(Scenario::read(&p)
+            .unwrap_err()
+            .contains("loss = 2 must be between 0 and 1"));
+    }
+}
