@@ -139,66 +139,7 @@ handover plan missions/mockup.toml --guess-only --csv guess.csv"
     #[command(after_help = "Examples:\n  handover sim\n  \
 handover sim --autopilot ardupilot --speed 5\n  \
 handover sim --udp-out 127.0.0.1:14550 --param COM_OBL_RC_ACT=0 --wind 0,2,0")]
-    Sim {
-        /// Which autopilot to behave like.
-        #[arg(long, value_enum, default_value_t = AutopilotArg::Px4)]
-        autopilot: AutopilotArg,
-        /// Where to send telemetry until someone talks back (HOST:PORT).
-        #[arg(long, default_value = "127.0.0.1:14540", value_name = "HOST:PORT")]
-        udp_out: std::net::SocketAddr,
-        /// Run this many times faster than real time (0 < K <= 100); timeouts scale with it.
-        #[arg(long, default_value_t = 1.0, value_name = "K")]
-        speed: f64,
-        /// The vehicle's MAVLink system id.
-        #[arg(long, default_value_t = 1, value_name = "N")]
-        system_id: u8,
-        /// Set a parameter at start, e.g. COM_OBL_RC_ACT=0 (repeatable).
-        #[arg(long = "param", value_name = "NAME=VALUE")]
-        params: Vec<String>,
-        /// Disturbances and faults from a TOML file (sitl/README.md); the flags below add to it.
-        #[arg(long, value_name = "FILE")]
-        scenario: Option<PathBuf>,
-        /// Steady wind in the local NED frame, m/s: NORTH,EAST,DOWN.
-        #[arg(long, value_name = "N,E,D", allow_negative_numbers = true)]
-        wind: Option<String>,
-        /// A gust: START,DURATION,NORTH,EAST,DOWN (s, s, m/s); repeatable.
-        #[arg(long = "gust", value_name = "T,D,N,E,D", allow_negative_numbers = true)]
-        gusts: Vec<String>,
-        /// Standard deviation of the position estimate's noise, m.
-        #[arg(long, value_name = "M")]
-        position_noise: Option<f64>,
-        /// Drift of the position estimate from boot, NED m/s: NORTH,EAST,DOWN.
-        #[arg(long, value_name = "N,E,D", allow_negative_numbers = true)]
-        position_drift: Option<String>,
-        /// Fraction of frames lost in each direction (0..1).
-        #[arg(long, value_name = "FRACTION")]
-        loss: Option<f64>,
-        /// Added one-way latency, seconds.
-        #[arg(long, value_name = "SECONDS")]
-        latency: Option<f64>,
-        /// No frame gets through between these sim times: START,END seconds.
-        #[arg(long, value_name = "START,END")]
-        blackout: Option<String>,
-        /// The estimator fails at this sim time (seconds).
-        #[arg(long, value_name = "SECONDS")]
-        estimator_failure_at: Option<f64>,
-        /// The battery drops to 15% at this sim time (seconds).
-        #[arg(long, value_name = "SECONDS")]
-        low_battery_at: Option<f64>,
-        /// A pilot takes the vehicle out of offboard/guided at this sim time (seconds).
-        #[arg(long, value_name = "SECONDS")]
-        pilot_at: Option<f64>,
-        /// Seed of the random faults (noise, loss).
-        #[arg(long, value_name = "N")]
-        seed: Option<u64>,
-        /// Sim seconds after boot until the position estimate is valid (default: PX4 2, ArduPilot 20).
-        #[arg(long, value_name = "SECONDS")]
-        ready_after: Option<f64>,
-        /// MAVLink 2 signing key file (64 hex characters, or a passphrase): unsigned or badly
-        /// signed messages are then rejected.
-        #[arg(long, value_name = "FILE")]
-        signing_key: Option<PathBuf>,
-    },
+    Sim(Box<SimArgs>),
     /// Score a trajectory against a mission: exact robustness, safety, schedule, energy.
     ///
     /// Prints the exact mission robustness rho (docs/stl.md, mission semantics), the safety
@@ -226,6 +167,69 @@ handover eval missions/mockup.toml flown.csv --trace --json"
         #[arg(long, default_value_t = 200.0)]
         lse_k: f64,
     },
+}
+
+/// `handover sim`'s flags.
+#[derive(clap::Args)]
+struct SimArgs {
+    /// Which autopilot to behave like.
+    #[arg(long, value_enum, default_value_t = AutopilotArg::Px4)]
+    autopilot: AutopilotArg,
+    /// Where to send telemetry until someone talks back (HOST:PORT).
+    #[arg(long, default_value = "127.0.0.1:14540", value_name = "HOST:PORT")]
+    udp_out: std::net::SocketAddr,
+    /// Run this many times faster than real time (0 < K <= 100); timeouts scale with it.
+    #[arg(long, default_value_t = 1.0, value_name = "K")]
+    speed: f64,
+    /// The vehicle's MAVLink system id.
+    #[arg(long, default_value_t = 1, value_name = "N")]
+    system_id: u8,
+    /// Set a parameter at start, e.g. COM_OBL_RC_ACT=0 (repeatable).
+    #[arg(long = "param", value_name = "NAME=VALUE")]
+    params: Vec<String>,
+    /// Disturbances and faults from a TOML file (sitl/README.md); the flags below add to it.
+    #[arg(long, value_name = "FILE")]
+    scenario: Option<PathBuf>,
+    /// Steady wind in the local NED frame, m/s: NORTH,EAST,DOWN.
+    #[arg(long, value_name = "N,E,D", allow_negative_numbers = true)]
+    wind: Option<String>,
+    /// A gust: START,DURATION,NORTH,EAST,DOWN (s, s, m/s); repeatable.
+    #[arg(long = "gust", value_name = "T,D,N,E,D", allow_negative_numbers = true)]
+    gusts: Vec<String>,
+    /// Standard deviation of the position estimate's noise, m.
+    #[arg(long, value_name = "M")]
+    position_noise: Option<f64>,
+    /// Drift of the position estimate from boot, NED m/s: NORTH,EAST,DOWN.
+    #[arg(long, value_name = "N,E,D", allow_negative_numbers = true)]
+    position_drift: Option<String>,
+    /// Fraction of frames lost in each direction (0..1).
+    #[arg(long, value_name = "FRACTION")]
+    loss: Option<f64>,
+    /// Added one-way latency, seconds.
+    #[arg(long, value_name = "SECONDS")]
+    latency: Option<f64>,
+    /// No frame gets through between these sim times: START,END seconds.
+    #[arg(long, value_name = "START,END")]
+    blackout: Option<String>,
+    /// The estimator fails at this sim time (seconds).
+    #[arg(long, value_name = "SECONDS")]
+    estimator_failure_at: Option<f64>,
+    /// The battery drops to 15% at this sim time (seconds).
+    #[arg(long, value_name = "SECONDS")]
+    low_battery_at: Option<f64>,
+    /// A pilot takes the vehicle out of offboard/guided at this sim time (seconds).
+    #[arg(long, value_name = "SECONDS")]
+    pilot_at: Option<f64>,
+    /// Seed of the random faults (noise, loss).
+    #[arg(long, value_name = "N")]
+    seed: Option<u64>,
+    /// Sim seconds after boot until the position estimate is valid (default: PX4 2, ArduPilot 20).
+    #[arg(long, value_name = "SECONDS")]
+    ready_after: Option<f64>,
+    /// MAVLink 2 signing key file (64 hex characters, or a passphrase): unsigned or badly
+    /// signed messages are then rejected.
+    #[arg(long, value_name = "FILE")]
+    signing_key: Option<PathBuf>,
 }
 
 /// `--autopilot`.
@@ -493,27 +497,28 @@ fn run(cli: Cli) -> Result<Exit, Failure> {
                 Exit::Unsatisfied
             })
         }
-        Command::Sim {
-            autopilot,
-            udp_out,
-            speed,
-            system_id,
-            params,
-            scenario,
-            wind,
-            gusts,
-            position_noise,
-            position_drift,
-            loss,
-            latency,
-            blackout,
-            estimator_failure_at,
-            low_battery_at,
-            pilot_at,
-            seed,
-            ready_after,
-            signing_key,
-        } => {
+        Command::Sim(args) => {
+            let SimArgs {
+                autopilot,
+                udp_out,
+                speed,
+                system_id,
+                params,
+                scenario,
+                wind,
+                gusts,
+                position_noise,
+                position_drift,
+                loss,
+                latency,
+                blackout,
+                estimator_failure_at,
+                low_battery_at,
+                pilot_at,
+                seed,
+                ready_after,
+                signing_key,
+            } = *args;
             let personality = match autopilot {
                 AutopilotArg::Px4 => handover::sim::Personality::Px4,
                 AutopilotArg::Ardupilot => handover::sim::Personality::ArduPilot,
