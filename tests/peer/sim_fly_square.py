@@ -9,15 +9,19 @@ The simulator sends MAVLink 2 over UDP to 127.0.0.1:PORT and answers whoever tal
 this script listens there (`udpin:127.0.0.1:PORT`). It uses pymavlink alone, the way a
 third-party companion would:
 
-PX4: waits for a heartbeat and for HOME_POSITION (the estimate is valid), pre-streams
+PX4: waits for a heartbeat and for HOME_POSITION (streamed unasked once the estimate is
+valid) and a LOCAL_POSITION_NED after it, pre-streams
 SET_POSITION_TARGET_LOCAL_NED (MAV_FRAME_LOCAL_NED, position only) at 20 Hz for 1.5 s,
 switches to OFFBOARD (DO_SET_MODE main mode 6), arms, climbs to 2 m above the ground
 position it started from, flies the square, comes back, switches to AUTO.LAND and waits for
 EXTENDED_SYS_STATE to say ON_GROUND (then for the automatic disarm, disarming itself if it
 does not come).
 
-ArduPilot (copter): requests its streams with MAV_CMD_SET_MESSAGE_INTERVAL, waits for
-HOME_POSITION (about 20 s of sim time), switches to GUIDED (mode 4), arms, takes off with
+ArduPilot (copter): requests its streams with MAV_CMD_SET_MESSAGE_INTERVAL (LOCAL_POSITION_NED
+50 Hz, ATTITUDE 10 Hz, EXTENDED_SYS_STATE 5 Hz, HOME_POSITION 1 Hz, GLOBAL_POSITION_INT 5 Hz,
+SYS_STATUS 1 Hz; only LOCAL_POSITION_NED must be ACCEPTED, and if HOME_POSITION is not, it is
+polled with MAV_CMD_REQUEST_MESSAGE), waits for HOME_POSITION and a LOCAL_POSITION_NED
+(about 20 s of sim time), switches to GUIDED (mode 4), arms, takes off with
 MAV_CMD_NAV_TAKEOFF to 2 m, then streams the same setpoints (1.5 s at the hover point first),
 flies the square, comes back, switches to LAND (mode 9) and waits for the disarm.
 
@@ -32,8 +36,11 @@ happens, an armed vehicle is landed and disarmed before the script exits.
 
 Time: --speed K says how much faster than real time the sim runs. Every wait is a span of
 sim time, measured with the time_boot_ms of the telemetry (ATTITUDE, LOCAL_POSITION_NED,
-GLOBAL_POSITION_INT), and guarded by a real-time limit of 3x that span / K + 5 s in case the
-sim stops talking. The setpoint stream is paced at 20 Hz of sim time (20 K Hz of real time).
+GLOBAL_POSITION_INT; before any arrives, real time x K), and guarded by a real-time limit of
+3 x that span / K + 2 s in case the sim falls behind; a vehicle silent for 3 s + 2 heartbeat
+periods of real time is taken as gone. The first heartbeat may take up to 20 s of real time
+(the sim may still be starting). The setpoint stream is paced at 20 Hz of sim time (20 K
+messages a second of real time).
 
 The `Link` class is shared with sim_refusals.py.
 """
@@ -438,8 +445,8 @@ class Link:
         t = self.now()
         x, y, z = self.target
         self.conn.mav.set_position_target_local_ned_send(
-            int(self.boot_time(t) * 1000) & 0xFFFFFFFF, self.sysid, self.compid, mav.MAV_FRAME_LOCAL_NED,
-            POSITION_ONLY, x, y, z, 0, 0, 0, 0, 0, 0, 0, 0)
+            int(self.boot_time(t) * 1000) & 0xFFFFFFFF, self.sysid, self.compid,
+            mav.MAV_FRAME_LOCAL_NED, POSITION_ONLY, x, y, z, 0, 0, 0, 0, 0, 0, 0, 0)
         self.sp_count += 1
         self.sp_last_t = t
 
@@ -455,14 +462,14 @@ class Link:
             return px4_mode_name(px4_mode(self.custom_mode))
         return AP_MODES.get(self.custom_mode, "mode %d" % self.custom_mode)
 
-    def wait_ready(self, timeout):
-        """Waits for HOME_POSITION (the estimate is valid; requested every 2 s of sim time
-        too) and a LOCAL_POSITION_NED after it."""
+    def wait_ready(self, timeout, request_home=False):
+        """Waits for HOME_POSITION (the estimate is valid) and a LOCAL_POSITION_NED after it;
+        with `request_home`, asks for HOME_POSITION (REQUEST_MESSAGE) every 2 s of sim time."""
         last_request = [-1e9]
 
         def ready():
             if self.home is None:
-                if self.now() - last_request[0] >= 2.0:
+                if request_home and self.now() - last_request[0] >= 2.0:
                     self.request_message(mav.MAVLINK_MSG_ID_HOME_POSITION)
                     last_request[0] = self.now()
                 return False
@@ -555,6 +562,7 @@ def fly(link, autopilot_name):
     link.connect(mav.MAV_AUTOPILOT_PX4 if px4 else mav.MAV_AUTOPILOT_ARDUPILOTMEGA)
     t_begin = link.now()
 
+    home_streamed = True
     if not px4:
         # ArduPilot sends nothing until asked, message by message.
         for msg_id, interval_us, needed in (
@@ -571,10 +579,12 @@ def fly(link, autopilot_name):
                     raise Fail("SET_MESSAGE_INTERVAL %s was answered %s"
                                % (name, result_name(result)))
                 log("  SET_MESSAGE_INTERVAL %s answered %s" % (name, result_name(result)))
+                if msg_id == mav.MAVLINK_MSG_ID_HOME_POSITION:
+                    home_streamed = False
         log("streams requested")
 
     log("waiting for a valid position estimate")
-    link.wait_ready(60.0 if px4 else 120.0)
+    link.wait_ready(60.0 if px4 else 120.0, request_home=not home_streamed)
     start = link.average_position()
     log("start position (%.3f, %.3f, %.3f) at boot time %.2f s"
         % (start + (link.boot_time(link.now()),)))

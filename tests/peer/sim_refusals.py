@@ -20,7 +20,8 @@ defaults 1.0 and 5 if the sim does not answer), then checks, in order:
       ACCEPTED and the vehicle climbs to 2 m; the stream stops and the mode leaves OFFBOARD for
       the one COM_OBL_RC_ACT names (5: AUTO.LOITER) no sooner than COM_OF_LOSS_T - 0.15 s and
       within COM_OF_LOSS_T + 0.5 s of sim time after the last setpoint;
-  (e) SET_MESSAGE_INTERVAL on HEARTBEAT is answered FAILED, and the heartbeat stays at 1 Hz.
+  (e) SET_MESSAGE_INTERVAL on HEARTBEAT (10 Hz) is answered FAILED, and the heartbeat stays
+      at 1 Hz (over 4.5 s of sim time: median gap 0.8-1.25 s, no gap under 0.8 s).
 
 Then the vehicle is landed (AUTO.LAND) and disarmed. Each check prints one `ok` line on
 stdout; the first failure prints `FAIL: reason` and exits 1 (the vehicle is still landed and
@@ -29,9 +30,11 @@ disarmed). Exit 0 after all of them.
 Timing of (d): sim time is the time_boot_ms of ATTITUDE / LOCAL_POSITION_NED (50 Hz); a
 heartbeat's time is the sim time at which it arrives. The stream is stopped 0.75 s after a
 heartbeat, so that heartbeats come 0.25 s and 1.25 s after the last setpoint: a failsafe at
-COM_OF_LOSS_T (1.0 s) shows in the second. In between, the script asks for a heartbeat
-(MAV_CMD_REQUEST_MESSAGE 0) every 0.1 s of sim time; if the sim answers, the failsafe is
-timed to 0.1 s, and if it refuses, only the periodic heartbeats count.
+COM_OF_LOSS_T (1.0 s) shows in the second. From COM_OF_LOSS_T - 0.5 s on, the script also
+asks for a heartbeat (MAV_CMD_REQUEST_MESSAGE 0) every 0.1 s of sim time; if the sim answers,
+the failsafe is timed to 0.1 s (or to the sim's own time step, if coarser), and if it
+refuses, only the periodic heartbeats count. A sim that advances its clock in coarse steps
+(high --speed) blurs this measure by up to a step: keep K at 20 or below for this check.
 """
 
 import argparse
@@ -172,7 +175,8 @@ def check_d(link, start, loss_t, fail_mode):
         for _, cmd, result in link.acks[ack_mark:]:
             if cmd == mav.MAV_CMD_REQUEST_MESSAGE and result != mav.MAV_RESULT_ACCEPTED:
                 polling[0] = False
-        if polling[0] and link.now() - t_stop >= 0.5 and link.now() - last_poll[0] >= 0.1:
+        if (polling[0] and link.now() - t_stop >= max(loss_t - 0.5, 0.0)
+                and link.now() - last_poll[0] >= 0.099):
             link.request_message(mav.MAVLINK_MSG_ID_HEARTBEAT)
             last_poll[0] = link.now()
         return any(o[1] != PX4_OFFBOARD for o in observed)
@@ -212,12 +216,18 @@ def check_e(link):
                    % result_name(result))
     t0 = link.now()
     mark = len(link.heartbeats)
-    link.sleep(3.0)
-    count = sum(1 for hb in link.heartbeats[mark:] if hb[0] > t0)
-    if not 2 <= count <= 4:
-        raise Fail("(e) %d heartbeats in 3 s of sim time after SET_MESSAGE_INTERVAL, expected "
-                   "3 (1 Hz)" % count)
-    ok("(e) SET_MESSAGE_INTERVAL on HEARTBEAT: FAILED, %d heartbeats in 3 s" % count)
+    link.sleep(4.5)
+    times = [hb[0] for hb in link.heartbeats[mark:] if hb[0] > t0]
+    if len(times) < 3:
+        raise Fail("(e) only %d heartbeats in 4.5 s of sim time after SET_MESSAGE_INTERVAL"
+                   % len(times))
+    gaps = sorted(b - a for a, b in zip(times, times[1:]))
+    period = gaps[len(gaps) // 2]  # the median: a lost heartbeat does not move it
+    if not 0.8 <= period <= 1.25 or gaps[0] < 0.8:
+        raise Fail("(e) after SET_MESSAGE_INTERVAL the heartbeat came every %.2f s of sim "
+                   "time (gaps %s), expected 1 s"
+                   % (period, ", ".join("%.2f" % g for g in gaps)))
+    ok("(e) SET_MESSAGE_INTERVAL on HEARTBEAT: FAILED, heartbeat still every %.2f s" % period)
 
 
 def land(link):
