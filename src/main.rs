@@ -178,6 +178,10 @@ struct SimArgs {
     /// Where to send telemetry until someone talks back (HOST:PORT).
     #[arg(long, default_value = "127.0.0.1:14540", value_name = "HOST:PORT")]
     udp_out: std::net::SocketAddr,
+    /// Also serve MAVLink over TCP on this port (one client at a time), as ArduPilot SITL does
+    /// on 5760.
+    #[arg(long, value_name = "PORT")]
+    tcp_listen: Option<u16>,
     /// Run this many times faster than real time (0 < K <= 100); timeouts scale with it.
     #[arg(long, default_value_t = 1.0, value_name = "K")]
     speed: f64,
@@ -223,6 +227,13 @@ struct SimArgs {
     /// Seed of the random faults (noise, loss).
     #[arg(long, value_name = "N")]
     seed: Option<u64>,
+    /// The vehicle's physics and controller gains (TOML, as sitl/vehicle.toml).
+    #[arg(long, value_name = "FILE")]
+    vehicle: Option<PathBuf>,
+    /// Geodetic origin of the local frame (GLOBAL_POSITION_INT, HOME_POSITION, fences):
+    /// LAT,LON,ALT (degrees, degrees, metres AMSL).
+    #[arg(long, value_name = "LAT,LON,ALT", allow_negative_numbers = true)]
+    origin: Option<String>,
     /// Sim seconds after boot until the position estimate is valid (default: PX4 2, ArduPilot 20).
     #[arg(long, value_name = "SECONDS")]
     ready_after: Option<f64>,
@@ -501,6 +512,7 @@ fn run(cli: Cli) -> Result<Exit, Failure> {
             let SimArgs {
                 autopilot,
                 udp_out,
+                tcp_listen,
                 speed,
                 system_id,
                 params,
@@ -516,6 +528,8 @@ fn run(cli: Cli) -> Result<Exit, Failure> {
                 low_battery_at,
                 pilot_at,
                 seed,
+                vehicle,
+                origin,
                 ready_after,
                 signing_key,
             } = *args;
@@ -528,8 +542,17 @@ fn run(cli: Cli) -> Result<Exit, Failure> {
             if let Some(r) = ready_after {
                 ap.ready_after = r;
             }
+            if let Some(f) = &vehicle {
+                ap.vehicle = handover::sim::VehicleParams::read(f).map_err(bad_input)?;
+            }
+            if let Some(o) = &origin {
+                let v = handover::sim::scenario::numbers(o, 3)
+                    .map_err(|e| bad_input(format!("--origin {o}: {e}")))?;
+                ap.origin = (v[0], v[1], v[2]);
+            }
             let mut settings = handover::sim::SimSettings::new(ap);
             settings.udp_out = udp_out;
+            settings.tcp_listen = tcp_listen.map(|p| std::net::SocketAddr::from(([0, 0, 0, 0], p)));
             settings.speed = speed;
             let mut sc = match &scenario {
                 Some(f) => handover::sim::Scenario::read(f).map_err(bad_input)?,

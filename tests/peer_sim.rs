@@ -16,7 +16,11 @@ impl Drop for Sim {
 }
 
 fn free_port() -> u16 {
-    std::net::UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
+    std::net::UdpSocket::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
 }
 
 fn sim(args: &[&str], port: u16) -> Sim {
@@ -32,7 +36,10 @@ fn sim(args: &[&str], port: u16) -> Sim {
 }
 
 fn pymavlink() -> bool {
-    let ok = Command::new("python3").args(["-c", "import pymavlink"]).output().is_ok_and(|o| o.status.success());
+    let ok = Command::new("python3")
+        .args(["-c", "import pymavlink"])
+        .output()
+        .is_ok_and(|o| o.status.success());
     if !ok {
         if std::env::var_os("CI").is_some() {
             panic!("pymavlink is missing (tests/peer/requirements.txt)");
@@ -43,8 +50,16 @@ fn pymavlink() -> bool {
 }
 
 fn script(name: &str, args: &[String]) -> (bool, String) {
-    let out = Command::new("python3").arg(common::at(&format!("tests/peer/{name}"))).args(args).output().expect("python3 runs");
-    let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    let out = Command::new("python3")
+        .arg(common::at(&format!("tests/peer/{name}")))
+        .args(args)
+        .output()
+        .expect("python3 runs");
+    let text = format!(
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
     (out.status.success(), text)
 }
 
@@ -54,7 +69,17 @@ fn fly_square(autopilot: &str) {
     }
     let port = free_port();
     let _sim = sim(&["--autopilot", autopilot, "--speed", "10"], port);
-    let (ok, out) = script("sim_fly_square.py", &["--autopilot".into(), autopilot.into(), "--port".into(), port.to_string(), "--speed".into(), "10".into()]);
+    let (ok, out) = script(
+        "sim_fly_square.py",
+        &[
+            "--autopilot".into(),
+            autopilot.into(),
+            "--port".into(),
+            port.to_string(),
+            "--speed".into(),
+            "10".into(),
+        ],
+    );
     assert!(ok, "{out}");
 }
 
@@ -75,7 +100,15 @@ fn px4_refusals_and_failsafe_timing_match_px4() {
     }
     let port = free_port();
     let _sim = sim(&["--speed", "10"], port);
-    let (ok, out) = script("sim_refusals.py", &["--port".into(), port.to_string(), "--speed".into(), "10".into()]);
+    let (ok, out) = script(
+        "sim_refusals.py",
+        &[
+            "--port".into(),
+            port.to_string(),
+            "--speed".into(),
+            "10".into(),
+        ],
+    );
     assert!(ok, "{out}");
     for check in ["ok (a)", "ok (b)", "ok (c)", "ok (d)", "ok (e)"] {
         assert!(out.contains(check), "missing {check}:\n{out}");

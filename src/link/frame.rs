@@ -79,6 +79,37 @@ impl Codec {
     }
 }
 
+/// Reads frames from a byte stream (TCP, serial) as they arrive, in a task of its own, and
+/// passes every message — or why a frame was refused — to the channel it returns. The task
+/// ends when the stream does or the receiver is dropped.
+pub fn read_stream<R>(
+    stream: R,
+    key: Option<[u8; 32]>,
+) -> tokio::sync::mpsc::Receiver<Result<Message, DecodeError>>
+where
+    R: tokio::io::AsyncRead + Unpin + Send + 'static,
+{
+    let (tx, rx) = tokio::sync::mpsc::channel(256);
+    tokio::spawn(async move {
+        let signing = key.map(|k| SigningData::from_config(SigningConfig::new(k, 0, true, false)));
+        let mut reader = mavlink::AsyncMavlinkReader::new(stream);
+        loop {
+            let got = reader
+                .read_message_signed::<Message>(MavlinkVersion::V2, signing.as_ref())
+                .await;
+            let item = match got {
+                Ok((_, m)) => Ok(m),
+                Err(mavlink::error::MessageReadError::Io(_)) => return,
+                Err(e) => Err(DecodeError::Rejected(e.to_string())),
+            };
+            if tx.send(item).await.is_err() {
+                return;
+            }
+        }
+    });
+    rx
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -7,4 +7,4 @@ mod address;
 mod frame;
 
 pub use address::{signing_key, Address, AddressError, GRAMMAR};
-pub use frame::{dialect, Codec, DecodeError, Message};
+pub use frame::{dialect, read_stream, Codec, DecodeError, Message};

@@ -8,11 +8,15 @@
 
 use super::autopilot::{Autopilot, AutopilotConfig};
 use super::scenario::Scenario;
-use crate::link::Codec;
+use crate::link::{read_stream, Codec, DecodeError, Message};
 use std::collections::VecDeque;
 use std::future::Future;
 use std::net::SocketAddr;
+use tokio::io::AsyncWriteExt;
+use tokio::net::tcp::OwnedWriteHalf;
+use tokio::net::TcpListener;
 use tokio::net::UdpSocket;
+use tokio::sync::mpsc;
 use tokio::time::{interval, Duration, MissedTickBehavior};
 
 /// How to run the sim.
@@ -24,6 +28,8 @@ pub struct SimSettings {
     pub udp_out: SocketAddr,
     /// The local address to bind. Default `0.0.0.0:0` (any free port).
     pub bind: SocketAddr,
+    /// Also serve one TCP client at a time here, as ArduPilot SITL does on 5760.
+    pub tcp_listen: Option<SocketAddr>,
     /// Sim seconds per wall second. Default 1.
     pub speed: f64,
     /// MAVLink 2 signing key: with one, unsigned or badly signed messages are rejected.
@@ -39,6 +45,7 @@ impl SimSettings {
             autopilot,
             udp_out: SocketAddr::from(([127, 0, 0, 1], 14540)),
             bind: SocketAddr::from(([0, 0, 0, 0], 0)),
+            tcp_listen: None,
             speed: 1.0,
             signing_key: None,
             physics_dt: 0.004,
@@ -80,6 +87,15 @@ pub async fn run(s: SimSettings, shutdown: impl Future<Output = ()>) -> Result<(
             bind: s.bind,
             source,
         })?;
+    let tcp = match s.tcp_listen {
+        Some(addr) => Some(
+            TcpListener::bind(addr)
+                .await
+                .map_err(|source| SimError::Socket { bind: addr, source })?,
+        ),
+        None => None,
+    };
+    let mut client: Option<(OwnedWriteHalf, mpsc::Receiver<Result<Message, DecodeError>>)> = None;
     let mut peer = s.udp_out;
     let mut codec = Codec::new(s.autopilot.system_id, 1, s.signing_key);
     let scenario = s.autopilot.scenario.clone();
@@ -102,18 +118,34 @@ pub async fn run(s: SimSettings, shutdown: impl Future<Output = ()>) -> Result<(
                 let Ok((n, from)) = got else { continue };
                 if link.pass(ap.now) {
                     peer = from;
-                    link.inbound.push_back((ap.now + scenario.latency, buf[..n].to_vec()));
+                    for m in codec.decode(&buf[..n]) {
+                        link.inbound.push_back((ap.now + scenario.latency, m.map(|(_, msg)| msg)));
+                    }
+                }
+            }
+            accepted = accept(&tcp) => {
+                if let Ok((stream, _)) = accepted {
+                    let _ = stream.set_nodelay(true);
+                    let (read, write) = stream.into_split();
+                    client = Some((write, read_stream(read, s.signing_key)));
+                }
+            }
+            got = next(&mut client) => {
+                match got {
+                    Some(m) => {
+                        if link.pass(ap.now) {
+                            link.inbound.push_back((ap.now + scenario.latency, m));
+                        }
+                    }
+                    None => client = None,
                 }
             }
             _ = tick.tick() => {
                 for _ in 0..steps {
                     while link.inbound.front().is_some_and(|(t, _)| *t <= ap.now) {
-                        let (_, bytes) = link.inbound.pop_front().expect("checked non-empty");
-                        for m in codec.decode(&bytes) {
-                            match m {
-                                Ok((_, msg)) => ap.handle(&msg),
-                                Err(e) => ap.reject(&e.to_string()),
-                            }
+                        match link.inbound.pop_front().expect("checked non-empty").1 {
+                            Ok(msg) => ap.handle(&msg),
+                            Err(e) => ap.reject(&e.to_string()),
                         }
                     }
                     for msg in ap.step(dt) {
@@ -126,10 +158,33 @@ pub async fn run(s: SimSettings, shutdown: impl Future<Output = ()>) -> Result<(
                         let (_, frame) = link.outbound.pop_front().expect("checked non-empty");
                         // Sending is best effort, like a radio link.
                         let _ = sock.send_to(&frame, peer).await;
+                        if let Some((w, _)) = client.as_mut() {
+                            if w.write_all(&frame).await.is_err() {
+                                client = None;
+                            }
+                        }
                     }
                 }
             }
         }
+    }
+}
+
+/// The next TCP client, or never when not serving TCP.
+async fn accept(l: &Option<TcpListener>) -> std::io::Result<(tokio::net::TcpStream, SocketAddr)> {
+    match l {
+        Some(l) => l.accept().await,
+        None => std::future::pending().await,
+    }
+}
+
+/// The next message from the TCP client (`None` when it left), or never without one.
+async fn next(
+    c: &mut Option<(OwnedWriteHalf, mpsc::Receiver<Result<Message, DecodeError>>)>,
+) -> Option<Result<Message, DecodeError>> {
+    match c {
+        Some((_, rx)) => rx.recv().await,
+        None => std::future::pending().await,
     }
 }
 
@@ -139,7 +194,7 @@ struct LinkFaults {
     loss: f64,
     blackout: Option<[f64; 2]>,
     rng: rand::rngs::StdRng,
-    inbound: VecDeque<(f64, Vec<u8>)>,
+    inbound: VecDeque<(f64, Result<Message, DecodeError>)>,
     outbound: VecDeque<(f64, Vec<u8>)>,
 }
 

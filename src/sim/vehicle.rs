@@ -20,7 +20,9 @@ use crate::mission::Ned;
 
 /// Physical and controller parameters. Defaults: a 1.5 kg quadrotor that tracks the mock-up's
 /// plan (1.1 m/s, 1.1 m/s²) the way a small real one does: about 0.1 m of lag at cruise.
-#[derive(Clone, Debug, PartialEq)]
+/// `sitl/vehicle.toml` writes them all out; `handover sim --vehicle FILE` reads such a file.
+#[derive(Clone, Debug, PartialEq, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct VehicleParams {
     /// Mass, kg. Default 1.5.
     pub mass: f64,
@@ -42,6 +44,24 @@ pub struct VehicleParams {
     pub max_accel: [f64; 2],
     /// Resting time before the vehicle counts as landed, s. Default 0.5.
     pub land_detect_time: f64,
+}
+
+impl VehicleParams {
+    /// Reads a vehicle file (`sitl/vehicle.toml`).
+    ///
+    /// # Errors
+    /// The file cannot be read or is not valid (the message names the line).
+    pub fn read(path: &std::path::Path) -> Result<Self, String> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+        toml::from_str(&text).map_err(|e| match e.span() {
+            Some(r) => {
+                let (l, c) = crate::mission::source::line_col(&text, r.start);
+                format!("{}:{l}:{c}: {}", path.display(), e.message().trim())
+            }
+            None => format!("{}: {}", path.display(), e.message().trim()),
+        })
+    }
 }
 
 impl Default for VehicleParams {
