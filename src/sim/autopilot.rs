@@ -1603,4 +1603,33 @@ mod tests {
             ap.vehicle.p.north
         );
     }
+
+    #[test]
+    fn the_reported_position_is_noisy_as_asked() {
+        let mut c = AutopilotConfig::new(Personality::Px4);
+        c.scenario.position_noise = 0.05;
+        c.scenario.seed = 3;
+        let mut ap = Autopilot::new(c);
+        let xs: Vec<f64> = (0..2000)
+            .map(|_| match ap.message(ids::LOCAL_POSITION_NED) {
+                Some(Msg::LOCAL_POSITION_NED(l)) => f64::from(l.x),
+                _ => unreachable!("PX4 always reports"),
+            })
+            .collect();
+        let mean = xs.iter().sum::<f64>() / xs.len() as f64;
+        let sd = (xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / xs.len() as f64).sqrt();
+        assert!(
+            mean.abs() < 0.01 && (sd - 0.05).abs() < 0.005,
+            "mean {mean}, sd {sd}"
+        );
+        // Seeded: the same noise again.
+        let mut c = AutopilotConfig::new(Personality::Px4);
+        c.scenario.position_noise = 0.05;
+        c.scenario.seed = 3;
+        let mut again = Autopilot::new(c);
+        let Some(Msg::LOCAL_POSITION_NED(l)) = again.message(ids::LOCAL_POSITION_NED) else {
+            unreachable!()
+        };
+        assert_eq!(f64::from(l.x), xs[0]);
+    }
 }

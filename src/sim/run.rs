@@ -241,4 +241,64 @@ mod tests {
         let (mut a, mut b) = (LinkFaults::new(&s), LinkFaults::new(&s));
         assert!((0..1000).all(|_| a.pass(1.0) == b.pass(1.0)));
     }
+
+    /// The sim in-process on loopback with a 0.5 s one-way latency: a request's answer comes
+    /// back at least a second of sim time later.
+    #[test]
+    fn latency_delays_both_ways() {
+        use crate::link::dialect as d;
+        let me = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+        me.set_read_timeout(Some(std::time::Duration::from_millis(100)))
+            .unwrap();
+        let mut ap = AutopilotConfig::new(crate::sim::Personality::Px4);
+        ap.scenario.latency = 0.5;
+        let mut s = SimSettings::new(ap);
+        s.udp_out = me.local_addr().unwrap();
+        s.bind = "127.0.0.1:0".parse().unwrap();
+        s.speed = 10.0;
+        let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
+        let sim = std::thread::spawn(move || {
+            let rt = tokio::runtime::Builder::new_current_thread()
+                .enable_all()
+                .build()
+                .unwrap();
+            rt.block_on(run(s, async {
+                let _ = stopped.await;
+            }))
+        });
+        let mut codec = Codec::new(255, 190, None);
+        let mut buf = [0u8; 2048];
+        let (mut sent_at, mut answered_at, mut now_ms) = (None, None, 0u32);
+        let deadline = std::time::Instant::now() + std::time::Duration::from_secs(10);
+        while answered_at.is_none() && std::time::Instant::now() < deadline {
+            let Ok((n, from)) = me.recv_from(&mut buf) else {
+                continue;
+            };
+            for m in codec.decode(&buf[..n]).into_iter().flatten() {
+                match m.1 {
+                    Message::ATTITUDE(a) => now_ms = a.time_boot_ms,
+                    Message::COMMAND_ACK(_) => answered_at = Some(now_ms),
+                    _ => {}
+                }
+            }
+            if sent_at.is_none() && now_ms > 3000 {
+                let req = Message::COMMAND_LONG(d::COMMAND_LONG_DATA {
+                    command: d::MavCmd::MAV_CMD_REQUEST_MESSAGE,
+                    param1: 148.0,
+                    ..Default::default()
+                });
+                me.send_to(&codec.encode(&req), from).unwrap();
+                sent_at = Some(now_ms);
+            }
+        }
+        let _ = stop.send(());
+        sim.join().unwrap().unwrap();
+        let (a, b) = (sent_at.unwrap(), answered_at.expect("an answer"));
+        // The telemetry that dates the answer is itself 0.5 s late: the delay seen is the
+        // round trip, about 1 s.
+        assert!(
+            b >= a + 900,
+            "sent at {a} ms, answered at {b} ms of sim time"
+        );
+    }
 }
