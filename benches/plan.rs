@@ -4,7 +4,6 @@
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use handover::mission;
-use handover::spec::Task;
 use handover::traj::{self, ReplanFrom, TrajSettings};
 use std::path::Path;
 
@@ -19,22 +18,7 @@ fn bench(c: &mut Criterion) {
     });
     let first = traj::plan(&m, &s).unwrap();
     let k0 = (8.0 / m.timing.sample_time).round() as usize;
-    let served: Vec<bool> = (0..m.operators.len())
-        .map(|q| {
-            first
-                .score
-                .schedule
-                .iter()
-                .any(|t| t.task == Task::Handover(q) && t.start + m.timing.n_han <= k0)
-        })
-        .collect();
-    let from = ReplanFrom {
-        sample: k0,
-        position: first.trajectory.p[k0],
-        velocity: first.trajectory.v[k0],
-        served,
-        tools: 0,
-    };
+    let from = ReplanFrom::along(&m, &first, k0).unwrap();
     g.bench_function("mockup_replan_t8", |b| {
         b.iter(|| traj::replan(&m, &from, Some(&first), &s).unwrap().score.rho)
     });

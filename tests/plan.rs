@@ -4,7 +4,7 @@
 mod common;
 use common::*;
 use handover::mission::{self, Enu, Mission};
-use handover::spec::{self, Task};
+use handover::spec;
 use handover::traj::{self, PlanFile, ReplanFrom, Robustness, TrajSettings};
 
 fn load(name: &str) -> Mission {
@@ -170,23 +170,10 @@ fn a_replan_in_flight_joins_the_flown_prefix_and_still_satisfies_the_mission() {
     let m = load("mockup.toml");
     let first = plan(&m, &TrajSettings::default());
     let k0 = (8.0 / m.timing.sample_time).round() as usize;
-    let done: Vec<bool> = (0..m.operators.len())
-        .map(|q| {
-            first
-                .score
-                .schedule
-                .iter()
-                .any(|t| t.task == Task::Handover(q) && t.start + m.timing.n_han <= k0)
-        })
-        .collect();
+    let from = ReplanFrom::along(&m, &first, k0).unwrap();
+    let done = from.served.clone();
     assert_eq!(done, [true, false], "ho1 is served by 8 s");
-    let from = ReplanFrom {
-        sample: k0,
-        position: first.trajectory.p[k0],
-        velocity: first.trajectory.v[k0],
-        served: done.clone(),
-        tools: 0,
-    };
+    assert_eq!(from.tools, 0, "its tool handed over, not yet refilled");
     let again = traj::replan(&m, &from, Some(&first), &TrajSettings::default()).unwrap();
     assert_eq!(again.trajectory.len(), m.timing.n + 1 - k0);
     assert_eq!(

@@ -1193,6 +1193,19 @@ mod tests {
         out
     }
 
+    /// Pre-streams a hover setpoint for 1.2 s, then asks for OFFBOARD and arms.
+    fn go_offboard(ap: &mut Autopilot) {
+        fly(ap, 1.2, Some((0.0, 0.0, -2.0)));
+        ap.handle(&cmd(
+            d::MavCmd::MAV_CMD_DO_SET_MODE,
+            [1.0, 6.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        ));
+        ap.handle(&cmd(
+            d::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+            [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        ));
+    }
+
     fn px4() -> Autopilot {
         let mut ap = Autopilot::new(AutopilotConfig::new(Personality::Px4));
         fly(&mut ap, 3.0, None);
@@ -1203,15 +1216,7 @@ mod tests {
     #[test]
     fn px4_flies_offboard_after_prestreaming() {
         let mut ap = px4();
-        fly(&mut ap, 1.2, Some((0.0, 0.0, -2.0)));
-        ap.handle(&cmd(
-            d::MavCmd::MAV_CMD_DO_SET_MODE,
-            [1.0, 6.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-        ));
-        ap.handle(&cmd(
-            d::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-            [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-        ));
+        go_offboard(&mut ap);
         let out = fly(&mut ap, 6.0, Some((1.0, 0.0, -2.0)));
         assert_eq!(
             acks(&out),
@@ -1303,15 +1308,7 @@ mod tests {
     #[test]
     fn px4_fails_safe_when_the_stream_stops_and_resumes_by_itself() {
         let mut ap = px4();
-        fly(&mut ap, 1.2, Some((0.0, 0.0, -2.0)));
-        ap.handle(&cmd(
-            d::MavCmd::MAV_CMD_DO_SET_MODE,
-            [1.0, 6.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-        ));
-        ap.handle(&cmd(
-            d::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-            [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-        ));
+        go_offboard(&mut ap);
         fly(&mut ap, 5.0, Some((0.0, 0.0, -2.0)));
         let stop = ap.now;
         let mut when = None;
@@ -1397,15 +1394,7 @@ mod tests {
         c.scenario = scenario;
         let mut ap = Autopilot::new(c);
         fly(&mut ap, 3.0, None);
-        fly(&mut ap, 1.2, Some((0.0, 0.0, -2.0)));
-        ap.handle(&cmd(
-            d::MavCmd::MAV_CMD_DO_SET_MODE,
-            [1.0, 6.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-        ));
-        ap.handle(&cmd(
-            d::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-            [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-        ));
+        go_offboard(&mut ap);
         fly(&mut ap, 5.0, Some((0.0, 0.0, -2.0)));
         ap
     }
@@ -1537,15 +1526,7 @@ mod tests {
             .collect();
         assert_eq!(v, vec![("COM_OBL_RC_ACT".to_string(), 0.0)]);
         // With COM_OBL_RC_ACT = 0 a lost stream leaves the vehicle sinking in POSCTL.
-        fly(&mut ap, 1.2, Some((0.0, 0.0, -2.0)));
-        ap.handle(&cmd(
-            d::MavCmd::MAV_CMD_DO_SET_MODE,
-            [1.0, 6.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-        ));
-        ap.handle(&cmd(
-            d::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-            [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-        ));
+        go_offboard(&mut ap);
         fly(&mut ap, 5.0, Some((0.0, 0.0, -2.0)));
         fly(&mut ap, 4.0, None);
         assert_eq!(ap.mode, Mode::Position);

@@ -166,30 +166,39 @@ impl Trajectory {
         out
     }
 
+    /// The samples as rows `t,x,y,z,vx,vy,vz,ax,ay,az` from time `t0`, the last row's
+    /// acceleration 0 (the CSV's and the plan file's layout).
+    pub fn rows(&self, t0: f64) -> Vec<[f64; 10]> {
+        let last = self.len().saturating_sub(1);
+        (0..self.len())
+            .map(|k| {
+                let (p, v) = (self.p[k], self.v[k]);
+                let a = if k == last { Enu::default() } else { self.a[k] };
+                [
+                    t0 + k as f64 * self.dt,
+                    p.x,
+                    p.y,
+                    p.z,
+                    v.x,
+                    v.y,
+                    v.z,
+                    a.x,
+                    a.y,
+                    a.z,
+                ]
+            })
+            .collect()
+    }
+
     /// Writes the CSV (`t,x,y,z,vx,vy,vz,ax,ay,az`, one row per sample, the last row's
     /// acceleration 0).
     pub fn to_csv(&self) -> String {
         let mut s = String::with_capacity(self.len() * 120);
         s.push_str(CSV_HEADER);
         s.push('\n');
-        let last = self.len().saturating_sub(1);
-        for k in 0..self.len() {
-            let (p, v) = (self.p[k], self.v[k]);
-            let a = if k == last { Enu::default() } else { self.a[k] };
-            let _ = writeln!(
-                s,
-                "{},{},{},{},{},{},{},{},{},{}",
-                k as f64 * self.dt,
-                p.x,
-                p.y,
-                p.z,
-                v.x,
-                v.y,
-                v.z,
-                a.x,
-                a.y,
-                a.z
-            );
+        for r in self.rows(0.0) {
+            let fields: Vec<String> = r.iter().map(|x| x.to_string()).collect();
+            let _ = writeln!(s, "{}", fields.join(","));
         }
         s
     }

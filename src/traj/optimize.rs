@@ -603,6 +603,42 @@ pub struct ReplanFrom {
     pub tools: usize,
 }
 
+impl ReplanFrom {
+    /// The state of `plan` (a plan of `m` from its first sample) at mission sample `k0`, with
+    /// what its schedule has done by then: the operators served and the tools left.
+    pub fn along(m: &Mission, plan: &Plan, k0: usize) -> Option<Self> {
+        let offset = m.timing.n + 1 - plan.trajectory.len();
+        let k = k0
+            .checked_sub(offset)
+            .filter(|k| *k < plan.trajectory.len())?;
+        let done = |t: &Scheduled| offset + t.start + t.task.dwell(m) <= k0;
+        let served: Vec<bool> = (0..m.operators.len())
+            .map(|q| {
+                plan.score
+                    .schedule
+                    .iter()
+                    .any(|t| t.task == Task::Handover(q) && done(t))
+            })
+            .collect();
+        // Tools: what was on board, less the handovers since the last refill done.
+        let mut tools = m.vehicle.tools_at_start;
+        for t in plan.score.schedule.iter().filter(|t| done(t)) {
+            match t.task {
+                Task::Handover(_) => tools = tools.saturating_sub(1),
+                Task::Refill(_) => tools = m.vehicle.capacity,
+                Task::End(_) => {}
+            }
+        }
+        Some(ReplanFrom {
+            sample: k0,
+            position: plan.trajectory.p[k],
+            velocity: plan.trajectory.v[k],
+            served,
+            tools,
+        })
+    }
+}
+
 /// Replans the rest of mission `m` from a state in flight, warm-started from `previous` (a
 /// plan of the same mission whose trajectory covers sample `from.sample`). The remaining
 /// tour may be re-ordered; the new trajectory starts exactly at the given state and covers

@@ -157,26 +157,7 @@ impl PlanFile {
     ) -> Self {
         let dt = m.timing.sample_time;
         let t0 = (m.timing.n + 1 - plan.trajectory.len()) as f64 * dt;
-        let tr = &plan.trajectory;
-        let last = tr.len().saturating_sub(1);
-        let samples = (0..tr.len())
-            .map(|k| {
-                let (p, v) = (tr.p[k], tr.v[k]);
-                let a = if k == last { Enu::default() } else { tr.a[k] };
-                [
-                    t0 + k as f64 * dt,
-                    p.x,
-                    p.y,
-                    p.z,
-                    v.x,
-                    v.y,
-                    v.z,
-                    a.x,
-                    a.y,
-                    a.z,
-                ]
-            })
-            .collect();
+        let samples = plan.trajectory.rows(t0);
         let sequence = plan
             .score
             .schedule
