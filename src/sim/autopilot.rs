@@ -158,7 +158,13 @@ struct Target {
     sp: Setpoint,
     /// Whether the target holds only a velocity (ArduPilot times those out).
     velocity_only: bool,
+    /// Yaw (NED, radians) or yaw rate (rad/s) asked for, when not ignored.
+    yaw: Option<f64>,
+    yaw_rate: Option<f64>,
 }
+
+/// How fast the sim turns towards a yaw target, rad/s.
+const MAX_YAW_RATE: f64 = 1.5;
 
 /// Message ids the sim streams.
 mod ids {
@@ -205,6 +211,8 @@ pub struct Autopilot {
     faults_done: [bool; 3],
     rng: rand::rngs::StdRng,
     fence: Fence,
+    /// Heading, NED yaw, radians.
+    pub yaw: f64,
     outbox: Vec<Msg>,
 }
 
@@ -304,6 +312,7 @@ impl Autopilot {
             faults_done: [false; 3],
             rng,
             fence: Fence::default(),
+            yaw: 0.0,
             outbox: Vec::new(),
         }
     }
@@ -647,19 +656,34 @@ impl Autopilot {
             acceleration: acc.then(|| v3(s.afx, s.afy, s.afz)),
         };
         if frame == body {
-            // Body frame: offsets from the vehicle (yaw kept at 0 in this sim).
+            // Body frame: offsets turned by the vehicle's yaw, from the vehicle.
+            let (s, c) = self.yaw.sin_cos();
             if let Some(p) = sp.position.as_mut() {
-                p.north += self.vehicle.p.north;
-                p.east += self.vehicle.p.east;
+                let (f, r) = (p.north, p.east);
+                p.north = self.vehicle.p.north + c * f - s * r;
+                p.east = self.vehicle.p.east + s * f + c * r;
                 p.down += self.vehicle.p.down;
             }
+            if let Some(v) = sp.velocity.as_mut() {
+                let (f, r) = (v.north, v.east);
+                v.north = c * f - s * r;
+                v.east = s * f + c * r;
+            }
         }
+        let yaw = (!m.contains(T::POSITION_TARGET_TYPEMASK_YAW_IGNORE))
+            .then_some(f64::from(s.yaw))
+            .filter(|y| y.is_finite());
+        let yaw_rate = (!m.contains(T::POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE))
+            .then_some(f64::from(s.yaw_rate))
+            .filter(|y| y.is_finite());
         if sp.position.is_none() && sp.velocity.is_none() && sp.acceleration.is_none() {
             return;
         }
         self.target = Target {
             velocity_only: sp.position.is_none(),
             sp,
+            yaw,
+            yaw_rate,
         };
         self.setpoint_times.push_back(self.now);
         while self
@@ -769,6 +793,7 @@ impl Autopilot {
                             ..Setpoint::default()
                         },
                         velocity_only: false,
+                        ..Target::default()
                     };
                 }
                 self.ack(c.command, R::MAV_RESULT_ACCEPTED)
@@ -972,6 +997,19 @@ impl Autopilot {
             p.down -= e.down;
         }
         self.vehicle.step(&sp, wind, dt);
+        // Yaw: towards the target yaw at most MAX_YAW_RATE, or at the target rate, in the
+        // companion's mode only; airborne only.
+        if self.mode == Mode::External && self.vehicle.armed && !self.vehicle.on_the_ground() {
+            let rate = match (self.target.yaw, self.target.yaw_rate) {
+                (Some(y), _) => {
+                    let e = crate::mission::frame::wrap_angle(y - self.yaw);
+                    (e / dt).clamp(-MAX_YAW_RATE, MAX_YAW_RATE)
+                }
+                (None, Some(r)) => r.clamp(-MAX_YAW_RATE, MAX_YAW_RATE),
+                (None, None) => 0.0,
+            };
+            self.yaw = crate::mission::frame::wrap_angle(self.yaw + rate * dt);
+        }
         if self.vehicle.armed && !self.vehicle.on_the_ground() {
             self.was_airborne = true;
         }
@@ -1073,7 +1111,16 @@ impl Autopilot {
             ids::ATTITUDE => {
                 let f = v.force;
                 let up = (-f[2]).max(1e-6);
-                Msg::ATTITUDE(d::ATTITUDE_DATA { time_boot_ms: self.time_ms(), roll: (f[1] / up).atan() as f32, pitch: (-f[0] / up).atan() as f32, ..Default::default() })
+                // Tilt from the thrust vector, in the body frame turned by the yaw.
+                let (s, c) = self.yaw.sin_cos();
+                let (fwd, right) = (c * f[0] + s * f[1], -s * f[0] + c * f[1]);
+                Msg::ATTITUDE(d::ATTITUDE_DATA {
+                    time_boot_ms: self.time_ms(),
+                    roll: (right / up).atan() as f32,
+                    pitch: (-fwd / up).atan() as f32,
+                    yaw: self.yaw as f32,
+                    ..Default::default()
+                })
             }
             ids::EXTENDED_SYS_STATE => Msg::EXTENDED_SYS_STATE(d::EXTENDED_SYS_STATE_DATA { vtol_state: d::MavVtolState::MAV_VTOL_STATE_MC, landed_state: landed }),
             ids::SYS_STATUS => Msg::SYS_STATUS(d::SYS_STATUS_DATA {
@@ -1612,5 +1659,32 @@ mod tests {
             unreachable!()
         };
         assert_eq!(f64::from(l.x), xs[0]);
+    }
+
+    #[test]
+    fn yaw_targets_turn_the_vehicle_and_attitude_reports_it() {
+        let mut ap = px4();
+        go_offboard(&mut ap);
+        fly(&mut ap, 4.0, Some((0.0, 0.0, -2.0)));
+        let face = |yaw: f32| {
+            Msg::SET_POSITION_TARGET_LOCAL_NED(d::SET_POSITION_TARGET_LOCAL_NED_DATA {
+                z: -2.0,
+                yaw,
+                type_mask: d::PositionTargetTypemask::from_bits_truncate(0b1001_1111_1000),
+                coordinate_frame: d::MavFrame::MAV_FRAME_LOCAL_NED,
+                ..Default::default()
+            })
+        };
+        for _ in 0..(3.0 / 0.05) as usize {
+            ap.handle(&face(1.2));
+            for _ in 0..12 {
+                ap.step(0.004);
+            }
+        }
+        assert!((ap.yaw - 1.2).abs() < 0.01, "{}", ap.yaw);
+        let Some(Msg::ATTITUDE(a)) = ap.message(ids::ATTITUDE) else {
+            panic!("attitude")
+        };
+        assert!((f64::from(a.yaw) - 1.2).abs() < 0.01);
     }
 }
