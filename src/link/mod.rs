@@ -1,10 +1,12 @@
 //! The MAVLink transport: where a connection goes ([`Address`]) and its signing key.
 //!
-//! Parsed once from the command line; the transports (UDP, TCP, serial) build on the
-//! `mavlink` crate and are the only owners of their sockets.
+//! Parsed once from the command line; a [`Connection`] (UDP in or out, TCP out or in) owns
+//! its socket and speaks typed messages through the `mavlink` crate ([`Codec`]).
 
 mod address;
+mod connection;
 mod frame;
 
 pub use address::{signing_key, Address, AddressError, GRAMMAR};
+pub use connection::{Connection, LinkError};
 pub use frame::{dialect, read_stream, Codec, DecodeError, Message};

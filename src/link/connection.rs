@@ -1,0 +1,275 @@
+//! A MAVLink connection to one vehicle, over the transport its [`Address`] names.
+//!
+//! One owner: the connection owns its socket; callers send and receive typed messages.
+//! Receive errors are returned, never swallowed, so link health is visible to the caller.
+
+use super::address::Address;
+use super::frame::{read_stream, Codec, DecodeError, Message};
+use std::net::SocketAddr;
+use tokio::io::AsyncWriteExt;
+use tokio::net::{tcp::OwnedWriteHalf, TcpListener, TcpStream, UdpSocket};
+use tokio::sync::mpsc;
+
+/// Why a connection failed.
+#[derive(Debug, thiserror::Error)]
+pub enum LinkError {
+    /// The socket could not be opened.
+    #[error("cannot open {address}: {source}")]
+    Open {
+        /// The address.
+        address: String,
+        /// The error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The transport is not available in this build.
+    #[error("{0} connections are not supported yet")]
+    Unsupported(&'static str),
+    /// Reading or writing failed.
+    #[error("link I/O: {0}")]
+    Io(#[from] std::io::Error),
+    /// A frame was refused (corrupt, or unsigned/badly signed with signing on).
+    #[error(transparent)]
+    Frame(#[from] DecodeError),
+    /// The peer closed the stream.
+    #[error("the link was closed by the other end")]
+    Closed,
+}
+
+enum Transport {
+    /// UDP; `peer` is the fixed target (udpout) or the last sender (udpin).
+    Udp {
+        sock: UdpSocket,
+        peer: Option<SocketAddr>,
+        fixed: bool,
+        pending: Vec<Message>,
+    },
+    Tcp {
+        write: OwnedWriteHalf,
+        read: mpsc::Receiver<Result<Message, DecodeError>>,
+    },
+}
+
+/// A connection.
+pub struct Connection {
+    transport: Transport,
+    codec: Codec,
+    key: Option<[u8; 32]>,
+    buf: Vec<u8>,
+}
+
+impl Connection {
+    /// Opens `address` as `system_id/component_id` (a companion is typically 1/191), signing
+    /// with `key` when given.
+    ///
+    /// # Errors
+    /// The socket cannot be opened or connected; serial links are not supported yet.
+    pub async fn open(
+        address: &Address,
+        system_id: u8,
+        component_id: u8,
+        key: Option<[u8; 32]>,
+    ) -> Result<Self, LinkError> {
+        let open = |source| LinkError::Open {
+            address: address.to_string(),
+            source,
+        };
+        let transport = match address {
+            Address::UdpIn(a) => Transport::Udp {
+                sock: UdpSocket::bind(a).await.map_err(open)?,
+                peer: None,
+                fixed: false,
+                pending: Vec::new(),
+            },
+            Address::UdpOut(a) => {
+                let sock = UdpSocket::bind(if a.is_ipv4() { "0.0.0.0:0" } else { "[::]:0" })
+                    .await
+                    .map_err(open)?;
+                Transport::Udp {
+                    sock,
+                    peer: Some(*a),
+                    fixed: true,
+                    pending: Vec::new(),
+                }
+            }
+            Address::TcpOut(a) => {
+                let s = TcpStream::connect(a).await.map_err(open)?;
+                let _ = s.set_nodelay(true);
+                let (r, w) = s.into_split();
+                Transport::Tcp {
+                    write: w,
+                    read: read_stream(r, key),
+                }
+            }
+            Address::TcpIn(a) => {
+                let l = TcpListener::bind(a).await.map_err(open)?;
+                let (s, _) = l.accept().await.map_err(open)?;
+                let _ = s.set_nodelay(true);
+                let (r, w) = s.into_split();
+                Transport::Tcp {
+                    write: w,
+                    read: read_stream(r, key),
+                }
+            }
+            Address::Serial { .. } => return Err(LinkError::Unsupported("serial")),
+        };
+        Ok(Connection {
+            transport,
+            codec: Codec::new(system_id, component_id, key),
+            key,
+            buf: vec![0u8; 4096],
+        })
+    }
+
+    /// The local address of a UDP connection (to tell a peer where to send).
+    pub fn local_addr(&self) -> Option<SocketAddr> {
+        match &self.transport {
+            Transport::Udp { sock, .. } => sock.local_addr().ok(),
+            Transport::Tcp { .. } => None,
+        }
+    }
+
+    /// Sends a message. A `udpin` connection that has heard nobody yet drops it (there is
+    /// nobody to send to) and returns `Ok(false)`.
+    ///
+    /// # Errors
+    /// The socket fails.
+    pub async fn send(&mut self, msg: &Message) -> Result<bool, LinkError> {
+        let frame = self.codec.encode(msg);
+        match &mut self.transport {
+            Transport::Udp { sock, peer, .. } => match peer {
+                Some(p) => {
+                    sock.send_to(&frame, *p).await?;
+                    Ok(true)
+                }
+                None => Ok(false),
+            },
+            Transport::Tcp { write, .. } => {
+                write.write_all(&frame).await?;
+                Ok(true)
+            }
+        }
+    }
+
+    /// The next message.
+    ///
+    /// # Errors
+    /// The socket fails, a frame is refused, or the stream closed.
+    pub async fn recv(&mut self) -> Result<Message, LinkError> {
+        match &mut self.transport {
+            Transport::Udp {
+                sock,
+                peer,
+                fixed,
+                pending,
+            } => loop {
+                if let Some(m) = pending.pop() {
+                    return Ok(m);
+                }
+                let (n, from) = sock.recv_from(&mut self.buf).await?;
+                if !*fixed {
+                    *peer = Some(from);
+                }
+                let mut got = Vec::new();
+                for r in self.codec.decode(&self.buf[..n]) {
+                    got.push(r?.1);
+                }
+                got.reverse();
+                *pending = got;
+            },
+            Transport::Tcp { read, .. } => match read.recv().await {
+                Some(r) => Ok(r?),
+                None => Err(LinkError::Closed),
+            },
+        }
+    }
+
+    /// Whether messages are signed.
+    pub fn signed(&self) -> bool {
+        self.key.is_some()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::link::dialect as d;
+    use crate::sim::{AutopilotConfig, Personality, SimSettings};
+
+    async fn ack_of(c: &mut Connection, cmd: d::MavCmd) -> d::MavResult {
+        let req = Message::COMMAND_LONG(d::COMMAND_LONG_DATA {
+            command: cmd,
+            param1: 148.0,
+            target_system: 1,
+            target_component: 1,
+            ..Default::default()
+        });
+        c.send(&req).await.unwrap();
+        loop {
+            if let Message::COMMAND_ACK(a) = c.recv().await.unwrap() {
+                return a.result;
+            }
+        }
+    }
+
+    #[tokio::test]
+    async fn talks_to_the_sim_over_udp_and_tcp() {
+        let mut c = Connection::open(&"udpin:127.0.0.1:0".parse().unwrap(), 1, 191, None)
+            .await
+            .unwrap();
+        let port = c.local_addr().unwrap().port();
+        let tcp_port = std::net::TcpListener::bind("127.0.0.1:0")
+            .unwrap()
+            .local_addr()
+            .unwrap()
+            .port();
+        let mut s = SimSettings::new(AutopilotConfig::new(Personality::Px4));
+        s.udp_out = format!("127.0.0.1:{port}").parse().unwrap();
+        s.bind = "127.0.0.1:0".parse().unwrap();
+        s.tcp_listen = Some(format!("127.0.0.1:{tcp_port}").parse().unwrap());
+        s.speed = 10.0;
+        let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
+        let sim = tokio::spawn(crate::sim::run(s, async {
+            let _ = stopped.await;
+        }));
+        let five = std::time::Duration::from_secs(5);
+        // UDP: the sim finds us; we answer to whoever sent.
+        let hb = tokio::time::timeout(five, async {
+            loop {
+                if let Message::HEARTBEAT(h) = c.recv().await.unwrap() {
+                    return h;
+                }
+            }
+        })
+        .await
+        .unwrap();
+        assert_eq!(hb.autopilot, d::MavAutopilot::MAV_AUTOPILOT_PX4);
+        assert_eq!(
+            tokio::time::timeout(five, ack_of(&mut c, d::MavCmd::MAV_CMD_REQUEST_MESSAGE))
+                .await
+                .unwrap(),
+            d::MavResult::MAV_RESULT_ACCEPTED
+        );
+        // TCP, as to ArduPilot SITL's 5760.
+        let mut t = tokio::time::timeout(
+            five,
+            Connection::open(
+                &format!("tcpout:127.0.0.1:{tcp_port}").parse().unwrap(),
+                1,
+                191,
+                None,
+            ),
+        )
+        .await
+        .unwrap()
+        .unwrap();
+        assert_eq!(
+            tokio::time::timeout(five, ack_of(&mut t, d::MavCmd::MAV_CMD_REQUEST_MESSAGE))
+                .await
+                .unwrap(),
+            d::MavResult::MAV_RESULT_ACCEPTED
+        );
+        let _ = stop.send(());
+        sim.await.unwrap().unwrap();
+    }
+}
