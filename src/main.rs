@@ -17,7 +17,7 @@ use std::process::ExitCode;
 #[command(name = "handover", version, about, long_about = None)]
 #[command(after_help = "Exit codes: 0 success, 1 runtime failure, 2 bad input, \
 3 mission not satisfied, 4 flight aborted without a confirmed safe state \
-(docs/exit-codes.md).\n\nStart with: handover check missions/mockup.toml")]
+(docs/exit-codes.md).\n\nStart with: handover check missions/mockup.toml\n  then:     handover plan missions/mockup.toml --svg plan.svg")]
 struct Cli {
     #[command(subcommand)]
     command: Command,
