@@ -6,7 +6,9 @@
 mod address;
 mod connection;
 mod frame;
+mod modes;
 
 pub use address::{signing_key, Address, AddressError, GRAMMAR};
 pub use connection::{Connection, LinkError};
 pub use frame::{dialect, read_stream, Codec, DecodeError, Message};
+pub use modes::{Mode, Personality};

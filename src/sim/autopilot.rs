@@ -7,89 +7,9 @@
 
 use super::vehicle::{Setpoint, Vehicle, VehicleParams};
 use crate::link::dialect::{self as d, MavMessage as Msg};
+pub use crate::link::{Mode, Personality};
 use crate::mission::Ned;
 use std::collections::{BTreeMap, VecDeque};
-
-/// Which firmware the sim behaves like.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Personality {
-    /// PX4 (OFFBOARD).
-    Px4,
-    /// ArduPilot copter (GUIDED).
-    ArduPilot,
-}
-
-/// Flight modes, named by what they do; each personality encodes them its own way.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Mode {
-    /// PX4 MANUAL / ArduPilot STABILIZE.
-    Manual,
-    /// PX4 POSCTL / ArduPilot POSHOLD: the pilot's sticks; with no RC it sinks.
-    Position,
-    /// PX4 AUTO.LOITER / ArduPilot LOITER: hold where it is.
-    Hold,
-    /// PX4 OFFBOARD / ArduPilot GUIDED: the companion's setpoints.
-    External,
-    /// PX4 AUTO.TAKEOFF.
-    Takeoff,
-    /// PX4 AUTO.LAND / ArduPilot LAND.
-    Land,
-    /// PX4 AUTO.RTL / ArduPilot RTL.
-    Rtl,
-}
-
-impl Personality {
-    /// `custom_mode` of the heartbeat.
-    pub fn encode(self, m: Mode) -> u32 {
-        match self {
-            Personality::Px4 => {
-                let (main, sub) = match m {
-                    Mode::Manual => (1, 0),
-                    Mode::Position => (3, 0),
-                    Mode::Hold => (4, 3),
-                    Mode::External => (6, 0),
-                    Mode::Takeoff => (4, 2),
-                    Mode::Land => (4, 6),
-                    Mode::Rtl => (4, 5),
-                };
-                (main << 16) | (sub << 24)
-            }
-            Personality::ArduPilot => match m {
-                Mode::Manual => 0,
-                Mode::Position => 16,
-                Mode::Hold => 5,
-                Mode::External | Mode::Takeoff => 4,
-                Mode::Land => 9,
-                Mode::Rtl => 6,
-            },
-        }
-    }
-
-    /// The mode DO_SET_MODE asks for (`param2`, `param3`).
-    pub fn decode(self, p2: f32, p3: f32) -> Option<Mode> {
-        match self {
-            Personality::Px4 => match (p2 as u32, p3 as u32) {
-                (1, _) => Some(Mode::Manual),
-                (2, _) | (3, _) => Some(Mode::Position),
-                (6, _) => Some(Mode::External),
-                (4, 2) => Some(Mode::Takeoff),
-                (4, 3) => Some(Mode::Hold),
-                (4, 5) => Some(Mode::Rtl),
-                (4, 6) => Some(Mode::Land),
-                _ => None,
-            },
-            Personality::ArduPilot => match p2 as u32 {
-                0 => Some(Mode::Manual),
-                16 => Some(Mode::Position),
-                5 => Some(Mode::Hold),
-                4 => Some(Mode::External),
-                6 => Some(Mode::Rtl),
-                9 => Some(Mode::Land),
-                _ => None,
-            },
-        }
-    }
-}
 
 /// The parameters the sim knows (PARAM_* protocol), with the stacks' defaults.
 pub fn default_params(p: Personality) -> BTreeMap<String, f32> {
