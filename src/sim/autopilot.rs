@@ -354,12 +354,8 @@ impl Autopilot {
 
     fn set_mode(&mut self, m: Mode) {
         if m != self.mode {
+            // Every mode that holds starts from where the vehicle is.
             self.hold_at = self.vehicle.p;
-            if m == Mode::Takeoff
-                || (m == Mode::External && self.config.personality == Personality::ArduPilot)
-            {
-                self.hold_at = self.vehicle.p;
-            }
             self.mode = m;
         }
     }
@@ -770,7 +766,7 @@ impl Autopilot {
     }
 
     /// The setpoint the current mode flies.
-    fn mode_setpoint(&mut self, dt: f64) -> Setpoint {
+    fn mode_setpoint(&mut self) -> Setpoint {
         let here = self.vehicle.p;
         let hold = Setpoint {
             position: Some(self.hold_at),
@@ -824,21 +820,18 @@ impl Autopilot {
                     ..Setpoint::default()
                 }
             }
-            Mode::Land => {
-                let _ = dt;
-                Setpoint {
-                    position: Some(Ned {
-                        down: here.down,
-                        ..self.hold_at
-                    }),
-                    velocity: Some(Ned {
-                        north: 0.0,
-                        east: 0.0,
-                        down: 0.7,
-                    }),
-                    acceleration: None,
-                }
-            }
+            Mode::Land => Setpoint {
+                position: Some(Ned {
+                    down: here.down,
+                    ..self.hold_at
+                }),
+                velocity: Some(Ned {
+                    north: 0.0,
+                    east: 0.0,
+                    down: 0.7,
+                }),
+                acceleration: None,
+            },
             Mode::Rtl => {
                 let home = Ned {
                     north: 0.0,
@@ -908,7 +901,7 @@ impl Autopilot {
                 self.fence.breached = false;
             }
         }
-        let mut sp = self.mode_setpoint(dt);
+        let mut sp = self.mode_setpoint();
         // The controller flies the estimate: a drifting estimate moves the true vehicle.
         let e = self.estimate_error();
         if let Some(p) = sp.position.as_mut() {

@@ -78,6 +78,9 @@ pub struct Monitor {
     states: Vec<StateData>,
     n: usize,
     n_app: usize,
+    /// Dwells of a handover and a refill, samples.
+    n_han: usize,
+    n_rs: usize,
     han: Vec<Vec<f64>>,
     app: Vec<Vec<f64>>,
     app_win: Vec<Vec<f64>>,
@@ -126,6 +129,8 @@ impl Monitor {
             states,
             n: t.n,
             n_app: t.n_app,
+            n_han: t.n_han,
+            n_rs: t.n_rs,
             han: vec![Vec::with_capacity(cap); ops],
             app: vec![Vec::with_capacity(cap); ops],
             app_win: vec![Vec::with_capacity(cap); ops],
@@ -167,7 +172,7 @@ impl Monitor {
             self.safety = v.safety;
             self.safety_at = k;
         }
-        let (n_han, n_rs) = (self.han_len(), self.rs_len());
+        let (n_han, n_rs) = (self.n_han, self.n_rs);
         for q in 0..self.han.len() {
             self.han[q].push(v.handover[q]);
             self.han_min[q].push(&self.han[q], k);
@@ -253,26 +258,12 @@ impl Monitor {
         }
     }
 
-    fn han_len(&self) -> usize {
-        self.states
-            .iter()
-            .find(|s| matches!(s.task, Some(Task::Handover(_))))
-            .map_or(0, |s| s.dwell)
-    }
-
-    fn rs_len(&self) -> usize {
-        self.states
-            .iter()
-            .find(|s| matches!(s.task, Some(Task::Refill(_))))
-            .map_or(usize::MAX / 2, |s| s.dwell)
-    }
-
     /// `v_τ(s)` for a window that closed at the current sample (`s + dwell = len - 1`).
-    fn task_value_closed(&self, task: Task, _s: usize) -> f64 {
+    fn task_value_closed(&self, task: Task, s: usize) -> f64 {
         match task {
             Task::Handover(q) => self.han_min[q]
                 .extreme(&self.han[q])
-                .min(self.app_win[q][_s]),
+                .min(self.app_win[q][s]),
             Task::Refill(m) | Task::End(m) => self.rs_min[m].extreme(&self.rs[m]),
         }
     }

@@ -223,6 +223,15 @@ impl AgmWindow {
     }
 }
 
+/// A temporal window node's child and whether it is universal (`always`, `historically`).
+fn window_child(op: &Op) -> Option<(usize, bool)> {
+    match op {
+        Op::Always(_, c) | Op::Historically(_, c) => Some((*c, true)),
+        Op::Eventually(_, c) | Op::Once(_, c) => Some((*c, false)),
+        _ => None,
+    }
+}
+
 /// The window each sample reads, for temporal nodes (`None`: a universal window that does
 /// not fit, `-inf`). Both ends are non-decreasing in `k`.
 fn window_of(op: &Op, k: usize, n: usize) -> Option<std::ops::Range<usize>> {
@@ -366,20 +375,8 @@ impl Compiled {
         let mut nary_at: Vec<usize> = Vec::with_capacity(self.nodes.len());
         for op in &self.nodes {
             nary_at.push(weights.len());
-            let windowed = matches!(
-                op,
-                Op::Always(..) | Op::Eventually(..) | Op::Once(..) | Op::Historically(..)
-            );
-            if sm == Smooth::Agm && windowed {
-                let (Op::Always(_, c)
-                | Op::Eventually(_, c)
-                | Op::Once(_, c)
-                | Op::Historically(_, c)) = op
-                else {
-                    unreachable!("matched above")
-                };
-                let universal = matches!(op, Op::Always(..) | Op::Historically(..));
-                let (v, info) = agm_windows(op, &vals[*c], universal);
+            if let (Smooth::Agm, Some((c, universal))) = (sm, window_child(op)) {
+                let (v, info) = agm_windows(op, &vals[c], universal);
                 vals.push(v);
                 windows.push(Some(info));
                 continue;
@@ -457,23 +454,15 @@ impl Compiled {
             adj[root][0] = 1.0;
         }
         for (i, op) in self.nodes.iter().enumerate().rev() {
-            if let Some(info) = &windows[i] {
-                let (Op::Always(_, c)
-                | Op::Eventually(_, c)
-                | Op::Once(_, c)
-                | Op::Historically(_, c)) = op
-                else {
-                    unreachable!("only window nodes keep window info")
-                };
-                let universal = matches!(op, Op::Always(..) | Op::Historically(..));
+            if let (Some(info), Some((c, universal))) = (&windows[i], window_child(op)) {
                 let (head, tail) = adj.split_at_mut(i);
                 agm_windows_back(
                     op,
-                    &vals[*c],
+                    &vals[c],
                     &vals[i],
                     info,
                     &tail[0],
-                    &mut head[*c],
+                    &mut head[c],
                     universal,
                 );
                 continue;
