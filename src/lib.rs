@@ -6,9 +6,12 @@
 
 #![warn(missing_docs)]
 
+pub mod autopilot;
 pub mod exit;
+pub mod flight;
 pub mod link;
 pub mod mission;
+pub mod monitor;
 pub mod plot;
 pub mod sim;
 pub mod spec;

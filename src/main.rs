@@ -140,6 +140,37 @@ handover plan missions/mockup.toml --guess-only --csv guess.csv"
 handover sim --autopilot ardupilot --speed 5\n  \
 handover sim --udp-out 127.0.0.1:14550 --param COM_OBL_RC_ACT=0 --wind 0,2,0")]
     Sim(Box<SimArgs>),
+    /// Fly a mission: connect to a PX4 or ArduPilot autopilot, plan, take off, fly the
+    /// handover tour by streaming setpoints, and land.
+    ///
+    /// The sequence: wait for the autopilot's heartbeat, request telemetry, wait for a valid
+    /// position, home and estimator, refuse to fly with a reason when something is off (armed
+    /// already, not on the ground, low battery, the start not reachable), plan (or --plan),
+    /// take off to the mission's start, switch to OFFBOARD (PX4, after streaming setpoints for
+    /// a second) or GUIDED (ArduPilot), fly the plan at 50 Hz with velocity and acceleration
+    /// feed-forward and a heading, and end with --end. Ctrl-C, a refused command or a failure
+    /// ends with --on-abort; the companion keeps streaming until the autopilot shows the safe
+    /// mode. A lost link (no heartbeat for 2 s) stops the mission clock; when it is back the
+    /// companion commands hold and resumes by replanning from where the vehicle is.
+    ///
+    /// The summary gives the outcome, each task's time, the flown trajectory's exact rho
+    /// (from telemetry, in the mission frame), tracking error and setpoint jitter; its last
+    /// line is `rho = VALUE`. Exit 0: flown and satisfied; 1: did not fly (link, preflight);
+    /// 3: flown or aborted with the vehicle safe, but not satisfied; 4: the safe state was not
+    /// confirmed. See docs/flying.md.
+    #[command(after_help = FLY_HELP)]
+    Fly(Box<FlyCommand>),
+    /// Fly a mission against the built-in sim, in-process on loopback: no other program, no
+    /// fixed port. The mock-up by default.
+    ///
+    /// The same flight and summary as `fly`, with the sim's own account of the vehicle at the
+    /// end (on stderr). --speed (default 5) and --autopilot pass to the sim, as do its faults
+    /// (--wind, --gust, --blackout, --pilot-at, ...; see `handover sim --help`).
+    #[command(after_help = "Examples:\n  handover demo\n  \
+handover demo --autopilot ardupilot --speed 10\n  \
+handover demo missions/substation.toml --trace flown.csv && handover eval missions/substation.toml flown.csv --trace\n  \
+handover demo --blackout 12,15 --speed 2")]
+    Demo(Box<DemoCommand>),
     /// Score a trajectory against a mission: exact robustness, safety, schedule, energy.
     ///
     /// Prints the exact mission robustness rho (docs/stl.md, mission semantics), the safety
@@ -169,12 +200,60 @@ handover eval missions/mockup.toml flown.csv --trace --json"
     },
 }
 
+/// `handover fly`'s flags.
+#[derive(clap::Args)]
+struct FlyCommand {
+    /// The mission file.
+    mission: PathBuf,
+    /// Where the autopilot is (see the grammar below).
+    #[arg(long, default_value = "udpin:0.0.0.0:14540", value_name = "URL")]
+    connect: String,
+    /// The companion's MAVLink system id (the vehicle's own, for a companion on board).
+    #[arg(long, default_value_t = 1, value_name = "N")]
+    system_id: u8,
+    /// The companion's MAVLink component id (191: onboard computer).
+    #[arg(long, default_value_t = 191, value_name = "N")]
+    component_id: u8,
+    /// MAVLink 2 signing key file: 64 hex characters (the 32-byte key), or a passphrase
+    /// hashed with SHA-256 as MAVProxy does.
+    #[arg(long, value_name = "FILE")]
+    signing_key: Option<PathBuf>,
+    /// Wait this long for an autopilot's heartbeat, seconds.
+    #[arg(long, default_value_t = 10.0, value_name = "SECONDS")]
+    heartbeat_timeout: f64,
+    #[command(flatten)]
+    fly: FlyArgs,
+}
+
+/// `handover demo`'s flags.
+#[derive(clap::Args)]
+struct DemoCommand {
+    /// The mission file (default: the mock-up, built in).
+    mission: Option<PathBuf>,
+    /// Sign MAVLink 2 on both sides with this key file (as `fly --signing-key`).
+    #[arg(long, value_name = "FILE")]
+    signing_key: Option<PathBuf>,
+    #[command(flatten)]
+    vehicle: VehicleArgs,
+    #[command(flatten)]
+    fly: FlyArgs,
+}
+
+/// The mock-up mission, for `demo` with no mission file.
+const MOCKUP: &str = include_str!("../missions/mockup.toml");
+
+const FLY_HELP: &str = "Connection URLs: udpin:HOST:PORT, udpout:HOST:PORT, tcpout:HOST:PORT, \
+tcpin:HOST:PORT, serial:DEVICE:BAUD, or MAVSDK-style udp://[HOST]:PORT, udpout://HOST:PORT, \
+tcp://HOST:PORT, serial:///DEVICE:BAUD.\n\nExamples:\n  \
+handover fly missions/mockup.toml --connect udpin:0.0.0.0:14540        # PX4 SITL\n  \
+handover fly missions/mockup.toml --connect tcpout:127.0.0.1:5760      # ArduPilot SITL\n  \
+handover fly missions/mockup.toml --connect serial:/dev/ttyACM0:921600 --geofence\n  \
+handover plan missions/mockup.toml --out plan.json && handover fly missions/mockup.toml --plan plan.json\n\n\
+PX4: set COM_OBL_RC_ACT=5 (hold) when flying without RC. See docs/flying.md.";
+
 /// `handover sim`'s flags.
 #[derive(clap::Args)]
 struct SimArgs {
-    /// Which autopilot to behave like.
-    #[arg(long, value_enum, default_value_t = AutopilotArg::Px4)]
-    autopilot: AutopilotArg,
     /// Where to send telemetry until someone talks back (HOST:PORT).
     #[arg(long, default_value = "127.0.0.1:14540", value_name = "HOST:PORT")]
     udp_out: std::net::SocketAddr,
@@ -182,12 +261,26 @@ struct SimArgs {
     /// on 5760.
     #[arg(long, value_name = "PORT")]
     tcp_listen: Option<u16>,
-    /// Run this many times faster than real time (0 < K <= 100); timeouts scale with it.
-    #[arg(long, default_value_t = 1.0, value_name = "K")]
-    speed: f64,
     /// The vehicle's MAVLink system id.
     #[arg(long, default_value_t = 1, value_name = "N")]
     system_id: u8,
+    /// MAVLink 2 signing key file (64 hex characters, or a passphrase): unsigned or badly
+    /// signed messages are then rejected.
+    #[arg(long, value_name = "FILE")]
+    signing_key: Option<PathBuf>,
+    #[command(flatten)]
+    vehicle: VehicleArgs,
+}
+
+/// The simulated vehicle and what goes wrong with it (`sim` and `demo`).
+#[derive(clap::Args)]
+struct VehicleArgs {
+    /// Which autopilot to behave like.
+    #[arg(long, value_enum, default_value_t = AutopilotArg::Px4)]
+    autopilot: AutopilotArg,
+    /// Run this many times faster than real time (0 < K <= 100); timeouts scale with it.
+    #[arg(long, value_name = "K")]
+    speed: Option<f64>,
     /// Set a parameter at start, e.g. COM_OBL_RC_ACT=0 (repeatable).
     #[arg(long = "param", value_name = "NAME=VALUE")]
     params: Vec<String>,
@@ -197,7 +290,7 @@ struct SimArgs {
     /// Steady wind in the local NED frame, m/s: NORTH,EAST,DOWN.
     #[arg(long, value_name = "N,E,D", allow_negative_numbers = true)]
     wind: Option<String>,
-    /// A gust: START,DURATION,NORTH,EAST,DOWN (s, s, m/s); repeatable.
+    /// A gust: START,DURATION,NORTH,EAST,DOWN (s of sim time, s, m/s); repeatable.
     #[arg(long = "gust", value_name = "T,D,N,E,D", allow_negative_numbers = true)]
     gusts: Vec<String>,
     /// Standard deviation of the position estimate's noise, m.
@@ -224,12 +317,15 @@ struct SimArgs {
     /// A pilot takes the vehicle out of offboard/guided at this sim time (seconds).
     #[arg(long, value_name = "SECONDS")]
     pilot_at: Option<f64>,
+    /// The autopilot refuses to arm, with this reason (a failing pre-arm check).
+    #[arg(long, value_name = "REASON")]
+    deny_arming: Option<String>,
     /// Seed of the random faults (noise, loss).
     #[arg(long, value_name = "N")]
     seed: Option<u64>,
     /// The vehicle's physics and controller gains (TOML, as sitl/vehicle.toml).
-    #[arg(long, value_name = "FILE")]
-    vehicle: Option<PathBuf>,
+    #[arg(long = "vehicle", value_name = "FILE")]
+    vehicle_file: Option<PathBuf>,
     /// Geodetic origin of the local frame (GLOBAL_POSITION_INT, HOME_POSITION, fences):
     /// LAT,LON,ALT (degrees, degrees, metres AMSL).
     #[arg(long, value_name = "LAT,LON,ALT", allow_negative_numbers = true)]
@@ -237,10 +333,77 @@ struct SimArgs {
     /// Sim seconds after boot until the position estimate is valid (default: PX4 2, ArduPilot 20).
     #[arg(long, value_name = "SECONDS")]
     ready_after: Option<f64>,
-    /// MAVLink 2 signing key file (64 hex characters, or a passphrase): unsigned or badly
-    /// signed messages are then rejected.
+}
+
+/// How to fly (`fly` and `demo`).
+#[derive(clap::Args)]
+struct FlyArgs {
+    /// Fly this plan (from `handover plan --out`) instead of planning after connecting.
+    #[arg(long, value_name = "PLAN.json")]
+    plan: Option<PathBuf>,
+    /// Where the mission is: `depot` puts the vehicle, where it stands, below the mission's
+    /// start (a mission's [frame] origin takes precedence); `local` takes mission coordinates
+    /// as the autopilot's local ENU frame.
+    #[arg(long, value_enum, default_value_t = FrameArg::Depot)]
+    frame: FrameArg,
+    /// Setpoints per second of autopilot time.
+    #[arg(long, default_value_t = 50.0, value_name = "HZ")]
+    rate: f64,
+    /// What to do when the plan is flown.
+    #[arg(long, value_enum, default_value_t = SafeArg::Land)]
+    end: SafeArg,
+    /// What to do on an abort: Ctrl-C, a refused command, a failed replan.
+    #[arg(long, value_enum, default_value_t = SafeArg::Hold)]
+    on_abort: SafeArg,
+    /// Upload the workspace as the autopilot's own geofence before take-off.
+    #[arg(long)]
+    geofence: bool,
+    /// Refuse to fly below this battery level, percent.
+    #[arg(long, default_value_t = 30, value_name = "PERCENT")]
+    min_battery: u8,
+    /// After a lost link comes back, end with --on-abort instead of replanning and flying on.
+    #[arg(long)]
+    no_resume: bool,
+    /// Write the flown trajectory (telemetry in the mission frame, on the mission's time grid)
+    /// as CSV, for `handover eval --trace`.
     #[arg(long, value_name = "FILE")]
-    signing_key: Option<PathBuf>,
+    trace: Option<PathBuf>,
+    /// Only warnings and the summary.
+    #[arg(long)]
+    quiet: bool,
+    /// Energy weight W of the planner (as `handover plan`).
+    #[arg(long, default_value_t = 0.0, value_name = "W")]
+    energy_weight: f64,
+}
+
+/// `--frame`.
+#[derive(Clone, Copy, ValueEnum)]
+enum FrameArg {
+    /// The vehicle stands below the mission's start.
+    Depot,
+    /// Mission coordinates are the autopilot's local ENU frame.
+    Local,
+}
+
+/// `--end`, `--on-abort`.
+#[derive(Clone, Copy, ValueEnum)]
+enum SafeArg {
+    /// Hover in the autopilot's hold mode (PX4 HOLD, ArduPilot LOITER).
+    Hold,
+    /// Land where the vehicle is.
+    Land,
+    /// Return to launch and land.
+    Rtl,
+}
+
+impl From<SafeArg> for handover::flight::SafeAction {
+    fn from(a: SafeArg) -> Self {
+        match a {
+            SafeArg::Hold => Self::Hold,
+            SafeArg::Land => Self::Land,
+            SafeArg::Rtl => Self::Rtl,
+        }
+    }
 }
 
 /// `--autopilot`.
@@ -510,135 +673,132 @@ fn run(cli: Cli) -> Result<Exit, Failure> {
         }
         Command::Sim(args) => {
             let SimArgs {
-                autopilot,
                 udp_out,
                 tcp_listen,
-                speed,
                 system_id,
-                params,
-                scenario,
-                wind,
-                gusts,
-                position_noise,
-                position_drift,
-                loss,
-                latency,
-                blackout,
-                estimator_failure_at,
-                low_battery_at,
-                pilot_at,
-                seed,
-                vehicle,
-                origin,
-                ready_after,
                 signing_key,
+                vehicle,
             } = *args;
-            let personality = match autopilot {
-                AutopilotArg::Px4 => handover::sim::Personality::Px4,
-                AutopilotArg::Ardupilot => handover::sim::Personality::ArduPilot,
-            };
-            let mut ap = handover::sim::AutopilotConfig::new(personality);
-            ap.system_id = system_id;
-            if let Some(r) = ready_after {
-                ap.ready_after = r;
-            }
-            if let Some(f) = &vehicle {
-                ap.vehicle = handover::sim::VehicleParams::read(f).map_err(bad_input)?;
-            }
-            if let Some(o) = &origin {
-                let v = handover::sim::scenario::numbers(o, 3)
-                    .map_err(|e| bad_input(format!("--origin {o}: {e}")))?;
-                ap.origin = (v[0], v[1], v[2]);
-            }
-            let mut settings = handover::sim::SimSettings::new(ap);
+            let mut settings = sim_settings(&vehicle, 1.0)?;
+            settings.autopilot.system_id = system_id;
             settings.udp_out = udp_out;
             settings.tcp_listen = tcp_listen.map(|p| std::net::SocketAddr::from(([0, 0, 0, 0], p)));
-            settings.speed = speed;
-            let mut sc = match &scenario {
-                Some(f) => handover::sim::Scenario::read(f).map_err(bad_input)?,
-                None => handover::sim::Scenario::default(),
-            };
-            let triple = |flag: &str, v: &str, n: usize| {
-                handover::sim::scenario::numbers(v, n)
-                    .map_err(|e| bad_input(format!("--{flag} {v}: {e}")))
-            };
-            if let Some(w) = &wind {
-                let v = triple("wind", w, 3)?;
-                sc.wind = [v[0], v[1], v[2]];
-            }
-            for g in &gusts {
-                let v = triple("gust", g, 5)?;
-                sc.gusts.push(handover::sim::Gust {
-                    start: v[0],
-                    duration: v[1],
-                    velocity: [v[2], v[3], v[4]],
-                });
-            }
-            if let Some(d) = &position_drift {
-                let v = triple("position-drift", d, 3)?;
-                sc.position_drift = [v[0], v[1], v[2]];
-            }
-            if let Some(b) = &blackout {
-                let v = triple("blackout", b, 2)?;
-                sc.blackout = Some([v[0], v[1]]);
-            }
-            sc.position_noise = position_noise.unwrap_or(sc.position_noise);
-            sc.loss = loss.unwrap_or(sc.loss);
-            sc.latency = latency.unwrap_or(sc.latency);
-            sc.estimator_failure_at = estimator_failure_at.or(sc.estimator_failure_at);
-            sc.low_battery_at = low_battery_at.or(sc.low_battery_at);
-            sc.pilot_at = pilot_at.or(sc.pilot_at);
-            sc.seed = seed.unwrap_or(sc.seed);
-            sc.validate().map_err(bad_input)?;
-            settings.autopilot.scenario = sc;
-            if let Some(f) = signing_key {
-                let text = std::fs::read_to_string(&f).map_err(|e| Failure {
-                    exit: Exit::Failure,
-                    message: format!("error: cannot read {}: {e}", f.display()),
-                })?;
-                settings.signing_key = Some(
-                    handover::link::signing_key(&text)
-                        .map_err(|e| bad_input(format!("{}: {e}", f.display())))?,
-                );
-            }
-            let known = handover::sim::autopilot::default_params(personality);
-            let mut overrides = Vec::new();
-            for p in &params {
-                let (name, value) = p
-                    .split_once('=')
-                    .ok_or_else(|| bad_input(format!("--param {p}: expected NAME=VALUE")))?;
-                if !known.contains_key(name) {
-                    let names: Vec<&str> = known.keys().map(String::as_str).collect();
-                    return Err(bad_input(format!(
-                        "--param {p}: unknown parameter {name}; known: {}",
-                        names.join(", ")
-                    )));
-                }
-                let v: f32 = value
-                    .parse()
-                    .map_err(|_| bad_input(format!("--param {p}: {value} is not a number")))?;
-                overrides.push((name.to_string(), v));
-            }
-            settings.autopilot.params = overrides;
-            eprintln!("handover sim: {} vehicle, system id {system_id}, sending to {udp_out}, {speed}x real time; Ctrl-C stops it", match personality { handover::sim::Personality::Px4 => "PX4", handover::sim::Personality::ArduPilot => "ArduPilot" });
-            let rt = tokio::runtime::Builder::new_current_thread()
-                .enable_all()
-                .build()
-                .map_err(|e| Failure {
-                    exit: Exit::Failure,
-                    message: format!("error: {e}"),
-                })?;
+            settings.signing_key = read_key(signing_key.as_deref())?;
+            let speed = settings.speed;
+            eprintln!(
+                "handover sim: {} vehicle, system id {system_id}, sending to {udp_out}, {speed}x real time; Ctrl-C stops it",
+                personality_name(settings.autopilot.personality)
+            );
+            let rt = runtime()?;
             rt.block_on(handover::sim::run(settings, async {
                 let _ = tokio::signal::ctrl_c().await;
             }))
-            .map_err(|e| Failure {
-                exit: match e {
-                    handover::sim::SimError::Settings(_) => Exit::BadInput,
-                    _ => Exit::Failure,
-                },
-                message: format!("error: {e}"),
-            })?;
+            .map_err(sim_failure)?;
             Ok(Exit::Success)
+        }
+        Command::Fly(args) => {
+            let FlyCommand {
+                mission: path,
+                connect,
+                system_id,
+                component_id,
+                signing_key,
+                heartbeat_timeout,
+                fly,
+            } = *args;
+            let bytes = std::fs::read(&path).map_err(|source| LoadError::Io {
+                path: path.clone(),
+                source,
+            })?;
+            let m = mission::parse(
+                &String::from_utf8_lossy(&bytes),
+                &path.display().to_string(),
+            )?;
+            let address: handover::link::Address = connect
+                .parse()
+                .map_err(|e| bad_input(format!("--connect: {e}")))?;
+            let mut settings = fly_settings(&fly, address)?;
+            settings.system_id = system_id;
+            settings.component_id = component_id;
+            settings.signing_key = read_key(signing_key.as_deref())?;
+            settings.heartbeat_timeout = heartbeat_timeout;
+            let source = plan_source(&m, &bytes, fly.plan.as_deref())?;
+            let rt = runtime()?;
+            let report = rt.block_on(async {
+                let cancel = ctrl_c_watch();
+                handover::flight::fly(&m, source, settings, cancel).await
+            });
+            finish_flight(&mut out, &report, fly.trace.as_deref())
+        }
+        Command::Demo(args) => {
+            let DemoCommand {
+                mission: path,
+                signing_key,
+                vehicle,
+                fly,
+            } = *args;
+            let (bytes, name) = match &path {
+                Some(p) => (
+                    std::fs::read(p).map_err(|source| LoadError::Io {
+                        path: p.clone(),
+                        source,
+                    })?,
+                    p.display().to_string(),
+                ),
+                None => (
+                    MOCKUP.as_bytes().to_vec(),
+                    "missions/mockup.toml (built in)".to_string(),
+                ),
+            };
+            let m = mission::parse(&String::from_utf8_lossy(&bytes), &name)?;
+            let mut sim = sim_settings(&vehicle, 5.0)?;
+            let key = read_key(signing_key.as_deref())?;
+            sim.signing_key = key;
+            // A free loopback port for the companion; the sim sends there.
+            let port = std::net::UdpSocket::bind("127.0.0.1:0")
+                .and_then(|s| s.local_addr())
+                .map_err(|e| Failure {
+                    exit: Exit::Failure,
+                    message: format!("error: no free UDP port on loopback: {e}"),
+                })?
+                .port();
+            sim.udp_out = std::net::SocketAddr::from(([127, 0, 0, 1], port));
+            sim.bind = std::net::SocketAddr::from(([127, 0, 0, 1], 0));
+            let address: handover::link::Address = format!("udpin:127.0.0.1:{port}")
+                .parse()
+                .map_err(|e| bad_input(format!("{e}")))?;
+            let mut settings = fly_settings(&fly, address)?;
+            settings.signing_key = key;
+            let source = plan_source(&m, &bytes, fly.plan.as_deref())?;
+            if !fly.quiet {
+                eprintln!(
+                    "demo: the built-in {} sim at {}x real time on 127.0.0.1, mission \"{}\"",
+                    personality_name(sim.autopilot.personality),
+                    sim.speed,
+                    m.name
+                );
+            }
+            // After the flight the sim runs on for 3 s of sim time, so its account shows the
+            // vehicle settled in whatever state the flight left it.
+            let settle = std::time::Duration::from_secs_f64(3.0 / sim.speed);
+            let rt = runtime()?;
+            let (report, seen) = rt.block_on(async {
+                let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
+                let vehicle = tokio::spawn(handover::sim::run(sim, async {
+                    let _ = stopped.await;
+                }));
+                let cancel = ctrl_c_watch();
+                let report = handover::flight::fly(&m, source, settings, cancel).await;
+                tokio::time::sleep(settle).await;
+                let _ = stop.send(());
+                (report, vehicle.await)
+            });
+            match seen {
+                Ok(Ok(r)) => eprintln!("{r}"),
+                Ok(Err(e)) => return Err(sim_failure(e)),
+                Err(e) => eprintln!("sim: ended abnormally: {e}"),
+            }
+            finish_flight(&mut out, &report, fly.trace.as_deref())
         }
         Command::Eval {
             mission: path,
@@ -669,4 +829,191 @@ fn run(cli: Cli) -> Result<Exit, Failure> {
             })
         }
     }
+}
+
+fn runtime() -> Result<tokio::runtime::Runtime, Failure> {
+    tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .map_err(|e| Failure {
+            exit: Exit::Failure,
+            message: format!("error: {e}"),
+        })
+}
+
+fn sim_failure(e: handover::sim::SimError) -> Failure {
+    Failure {
+        exit: match e {
+            handover::sim::SimError::Settings(_) => Exit::BadInput,
+            _ => Exit::Failure,
+        },
+        message: format!("error: {e}"),
+    }
+}
+
+fn personality_name(p: handover::sim::Personality) -> &'static str {
+    match p {
+        handover::sim::Personality::Px4 => "PX4",
+        handover::sim::Personality::ArduPilot => "ArduPilot",
+    }
+}
+
+fn read_key(f: Option<&std::path::Path>) -> Result<Option<[u8; 32]>, Failure> {
+    let Some(f) = f else { return Ok(None) };
+    let text = std::fs::read_to_string(f).map_err(|e| Failure {
+        exit: Exit::Failure,
+        message: format!("error: cannot read {}: {e}", f.display()),
+    })?;
+    handover::link::signing_key(&text)
+        .map(Some)
+        .map_err(|e| bad_input(format!("{}: {e}", f.display())))
+}
+
+/// The sim's settings from its flags (speed `default_speed` unless given).
+fn sim_settings(
+    v: &VehicleArgs,
+    default_speed: f64,
+) -> Result<handover::sim::SimSettings, Failure> {
+    let personality = match v.autopilot {
+        AutopilotArg::Px4 => handover::sim::Personality::Px4,
+        AutopilotArg::Ardupilot => handover::sim::Personality::ArduPilot,
+    };
+    let mut ap = handover::sim::AutopilotConfig::new(personality);
+    if let Some(r) = v.ready_after {
+        ap.ready_after = r;
+    }
+    if let Some(f) = &v.vehicle_file {
+        ap.vehicle = handover::sim::VehicleParams::read(f).map_err(bad_input)?;
+    }
+    if let Some(o) = &v.origin {
+        let x = handover::sim::scenario::numbers(o, 3)
+            .map_err(|e| bad_input(format!("--origin {o}: {e}")))?;
+        ap.origin = (x[0], x[1], x[2]);
+    }
+    let mut settings = handover::sim::SimSettings::new(ap);
+    settings.speed = v.speed.unwrap_or(default_speed);
+    let mut sc = match &v.scenario {
+        Some(f) => handover::sim::Scenario::read(f).map_err(bad_input)?,
+        None => handover::sim::Scenario::default(),
+    };
+    let triple = |flag: &str, x: &str, n: usize| {
+        handover::sim::scenario::numbers(x, n).map_err(|e| bad_input(format!("--{flag} {x}: {e}")))
+    };
+    if let Some(w) = &v.wind {
+        let x = triple("wind", w, 3)?;
+        sc.wind = [x[0], x[1], x[2]];
+    }
+    for g in &v.gusts {
+        let x = triple("gust", g, 5)?;
+        sc.gusts.push(handover::sim::Gust {
+            start: x[0],
+            duration: x[1],
+            velocity: [x[2], x[3], x[4]],
+        });
+    }
+    if let Some(d) = &v.position_drift {
+        let x = triple("position-drift", d, 3)?;
+        sc.position_drift = [x[0], x[1], x[2]];
+    }
+    if let Some(b) = &v.blackout {
+        let x = triple("blackout", b, 2)?;
+        sc.blackout = Some([x[0], x[1]]);
+    }
+    sc.position_noise = v.position_noise.unwrap_or(sc.position_noise);
+    sc.loss = v.loss.unwrap_or(sc.loss);
+    sc.latency = v.latency.unwrap_or(sc.latency);
+    sc.estimator_failure_at = v.estimator_failure_at.or(sc.estimator_failure_at);
+    sc.low_battery_at = v.low_battery_at.or(sc.low_battery_at);
+    sc.pilot_at = v.pilot_at.or(sc.pilot_at);
+    sc.deny_arming = v.deny_arming.clone().or(sc.deny_arming);
+    sc.seed = v.seed.unwrap_or(sc.seed);
+    sc.validate().map_err(bad_input)?;
+    settings.autopilot.scenario = sc;
+    let known = handover::sim::autopilot::default_params(personality);
+    let mut overrides = Vec::new();
+    for p in &v.params {
+        let (name, value) = p
+            .split_once('=')
+            .ok_or_else(|| bad_input(format!("--param {p}: expected NAME=VALUE")))?;
+        if !known.contains_key(name) {
+            let names: Vec<&str> = known.keys().map(String::as_str).collect();
+            return Err(bad_input(format!(
+                "--param {p}: unknown parameter {name}; known: {}",
+                names.join(", ")
+            )));
+        }
+        let x: f32 = value
+            .parse()
+            .map_err(|_| bad_input(format!("--param {p}: {value} is not a number")))?;
+        overrides.push((name.to_string(), x));
+    }
+    settings.autopilot.params = overrides;
+    Ok(settings)
+}
+
+fn fly_settings(
+    f: &FlyArgs,
+    address: handover::link::Address,
+) -> Result<handover::flight::FlySettings, Failure> {
+    let mut s = handover::flight::FlySettings::new(address);
+    s.placement = match f.frame {
+        FrameArg::Depot => handover::flight::Placement::Depot,
+        FrameArg::Local => handover::flight::Placement::Local,
+    };
+    s.rate = f.rate;
+    s.end = f.end.into();
+    s.on_abort = f.on_abort.into();
+    s.geofence = f.geofence;
+    s.min_battery = f.min_battery;
+    s.resume = !f.no_resume;
+    s.quiet = f.quiet;
+    s.traj.energy_weight = f.energy_weight;
+    s.validate().map_err(bad_input)?;
+    Ok(s)
+}
+
+/// The plan to fly: read and checked against the mission when given, else planned in flight.
+fn plan_source(
+    m: &mission::Mission,
+    bytes: &[u8],
+    plan: Option<&std::path::Path>,
+) -> Result<handover::flight::PlanSource, Failure> {
+    let Some(p) = plan else {
+        return Ok(handover::flight::PlanSource::Compute);
+    };
+    let f = traj::PlanFile::read(p).map_err(|e| bad_input(e.to_string()))?;
+    f.check_mission(m, bytes, p)
+        .map_err(|e| bad_input(e.to_string()))?;
+    let plan = traj::plan_from_trajectory(m, f.trajectory()).map_err(plan_failure)?;
+    Ok(handover::flight::PlanSource::Given(Box::new(plan)))
+}
+
+/// A watch that turns true on Ctrl-C.
+fn ctrl_c_watch() -> tokio::sync::watch::Receiver<bool> {
+    let (tx, rx) = tokio::sync::watch::channel(false);
+    tokio::spawn(async move {
+        if tokio::signal::ctrl_c().await.is_ok() {
+            let _ = tx.send(true);
+            // Keep the sender: a dropped sender is not a Ctrl-C.
+            std::future::pending::<()>().await;
+        }
+    });
+    rx
+}
+
+/// Prints the summary, writes the flown trace, and picks the exit code.
+fn finish_flight(
+    out: &mut impl Write,
+    report: &handover::flight::FlightReport,
+    trace: Option<&std::path::Path>,
+) -> Result<Exit, Failure> {
+    if let (Some(p), Some(f)) = (trace, &report.flown) {
+        std::fs::write(p, f.trajectory.to_csv()).map_err(|e| Failure {
+            exit: Exit::Failure,
+            message: format!("error: cannot write {}: {e}", p.display()),
+        })?;
+    }
+    writeln!(out, "{report}")?;
+    Ok(report.exit())
 }

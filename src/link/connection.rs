@@ -5,15 +5,17 @@
 
 use super::address::Address;
 use super::frame::{read_stream, Codec, DecodeError, Message};
+use mavlink::MavHeader;
 use std::net::SocketAddr;
-use tokio::io::AsyncWriteExt;
-use tokio::net::{tcp::OwnedWriteHalf, TcpListener, TcpStream, UdpSocket};
+use std::pin::Pin;
+use tokio::io::{AsyncWrite, AsyncWriteExt};
+use tokio::net::{TcpListener, TcpStream, UdpSocket};
 use tokio::sync::mpsc;
 
 /// Why a connection failed.
 #[derive(Debug, thiserror::Error)]
 pub enum LinkError {
-    /// The socket could not be opened.
+    /// The socket or device could not be opened.
     #[error("cannot open {address}: {source}")]
     Open {
         /// The address.
@@ -22,35 +24,36 @@ pub enum LinkError {
         #[source]
         source: std::io::Error,
     },
-    /// The transport is not available in this build.
-    #[error("{0} connections are not supported yet")]
-    Unsupported(&'static str),
     /// Reading or writing failed.
     #[error("link I/O: {0}")]
     Io(#[from] std::io::Error),
-    /// A frame was refused (corrupt, or unsigned/badly signed with signing on).
+    /// A frame was rejected (bad CRC, unknown message, bad signature).
     #[error(transparent)]
     Frame(#[from] DecodeError),
-    /// The peer closed the stream.
+    /// The other end closed a TCP connection or the serial device went away.
     #[error("the link was closed by the other end")]
     Closed,
 }
 
+/// The sender of a received message.
+pub type Header = MavHeader;
+
 enum Transport {
-    /// UDP; `peer` is the fixed target (udpout) or the last sender (udpin).
     Udp {
         sock: UdpSocket,
+        /// Where replies go: fixed for `udpout:`, the last sender for `udpin:`.
         peer: Option<SocketAddr>,
         fixed: bool,
-        pending: Vec<Message>,
+        pending: Vec<(Header, Message)>,
     },
-    Tcp {
-        write: OwnedWriteHalf,
-        read: mpsc::Receiver<Result<Message, DecodeError>>,
+    /// A byte stream: TCP or a serial port. Reading runs in its own task (`read_stream`).
+    Stream {
+        write: Pin<Box<dyn AsyncWrite + Send>>,
+        read: mpsc::Receiver<Result<(Header, Message), DecodeError>>,
     },
 }
 
-/// A connection.
+/// A MAVLink 2 connection with our own identity (system and component id).
 pub struct Connection {
     transport: Transport,
     codec: Codec,
@@ -59,11 +62,11 @@ pub struct Connection {
 }
 
 impl Connection {
-    /// Opens `address` as `system_id/component_id` (a companion is typically 1/191), signing
-    /// with `key` when given.
+    /// Opens `address` as `system_id/component_id`; with a key, frames are signed and
+    /// unsigned ones rejected. `tcpin:` waits for the first client.
     ///
     /// # Errors
-    /// The socket cannot be opened or connected; serial links are not supported yet.
+    /// The socket cannot be bound or connected, or the serial device cannot be opened.
     pub async fn open(
         address: &Address,
         system_id: u8,
@@ -74,6 +77,8 @@ impl Connection {
             address: address.to_string(),
             source,
         };
+        let stream =
+            |w: Pin<Box<dyn AsyncWrite + Send>>, r| Transport::Stream { write: w, read: r };
         let transport = match address {
             Address::UdpIn(a) => Transport::Udp {
                 sock: UdpSocket::bind(a).await.map_err(open)?,
@@ -96,66 +101,86 @@ impl Connection {
                 let s = TcpStream::connect(a).await.map_err(open)?;
                 let _ = s.set_nodelay(true);
                 let (r, w) = s.into_split();
-                Transport::Tcp {
-                    write: w,
-                    read: read_stream(r, key),
-                }
+                stream(Box::pin(w), read_stream(r, key))
             }
             Address::TcpIn(a) => {
                 let l = TcpListener::bind(a).await.map_err(open)?;
                 let (s, _) = l.accept().await.map_err(open)?;
                 let _ = s.set_nodelay(true);
                 let (r, w) = s.into_split();
-                Transport::Tcp {
-                    write: w,
-                    read: read_stream(r, key),
-                }
+                stream(Box::pin(w), read_stream(r, key))
             }
-            Address::Serial { .. } => return Err(LinkError::Unsupported("serial")),
+            Address::Serial { device, baud } => {
+                use tokio_serial::SerialPortBuilderExt;
+                let port = tokio_serial::new(device, *baud)
+                    .open_native_async()
+                    .map_err(|e| open(std::io::Error::other(e.to_string())))?;
+                let (r, w) = tokio::io::split(port);
+                stream(Box::pin(w), read_stream(r, key))
+            }
         };
-        Ok(Connection {
+        Ok(Self::with(transport, system_id, component_id, key))
+    }
+
+    /// A connection over any byte stream (a serial port, a pty, a TCP stream).
+    pub fn over_stream<S>(s: S, system_id: u8, component_id: u8, key: Option<[u8; 32]>) -> Self
+    where
+        S: tokio::io::AsyncRead + AsyncWrite + Send + 'static,
+    {
+        let (r, w) = tokio::io::split(s);
+        let t = Transport::Stream {
+            write: Box::pin(w),
+            read: read_stream(r, key),
+        };
+        Self::with(t, system_id, component_id, key)
+    }
+
+    fn with(transport: Transport, system_id: u8, component_id: u8, key: Option<[u8; 32]>) -> Self {
+        Connection {
             transport,
             codec: Codec::new(system_id, component_id, key),
             key,
             buf: vec![0u8; 4096],
-        })
-    }
-
-    /// The local address of a UDP connection (to tell a peer where to send).
-    pub fn local_addr(&self) -> Option<SocketAddr> {
-        match &self.transport {
-            Transport::Udp { sock, .. } => sock.local_addr().ok(),
-            Transport::Tcp { .. } => None,
         }
     }
 
-    /// Sends a message. A `udpin` connection that has heard nobody yet drops it (there is
-    /// nobody to send to) and returns `Ok(false)`.
+    /// The local address of a UDP connection (to tell a sim where to send).
+    pub fn local_addr(&self) -> Option<SocketAddr> {
+        match &self.transport {
+            Transport::Udp { sock, .. } => sock.local_addr().ok(),
+            Transport::Stream { .. } => None,
+        }
+    }
+
+    /// Sends `msg`, returning its frame. On `udpin:` before anyone has talked to us there
+    /// is no peer yet: nothing is sent and `None` comes back.
     ///
     /// # Errors
-    /// The socket fails.
-    pub async fn send(&mut self, msg: &Message) -> Result<bool, LinkError> {
+    /// The socket or stream fails.
+    pub async fn send(&mut self, msg: &Message) -> Result<Option<Vec<u8>>, LinkError> {
         let frame = self.codec.encode(msg);
         match &mut self.transport {
             Transport::Udp { sock, peer, .. } => match peer {
                 Some(p) => {
                     sock.send_to(&frame, *p).await?;
-                    Ok(true)
+                    Ok(Some(frame))
                 }
-                None => Ok(false),
+                None => Ok(None),
             },
-            Transport::Tcp { write, .. } => {
+            Transport::Stream { write, .. } => {
                 write.write_all(&frame).await?;
-                Ok(true)
+                Ok(Some(frame))
             }
         }
     }
 
-    /// The next message.
+    /// The next message and its sender. Cancel-safe: no message is lost when the future is
+    /// dropped in a `select!`.
     ///
     /// # Errors
-    /// The socket fails, a frame is refused, or the stream closed.
-    pub async fn recv(&mut self) -> Result<Message, LinkError> {
+    /// A rejected frame (the caller decides whether to go on), a socket error, or a closed
+    /// stream.
+    pub async fn recv(&mut self) -> Result<(Header, Message), LinkError> {
         match &mut self.transport {
             Transport::Udp {
                 sock,
@@ -171,20 +196,27 @@ impl Connection {
                     *peer = Some(from);
                 }
                 let mut got = Vec::new();
+                let mut bad = None;
                 for r in self.codec.decode(&self.buf[..n]) {
-                    got.push(r?.1);
+                    match r {
+                        Ok(hm) => got.push(hm),
+                        Err(e) => bad = Some(e),
+                    }
                 }
                 got.reverse();
                 *pending = got;
+                if let Some(e) = bad {
+                    return Err(e.into());
+                }
             },
-            Transport::Tcp { read, .. } => match read.recv().await {
+            Transport::Stream { read, .. } => match read.recv().await {
                 Some(r) => Ok(r?),
                 None => Err(LinkError::Closed),
             },
         }
     }
 
-    /// Whether messages are signed.
+    /// Whether frames are signed.
     pub fn signed(&self) -> bool {
         self.key.is_some()
     }
@@ -206,7 +238,7 @@ mod tests {
         });
         c.send(&req).await.unwrap();
         loop {
-            if let Message::COMMAND_ACK(a) = c.recv().await.unwrap() {
+            if let (_, Message::COMMAND_ACK(a)) = c.recv().await.unwrap() {
                 return a.result;
             }
         }
@@ -236,7 +268,7 @@ mod tests {
         // UDP: the sim finds us; we answer to whoever sent.
         let hb = tokio::time::timeout(five, async {
             loop {
-                if let Message::HEARTBEAT(h) = c.recv().await.unwrap() {
+                if let (_, Message::HEARTBEAT(h)) = c.recv().await.unwrap() {
                     return h;
                 }
             }

@@ -85,7 +85,7 @@ impl Codec {
 pub fn read_stream<R>(
     stream: R,
     key: Option<[u8; 32]>,
-) -> tokio::sync::mpsc::Receiver<Result<Message, DecodeError>>
+) -> tokio::sync::mpsc::Receiver<Result<(MavHeader, Message), DecodeError>>
 where
     R: tokio::io::AsyncRead + Unpin + Send + 'static,
 {
@@ -98,7 +98,7 @@ where
                 .read_message_signed::<Message>(MavlinkVersion::V2, signing.as_ref())
                 .await;
             let item = match got {
-                Ok((_, m)) => Ok(m),
+                Ok(hm) => Ok(hm),
                 Err(mavlink::error::MessageReadError::Io(_)) => return,
                 Err(e) => Err(DecodeError::Rejected(e.to_string())),
             };

@@ -9,6 +9,6 @@ mod frame;
 mod modes;
 
 pub use address::{signing_key, Address, AddressError, GRAMMAR};
-pub use connection::{Connection, LinkError};
+pub use connection::{Connection, Header, LinkError};
 pub use frame::{dialect, read_stream, Codec, DecodeError, Message};
 pub use modes::{Mode, Personality};

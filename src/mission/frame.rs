@@ -122,10 +122,57 @@ pub fn yaw_ned_to_enu(yaw_ned: f64) -> f64 {
     wrap_angle(FRAC_PI_2 - yaw_ned)
 }
 
+/// A geodetic position: latitude and longitude in degrees (WGS 84), altitude in m AMSL.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Geodetic {
+    /// Latitude, degrees north.
+    pub lat: f64,
+    /// Longitude, degrees east.
+    pub lon: f64,
+    /// Altitude, m above mean sea level.
+    pub alt: f64,
+}
+
+/// WGS 84 equatorial radius, m.
+const EARTH_RADIUS: f64 = 6_378_137.0;
+
+impl Geodetic {
+    /// The NED offset from `self` to `to` on the local tangent plane (equirectangular: good
+    /// to a centimetre over a site of a kilometre): `north = R dlat`, `east = R cos(lat) dlon`,
+    /// `down = -(alt_to - alt)`.
+    pub fn offset_to(self, to: Geodetic) -> Ned {
+        Ned {
+            north: (to.lat - self.lat).to_radians() * EARTH_RADIUS,
+            east: (to.lon - self.lon).to_radians() * EARTH_RADIUS * self.lat.to_radians().cos(),
+            down: -(to.alt - self.alt),
+        }
+    }
+
+    /// The position at NED offset `d` from `self` (the inverse of [`Geodetic::offset_to`]).
+    pub fn moved(self, d: Ned) -> Geodetic {
+        Geodetic {
+            lat: self.lat + (d.north / EARTH_RADIUS).to_degrees(),
+            lon: self.lon + (d.east / (EARTH_RADIUS * self.lat.to_radians().cos())).to_degrees(),
+            alt: self.alt - d.down,
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use proptest::prelude::*;
+
+    proptest! {
+        #[test]
+        fn geodetic_offsets_round_trip(n in -2000.0..2000.0f64, e in -2000.0..2000.0f64,
+                                       d in -100.0..100.0f64, lat in -70.0..70.0f64) {
+            let o = Geodetic { lat, lon: 8.5, alt: 488.0 };
+            let back = o.offset_to(o.moved(Ned { north: n, east: e, down: d }));
+            prop_assert!((back.north - n).abs() < 1e-3 && (back.east - e).abs() < 1e-3
+                && (back.down - d).abs() < 1e-6);
+        }
+    }
 
     #[test]
     fn axes_swap_as_documented() {

@@ -16,7 +16,7 @@ pub mod source;
 mod summary;
 mod validate;
 
-pub use frame::{Enu, Ned};
+pub use frame::{Enu, Geodetic, Ned};
 pub use geometry::Box3;
 pub use raw::key_paths;
 pub use shorthand::{Shorthand, Side};
@@ -33,6 +33,9 @@ pub struct Mission {
     pub name: String,
     /// Timing, in seconds and in samples.
     pub timing: Timing,
+    /// Where the mission's origin is on Earth (`[frame]`), when given: the companion then
+    /// places the mission through the autopilot's home position.
+    pub origin: Option<Geodetic>,
     /// The vehicle: start, limits, tool capacity.
     pub vehicle: Vehicle,
     /// The region the vehicle must stay inside.

@@ -23,6 +23,16 @@ pub struct RawMission {
     pub operators: Vec<RawOperator>,
     #[serde(default)]
     pub shorthand: RawShorthand,
+    pub frame: Option<RawFrame>,
+}
+
+/// `[frame]`: where the mission's origin is on Earth.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawFrame {
+    pub lat: f64,
+    pub lon: f64,
+    pub alt: f64,
 }
 
 /// `[timing]`, seconds.
@@ -175,6 +185,14 @@ pub const KEYS: Keys = Keys::Table(&[
         ]),
     ),
     ("workspace", BOX),
+    (
+        "frame",
+        Keys::Table(&[
+            ("lat", Keys::Leaf),
+            ("lon", Keys::Leaf),
+            ("alt", Keys::Leaf),
+        ]),
+    ),
     ("obstacles", Keys::Array(&NAMED_BOX)),
     ("stations", Keys::Array(&NAMED_BOX)),
     (

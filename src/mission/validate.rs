@@ -162,8 +162,10 @@ impl Checker {
         let (timing, workspace, vehicle, obstacles, stations, operators) = (
             timing?, workspace?, vehicle?, obstacles?, stations?, operators?,
         );
+        let origin = raw.frame.as_ref().and_then(|f| self.origin(f));
         let m = Mission {
             name: raw.name.clone(),
+            origin,
             timing,
             vehicle,
             workspace,
@@ -174,6 +176,38 @@ impl Checker {
         };
         self.dwells_fit(&m);
         Some(m)
+    }
+
+    fn origin(&mut self, f: &super::raw::RawFrame) -> Option<super::Geodetic> {
+        let path = FieldPath::root("frame");
+        let mut ok = true;
+        for (key, v, range) in [("lat", f.lat, 90.0), ("lon", f.lon, 180.0)] {
+            if !(v.is_finite() && v.abs() <= range) {
+                ok = false;
+                self.report(
+                    Diagnostic::new(
+                        path.clone().key(key),
+                        format!("{key} = {v} is not between -{range} and {range} degrees"),
+                    )
+                    .fix("give the mission origin in decimal degrees (WGS 84)"),
+                );
+            }
+        }
+        if !(f.alt.is_finite() && (-500.0..=9000.0).contains(&f.alt)) {
+            ok = false;
+            self.report(
+                Diagnostic::new(
+                    path.key("alt"),
+                    format!("alt = {} m is not a ground altitude AMSL", f.alt),
+                )
+                .fix("give the altitude of the mission's z = 0 in metres above mean sea level"),
+            );
+        }
+        ok.then_some(super::Geodetic {
+            lat: f.lat,
+            lon: f.lon,
+            alt: f.alt,
+        })
     }
 
     fn positive(&mut self, path: FieldPath, v: f64, unit: &str) -> Option<f64> {

@@ -98,6 +98,18 @@ mod ids {
     pub const ESTIMATOR_STATUS: u32 = 230;
     pub const EXTENDED_SYS_STATE: u32 = 245;
     pub const HOME_POSITION: u32 = 242;
+    pub const EKF_STATUS_REPORT: u32 = 193;
+}
+
+/// One entry into the companion's mode (OFFBOARD / GUIDED), as the sim saw it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Entry {
+    /// Sim time, s.
+    pub at: f64,
+    /// For how long setpoints had been streaming without a gap over 0.5 s, s.
+    pub streamed: f64,
+    /// Whether the vehicle was armed.
+    pub armed: bool,
 }
 
 /// The autopilot.
@@ -134,6 +146,11 @@ pub struct Autopilot {
     /// Heading, NED yaw, radians.
     pub yaw: f64,
     outbox: Vec<Msg>,
+    /// Every entry into OFFBOARD / GUIDED.
+    pub entries: Vec<Entry>,
+    stream_since: f64,
+    /// Whether the vehicle has flown since boot.
+    pub flew: bool,
 }
 
 /// The geofence uploaded with the mission protocol (`MAV_MISSION_TYPE_FENCE`): inclusion
@@ -234,6 +251,9 @@ impl Autopilot {
             fence: Fence::default(),
             yaw: 0.0,
             outbox: Vec::new(),
+            entries: Vec::new(),
+            stream_since: 0.0,
+            flew: false,
         }
     }
 
@@ -353,6 +373,18 @@ impl Autopilot {
     }
 
     fn set_mode(&mut self, m: Mode) {
+        if m == Mode::External && self.mode != Mode::External {
+            let streamed = if self.last_setpoint_age() <= 0.5 {
+                self.now - self.stream_since
+            } else {
+                0.0
+            };
+            self.entries.push(Entry {
+                at: self.now,
+                streamed,
+                armed: self.vehicle.armed,
+            });
+        }
         if m != self.mode {
             // Every mode that holds starts from where the vehicle is.
             self.hold_at = self.vehicle.p;
@@ -601,6 +633,9 @@ impl Autopilot {
             yaw,
             yaw_rate,
         };
+        if self.last_setpoint_age() > 0.5 {
+            self.stream_since = self.now;
+        }
         self.setpoint_times.push_back(self.now);
         while self
             .setpoint_times
@@ -641,6 +676,11 @@ impl Autopilot {
                             d::MavSeverity::MAV_SEVERITY_CRITICAL,
                             "Arming denied: no valid position estimate",
                         );
+                        return self.ack(c.command, R::MAV_RESULT_DENIED);
+                    }
+                    if let Some(why) = self.config.scenario.deny_arming.clone() {
+                        let t = format!("Arming denied: {why}");
+                        self.text(d::MavSeverity::MAV_SEVERITY_CRITICAL, &t[..t.len().min(50)]);
                         return self.ack(c.command, R::MAV_RESULT_DENIED);
                     }
                     if px4 && self.mode == Mode::External && !self.stream_live() {
@@ -687,8 +727,15 @@ impl Autopilot {
                 if !self.vehicle.armed {
                     return self.ack(c.command, R::MAV_RESULT_TEMPORARILY_REJECTED);
                 }
-                let alt = if c.param7.is_finite() && c.param7 > 0.0 {
+                // PX4 takes the altitude AMSL (NaN: MIS_TAKEOFF_ALT above home); ArduPilot
+                // takes it above home.
+                let above = if px4 {
+                    f64::from(c.param7) - self.config.origin.2
+                } else {
                     f64::from(c.param7)
+                };
+                let alt = if above.is_finite() && above > 0.0 {
+                    above
                 } else {
                     self.param("MIS_TAKEOFF_ALT").max(2.5)
                 };
@@ -925,6 +972,7 @@ impl Autopilot {
         }
         if self.vehicle.armed && !self.vehicle.on_the_ground() {
             self.was_airborne = true;
+            self.flew = true;
         }
         // Landed after a landing: disarm.
         if self.vehicle.armed
@@ -1068,6 +1116,15 @@ impl Autopilot {
                     E::ESTIMATOR_ATTITUDE
                 };
                 Msg::ESTIMATOR_STATUS(d::ESTIMATOR_STATUS_DATA { time_usec: (self.now * 1e6) as u64, flags, ..Default::default() })
+            }
+            ids::EKF_STATUS_REPORT => {
+                use d::EkfStatusFlags as E;
+                let flags = if self.ready() {
+                    E::EKF_ATTITUDE | E::EKF_VELOCITY_HORIZ | E::EKF_VELOCITY_VERT | E::EKF_POS_HORIZ_REL | E::EKF_POS_HORIZ_ABS | E::EKF_POS_VERT_ABS
+                } else {
+                    E::EKF_ATTITUDE | E::EKF_CONST_POS_MODE
+                };
+                Msg::EKF_STATUS_REPORT(d::EKF_STATUS_REPORT_DATA { flags, ..Default::default() })
             }
             ids::GLOBAL_POSITION_INT => Msg::GLOBAL_POSITION_INT(d::GLOBAL_POSITION_INT_DATA {
                 time_boot_ms: self.time_ms(),

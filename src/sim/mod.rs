@@ -9,6 +9,6 @@ pub mod scenario;
 pub mod vehicle;
 
 pub use autopilot::{Autopilot, AutopilotConfig, Mode, Personality};
-pub use run::{run, SimError, SimSettings};
+pub use run::{run, SimError, SimReport, SimSettings};
 pub use scenario::{Gust, Scenario};
 pub use vehicle::{Setpoint, Vehicle, VehicleParams};

@@ -70,11 +70,91 @@ pub enum SimError {
     Settings(String),
 }
 
-/// Runs the sim until `shutdown` completes.
+/// What the sim saw, when it stops: how the flight ended from the vehicle's side.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SimReport {
+    /// Sim time at the end, s.
+    pub now: f64,
+    /// The mode at the end.
+    pub mode: super::Mode,
+    /// Armed at the end.
+    pub armed: bool,
+    /// On the ground at the end.
+    pub on_ground: bool,
+    /// Whether the vehicle left the ground at all.
+    pub flew: bool,
+    /// True position at the end, local NED.
+    pub position: crate::mission::Ned,
+    /// Speed at the end, m/s.
+    pub speed: f64,
+    /// Every entry into OFFBOARD / GUIDED.
+    pub entries: Vec<super::autopilot::Entry>,
+}
+
+impl SimReport {
+    fn of(ap: &Autopilot) -> Self {
+        let v = ap.vehicle.v;
+        SimReport {
+            now: ap.now,
+            mode: ap.mode,
+            armed: ap.vehicle.armed,
+            on_ground: ap.vehicle.on_the_ground(),
+            flew: ap.flew,
+            position: ap.vehicle.p,
+            speed: (v.north * v.north + v.east * v.east + v.down * v.down).sqrt(),
+            entries: ap.entries.clone(),
+        }
+    }
+
+    /// Whether the vehicle ended in a safe state: on the ground disarmed, or holding still in
+    /// a mode of the autopilot's own (not the companion's).
+    pub fn safe(&self) -> bool {
+        (!self.armed && self.on_ground)
+            || (self.mode != super::Mode::External && self.speed < 0.5 && self.armed)
+    }
+}
+
+impl std::fmt::Display for SimReport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let p = self.position;
+        write!(
+            f,
+            "sim: at {:.1} s the vehicle is {} in {:?}, at north {:.2} east {:.2} down {:.2} m, speed {:.2} m/s; flew: {}",
+            self.now,
+            match (self.armed, self.on_ground) {
+                (false, true) => "on the ground, disarmed",
+                (false, false) => "disarmed in the air",
+                (true, true) => "on the ground, armed",
+                (true, false) => "airborne",
+            },
+            self.mode,
+            p.north,
+            p.east,
+            p.down,
+            self.speed,
+            if self.flew { "yes" } else { "no" }
+        )?;
+        for e in &self.entries {
+            write!(
+                f,
+                "\nsim: companion mode entered at {:.2} s after {:.2} s of setpoints ({})",
+                e.at,
+                e.streamed,
+                if e.armed { "armed" } else { "disarmed" }
+            )?;
+        }
+        Ok(())
+    }
+}
+
+/// Runs the sim until `shutdown` completes, then reports the vehicle's state.
 ///
 /// # Errors
 /// The socket cannot be bound, or bad settings.
-pub async fn run(s: SimSettings, shutdown: impl Future<Output = ()>) -> Result<(), SimError> {
+pub async fn run(
+    s: SimSettings,
+    shutdown: impl Future<Output = ()>,
+) -> Result<SimReport, SimError> {
     if !(s.speed.is_finite() && s.speed > 0.0 && s.speed <= 100.0) {
         return Err(SimError::Settings(format!(
             "--speed must be in (0, 100], not {}",
@@ -95,7 +175,7 @@ pub async fn run(s: SimSettings, shutdown: impl Future<Output = ()>) -> Result<(
         ),
         None => None,
     };
-    let mut client: Option<(OwnedWriteHalf, mpsc::Receiver<Result<Message, DecodeError>>)> = None;
+    let mut client: Option<Client> = None;
     let mut peer = s.udp_out;
     let mut codec = Codec::new(s.autopilot.system_id, 1, s.signing_key);
     let scenario = s.autopilot.scenario.clone();
@@ -111,7 +191,7 @@ pub async fn run(s: SimSettings, shutdown: impl Future<Output = ()>) -> Result<(
     tokio::pin!(shutdown);
     loop {
         tokio::select! {
-            _ = &mut shutdown => return Ok(()),
+            _ = &mut shutdown => return Ok(SimReport::of(&ap)),
             got = sock.recv_from(&mut buf) => {
                 // A receive error (for example ICMP port unreachable from a closed peer)
                 // does not stop the vehicle.
@@ -134,7 +214,7 @@ pub async fn run(s: SimSettings, shutdown: impl Future<Output = ()>) -> Result<(
                 match got {
                     Some(m) => {
                         if link.pass(ap.now) {
-                            link.inbound.push_back((ap.now + scenario.latency, m));
+                            link.inbound.push_back((ap.now + scenario.latency, m.map(|(_, msg)| msg)));
                         }
                     }
                     None => client = None,
@@ -170,6 +250,12 @@ pub async fn run(s: SimSettings, shutdown: impl Future<Output = ()>) -> Result<(
     }
 }
 
+/// A TCP client: where to write, and what it sent.
+type Client = (
+    OwnedWriteHalf,
+    mpsc::Receiver<Result<(mavlink::MavHeader, Message), DecodeError>>,
+);
+
 /// The next TCP client, or never when not serving TCP.
 async fn accept(l: &Option<TcpListener>) -> std::io::Result<(tokio::net::TcpStream, SocketAddr)> {
     match l {
@@ -180,8 +266,8 @@ async fn accept(l: &Option<TcpListener>) -> std::io::Result<(tokio::net::TcpStre
 
 /// The next message from the TCP client (`None` when it left), or never without one.
 async fn next(
-    c: &mut Option<(OwnedWriteHalf, mpsc::Receiver<Result<Message, DecodeError>>)>,
-) -> Option<Result<Message, DecodeError>> {
+    c: &mut Option<Client>,
+) -> Option<Result<(mavlink::MavHeader, Message), DecodeError>> {
     match c {
         Some((_, rx)) => rx.recv().await,
         None => std::future::pending().await,

@@ -46,6 +46,8 @@ pub struct Scenario {
     pub low_battery_at: Option<f64>,
     /// A pilot switches the vehicle out of offboard/guided at this time.
     pub pilot_at: Option<f64>,
+    /// Arming is refused with this reason (a failing pre-arm check).
+    pub deny_arming: Option<String>,
 }
 
 impl Scenario {

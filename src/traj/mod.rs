@@ -11,12 +11,13 @@ mod report;
 
 pub use guess::{initial, GuessError, GuessSettings, Slack};
 pub use optimize::{
-    plan, plan_guess, replan, Plan, PlanError, ReplanFrom, Robustness, StageTimes, TrajSettings,
+    plan, plan_from_trajectory, plan_guess, replan, Plan, PlanError, ReplanFrom, Robustness,
+    StageTimes, TrajSettings,
 };
 pub use planfile::{PlanFile, PlanFileError};
 pub use report::PlanReport;
 
-use crate::spec::Task;
+pub use crate::spec::{Scheduled, Score, Task, Trajectory};
 use crate::tour::Stop;
 
 /// A tour's stops as the specification's tasks.

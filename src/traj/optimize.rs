@@ -557,6 +557,35 @@ pub fn plan(m: &Mission, s: &TrajSettings) -> Result<Plan, PlanError> {
     })
 }
 
+/// A plan made before (read from a plan file), scored again on mission `m`: the trajectory
+/// as given, its exact score and schedule, and the mission's tour for replans.
+///
+/// # Errors
+/// The tour or the score fails (as [`plan`]).
+pub fn plan_from_trajectory(m: &Mission, traj: Trajectory) -> Result<Plan, PlanError> {
+    let t0 = Instant::now();
+    let tour = tour::plan(m, Cost::Time, &TourSettings::default())?;
+    let c = candidate(m, traj, false)?;
+    let violations = c.traj.violations(m);
+    Ok(Plan {
+        weakest: weakest(m, &c.score),
+        energy: c.energy,
+        guess: (c.score.rho, c.energy),
+        trajectory: c.traj,
+        score: c.score,
+        tour,
+        iterations: 0,
+        source: "plan file",
+        times: StageTimes {
+            tour: t0.elapsed(),
+            guess: std::time::Duration::ZERO,
+            optimize: std::time::Duration::ZERO,
+        },
+        violations,
+        note: None,
+    })
+}
+
 /// The tour and the initial trajectory alone, as a plan (`plan --guess-only`).
 ///
 /// # Errors

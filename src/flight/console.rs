@@ -1,0 +1,74 @@
+//! What the user sees while flying: events as lines on standard error, and on a terminal a
+//! one-line live status rewritten in place. `--quiet` keeps only warnings and errors.
+
+use std::io::{IsTerminal, Write};
+use std::time::{Duration, Instant};
+
+/// The terminal.
+#[derive(Debug)]
+pub struct Console {
+    quiet: bool,
+    tty: bool,
+    status_shown: bool,
+    last_status: Option<Instant>,
+    /// Every event, in order, for the report.
+    pub events: Vec<String>,
+}
+
+impl Console {
+    /// A console; `quiet` drops informational events and the status line.
+    pub fn new(quiet: bool) -> Self {
+        Console {
+            quiet,
+            tty: std::io::stderr().is_terminal(),
+            status_shown: false,
+            last_status: None,
+            events: Vec::new(),
+        }
+    }
+
+    fn clear(&mut self) {
+        if self.status_shown {
+            eprint!("\r\x1b[2K");
+            self.status_shown = false;
+        }
+    }
+
+    /// An informational event.
+    pub fn event(&mut self, s: &str) {
+        self.events.push(s.to_string());
+        if !self.quiet {
+            self.clear();
+            eprintln!("{s}");
+        }
+    }
+
+    /// A warning: shown even when quiet.
+    pub fn warn(&mut self, s: &str) {
+        self.events.push(format!("warning: {s}"));
+        self.clear();
+        eprintln!("warning: {s}");
+    }
+
+    /// The live status line (on a terminal, at most 5 times a second).
+    pub fn status(&mut self, s: &str) {
+        if self.quiet || !self.tty {
+            return;
+        }
+        if self
+            .last_status
+            .is_some_and(|t| t.elapsed() < Duration::from_millis(200))
+        {
+            return;
+        }
+        self.last_status = Some(Instant::now());
+        eprint!("\r\x1b[2K{s}");
+        let _ = std::io::stderr().flush();
+        self.status_shown = true;
+    }
+
+    /// Ends the status line before the summary.
+    pub fn finish(&mut self) {
+        self.clear();
+    }
+}

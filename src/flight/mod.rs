@@ -1,0 +1,206 @@
+//! Flying the mission: the companion's executor.
+//!
+//! ```text
+//! connect ─► heartbeat (detect PX4 / ArduPilot) ─► request telemetry ─► ready (home, estimator)
+//!   ─► preflight (armed? landed? battery?) ─► anchor the mission ─► plan ─► [geofence]
+//!   ─► take off (the adapter's steps; PX4: pre-stream ≥ 1 s, then OFFBOARD) ─► transit to start
+//!   ─► fly the plan (mission time 0 at the start) ─► end (land | hold | rtl) ─► summary
+//! ```
+//!
+//! Safety: every way out after arming goes through [`safe`]: it keeps streaming a hold
+//! setpoint until the autopilot shows the safe mode (escalating hold → land when it does not),
+//! and only then stops the stream. A lost link stops the mission clock and the stream (the
+//! autopilot's own failsafe acts, or ArduPilot holds its last target); when the link is back
+//! the companion commands hold, re-reads the vehicle, and resumes by replanning from where the
+//! vehicle is, or ends with `--on-abort`.
+//!
+//! Owns: the flight sequence, the setpoint stream, the summary. Refuses to own: firmware
+//! quirks ([`crate::autopilot`]), bytes on the wire ([`crate::link`]), planning
+//! ([`crate::traj`]).
+
+pub mod anchor;
+pub mod clock;
+mod console;
+mod exec;
+mod report;
+mod safe;
+mod session;
+pub mod state;
+pub mod stream;
+pub mod track;
+
+pub use crate::autopilot::SafeAction;
+pub use anchor::{Anchor, Placement};
+pub use exec::fly;
+pub use report::{FlightReport, Jitter, Outcome, Safety};
+
+use crate::link::{dialect as d, Address};
+use crate::traj::{Plan, TrajSettings};
+
+/// How to fly. Times are seconds of autopilot time unless said otherwise.
+#[derive(Clone, Debug)]
+pub struct FlySettings {
+    /// Where the autopilot is.
+    pub connect: Address,
+    /// Our MAVLink system id. Default 1 (a companion on the vehicle).
+    pub system_id: u8,
+    /// Our component id. Default 191 (`MAV_COMP_ID_ONBOARD_COMPUTER`).
+    pub component_id: u8,
+    /// MAVLink 2 signing key.
+    pub signing_key: Option<[u8; 32]>,
+    /// Where the mission is.
+    pub placement: Placement,
+    /// Setpoints per second. Default 50.
+    pub rate: f64,
+    /// Setpoints stream this long before the switch to OFFBOARD. Default 1.0.
+    pub prestream: f64,
+    /// What to do at the end. Default land.
+    pub end: SafeAction,
+    /// What to do on an abort (Ctrl-C, refusal, failed replan). Default hold.
+    pub on_abort: SafeAction,
+    /// Upload the workspace as the autopilot's geofence.
+    pub geofence: bool,
+    /// Refuse to fly below this battery level, percent. Default 30.
+    pub min_battery: u8,
+    /// Wait this long for an autopilot's heartbeat, wall seconds. Default 10.
+    pub heartbeat_timeout: f64,
+    /// Wait this long for a valid position and home. Default 60.
+    pub ready_timeout: f64,
+    /// No heartbeat for this long: the link is lost. Default 2.
+    pub link_timeout: f64,
+    /// After a loss, wait this long for the link to come back. Default 30.
+    pub link_return_timeout: f64,
+    /// Tries per command. Default 3.
+    pub command_attempts: u32,
+    /// Time per try. Default 1.5.
+    pub command_timeout: f64,
+    /// After a link loss, resume by replanning (else end with `on_abort`). Default true.
+    pub resume: bool,
+    /// Speed of the transit from the takeoff point to the start, m/s. Default 0.5.
+    pub transit_speed: f64,
+    /// Only warnings and the summary.
+    pub quiet: bool,
+    /// Planner settings (planning and replanning).
+    pub traj: TrajSettings,
+}
+
+impl FlySettings {
+    /// Defaults for a connection.
+    pub fn new(connect: Address) -> Self {
+        FlySettings {
+            connect,
+            system_id: 1,
+            component_id: 191,
+            signing_key: None,
+            placement: Placement::Depot,
+            rate: 50.0,
+            prestream: 1.0,
+            end: SafeAction::Land,
+            on_abort: SafeAction::Hold,
+            geofence: false,
+            min_battery: 30,
+            heartbeat_timeout: 10.0,
+            ready_timeout: 60.0,
+            link_timeout: 2.0,
+            link_return_timeout: 30.0,
+            command_attempts: 3,
+            command_timeout: 1.5,
+            resume: true,
+            transit_speed: 0.5,
+            quiet: false,
+            traj: TrajSettings::default(),
+        }
+    }
+
+    /// Checks the numbers.
+    ///
+    /// # Errors
+    /// The first setting out of range, named as its flag.
+    pub fn validate(&self) -> Result<(), String> {
+        let pos = |name: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(format!("--{name} must be a positive number, not {v}"))
+            }
+        };
+        pos("rate", self.rate)?;
+        if !(2.0..=500.0).contains(&self.rate) {
+            return Err(format!(
+                "--rate {} Hz: PX4 needs more than 2 Hz; use 2..500",
+                self.rate
+            ));
+        }
+        pos("prestream", self.prestream)?;
+        pos("heartbeat-timeout", self.heartbeat_timeout)?;
+        pos("ready-timeout", self.ready_timeout)?;
+        pos("link-timeout", self.link_timeout)?;
+        pos("transit-speed", self.transit_speed)?;
+        if self.min_battery > 100 {
+            return Err(format!("--min-battery {} is over 100%", self.min_battery));
+        }
+        self.traj.validate().map_err(|e| e.to_string())
+    }
+}
+
+/// The plan to fly.
+#[derive(Clone, Debug)]
+pub enum PlanSource {
+    /// Plan after connecting, with the flight's planner settings.
+    Compute,
+    /// A plan made before (from `handover plan --out`).
+    Given(Box<Plan>),
+}
+
+/// What cut a wait short.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Interrupt {
+    /// Ctrl-C.
+    Cancelled,
+    /// No heartbeat for the link timeout.
+    LinkLost,
+    /// The link closed.
+    Closed(String),
+}
+
+/// Why a step of the flight failed.
+#[derive(Debug, thiserror::Error)]
+pub enum FlightError {
+    /// A command was refused.
+    #[error("{what} was refused ({result:?}){}", reasons_text(.reasons))]
+    Refused {
+        /// The command.
+        what: String,
+        /// The autopilot's answer.
+        result: d::MavResult,
+        /// Its reasons (status texts, PX4 events).
+        reasons: Vec<String>,
+    },
+    /// A command was never answered.
+    #[error("{what} was not answered after {attempts} tries")]
+    NoAck {
+        /// The command.
+        what: String,
+        /// Tries.
+        attempts: u32,
+    },
+    /// A wait ran out.
+    #[error("timed out after {seconds} s waiting for {what}")]
+    Timeout {
+        /// What was awaited.
+        what: String,
+        /// For how long, autopilot seconds.
+        seconds: f64,
+    },
+    /// Interrupted.
+    #[error("{}", match .0 { Interrupt::Cancelled => "interrupted (Ctrl-C)".to_string(), Interrupt::LinkLost => "the link was lost".to_string(), Interrupt::Closed(e) => e.clone() })]
+    Interrupted(Interrupt),
+}
+
+fn reasons_text(r: &[String]) -> String {
+    if r.is_empty() {
+        " with no reason given".into()
+    } else {
+        format!(": {}", r.join("; "))
+    }
+}

@@ -1,0 +1,219 @@
+//! The flight summary: outcome, each task's time, the flown trajectory's exact `rho`,
+//! tracking error, setpoint jitter; its last line is `rho = VALUE`.
+
+use crate::exit::Exit;
+use crate::mission::Mission;
+use crate::monitor::FlownScore;
+use std::fmt;
+
+/// How the flight went.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Outcome {
+    /// The plan was flown to its end.
+    Completed,
+    /// The flight ended early, for this reason.
+    Aborted(String),
+    /// The companion refused to fly (nothing was commanded), for this reason.
+    Refused(String),
+    /// The plan does not satisfy the mission, so the companion did not fly it.
+    Unsatisfiable(String),
+}
+
+/// Whether the vehicle was left safe.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Safety {
+    /// Never armed by us: nothing to make safe.
+    Untouched,
+    /// The autopilot confirmed the safe state, described.
+    Confirmed(String),
+    /// The safe state was not confirmed, described.
+    NotConfirmed(String),
+}
+
+/// Setpoint timing, in autopilot time.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Jitter {
+    /// Setpoints sent.
+    pub sent: u64,
+    /// The rate asked for, Hz.
+    pub rate: f64,
+    /// Median of `|period - 1/rate|`, ms.
+    pub median_ms: f64,
+    /// 99th percentile, ms.
+    pub p99_ms: f64,
+    /// Maximum, ms.
+    pub max_ms: f64,
+}
+
+impl Jitter {
+    /// Jitter of `periods` (s) against `rate`.
+    pub fn of(periods: &[f64], sent: u64, rate: f64) -> Option<Self> {
+        if periods.is_empty() {
+            return None;
+        }
+        let mut dev: Vec<f64> = periods
+            .iter()
+            .map(|p| (p - 1.0 / rate).abs() * 1000.0)
+            .collect();
+        dev.sort_by(f64::total_cmp);
+        let q = |f: f64| dev[((dev.len() - 1) as f64 * f).round() as usize];
+        Some(Jitter {
+            sent,
+            rate,
+            median_ms: q(0.5),
+            p99_ms: q(0.99),
+            max_ms: dev[dev.len() - 1],
+        })
+    }
+}
+
+/// Everything the summary says.
+#[derive(Clone, Debug)]
+pub struct FlightReport {
+    /// The mission.
+    pub mission: Mission,
+    /// The connection.
+    pub connection: String,
+    /// The autopilot, e.g. "PX4 1.16.0 (system 1)".
+    pub autopilot: Option<String>,
+    /// The anchoring used.
+    pub anchor: Option<String>,
+    /// How it went.
+    pub outcome: Outcome,
+    /// How it ended for the vehicle.
+    pub safety: Safety,
+    /// The planned `rho`.
+    pub plan_rho: Option<f64>,
+    /// The flown trajectory and its score.
+    pub flown: Option<FlownScore>,
+    /// Tracking error against the plan: RMS and max, m.
+    pub tracking: Option<(f64, f64)>,
+    /// Setpoint timing.
+    pub jitter: Option<Jitter>,
+    /// Seconds of setpoints before each entry into OFFBOARD (PX4).
+    pub prestreamed: Vec<f64>,
+    /// Replans, each with its reason.
+    pub replans: Vec<String>,
+    /// Events in order.
+    pub events: Vec<String>,
+}
+
+impl FlightReport {
+    /// The exit code (`docs/exit-codes.md`).
+    pub fn exit(&self) -> Exit {
+        match (&self.outcome, &self.safety) {
+            (_, Safety::NotConfirmed(_)) => Exit::Unsafe,
+            (Outcome::Refused(_), _) => Exit::Failure,
+            (Outcome::Completed, _) if self.satisfied() => Exit::Success,
+            _ => Exit::Unsatisfied,
+        }
+    }
+
+    /// Whether the flown trajectory satisfies the mission.
+    pub fn satisfied(&self) -> bool {
+        self.flown.as_ref().is_some_and(|f| f.score.rho > 0.0)
+    }
+
+    /// The flown `rho` (NaN when nothing was flown).
+    pub fn rho(&self) -> f64 {
+        self.flown.as_ref().map_or(f64::NAN, |f| f.score.rho)
+    }
+}
+
+impl fmt::Display for FlightReport {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let m = &self.mission;
+        writeln!(
+            f,
+            "flight: mission \"{}\" on {} via {}",
+            m.name,
+            self.autopilot.as_deref().unwrap_or("no autopilot"),
+            self.connection
+        )?;
+        if let Some(a) = &self.anchor {
+            writeln!(f, "frame: {a}")?;
+        }
+        match &self.outcome {
+            Outcome::Completed => writeln!(f, "outcome: completed")?,
+            Outcome::Aborted(why) => writeln!(f, "outcome: aborted: {why}")?,
+            Outcome::Refused(why) => writeln!(f, "outcome: did not fly: {why}")?,
+            Outcome::Unsatisfiable(why) => writeln!(
+                f,
+                "outcome: did not fly: the plan does not satisfy the mission: {why}"
+            )?,
+        }
+        match &self.safety {
+            Safety::Untouched => writeln!(f, "vehicle: not armed by the companion")?,
+            Safety::Confirmed(s) => writeln!(f, "vehicle: {s}")?,
+            Safety::NotConfirmed(s) => writeln!(f, "vehicle: SAFE STATE NOT CONFIRMED: {s}")?,
+        }
+        if let Some(fl) = &self.flown {
+            writeln!(f, "tasks (from telemetry, mission time):")?;
+            for s in &fl.score.schedule {
+                writeln!(
+                    f,
+                    "  {:<8} {:<10} at {:6.2} s  robustness {:+.3}",
+                    s.task.kind(),
+                    s.task.name(m),
+                    s.start as f64 * m.timing.sample_time,
+                    s.value
+                )?;
+            }
+            writeln!(
+                f,
+                "safety robustness {:+.3} at {:.2} s; flown energy E = {:.2}",
+                fl.score.safety,
+                fl.score.safety_at as f64 * m.timing.sample_time,
+                fl.energy
+            )?;
+            if fl.covered + m.timing.sample_time < m.timing.horizon {
+                writeln!(
+                    f,
+                    "telemetry covers mission time 0..{:.2} s of {:.2} s; the rest holds the last position",
+                    fl.covered, m.timing.horizon
+                )?;
+            }
+        }
+        if let Some((rms, max)) = self.tracking {
+            writeln!(f, "tracking error: rms {rms:.3} m, max {max:.3} m")?;
+        }
+        if let Some(j) = &self.jitter {
+            writeln!(
+                f,
+                "setpoints: {} at {:.0} Hz of autopilot time; jitter |period - {:.0} ms|: median {:.2} ms, p99 {:.2} ms, max {:.2} ms",
+                j.sent,
+                j.rate,
+                1000.0 / j.rate,
+                j.median_ms,
+                j.p99_ms,
+                j.max_ms
+            )?;
+        }
+        for p in &self.prestreamed {
+            writeln!(f, "offboard/guided entered after {p:.2} s of setpoints")?;
+        }
+        if self.replans.is_empty() {
+            writeln!(f, "replans: none")?;
+        }
+        for r in &self.replans {
+            writeln!(f, "replan: {r}")?;
+        }
+        if let Some(r) = self.plan_rho {
+            writeln!(f, "planned rho = {r:.4}")?;
+        }
+        write!(f, "rho = {:.4}", self.rho())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn jitter_is_the_deviation_from_the_period() {
+        let j = Jitter::of(&[0.020, 0.021, 0.019, 0.020, 0.030], 6, 50.0).unwrap();
+        assert!((j.median_ms - 1.0).abs() < 1e-9);
+        assert!((j.max_ms - 10.0).abs() < 1e-9);
+        assert!(Jitter::of(&[], 0, 50.0).is_none());
+    }
+}

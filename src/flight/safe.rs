@@ -1,0 +1,129 @@
+//! The one way out of a flight: [`Flight::make_safe`].
+//!
+//! In the air, the companion keeps streaming a hold setpoint where the vehicle is while it
+//! commands the safe action, and stops streaming only once the heartbeat shows the safe mode
+//! — so PX4's offboard-loss failsafe never acts first (MAVSDK's `Offboard::stop` stops the
+//! stream before the ACK; this does not). An action that is not confirmed escalates (hold →
+//! land, rtl → land); when even landing is not confirmed, the report says so (exit 4).
+
+use super::exec::Flight;
+use super::report::Safety;
+use super::state::{mode_name, VehicleState};
+use super::stream::Reference;
+use super::{FlightError, Interrupt, SafeAction};
+use crate::autopilot;
+use crate::link::Mode;
+
+/// Whether the heartbeat shows action `a` taken.
+fn shows(a: SafeAction, s: &VehicleState) -> bool {
+    match a {
+        SafeAction::Hold => s.mode == Some(Mode::Hold),
+        SafeAction::Land => s.mode == Some(Mode::Land) || !s.armed,
+        SafeAction::Rtl => matches!(s.mode, Some(Mode::Rtl) | Some(Mode::Land)) || !s.armed,
+    }
+}
+
+impl Flight {
+    /// Puts the vehicle in the safe state of `action` (for reason `why`) and says whether
+    /// the autopilot confirmed it.
+    pub(super) async fn make_safe(&mut self, action: SafeAction, why: &str) -> Safety {
+        self.sess.safe_mode = true;
+        if !self.sess.state.armed {
+            self.reference.send_replace(Reference::Off);
+            return Safety::Confirmed(if self.sess.state.on_ground() {
+                "on the ground, disarmed".into()
+            } else {
+                "disarmed".into()
+            });
+        }
+        if self.sess.state.on_ground() && self.sess.state.mode != Some(Mode::External) {
+            // Armed on the ground (a takeoff that never started): disarm.
+            self.reference.send_replace(Reference::Off);
+            let r = self.sess.command(autopilot::arm(false), "disarming").await;
+            let r = match r {
+                Ok(()) => {
+                    self.sess
+                        .wait("the heartbeat to show disarmed", 3.0, |s| !s.armed)
+                        .await
+                }
+                Err(e) => Err(e),
+            };
+            return match r {
+                Ok(()) => Safety::Confirmed("on the ground, disarmed".into()),
+                Err(e) => Safety::NotConfirmed(format!("armed on the ground: {e}")),
+            };
+        }
+        // Keep streaming: a hold where the vehicle is now.
+        if let Some((p, _)) = self.here() {
+            let yaw = self
+                .stats
+                .lock()
+                .ok()
+                .and_then(|s| s.last)
+                .map_or(self.heading(), |l| l.1);
+            let p = if self.m.workspace.robustness(p) >= 0.0 {
+                p
+            } else {
+                self.m.workspace.nearest_point(p)
+            };
+            self.reference.send_replace(Reference::Hold { p, yaw });
+        }
+        let mut a = action;
+        loop {
+            self.sess.console.event(&format!(
+                "{why}: commanding {a} (setpoints keep flowing until it shows)"
+            ));
+            let c = self.sess.ap.safe_action(a);
+            let name = mode_name(&*self.sess.ap, Some(a.mode()));
+            let r = match self.sess.command(c, &format!("{a}")).await {
+                Ok(()) => {
+                    self.sess
+                        .wait(&format!("the heartbeat to show {name}"), 3.0, move |s| {
+                            shows(a, s)
+                        })
+                        .await
+                }
+                Err(e) => Err(e),
+            };
+            match r {
+                Ok(()) => break,
+                Err(FlightError::Interrupted(Interrupt::LinkLost | Interrupt::Closed(_))) => {
+                    self.reference.send_replace(Reference::Off);
+                    return Safety::NotConfirmed(format!(
+                        "the link was lost while commanding {a}; the autopilot's own failsafe is in charge"
+                    ));
+                }
+                Err(e) => {
+                    self.sess.console.warn(&format!("{a}: {e}"));
+                    match a.escalate() {
+                        Some(next) => a = next,
+                        None => {
+                            self.reference.send_replace(Reference::Off);
+                            return Safety::NotConfirmed(format!("{a} was not confirmed: {e}"));
+                        }
+                    }
+                }
+            }
+        }
+        // The autopilot flies now; our setpoints would only be ignored.
+        self.reference.send_replace(Reference::Off);
+        let name = mode_name(&*self.sess.ap, self.sess.state.mode);
+        match a {
+            SafeAction::Hold => Safety::Confirmed(format!("holding in {name}")),
+            SafeAction::Land | SafeAction::Rtl => {
+                let z = self.here().map_or(5.0, |(p, _)| p.z.abs());
+                let secs = z / 0.3 + if a == SafeAction::Rtl { 60.0 } else { 15.0 };
+                match self
+                    .sess
+                    .wait("the landing to end (disarmed)", secs, |s| !s.armed)
+                    .await
+                {
+                    Ok(()) => Safety::Confirmed(format!("{a}: landed and disarmed")),
+                    Err(e) => {
+                        Safety::Confirmed(format!("{a} confirmed ({name}); not yet disarmed: {e}"))
+                    }
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,317 @@
+//! The executor's view of the vehicle: one link task owns the connection; the session takes
+//! in what it forwards, keeps the vehicle state, and sends commands with retries that wait
+//! for `COMMAND_ACK` (with the autopilot's reasons when it refuses).
+//!
+//! Every wait has a deadline in autopilot seconds, and every wait is interrupted by Ctrl-C
+//! (unless the session is already making the vehicle safe) and by a lost link: no heartbeat
+//! for `link_timeout` seconds of autopilot time (and at least half a second of wall time, so
+//! a busy machine is not taken for a lost link).
+
+use super::clock::Clock;
+use super::console::Console;
+use super::state::{Event, VehicleState};
+use super::{FlightError, FlySettings, Interrupt};
+use crate::autopilot::{companion_heartbeat, Autopilot};
+use crate::link::dialect as d;
+use crate::link::{Connection, Header, LinkError, Message};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+use tokio::sync::{mpsc, watch};
+
+/// What the link task forwards.
+pub type Inbound = Result<(Header, Message), String>;
+
+/// Owns the connection: sends what it is given, forwards what arrives, and sends the
+/// companion's heartbeat once a second. Ends when the executor drops its sender (after
+/// sending what was queued) or the link closes.
+pub async fn link_task(
+    mut conn: Connection,
+    mut outbox: mpsc::Receiver<Message>,
+    inbox: mpsc::Sender<Inbound>,
+) {
+    let mut beat = tokio::time::interval(Duration::from_secs(1));
+    beat.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    loop {
+        tokio::select! {
+            m = outbox.recv() => {
+                let Some(m) = m else { return };
+                if let Err(e) = conn.send(&m).await {
+                    let _ = inbox.try_send(Err(format!("send failed: {e}")));
+                }
+            }
+            got = conn.recv() => {
+                let item = match got {
+                    Ok(hm) => Ok(hm),
+                    Err(LinkError::Closed) => {
+                        let _ = inbox.send(Err("the link was closed by the other end".into())).await;
+                        return;
+                    }
+                    Err(e) => Err(e.to_string()),
+                };
+                // Telemetry is the latest state: when the executor is behind, drop rather
+                // than block the link (counted as rejected by nobody; the state catches up).
+                let _ = inbox.try_send(item);
+            }
+            _ = beat.tick() => {
+                let _ = conn.send(&companion_heartbeat()).await;
+            }
+        }
+    }
+}
+
+/// The executor's session with one autopilot.
+pub struct Session {
+    /// The adapter.
+    pub ap: Box<dyn Autopilot>,
+    /// The vehicle state.
+    pub state: VehicleState,
+    /// Autopilot time.
+    pub clock: Arc<Mutex<Clock>>,
+    /// Settings.
+    pub s: FlySettings,
+    /// Messages for the user.
+    pub console: Console,
+    /// While making the vehicle safe, Ctrl-C no longer interrupts.
+    pub safe_mode: bool,
+    /// Frames that could not be decoded.
+    pub rejected: u64,
+    /// While waiting for a lost link to return, a stale heartbeat does not interrupt.
+    pub link_down_ok: bool,
+    out: mpsc::Sender<Message>,
+    inbox: mpsc::Receiver<Inbound>,
+    cancel: watch::Receiver<bool>,
+    cancel_gone: bool,
+}
+
+impl Session {
+    /// A session with the autopilot of system `system`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        ap: Box<dyn Autopilot>,
+        system: u8,
+        clock: Arc<Mutex<Clock>>,
+        s: FlySettings,
+        console: Console,
+        out: mpsc::Sender<Message>,
+        inbox: mpsc::Receiver<Inbound>,
+        cancel: watch::Receiver<bool>,
+    ) -> Self {
+        Session {
+            ap,
+            state: VehicleState::new(system),
+            clock,
+            s,
+            console,
+            safe_mode: false,
+            rejected: 0,
+            link_down_ok: false,
+            out,
+            inbox,
+            cancel,
+            cancel_gone: false,
+        }
+    }
+
+    /// Whether Ctrl-C was pressed.
+    pub fn cancelled(&self) -> bool {
+        *self.cancel.borrow()
+    }
+
+    /// Autopilot time now.
+    pub fn now(&self) -> f64 {
+        self.clock.lock().map(|c| c.now()).unwrap_or(0.0)
+    }
+
+    /// Wall time of `seconds` of autopilot time.
+    pub fn wall(&self, seconds: f64) -> Duration {
+        self.clock
+            .lock()
+            .map(|c| c.wall(seconds))
+            .unwrap_or(Duration::from_secs_f64(seconds))
+    }
+
+    /// The link's sender (for the setpoint stream).
+    pub fn sender(&self) -> mpsc::Sender<Message> {
+        self.out.clone()
+    }
+
+    /// Sends a message.
+    ///
+    /// # Errors
+    /// The link task has ended.
+    pub async fn send(&mut self, m: Message) -> Result<(), FlightError> {
+        self.out
+            .send(m)
+            .await
+            .map_err(|_| FlightError::Interrupted(Interrupt::Closed("the link task ended".into())))
+    }
+
+    /// How long without a heartbeat means the link is lost, in wall time.
+    fn link_timeout(&self) -> Duration {
+        self.wall(self.s.link_timeout)
+            .max(Duration::from_millis(500))
+    }
+
+    /// Whether the link is up (a heartbeat within the link timeout).
+    pub fn link_up(&self) -> bool {
+        self.state
+            .heartbeat_at
+            .is_some_and(|t| t.elapsed() <= self.link_timeout())
+    }
+
+    /// Takes in the next message (or 50 ms of nothing).
+    ///
+    /// # Errors
+    /// Ctrl-C (outside the safe path), a lost link, a closed link.
+    pub async fn step(&mut self) -> Result<Option<Event>, FlightError> {
+        if !self.safe_mode && *self.cancel.borrow() {
+            return Err(FlightError::Interrupted(Interrupt::Cancelled));
+        }
+        if !self.link_down_ok && self.state.heartbeat_at.is_some() && !self.link_up() {
+            return Err(FlightError::Interrupted(Interrupt::LinkLost));
+        }
+        let watch_cancel = !self.safe_mode && !self.cancel_gone;
+        tokio::select! {
+            changed = self.cancel.changed(), if watch_cancel => {
+                if changed.is_err() {
+                    self.cancel_gone = true;
+                    return Ok(None);
+                }
+                if *self.cancel.borrow() {
+                    return Err(FlightError::Interrupted(Interrupt::Cancelled));
+                }
+                Ok(None)
+            }
+            m = self.inbox.recv() => match m {
+                None => Err(FlightError::Interrupted(Interrupt::Closed("the link task ended".into()))),
+                Some(Err(e)) => {
+                    if e.starts_with("the link was closed") {
+                        return Err(FlightError::Interrupted(Interrupt::Closed(e)));
+                    }
+                    self.rejected += 1;
+                    Ok(None)
+                }
+                Some(Ok((h, msg))) => {
+                    let now = Instant::now();
+                    let ev = match self.clock.lock() {
+                        Ok(mut c) => self.state.update(&*self.ap, &h, &msg, now, &mut c),
+                        Err(_) => None,
+                    };
+                    if let Some(Event::Text(sev, t)) = &ev {
+                        if (*sev as u32) <= (d::MavSeverity::MAV_SEVERITY_WARNING as u32) {
+                            self.console.event(&format!("autopilot: {t}"));
+                        }
+                    }
+                    Ok(ev)
+                }
+            },
+            _ = tokio::time::sleep(Duration::from_millis(50)) => Ok(None),
+        }
+    }
+
+    /// Waits until `pred` holds, at most `seconds` of autopilot time.
+    ///
+    /// # Errors
+    /// The deadline passes (named `what`), or the wait is interrupted.
+    pub async fn wait(
+        &mut self,
+        what: &str,
+        seconds: f64,
+        pred: impl Fn(&VehicleState) -> bool,
+    ) -> Result<(), FlightError> {
+        let deadline = Instant::now() + self.wall(seconds);
+        loop {
+            if pred(&self.state) {
+                return Ok(());
+            }
+            if Instant::now() > deadline {
+                return Err(FlightError::Timeout {
+                    what: what.to_string(),
+                    seconds,
+                });
+            }
+            self.step().await?;
+        }
+    }
+
+    /// Lets `seconds` of autopilot time pass, taking in messages.
+    ///
+    /// # Errors
+    /// Interrupted.
+    pub async fn pass(&mut self, seconds: f64) -> Result<(), FlightError> {
+        let deadline = Instant::now() + self.wall(seconds);
+        while Instant::now() < deadline {
+            self.step().await?;
+        }
+        Ok(())
+    }
+
+    /// Sends a command and waits for its `COMMAND_ACK`, retrying on silence
+    /// (`command_attempts` tries of `command_timeout` autopilot seconds each; every retry is
+    /// reported).
+    ///
+    /// # Errors
+    /// Refused (with the autopilot's reasons), unanswered, or interrupted.
+    pub async fn command(
+        &mut self,
+        mut c: d::COMMAND_LONG_DATA,
+        what: &str,
+    ) -> Result<(), FlightError> {
+        c.target_system = self.state.system;
+        c.target_component = 1;
+        let since = Instant::now();
+        let attempts = self.s.command_attempts.max(1);
+        let mut events = Vec::new();
+        for attempt in 0..attempts {
+            c.confirmation = attempt.min(255) as u8;
+            self.send(Message::COMMAND_LONG(c.clone())).await?;
+            let mut deadline = Instant::now()
+                + self
+                    .wall(self.s.command_timeout)
+                    .max(Duration::from_millis(100));
+            while Instant::now() < deadline {
+                match self.step().await? {
+                    Some(Event::Ack(a)) if a.command == c.command => match a.result {
+                        d::MavResult::MAV_RESULT_ACCEPTED => return Ok(()),
+                        d::MavResult::MAV_RESULT_IN_PROGRESS => {
+                            deadline = Instant::now()
+                                + self
+                                    .wall(self.s.command_timeout)
+                                    .max(Duration::from_millis(100));
+                        }
+                        result => {
+                            // Reasons come as status texts around the ACK: take a moment
+                            // to collect those that follow it.
+                            let grace =
+                                Instant::now() + self.wall(0.2).max(Duration::from_millis(30));
+                            while Instant::now() < grace {
+                                if let Some(Event::PxEvent(id)) = self.step().await? {
+                                    events.push(id);
+                                }
+                            }
+                            let mut reasons = self.state.texts_since(since);
+                            reasons.extend(events.iter().map(|id| format!("PX4 event {id:#010x}")));
+                            return Err(FlightError::Refused {
+                                what: what.to_string(),
+                                result,
+                                reasons,
+                            });
+                        }
+                    },
+                    Some(Event::PxEvent(id)) => events.push(id),
+                    _ => {}
+                }
+            }
+            if attempt + 1 < attempts {
+                self.console.event(&format!(
+                    "no answer to {what} (attempt {} of {attempts}); sending it again",
+                    attempt + 1
+                ));
+            }
+        }
+        Err(FlightError::NoAck {
+            what: what.to_string(),
+            attempts,
+        })
+    }
+}

@@ -1,0 +1,378 @@
+//! Flying against the built-in sim (`handover demo`, in-process on loopback, sped up): the
+//! mock-up end to end for both autopilots, and every way a flight can end early. The sim's
+//! own account of the vehicle (on stderr, `sim: ...`) is the witness: what the companion says
+//! is checked against what the vehicle did.
+
+mod common;
+use common::{arg, assert_contains, handover, temp_file, Run};
+
+/// `handover demo ARGS` with the sim sped up.
+fn demo(args: &[&str]) -> Run {
+    let mut a = vec!["demo", "--quiet"];
+    a.extend_from_slice(args);
+    if !args.contains(&"--speed") {
+        a.extend_from_slice(&["--speed", "10"]);
+    }
+    handover(&a)
+}
+
+/// The value of the summary's last line, `rho = VALUE`.
+fn rho(r: &Run) -> f64 {
+    let last = r.stdout.trim_end().lines().last().unwrap_or("");
+    last.strip_prefix("rho = ")
+        .unwrap_or_else(|| panic!("last line is not rho = VALUE: {last}\n{}", r.stdout))
+        .parse()
+        .unwrap()
+}
+
+/// The sim's final line about the vehicle.
+fn sim_end(r: &Run) -> &str {
+    r.stderr
+        .lines()
+        .find(|l| l.starts_with("sim: at "))
+        .unwrap_or_else(|| panic!("no sim report in\n{}", r.stderr))
+}
+
+/// Seconds of setpoints before each entry into the companion's mode, as the sim saw them,
+/// with whether the vehicle was armed.
+fn entries(r: &Run) -> Vec<(f64, bool)> {
+    r.stderr
+        .lines()
+        .filter_map(|l| l.strip_prefix("sim: companion mode entered at "))
+        .map(|l| {
+            let after: f64 = l
+                .split(" after ")
+                .nth(1)
+                .and_then(|x| x.split(' ').next())
+                .unwrap()
+                .parse()
+                .unwrap();
+            (after, l.ends_with("(armed)"))
+        })
+        .collect()
+}
+
+/// The tasks of the summary, in order, as (kind, name, robustness).
+fn tasks(r: &Run) -> Vec<(String, String, f64)> {
+    r.stdout
+        .lines()
+        .skip_while(|l| !l.starts_with("tasks"))
+        .skip(1)
+        .take_while(|l| l.starts_with("  "))
+        .map(|l| {
+            let w: Vec<&str> = l.split_whitespace().collect();
+            (
+                w[0].to_string(),
+                w[1].to_string(),
+                w[w.len() - 1].parse().unwrap(),
+            )
+        })
+        .collect()
+}
+
+fn flies_the_mockup(autopilot: &str) -> Vec<(f64, bool)> {
+    let dir = tempfile::tempdir().unwrap();
+    let trace = dir.path().join("flown.csv");
+    let r = demo(&["--autopilot", autopilot, "--trace", &arg(&trace)]);
+    assert_eq!(r.code, 0, "{}\n{}", r.stdout, r.stderr);
+    assert_contains(&r.stdout, "outcome: completed");
+    assert_contains(&r.stdout, "vehicle: land: landed and disarmed");
+    // The vehicle flew and is back on the ground, disarmed, at the station (rs1 is at
+    // mission (0, -2) from the start (0.5, 2): 4 m south and 0.5 m west of where it took off).
+    let end = sim_end(&r);
+    assert_contains(end, "on the ground, disarmed");
+    assert_contains(end, "flew: yes");
+    assert_contains(end, "north -3.9");
+    // The handovers in the planned order, each served for its dwell (positive robustness of
+    // the dwell window), the refill between them, the end at the station.
+    let t = tasks(&r);
+    let order: Vec<(&str, &str)> = t.iter().map(|(k, n, _)| (k.as_str(), n.as_str())).collect();
+    assert_eq!(
+        order,
+        [
+            ("handover", "ho1"),
+            ("refill", "rs1"),
+            ("handover", "ho2"),
+            ("end", "rs1")
+        ]
+    );
+    assert!(t.iter().all(|x| x.2 > 0.0), "{t:?}");
+    let flown = rho(&r);
+    assert!(flown > 0.1, "flown rho {flown}");
+    // The flown trace scores the same with `eval --trace`.
+    let e = handover(&["eval", "missions/mockup.toml", &arg(&trace), "--trace"]);
+    assert_eq!(e.code, 0, "{}{}", e.stdout, e.stderr);
+    assert!((rho(&e) - flown).abs() < 1e-4, "{} vs {flown}", e.stdout);
+    entries(&r)
+}
+
+#[test]
+fn px4_flies_the_mockup_entering_offboard_only_after_streaming() {
+    let r = flies_the_mockup("px4");
+    // PX4: one entry into OFFBOARD, armed, after at least a second of setpoints.
+    assert_eq!(r.len(), 1, "{r:?}");
+    assert!(r[0].0 >= 1.0 && r[0].1, "{r:?}");
+}
+
+#[test]
+fn ardupilot_flies_the_mockup_in_guided() {
+    let r = flies_the_mockup("ardupilot");
+    // ArduPilot: GUIDED on the ground, before arming (its takeoff needs it).
+    assert_eq!(r.len(), 1, "{r:?}");
+    assert!(!r[0].1, "{r:?}");
+}
+
+/// Runs `handover demo ARGS` and presses Ctrl-C once the plan is being flown.
+fn demo_interrupted(args: &[&str]) -> Run {
+    use std::io::{BufRead, Read};
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_handover"))
+        .arg("demo")
+        .args(args)
+        .current_dir(common::root())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let stderr = child.stderr.take().unwrap();
+    let (tx, rx) = std::sync::mpsc::channel();
+    let reader = std::thread::spawn(move || {
+        let mut all = String::new();
+        for line in std::io::BufReader::new(stderr).lines() {
+            let line = line.unwrap();
+            if line.contains("mission time 0") {
+                let _ = tx.send(());
+            }
+            all.push_str(&line);
+            all.push('\n');
+        }
+        all
+    });
+    rx.recv_timeout(std::time::Duration::from_secs(60))
+        .expect("the plan starts");
+    std::thread::sleep(std::time::Duration::from_millis(400));
+    let killed = std::process::Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(killed.success());
+    let mut stdout = String::new();
+    child
+        .stdout
+        .take()
+        .unwrap()
+        .read_to_string(&mut stdout)
+        .unwrap();
+    let status = child.wait().unwrap();
+    Run {
+        code: status.code().unwrap_or(-1),
+        stdout,
+        stderr: reader.join().unwrap(),
+    }
+}
+
+/// The sim's final speed.
+fn final_speed(r: &Run) -> f64 {
+    let end = sim_end(r);
+    end.split("speed ")
+        .nth(1)
+        .and_then(|x| x.split(' ').next())
+        .unwrap()
+        .parse()
+        .unwrap()
+}
+
+#[test]
+fn ctrl_c_holds_the_vehicle_where_it_is() {
+    let r = demo_interrupted(&["--speed", "5"]);
+    assert_eq!(r.code, 3, "{}\n{}", r.stdout, r.stderr);
+    assert_contains(&r.stdout, "outcome: aborted: interrupted (Ctrl-C)");
+    assert_contains(&r.stdout, "vehicle: holding in HOLD");
+    let end = sim_end(&r);
+    assert_contains(end, "airborne in Hold");
+    assert!(final_speed(&r) < 0.3, "{end}");
+}
+
+#[test]
+fn ctrl_c_with_on_abort_land_lands() {
+    let r = demo_interrupted(&[
+        "--speed",
+        "5",
+        "--autopilot",
+        "ardupilot",
+        "--on-abort",
+        "land",
+    ]);
+    assert_eq!(r.code, 3, "{}\n{}", r.stdout, r.stderr);
+    assert_contains(&r.stdout, "vehicle: land: landed and disarmed");
+    assert_contains(sim_end(&r), "on the ground, disarmed");
+}
+
+#[test]
+fn refused_arming_is_reported_with_the_reason_and_nothing_flies() {
+    let r = demo(&["--deny-arming", "Preflight Fail: Compass not calibrated"]);
+    assert_eq!(r.code, 3, "{}\n{}", r.stdout, r.stderr);
+    assert_contains(
+        &r.stdout,
+        "arming was refused (MAV_RESULT_DENIED): Arming denied: Preflight Fail",
+    );
+    assert_contains(&r.stdout, "vehicle: on the ground, disarmed");
+    assert_contains(sim_end(&r), "flew: no");
+    assert!(rho(&r).is_nan());
+}
+
+#[test]
+fn a_pilot_taking_the_mode_is_not_fought() {
+    for (ap, mode, name) in [
+        ("px4", "Position", "POSITION"),
+        ("ardupilot", "Hold", "LOITER"),
+    ] {
+        let r = demo(&[
+            "--autopilot",
+            ap,
+            "--pilot-at",
+            if ap == "px4" { "14" } else { "30" },
+        ]);
+        assert_eq!(r.code, 3, "{}\n{}", r.stdout, r.stderr);
+        assert_contains(
+            &r.stdout,
+            &format!("for {name} (a pilot, or the autopilot's own failsafe)"),
+        );
+        assert_contains(&r.stdout, "the companion stopped its setpoints");
+        let end = sim_end(&r);
+        assert_contains(end, &format!("airborne in {mode}"));
+        assert!(final_speed(&r) < 0.3, "{end}");
+        // It never went back to the companion's mode.
+        assert_eq!(entries(&r).len(), 1);
+    }
+}
+
+#[test]
+fn after_a_link_blackout_it_holds_replans_and_finishes() {
+    for ap in ["px4", "ardupilot"] {
+        // The blackout starts on the leg from ho1 to the station, at mission time 7.6 s (PX4
+        // starts the plan at 7.9 s of sim time, the ArduPilot sim at 26.3 s). A loss during a
+        // handover would need the handover again, which the mock-up's horizon cannot fit.
+        let at = if ap == "px4" { "15.5,19" } else { "33.9,37.4" };
+        let r = handover(&["demo", "--autopilot", ap, "--speed", "5", "--blackout", at]);
+        assert_contains(&r.stderr, "link lost at mission time");
+        assert_contains(&r.stderr, "link back: commanding hold before anything else");
+        assert_contains(&r.stdout, "replan: after the link loss at");
+        assert_contains(&r.stdout, "outcome: completed");
+        assert_contains(&r.stdout, "vehicle: land: landed and disarmed");
+        assert_contains(sim_end(&r), "on the ground, disarmed");
+        // Back into the companion's mode only after the hold and a fresh pre-stream.
+        let e = entries(&r);
+        assert_eq!(e.len(), 2, "{e:?}");
+        assert!(e[1].0 >= 1.0 && e[1].1, "{e:?}");
+        assert!(r.code == 0 || r.code == 3, "{}", r.code);
+    }
+}
+
+#[test]
+fn a_loss_that_leaves_no_time_for_the_rest_ends_safe_with_the_reason() {
+    // Lost in the middle of ho2's handover (mission time 18.3 s of 16.85..19.85): the
+    // handover must be done again, and the way to the station no longer fits the horizon.
+    let r = demo(&["--speed", "5", "--blackout", "26.2,29.7"]);
+    assert_eq!(r.code, 3, "{}\n{}", r.stdout, r.stderr);
+    assert_contains(
+        &r.stdout,
+        "outcome: aborted: the rest of the mission cannot be satisfied from",
+    );
+    assert_contains(&r.stdout, "vehicle: holding in HOLD");
+    assert_contains(sim_end(&r), "airborne in Hold");
+}
+
+#[test]
+fn a_link_that_does_not_come_back_is_not_a_confirmed_safe_state() {
+    let r = demo(&["--blackout", "13,1000", "--speed", "10"]);
+    assert_eq!(r.code, 4, "{}\n{}", r.stdout, r.stderr);
+    assert_contains(
+        &r.stdout,
+        "SAFE STATE NOT CONFIRMED: the link did not come back",
+    );
+    // The autopilot's own failsafe (COM_OBL_RC_ACT = 5) holds the vehicle.
+    assert_contains(sim_end(&r), "airborne in Hold");
+}
+
+#[test]
+fn no_heartbeat_names_the_address_and_what_was_heard() {
+    let port = std::net::UdpSocket::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let url = format!("udpin:127.0.0.1:{port}");
+    let r = handover(&[
+        "fly",
+        "missions/mockup.toml",
+        "--connect",
+        &url,
+        "--heartbeat-timeout",
+        "0.5",
+    ]);
+    assert_eq!(r.code, 1, "{}\n{}", r.stdout, r.stderr);
+    assert_contains(
+        &r.stdout,
+        &format!("no autopilot heartbeat on {url} within 0.5 s; heard nothing"),
+    );
+    assert_contains(&r.stdout, "vehicle: not armed by the companion");
+}
+
+#[test]
+fn preflight_refuses_a_low_battery_and_an_unreachable_start() {
+    let r = demo(&["--low-battery-at", "0"]);
+    assert_eq!(r.code, 1, "{}\n{}", r.stdout, r.stderr);
+    assert_contains(
+        &r.stdout,
+        "did not fly: the battery is at 15%, below --min-battery 30%",
+    );
+    assert_contains(sim_end(&r), "flew: no");
+    // The vehicle at local (0, 0) is below the tower in mission coordinates.
+    let r = demo(&["--frame", "local"]);
+    assert_eq!(r.code, 1, "{}\n{}", r.stdout, r.stderr);
+    assert_contains(&r.stdout, "crosses the obstacle tower");
+}
+
+#[test]
+fn a_geodetic_mission_is_placed_through_home_and_the_fence_uploads() {
+    // The sim's home is 47.397742, 8.545594, 488 m; put the mission origin 2 m south and
+    // 0.5 m west of it, so that the start (0.5, 2, 1) is straight above home.
+    let text = std::fs::read_to_string(common::at("missions/mockup.toml")).unwrap();
+    let lat = 47.397742 - (2.0f64 / 6_378_137.0).to_degrees();
+    let lon = 8.545594 - (0.5f64 / (6_378_137.0 * 47.397742f64.to_radians().cos())).to_degrees();
+    let text = text.replacen(
+        "[timing]",
+        &format!("[frame]\nlat = {lat:.9}\nlon = {lon:.9}\nalt = 488.0\n\n[timing]"),
+        1,
+    );
+    let (_d, path) = temp_file("geo.toml", &text);
+    let r = demo(&[&arg(&path), "--geofence"]);
+    assert_eq!(r.code, 0, "{}\n{}", r.stdout, r.stderr);
+    assert_contains(&r.stdout, "frame: geodetic: mission origin 47.3977");
+    assert_contains(&r.stdout, "outcome: completed");
+    assert!(r.stderr.is_empty() || !r.stderr.contains("warning: geofence"));
+}
+
+#[test]
+fn flies_a_plan_file_signed() {
+    let dir = tempfile::tempdir().unwrap();
+    let plan = dir.path().join("plan.json");
+    let p = handover(&[
+        "plan",
+        "missions/mockup.toml",
+        "--energy-weight",
+        "0.01",
+        "--out",
+        &arg(&plan),
+    ]);
+    assert_eq!(p.code, 0, "{}", p.stderr);
+    let key = dir.path().join("key");
+    std::fs::write(&key, "correct horse battery staple").unwrap();
+    let r = demo(&["--plan", &arg(&plan), "--signing-key", &arg(&key)]);
+    assert_eq!(r.code, 0, "{}\n{}", r.stdout, r.stderr);
+    assert_contains(&r.stdout, "planned rho = 0.19");
+    // A plan for another mission is bad input, before anything connects.
+    let r = demo(&["missions/substation.toml", "--plan", &arg(&plan)]);
+    assert_eq!(r.code, 2, "{}\n{}", r.stdout, r.stderr);
+    assert_contains(&r.stderr, "the plan is for mission \"mockup\"");
+}
