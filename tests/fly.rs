@@ -70,10 +70,31 @@ fn tasks(r: &Run) -> Vec<(String, String, f64)> {
         .collect()
 }
 
+/// The arguments of README's first command (`cargo run --release -- ARGS`), the main job.
+fn readme_main_args() -> Vec<String> {
+    let readme = std::fs::read_to_string(common::at("README.md")).unwrap();
+    let first = readme
+        .lines()
+        .find(|l| l.starts_with("cargo run"))
+        .expect("README gives the main command first");
+    let cmd = first.split('#').next().unwrap();
+    let args = cmd
+        .split(" -- ")
+        .nth(1)
+        .expect("cargo run --release -- ARGS");
+    args.split_whitespace().map(String::from).collect()
+}
+
 fn flies_the_mockup(autopilot: &str) -> Vec<(f64, bool)> {
     let dir = tempfile::tempdir().unwrap();
     let trace = dir.path().join("flown.csv");
-    let r = demo(&["--autopilot", autopilot, "--trace", &arg(&trace)]);
+    // README's main command, sped up.
+    let main = readme_main_args();
+    assert_eq!(main[0], "demo", "{main:?}");
+    let mut args: Vec<&str> = main[1..].iter().map(String::as_str).collect();
+    let trace_arg = arg(&trace);
+    args.extend_from_slice(&["--autopilot", autopilot, "--trace", &trace_arg]);
+    let r = demo(&args);
     assert_eq!(r.code, 0, "{}\n{}", r.stdout, r.stderr);
     assert_contains(&r.stdout, "outcome: completed");
     assert_contains(&r.stdout, "vehicle: land: landed and disarmed");
@@ -183,13 +204,16 @@ fn final_speed(r: &Run) -> f64 {
 
 #[test]
 fn ctrl_c_holds_the_vehicle_where_it_is() {
-    let r = demo_interrupted(&["--speed", "5"]);
+    // With COM_OBL_RC_ACT = 0 an offboard loss would put PX4 in POSITION (sinking without
+    // RC): the vehicle holding shows the companion streamed until HOLD was confirmed.
+    let r = demo_interrupted(&["--speed", "5", "--param", "COM_OBL_RC_ACT=0"]);
     assert_eq!(r.code, 3, "{}\n{}", r.stdout, r.stderr);
     assert_contains(&r.stdout, "outcome: aborted: interrupted (Ctrl-C)");
     assert_contains(&r.stdout, "vehicle: holding in HOLD");
     let end = sim_end(&r);
     assert_contains(end, "airborne in Hold");
     assert!(final_speed(&r) < 0.3, "{end}");
+    assert!(!r.stderr.contains("offboard control lost"), "{}", r.stderr);
 }
 
 #[test]
@@ -346,11 +370,14 @@ fn a_geodetic_mission_is_placed_through_home_and_the_fence_uploads() {
         1,
     );
     let (_d, path) = temp_file("geo.toml", &text);
-    let r = demo(&[&arg(&path), "--geofence"]);
+    let r = handover(&["demo", &arg(&path), "--geofence", "--speed", "10"]);
     assert_eq!(r.code, 0, "{}\n{}", r.stdout, r.stderr);
     assert_contains(&r.stdout, "frame: geodetic: mission origin 47.3977");
     assert_contains(&r.stdout, "outcome: completed");
-    assert!(r.stderr.is_empty() || !r.stderr.contains("warning: geofence"));
+    assert_contains(
+        &r.stderr,
+        "geofence: the workspace x -3.50..3.50, y -3.00..3.00 is the autopilot's inclusion fence",
+    );
 }
 
 #[test]

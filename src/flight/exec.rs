@@ -21,6 +21,10 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use tokio::sync::{mpsc, watch};
 
+/// The planner of replans in flight (`traj::replan`; tests put in one that fails).
+pub(crate) type Replanner =
+    fn(&Mission, &ReplanFrom, Option<&Plan>, &traj::TrajSettings) -> Result<Plan, traj::PlanError>;
+
 /// Flies mission `m` with the plan from `source`, until it ends or `cancel` turns true, and
 /// reports how it went. Never returns before the vehicle is in a safe state or the companion
 /// has done all it can (the report says which).
@@ -29,6 +33,17 @@ pub async fn fly(
     source: PlanSource,
     s: FlySettings,
     cancel: watch::Receiver<bool>,
+) -> FlightReport {
+    fly_with(m, source, s, cancel, traj::replan).await
+}
+
+/// [`fly`] with a given replanner.
+pub(crate) async fn fly_with(
+    m: &Mission,
+    source: PlanSource,
+    s: FlySettings,
+    cancel: watch::Receiver<bool>,
+    replanner: Replanner,
 ) -> FlightReport {
     let mut console = Console::new(s.quiet);
     let mut report = FlightReport {
@@ -75,7 +90,7 @@ pub async fn fly(
             ));
             let clock = Arc::new(Mutex::new(Clock::default()));
             let sess = Session::new(ap, system, clock, s, console, out_tx, in_rx, cancel);
-            let mut f = Flight::new(m.clone(), sess);
+            let mut f = Flight::new(m.clone(), sess, replanner);
             f.run(source, &mut report).await;
             f.finish(&mut report).await;
             report.events = std::mem::take(&mut f.sess.console.events);
@@ -172,10 +187,11 @@ pub(super) struct Flight {
     tracking: (f64, usize, f64),
     /// Autopilot time of mission time 0.
     t0: f64,
+    replanner: Replanner,
 }
 
 impl Flight {
-    fn new(m: Mission, sess: Session) -> Self {
+    fn new(m: Mission, sess: Session, replanner: Replanner) -> Self {
         let (reference, _) = watch::channel(Reference::Off);
         let (stream_stop, _) = watch::channel(false);
         Flight {
@@ -191,6 +207,7 @@ impl Flight {
             flown: Flown::default(),
             tracking: (0.0, 0, 0.0),
             t0: 0.0,
+            replanner,
         }
     }
 
@@ -845,9 +862,9 @@ impl Flight {
             tools,
         };
         let (m, ts, prev) = (self.m.clone(), self.sess.s.traj.clone(), self.plan.clone());
+        let replan = self.replanner;
         let started = Instant::now();
-        let got =
-            tokio::task::spawn_blocking(move || traj::replan(&m, &from, prev.as_ref(), &ts)).await;
+        let got = tokio::task::spawn_blocking(move || replan(&m, &from, prev.as_ref(), &ts)).await;
         let ms = started.elapsed().as_secs_f64() * 1000.0;
         let plan = match got {
             Ok(Ok(p)) => p,
@@ -990,4 +1007,54 @@ impl Flight {
 
 fn interrupted(i: &Interrupt) -> String {
     FlightError::Interrupted(i.clone()).to_string()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::{AutopilotConfig, Personality, SimSettings};
+
+    fn panicking(
+        _: &Mission,
+        _: &ReplanFrom,
+        _: Option<&Plan>,
+        _: &traj::TrajSettings,
+    ) -> Result<Plan, traj::PlanError> {
+        panic!("a bug in the planner")
+    }
+
+    /// A panic in the replan after a lost link ends in the safe action, not in a vehicle
+    /// left to its failsafe.
+    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+    async fn a_panic_in_a_replan_ends_in_the_safe_action() {
+        let m = crate::mission::load(std::path::Path::new("missions/mockup.toml")).unwrap();
+        let port = std::net::UdpSocket::bind("127.0.0.1:0")
+            .unwrap()
+            .local_addr()
+            .unwrap()
+            .port();
+        let mut ap = AutopilotConfig::new(Personality::Px4);
+        ap.scenario.blackout = Some([15.5, 19.0]);
+        let mut sim = SimSettings::new(ap);
+        sim.udp_out = format!("127.0.0.1:{port}").parse().unwrap();
+        sim.bind = "127.0.0.1:0".parse().unwrap();
+        sim.speed = 5.0;
+        let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
+        let vehicle = tokio::spawn(crate::sim::run(sim, async {
+            let _ = stopped.await;
+        }));
+        let mut s = FlySettings::new(format!("udpin:127.0.0.1:{port}").parse().unwrap());
+        s.quiet = true;
+        let (_keep, cancel) = watch::channel(false);
+        let r = fly_with(&m, PlanSource::Compute, s, cancel, panicking).await;
+        let _ = stop.send(());
+        let seen = vehicle.await.unwrap().unwrap();
+        match &r.outcome {
+            Outcome::Aborted(why) => assert!(why.contains("panicked"), "{why}"),
+            other => panic!("{other:?}"),
+        }
+        assert_eq!(r.safety, Safety::Confirmed("holding in HOLD".into()));
+        assert_eq!(seen.mode, Mode::Hold);
+        assert!(seen.armed && !seen.on_ground);
+    }
 }

@@ -244,6 +244,42 @@ mod tests {
         }
     }
 
+    /// A serial link through a pseudo-terminal pair: the companion opens the device by its
+    /// `serial:DEVICE:BAUD` address, the far end speaks MAVLink on the other side.
+    #[tokio::test]
+    async fn talks_over_a_serial_device() {
+        use tokio_serial::SerialPort;
+        let (far, near) = tokio_serial::SerialStream::pair().expect("a pty pair");
+        let device = near.name().expect("the pty has a name");
+        drop(near);
+        let addr: Address = format!("serial:{device}:57600").parse().unwrap();
+        let mut me = Connection::open(&addr, 1, 191, None).await.unwrap();
+        let mut vehicle = Connection::over_stream(far, 1, 1, None);
+        let hb = Message::HEARTBEAT(d::HEARTBEAT_DATA::default());
+        let five = std::time::Duration::from_secs(5);
+        vehicle.send(&hb).await.unwrap();
+        let (h, got) = tokio::time::timeout(five, me.recv())
+            .await
+            .unwrap()
+            .unwrap();
+        assert!(matches!(got, Message::HEARTBEAT(_)));
+        assert_eq!((h.system_id, h.component_id), (1, 1));
+        me.send(&hb).await.unwrap();
+        let (h, _) = tokio::time::timeout(five, vehicle.recv())
+            .await
+            .unwrap()
+            .unwrap();
+        assert_eq!(h.component_id, 191);
+        // A device that is not there: the error names the address.
+        let gone: Address = "serial:/dev/does-not-exist:57600".parse().unwrap();
+        let e = Connection::open(&gone, 1, 191, None).await.err().unwrap();
+        assert!(
+            e.to_string()
+                .starts_with("cannot open serial:/dev/does-not-exist:57600"),
+            "{e}"
+        );
+    }
+
     #[tokio::test]
     async fn talks_to_the_sim_over_udp_and_tcp() {
         let mut c = Connection::open(&"udpin:127.0.0.1:0".parse().unwrap(), 1, 191, None)
