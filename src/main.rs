@@ -233,6 +233,14 @@ struct DemoCommand {
     /// Sign MAVLink 2 on both sides with this key file (as `fly --signing-key`).
     #[arg(long, value_name = "FILE")]
     signing_key: Option<PathBuf>,
+    /// An operator steps somewhere else during the flight: NAME,T,X,Y,Z[,HEADING] (mission
+    /// time T, seconds; the new position, and heading, in the mission frame); repeatable.
+    #[arg(
+        long = "move-operator",
+        value_name = "NAME,T,X,Y,Z[,H]",
+        allow_negative_numbers = true
+    )]
+    move_operator: Vec<String>,
     #[command(flatten)]
     vehicle: VehicleArgs,
     #[command(flatten)]
@@ -374,6 +382,23 @@ struct FlyArgs {
     /// Energy weight W of the planner (as `handover plan`).
     #[arg(long, default_value_t = 0.0, value_name = "W")]
     energy_weight: f64,
+    /// Watch only: the monitor reports its triggers but the plan is never changed in flight
+    /// (a lost link still replans to resume, unless --no-resume).
+    #[arg(long)]
+    no_replan: bool,
+    /// Replan when the predicted rho (flown so far + the rest of the plan) falls below this, m.
+    #[arg(long, default_value_t = 0.05, value_name = "M")]
+    replan_margin: f64,
+    /// Replan when the tracking error stays above this for 0.5 s, m.
+    #[arg(long, default_value_t = 0.35, value_name = "M")]
+    tracking_tolerance: f64,
+    /// Site updates at given mission times: a file of JSON lines, each with "at" (seconds),
+    /// e.g. {"at": 3, "operator": "ho1", "position": [2, 1, 0]} (docs/monitoring.md).
+    #[arg(long, value_name = "FILE")]
+    updates: Option<PathBuf>,
+    /// Take site updates as JSON lines on this UDP port of 127.0.0.1 while flying.
+    #[arg(long, value_name = "PORT")]
+    updates_port: Option<u16>,
 }
 
 /// `--frame`.
@@ -734,6 +759,7 @@ fn run(cli: Cli) -> Result<Exit, Failure> {
             let DemoCommand {
                 mission: path,
                 signing_key,
+                move_operator: moves,
                 vehicle,
                 fly,
             } = *args;
@@ -769,6 +795,9 @@ fn run(cli: Cli) -> Result<Exit, Failure> {
                 .map_err(|e| bad_input(format!("{e}")))?;
             let mut settings = fly_settings(&fly, address)?;
             settings.signing_key = key;
+            for mv in &moves {
+                settings.updates.push(move_operator(mv)?);
+            }
             let source = plan_source(&m, &bytes, fly.plan.as_deref())?;
             if !fly.quiet {
                 eprintln!(
@@ -969,8 +998,61 @@ fn fly_settings(
     s.resume = !f.no_resume;
     s.quiet = f.quiet;
     s.traj.energy_weight = f.energy_weight;
+    s.monitor.replan = !f.no_replan;
+    s.monitor.margin = f.replan_margin;
+    s.monitor.tracking_tolerance = f.tracking_tolerance;
+    s.updates_port = f.updates_port;
+    if let Some(path) = &f.updates {
+        s.updates = read_updates(path)?;
+    }
     s.validate().map_err(bad_input)?;
     Ok(s)
+}
+
+/// A file of timed site updates: one JSON object per line, each with "at".
+fn read_updates(path: &std::path::Path) -> Result<Vec<(f64, handover::mission::Update)>, Failure> {
+    let text = std::fs::read_to_string(path).map_err(|e| Failure {
+        exit: Exit::Failure,
+        message: format!("error: cannot read {}: {e}", path.display()),
+    })?;
+    let mut out = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        let l = line.trim();
+        if l.is_empty() || l.starts_with('#') {
+            continue;
+        }
+        let at = |why: String| bad_input(format!("{}:{}: {why}", path.display(), i + 1));
+        let (t, u) = handover::mission::Update::parse(l).map_err(at)?;
+        let t = t.ok_or_else(|| {
+            at("an update in a file needs \"at\": the mission time, seconds".into())
+        })?;
+        out.push((t, u));
+    }
+    Ok(out)
+}
+
+/// `--move-operator NAME,T,X,Y,Z[,HEADING]`.
+fn move_operator(text: &str) -> Result<(f64, handover::mission::Update), Failure> {
+    let bad = |why: &str| bad_input(format!("--move-operator {text}: {why}"));
+    let (name, rest) = text
+        .split_once(',')
+        .ok_or_else(|| bad("expected NAME,T,X,Y,Z[,HEADING]"))?;
+    let n: Vec<&str> = rest.split(',').collect();
+    if !(n.len() == 4 || n.len() == 5) {
+        return Err(bad("expected NAME,T,X,Y,Z[,HEADING]"));
+    }
+    let v = handover::sim::scenario::numbers(rest, n.len()).map_err(|e| bad(&e))?;
+    if v[0] < 0.0 {
+        return Err(bad("T is a mission time, >= 0"));
+    }
+    Ok((
+        v[0],
+        handover::mission::Update::Operator {
+            name: name.trim().to_string(),
+            position: handover::mission::Enu::new(v[1], v[2], v[3]),
+            heading: v.get(4).copied(),
+        },
+    ))
 }
 
 /// The plan to fly: read and checked against the mission when given, else planned in flight.

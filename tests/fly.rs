@@ -98,6 +98,8 @@ fn flies_the_mockup(autopilot: &str) -> Vec<(f64, bool)> {
     assert_eq!(r.code, 0, "{}\n{}", r.stdout, r.stderr);
     assert_contains(&r.stdout, "outcome: completed");
     assert_contains(&r.stdout, "vehicle: land: landed and disarmed");
+    // Without a disturbance the monitor sees no reason to replan.
+    assert_contains(&r.stdout, "replans: none");
     // The vehicle flew and is back on the ground, disarmed, at the station (rs1 is at
     // mission (0, -2) from the start (0.5, 2): 4 m south and 0.5 m west of where it took off).
     let end = sim_end(&r);

@@ -3,6 +3,7 @@
 use super::anchor::{check_start, Anchor};
 use super::clock::Clock;
 use super::console::Console;
+use super::replan::ReplanRecord;
 use super::report::{FlightReport, Jitter, Outcome, Safety};
 use super::session::{link_task, Inbound, Session};
 use super::state::{mode_name, Event};
@@ -13,10 +14,11 @@ use crate::autopilot::{self, Autopilot, SafeAction, Step};
 use crate::link::dialect as d;
 use crate::link::{Connection, Message, Mode};
 use crate::mission::frame::yaw_ned_to_enu;
-use crate::mission::{Enu, Mission};
-use crate::monitor::Flown;
+use crate::mission::{Enu, Mission, Update};
+use crate::monitor::{Flown, Live, Trigger};
 use crate::traj::{self, Plan, ReplanFrom};
 use std::collections::BTreeMap;
+use std::collections::VecDeque;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use tokio::sync::{mpsc, watch};
@@ -59,6 +61,10 @@ pub(crate) async fn fly_with(
         jitter: None,
         prestreamed: Vec::new(),
         replans: Vec::new(),
+        replan_latency_ms: Vec::new(),
+        triggers: Vec::new(),
+        monitor: None,
+        join_max: None,
         events: Vec::new(),
     };
     if let Err(e) = s.validate() {
@@ -91,6 +97,26 @@ pub(crate) async fn fly_with(
             let clock = Arc::new(Mutex::new(Clock::default()));
             let sess = Session::new(ap, system, clock, s, console, out_tx, in_rx, cancel);
             let mut f = Flight::new(m.clone(), sess, replanner);
+            if let Some(port) = f.sess.s.updates_port {
+                match tokio::net::UdpSocket::bind(("127.0.0.1", port)).await {
+                    Ok(sock) => {
+                        let (tx, rx) = mpsc::channel(64);
+                        tokio::spawn(updates_task(sock, tx));
+                        f.updates_rx = Some(rx);
+                        f.sess
+                            .console
+                            .event(&format!("site updates: JSON lines on udp 127.0.0.1:{port}"));
+                    }
+                    Err(e) => {
+                        report.outcome = Outcome::Refused(format!(
+                            "cannot listen for site updates on udp 127.0.0.1:{port}: {e}"
+                        ));
+                        drop(f);
+                        let _ = tokio::time::timeout(Duration::from_secs(2), link).await;
+                        return report;
+                    }
+                }
+            }
             f.run(source, &mut report).await;
             f.finish(&mut report).await;
             report.events = std::mem::take(&mut f.sess.console.events);
@@ -99,6 +125,31 @@ pub(crate) async fn fly_with(
     // The link task ends once every sender is gone, after sending what was queued.
     let _ = tokio::time::timeout(Duration::from_secs(2), link).await;
     report
+}
+
+/// Site updates from a UDP port: each datagram holds one or more JSON lines. Ends when the
+/// flight stops listening. A full queue drops the line (the flight is busy; a later update
+/// supersedes it).
+async fn updates_task(sock: tokio::net::UdpSocket, tx: mpsc::Sender<String>) {
+    let mut buf = vec![0u8; 65_536];
+    loop {
+        let Ok(n) = sock.recv(&mut buf).await else {
+            continue;
+        };
+        for line in String::from_utf8_lossy(&buf[..n]).lines() {
+            if line.trim().is_empty() {
+                continue;
+            }
+            match tx.try_send(line.to_string()) {
+                Ok(()) => {}
+                Err(mpsc::error::TrySendError::Full(_)) => {}
+                Err(mpsc::error::TrySendError::Closed(_)) => return,
+            }
+        }
+        if tx.is_closed() {
+            return;
+        }
+    }
 }
 
 /// Waits for the heartbeat of an autopilot; otherwise says what was heard.
@@ -160,7 +211,7 @@ async fn detect(
 }
 
 /// Why the mission loop stopped.
-enum Stop {
+pub(super) enum Stop {
     /// The plan was flown to its end.
     Done,
     /// The flight must end with this action, for this reason.
@@ -180,14 +231,49 @@ pub(super) struct Flight {
     stream_stop: watch::Sender<bool>,
     stream: Option<tokio::task::JoinHandle<()>>,
     pub(super) anchor: Option<Anchor>,
-    track: Option<Track>,
-    plan: Option<Plan>,
+    pub(super) track: Option<Track>,
+    pub(super) plan: Option<Plan>,
     flown: Flown,
     /// Tracking error: sum of squares, count, max.
     tracking: (f64, usize, f64),
     /// Autopilot time of mission time 0.
-    t0: f64,
-    replanner: Replanner,
+    pub(super) t0: f64,
+    pub(super) replanner: Replanner,
+    /// The live monitor (from mission time 0).
+    pub(super) live: Option<Live>,
+    /// The latest prediction of `rho`.
+    pub(super) predicted: Option<f64>,
+    /// The replan in progress.
+    pub(super) pending: Option<Pending>,
+    /// A trigger that came while a replan ran.
+    pub(super) retrigger: Option<Trigger>,
+    /// Mission time of the last replan's trigger.
+    pub(super) last_replan: f64,
+    /// The plan version being flown.
+    pub(super) version: u64,
+    /// Replans so far.
+    pub(super) replans: Vec<ReplanRecord>,
+    /// Triggers seen with replanning off.
+    pub(super) triggers: Vec<String>,
+    /// Timed site updates not yet applied.
+    pub(super) updates: VecDeque<(f64, Update)>,
+    /// Site updates from the updates port.
+    pub(super) updates_rx: Option<mpsc::Receiver<String>>,
+    /// The slowest replan so far (wall time).
+    pub(super) replan_wall: Duration,
+    /// The prediction a replan could not improve on (no new trigger until it drops).
+    pub(super) kept_at: f64,
+}
+
+/// A replan running in the background.
+pub(super) struct Pending {
+    pub(super) handle: tokio::task::JoinHandle<Result<Plan, traj::PlanError>>,
+    pub(super) trigger: Trigger,
+    pub(super) at: Instant,
+    pub(super) t: f64,
+    pub(super) k0: usize,
+    pub(super) served: Vec<bool>,
+    pub(super) mission: Mission,
 }
 
 impl Flight {
@@ -208,6 +294,18 @@ impl Flight {
             tracking: (0.0, 0, 0.0),
             t0: 0.0,
             replanner,
+            live: None,
+            predicted: None,
+            pending: None,
+            retrigger: None,
+            last_replan: f64::NEG_INFINITY,
+            version: 0,
+            replans: Vec::new(),
+            triggers: Vec::new(),
+            updates: VecDeque::new(),
+            updates_rx: None,
+            replan_wall: Duration::from_millis(60),
+            kept_at: f64::INFINITY,
         }
     }
 
@@ -637,9 +735,15 @@ impl Flight {
             return Stop::Abort(self.sess.s.on_abort, "no plan".into());
         };
         self.t0 = self.sess.now();
+        self.live = Live::new(&self.m).ok();
+        let mut updates = self.sess.s.updates.clone();
+        updates.sort_by(|a, b| a.0.total_cmp(&b.0));
+        self.updates = updates.into();
         self.reference.send_replace(Reference::Plan {
             track: Arc::new(track),
             t0: self.t0,
+            join: None,
+            version: self.version,
         });
         self.sess.console.event(&format!(
             "mission time 0 (autopilot time {:.2} s): flying the plan",
@@ -648,10 +752,31 @@ impl Flight {
         let horizon = self.m.timing.horizon;
         let ext = mode_name(&*self.sess.ap, Some(Mode::External));
         loop {
-            match self.sess.step().await {
+            let got = match self.pending.take() {
+                Some(mut p) => tokio::select! {
+                    r = self.sess.step() => {
+                        self.pending = Some(p);
+                        r
+                    }
+                    done = &mut p.handle => {
+                        if let Some(stop) = self.replan_done(p, done) {
+                            return stop;
+                        }
+                        if let Some(tr) = self.retrigger.take() {
+                            let now = self.sess.now() - self.t0;
+                            self.start_replan(tr, now);
+                        }
+                        Ok(None)
+                    }
+                },
+                None => self.sess.step().await,
+            };
+            match got {
                 Ok(Some(Event::Position(p))) => {
                     let t = p.boot - self.t0;
                     self.record(t);
+                    self.watch(t);
+                    self.poll_updates(t);
                     if t >= horizon {
                         return Stop::Done;
                     }
@@ -710,14 +835,23 @@ impl Flight {
             .next_task(k)
             .map(|n| format!("{} {}", n.task.kind(), n.task.name(&self.m)))
             .unwrap_or_else(|| "end".into());
-        let (_, tools) = track.progress(&self.m, k);
+        let tools = self
+            .live
+            .as_ref()
+            .map_or_else(|| track.progress(&self.m, k).1, |l| l.status().tools_left);
+        let rob = match (self.live.as_ref().map(|l| l.interval()), self.predicted) {
+            (Some((lo, hi)), Some(p)) if lo.is_finite() => {
+                format!("  rho in [{lo:.2}, {hi:.2}] pred {p:.2}")
+            }
+            _ => String::new(),
+        };
         let hb = self
             .sess
             .state
             .heartbeat_at
             .map_or(0, |h| h.elapsed().as_millis());
         let line = format!(
-            "flying t={t:5.1}/{:.0} s  pos ({:5.2}, {:5.2}, {:4.2})  err {err:.2} m  next {next}  tools {tools}  link {hb} ms",
+            "flying t={t:5.1}/{:.0} s  pos ({:5.2}, {:5.2}, {:4.2})  err {err:.2} m{rob}  next {next}  tools {tools}  link {hb} ms",
             self.m.timing.horizon, p.x, p.y, p.z
         );
         self.sess.console.status(&line);
@@ -850,7 +984,21 @@ impl Flight {
         let k0 = ((t / dt).ceil() as usize).min(self.m.timing.n.saturating_sub(1));
         let (p, v) = self.here().ok_or("no position")?;
         let track = self.track.clone().ok_or("no plan")?;
-        let (served, tools) = track.progress(&self.m, k0);
+        // What is done: as the live monitor saw it (the plan's schedule before mission
+        // time 0 has a monitor).
+        let (served, tools) = match self.live.as_ref() {
+            Some(l) => {
+                let st = l.status();
+                (
+                    st.operators
+                        .iter()
+                        .map(|o| *o == crate::monitor::TaskState::Served)
+                        .collect(),
+                    st.tools_left,
+                )
+            }
+            None => track.progress(&self.m, k0),
+        };
         if served.iter().all(|s| *s) && track.next_task(k0).is_none() {
             return Err("the mission's tasks were done when the link was lost".into());
         }
@@ -885,7 +1033,13 @@ impl Flight {
             k0 as f64 * dt, p.x, p.y, p.z, plan.score.rho
         );
         self.sess.console.event(&format!("replan {note}"));
-        report.replans.push(note);
+        self.replans.push(ReplanRecord {
+            t,
+            trigger: "the link came back".into(),
+            at: started,
+            version: Some(self.version + 1),
+            outcome: note,
+        });
         self.track = Some(track.clone());
         self.plan = Some(plan);
         self.prestream().await.map_err(|e| e.to_string())?;
@@ -893,9 +1047,12 @@ impl Flight {
             .await
             .map_err(|e| e.to_string())?;
         self.t0 = self.sess.now() - k0 as f64 * dt;
+        self.version += 1;
         self.reference.send_replace(Reference::Plan {
             track: Arc::new(track),
             t0: self.t0,
+            join: None,
+            version: self.version,
         });
         Ok(())
     }
@@ -995,6 +1152,40 @@ impl Flight {
         if !self.flown.is_empty() {
             report.flown = self.flown.score(&self.m).ok();
         }
+        if let Some(live) = self.live.as_ref() {
+            let (lo, hi) = live.interval();
+            report.monitor = Some((lo, hi, live.min_predicted));
+        }
+        let first: Vec<(u64, Instant)> = self
+            .stats
+            .lock()
+            .map(|s| s.first_sent.clone())
+            .unwrap_or_default();
+        for r in &self.replans {
+            let wire = r.version.and_then(|v| first.iter().find(|(x, _)| *x == v));
+            let line = match wire {
+                Some((_, at)) => {
+                    let ms = at.saturating_duration_since(r.at).as_secs_f64() * 1000.0;
+                    if r.trigger != "the link came back" {
+                        report.replan_latency_ms.push(ms);
+                    }
+                    format!(
+                        "at {:.2} s, {}: {}; on the wire {ms:.0} ms after the trigger",
+                        r.t, r.trigger, r.outcome
+                    )
+                }
+                None => format!("at {:.2} s, {}: {}", r.t, r.trigger, r.outcome),
+            };
+            report.replans.push(line);
+        }
+        report.triggers = self.triggers.clone();
+        report.join_max = self
+            .stats
+            .lock()
+            .ok()
+            .map(|s| s.join_max)
+            .filter(|j| j.0 > 0.0);
+        report.mission = self.m.clone();
         if self.tracking.1 > 0 {
             report.tracking = Some((
                 (self.tracking.0 / self.tracking.1 as f64).sqrt(),

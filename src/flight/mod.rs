@@ -22,6 +22,7 @@ pub mod anchor;
 pub mod clock;
 mod console;
 mod exec;
+mod replan;
 mod report;
 mod safe;
 mod session;
@@ -32,9 +33,12 @@ pub mod track;
 pub use crate::autopilot::SafeAction;
 pub use anchor::{Anchor, Placement};
 pub use exec::fly;
+pub use replan::ReplanRecord;
 pub use report::{FlightReport, Jitter, Outcome, Safety};
 
 use crate::link::{dialect as d, Address};
+use crate::mission::Update;
+use crate::monitor::MonitorSettings;
 use crate::traj::{Plan, TrajSettings};
 
 /// How to fly. Times are seconds of autopilot time unless said otherwise.
@@ -82,6 +86,12 @@ pub struct FlySettings {
     pub quiet: bool,
     /// Planner settings (planning and replanning).
     pub traj: TrajSettings,
+    /// The live monitor's triggers and replanning.
+    pub monitor: MonitorSettings,
+    /// Site updates at given mission times (`--updates FILE`, `demo --move-operator`).
+    pub updates: Vec<(f64, Update)>,
+    /// Take site updates as JSON lines on this local UDP port (127.0.0.1).
+    pub updates_port: Option<u16>,
 }
 
 impl FlySettings {
@@ -109,6 +119,9 @@ impl FlySettings {
             transit_speed: 0.5,
             quiet: false,
             traj: TrajSettings::default(),
+            monitor: MonitorSettings::default(),
+            updates: Vec::new(),
+            updates_port: None,
         }
     }
 
@@ -139,6 +152,7 @@ impl FlySettings {
         if self.min_battery > 100 {
             return Err(format!("--min-battery {} is over 100%", self.min_battery));
         }
+        self.monitor.validate()?;
         self.traj.validate().map_err(|e| e.to_string())
     }
 }

@@ -92,8 +92,17 @@ pub struct FlightReport {
     pub jitter: Option<Jitter>,
     /// Seconds of setpoints before each entry into OFFBOARD (PX4).
     pub prestreamed: Vec<f64>,
-    /// Replans, each with its reason.
+    /// Replans, each with its reason and what came of it.
     pub replans: Vec<String>,
+    /// Trigger to new setpoints on the wire, per replan taken, ms.
+    pub replan_latency_ms: Vec<f64>,
+    /// Triggers seen while replanning was off.
+    pub triggers: Vec<String>,
+    /// The live monitor at the end: the robust satisfaction interval, and the lowest
+    /// predicted `rho` of the flight.
+    pub monitor: Option<(f64, f64, f64)>,
+    /// The largest setpoint speed and acceleration while a replan joined, m/s and m/s².
+    pub join_max: Option<(f64, f64)>,
     /// Events in order.
     pub events: Vec<String>,
 }
@@ -192,11 +201,28 @@ impl fmt::Display for FlightReport {
         for p in &self.prestreamed {
             writeln!(f, "offboard/guided entered after {p:.2} s of setpoints")?;
         }
+        if let Some((lo, hi, min)) = self.monitor {
+            writeln!(
+                f,
+                "monitor: robust satisfaction interval [{lo:.3}, {hi:.3}]; lowest predicted rho {min:.3}"
+            )?;
+        }
+        for t in &self.triggers {
+            writeln!(f, "trigger (replanning off): {t}")?;
+        }
         if self.replans.is_empty() {
             writeln!(f, "replans: none")?;
         }
         for r in &self.replans {
             writeln!(f, "replan: {r}")?;
+        }
+        if let Some((v, a)) = self.join_max {
+            let m = &self.mission.vehicle;
+            writeln!(
+                f,
+                "replan joins: setpoint speed up to {v:.2} m/s, acceleration up to {a:.2} m/s² on any axis (the plans' limits {:.2} m/s, {:.2} m/s²; a join adds at most as much again)",
+                m.max_velocity[0], m.max_acceleration[0]
+            )?;
         }
         if let Some(r) = self.plan_rho {
             writeln!(f, "planned rho = {r:.4}")?;

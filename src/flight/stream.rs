@@ -42,7 +42,68 @@ pub enum Reference {
         track: Arc<Track>,
         /// Autopilot time of mission time 0, s.
         t0: f64,
+        /// A replan joining the previous plan.
+        join: Option<Join>,
+        /// Which plan this is (0 the first; each replan one more).
+        version: u64,
     },
+}
+
+/// How a replan takes over at mission time `start`: the new plan plus an offset that starts
+/// at the difference between the old and the new setpoint (position `e0`, velocity `ev0`)
+/// and fades out over `duration` along a cubic Hermite curve,
+/// `o(u) = h00(u) e0 + h10(u) T ev0`, `h00 = 2u^3 - 3u^2 + 1`, `h10 = u^3 - 2u^2 + u`,
+/// `u = (t - start) / T`. Position and velocity setpoints are continuous at both ends; the
+/// offset adds at most `1.5 |e0| / T + |ev0|` to the speed and `6 |e0| / T^2 + 4 |ev0| / T`
+/// to the acceleration, whatever the two plans do.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Join {
+    /// Mission time the new plan takes over, s.
+    pub start: f64,
+    /// How long the offset lasts, s.
+    pub duration: f64,
+    /// Old minus new position setpoint at `start`.
+    pub e0: Enu,
+    /// Old minus new velocity setpoint at `start`.
+    pub ev0: Enu,
+}
+
+impl Join {
+    /// The join from `old` to `new` at mission time `start`, over `duration`.
+    pub fn between(old: &Sample, new: &Sample, start: f64, duration: f64) -> Self {
+        Join {
+            start,
+            duration,
+            e0: old.p - new.p,
+            ev0: old.v - new.v,
+        }
+    }
+
+    /// The new plan's sample `new` at mission time `t` with the offset added, or `None`
+    /// outside the join.
+    pub fn blend(&self, new: &Sample, t: f64) -> Option<Sample> {
+        let tt = self.duration;
+        let u = (t - self.start) / tt;
+        if !(0.0..1.0).contains(&u) {
+            return None;
+        }
+        let (h00, d00, dd00) = (
+            2.0 * u * u * u - 3.0 * u * u + 1.0,
+            6.0 * u * u - 6.0 * u,
+            12.0 * u - 6.0,
+        );
+        let (h10, d10, dd10) = (
+            u * u * u - 2.0 * u * u + u,
+            3.0 * u * u - 4.0 * u + 1.0,
+            6.0 * u - 4.0,
+        );
+        let (e, ev) = (self.e0, self.ev0 * tt);
+        Some(Sample {
+            p: new.p + e * h00 + ev * h10,
+            v: new.v + (e * d00 + ev * d10) * (1.0 / tt),
+            a: new.a + (e * dd00 + ev * dd10) * (1.0 / (tt * tt)),
+        })
+    }
 }
 
 /// What the stream has done.
@@ -62,6 +123,11 @@ pub struct StreamStats {
     pub last: Option<(Sample, f64)>,
     /// The first setpoint that fell outside the workspace, described.
     pub violation: Option<String>,
+    /// For each plan version, when its first setpoint went out.
+    pub first_sent: Vec<(u64, std::time::Instant)>,
+    /// The largest setpoint speed and acceleration on any axis (differences of consecutive
+    /// position and velocity setpoints over their period) while a replan joined, m/s and m/s².
+    pub join_max: (f64, f64),
 }
 
 /// The stream's fixed inputs.
@@ -94,9 +160,14 @@ pub fn setpoint(r: &Reference, now: f64, last_yaw: f64) -> Option<(Sample, f64)>
             let s = line.at(now - start);
             Some((s, heading_of(s.v, last_yaw)))
         }
-        Reference::Plan { track, t0 } => {
+        Reference::Plan {
+            track, t0, join, ..
+        } => {
             let t = now - t0;
-            let s = track.sample(t);
+            let mut s = track.sample(t);
+            if let Some(b) = join.as_ref().and_then(|j| j.blend(&s, t)) {
+                s = b;
+            }
             Some((s, track.yaw(t, &s, last_yaw)))
         }
     }
@@ -187,6 +258,18 @@ pub async fn run(
         };
         let (s, violation) = contain(&c.workspace, s);
         last_yaw = yaw;
+        let (version, joining) = match &r {
+            Reference::Plan {
+                version, join, t0, ..
+            } => (
+                Some(*version),
+                join.as_ref().is_some_and(|j| {
+                    let t = now - t0;
+                    t >= j.start - 0.1 && t <= j.start + j.duration + 0.1
+                }),
+            ),
+            _ => (None, false),
+        };
         let msg = message(&c, &s, yaw, now);
         let sent = out.try_send(msg).is_ok();
         if let Ok(mut st) = stats.lock() {
@@ -198,6 +281,21 @@ pub async fn run(
             match (st.since, st.last_at) {
                 (Some(_), Some(l)) => st.periods.push(now - l),
                 _ => st.since = Some(now),
+            }
+            if joining {
+                if let (Some((prev, _)), Some(l)) = (st.last, st.last_at) {
+                    let h = (now - l).max(1e-6);
+                    let axis = |d: Enu| d.x.abs().max(d.y.abs()).max(d.z.abs());
+                    let speed = axis(s.p - prev.p) / h;
+                    let accel = axis(s.v - prev.v) / h;
+                    st.join_max.0 = st.join_max.0.max(speed);
+                    st.join_max.1 = st.join_max.1.max(accel);
+                }
+            }
+            if let Some(v) = version {
+                if !st.first_sent.iter().any(|(x, _)| *x == v) {
+                    st.first_sent.push((v, std::time::Instant::now()));
+                }
             }
             st.last_at = Some(now);
             st.last = Some((s, yaw));
@@ -211,6 +309,38 @@ pub async fn run(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_join_blends_continuously_from_the_old_plan_to_the_new() {
+        use crate::spec::Trajectory;
+        let m = crate::mission::load(std::path::Path::new("missions/mockup.toml")).unwrap();
+        let plan = crate::traj::plan_guess(&m, &crate::traj::TrajSettings::default()).unwrap();
+        let old = Track::new(&m, &plan);
+        // The new plan: the old one shifted 0.3 m sideways.
+        let mut shifted = plan.clone();
+        let t = &plan.trajectory;
+        shifted.trajectory = Trajectory {
+            p: t.p.iter().map(|p| *p + Enu::new(0.0, 0.3, 0.0)).collect(),
+            ..t.clone()
+        };
+        let new = Track::new(&m, &shifted);
+        let j = Join::between(&old.sample(5.0), &new.sample(5.0), 5.0, 0.8);
+        assert!(j.blend(&new.sample(4.99), 4.99).is_none());
+        assert!(j.blend(&new.sample(5.8), 5.8).is_none());
+        let at = |t: f64| j.blend(&new.sample(t), t).unwrap_or_else(|| new.sample(t));
+        // Continuous at both ends, and the feed-forward is the blend's derivative.
+        assert!((at(5.0).p - old.sample(5.0).p).norm() < 1e-9);
+        assert!((at(5.0).v - old.sample(5.0).v).norm() < 1e-9);
+        assert!((at(5.8 - 1e-9).p - new.sample(5.8).p).norm() < 1e-6);
+        assert!((at(5.8 - 1e-9).v - new.sample(5.8).v).norm() < 1e-6);
+        let h = 1e-5;
+        for t in [5.1, 5.4, 5.7] {
+            let d = (at(t + h).p - at(t - h).p) * (0.5 / h);
+            assert!((d - at(t).v).norm() < 1e-4, "{t}: {d:?} vs {:?}", at(t).v);
+            let dd = (at(t + h).v - at(t - h).v) * (0.5 / h);
+            assert!((dd - at(t).a).norm() < 1e-3, "{t}: {dd:?} vs {:?}", at(t).a);
+        }
+    }
 
     #[test]
     fn a_setpoint_outside_the_workspace_is_never_sent() {

@@ -84,15 +84,22 @@ impl Track {
                 dwell: s.task.dwell(m),
             })
             .collect();
-        Track {
+        let mut t = Track {
             trajectory: plan.trajectory.clone(),
             schedule,
-            faces: m
-                .operators
-                .iter()
-                .map(|o| o.position.or(o.body.map(|b| b.center())))
-                .collect(),
-        }
+            faces: Vec::new(),
+        };
+        t.retarget(m);
+        t
+    }
+
+    /// Faces the operators of `m` (after a site update).
+    pub fn retarget(&mut self, m: &Mission) {
+        self.faces = m
+            .operators
+            .iter()
+            .map(|o| o.position.or(o.body.map(|b| b.center())))
+            .collect();
     }
 
     /// The sample at mission time `t`.

@@ -14,6 +14,7 @@ mod raw;
 pub mod shorthand;
 pub mod source;
 mod summary;
+pub mod update;
 mod validate;
 
 pub use frame::{Enu, Geodetic, Ned};
@@ -22,6 +23,7 @@ pub use raw::key_paths;
 pub use shorthand::{Shorthand, Side};
 pub use source::{Diagnostic, FieldPath};
 pub use summary::{explain, rest_to_rest_time, summary, Summary};
+pub use update::Update;
 
 use serde::Serialize;
 use std::path::{Path, PathBuf};

@@ -1,0 +1,368 @@
+//! Site updates in flight: an operator steps somewhere else (and turns), an obstacle moves.
+//!
+//! An update names what moved and where to. The operator's boxes follow the mission rules:
+//! those the shorthand derived are derived again from the new position and heading; boxes the
+//! file wrote move and turn with the operator (rotated about the operator's old position by
+//! the change of heading, then carried by the change of position). The updated mission is
+//! checked like a file: task boxes inside the workspace and clear of obstacles.
+//!
+//! On the wire an update is one JSON object per line:
+//!
+//! ```text
+//! {"operator": "ho2", "position": [-2.0, 1.0, 0.0], "heading": 0.3}
+//! {"obstacle": "tower", "min": [-0.2, -0.2, 0.0], "max": [0.2, 0.2, 4.5]}
+//! {"at": 6.0, "operator": "ho1", "position": [2.0, 1.0, 0.0]}
+//! ```
+//!
+//! `heading` is optional (the operator keeps theirs); `at` (mission time, seconds) is for
+//! update files: it says when the update happens.
+
+use super::{Box3, Enu, Mission};
+use serde::Deserialize;
+
+/// What moved.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Update {
+    /// An operator stands at `position`, facing `heading` (ENU yaw) when given.
+    Operator {
+        /// The operator's name.
+        name: String,
+        /// Where they stand now, mission frame.
+        position: Enu,
+        /// Where they face now.
+        heading: Option<f64>,
+    },
+    /// An obstacle is now the box `min..max` (axis-aligned).
+    Obstacle {
+        /// The obstacle's name.
+        name: String,
+        /// The new box.
+        region: Box3,
+    },
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawUpdate {
+    at: Option<f64>,
+    operator: Option<String>,
+    obstacle: Option<String>,
+    position: Option<[f64; 3]>,
+    heading: Option<f64>,
+    min: Option<[f64; 3]>,
+    max: Option<[f64; 3]>,
+}
+
+fn finite3(what: &str, v: [f64; 3]) -> Result<Enu, String> {
+    if v.iter().all(|x| x.is_finite()) {
+        Ok(Enu::from_array(v))
+    } else {
+        Err(format!("{what} has a value that is not a finite number"))
+    }
+}
+
+impl Update {
+    /// Parses one JSON line: the update and its `at` (mission time) when given.
+    ///
+    /// # Errors
+    /// Not JSON, an unknown key, a missing field, a non-finite number; the message names it.
+    pub fn parse(line: &str) -> Result<(Option<f64>, Update), String> {
+        let r: RawUpdate = serde_json::from_str(line.trim()).map_err(|e| {
+            if e.is_syntax() || e.is_eof() {
+                format!("not a JSON object ({e})")
+            } else {
+                e.to_string()
+            }
+        })?;
+        if let Some(t) = r.at {
+            if !(t.is_finite() && t >= 0.0) {
+                return Err(format!("\"at\" = {t} is not a mission time >= 0"));
+            }
+        }
+        let u = match (r.operator, r.obstacle) {
+            (Some(name), None) => {
+                if r.min.is_some() || r.max.is_some() {
+                    return Err("an operator update takes position and heading, not min/max".into());
+                }
+                let position = finite3(
+                    "position",
+                    r.position.ok_or("an operator update needs \"position\"")?,
+                )?;
+                if let Some(h) = r.heading {
+                    if !h.is_finite() {
+                        return Err("heading is not a finite angle".into());
+                    }
+                }
+                Update::Operator {
+                    name,
+                    position,
+                    heading: r.heading,
+                }
+            }
+            (None, Some(name)) => {
+                let min = finite3(
+                    "min",
+                    r.min
+                        .ok_or("an obstacle update needs \"min\" and \"max\"")?,
+                )?;
+                let max = finite3(
+                    "max",
+                    r.max
+                        .ok_or("an obstacle update needs \"min\" and \"max\"")?,
+                )?;
+                if !(min.x < max.x && min.y < max.y && min.z < max.z) {
+                    return Err("min must be below max on every axis".into());
+                }
+                Update::Obstacle {
+                    name,
+                    region: Box3::aligned(min, max),
+                }
+            }
+            (Some(_), Some(_)) => {
+                return Err("an update names an operator or an obstacle, not both".into())
+            }
+            (None, None) => return Err("an update names an \"operator\" or an \"obstacle\"".into()),
+        };
+        Ok((r.at, u))
+    }
+
+    /// What moved, for messages.
+    pub fn describe(&self) -> String {
+        match self {
+            Update::Operator {
+                name,
+                position: p,
+                heading,
+            } => format!(
+                "operator {name} now at ({:.2}, {:.2}, {:.2}){}",
+                p.x,
+                p.y,
+                p.z,
+                heading
+                    .map(|h| format!(" facing {h:.2} rad"))
+                    .unwrap_or_default()
+            ),
+            Update::Obstacle { name, region } => format!(
+                "obstacle {name} now ({:.2}, {:.2}, {:.2})..({:.2}, {:.2}, {:.2})",
+                region.min.x, region.min.y, region.min.z, region.max.x, region.max.y, region.max.z
+            ),
+        }
+    }
+}
+
+/// `b` turned by `dyaw` about the vertical through `pivot`, then moved by `shift`.
+fn carry(b: &Box3, pivot: Enu, dyaw: f64, shift: Enu) -> Box3 {
+    let c = b.center();
+    let h = b.half_extent();
+    let (s, co) = dyaw.sin_cos();
+    let (dx, dy) = (c.x - pivot.x, c.y - pivot.y);
+    let c2 = Enu::new(
+        pivot.x + co * dx - s * dy + shift.x,
+        pivot.y + s * dx + co * dy + shift.y,
+        c.z + shift.z,
+    );
+    Box3 {
+        min: c2 - h,
+        max: c2 + h,
+        yaw: crate::mission::frame::wrap_angle(b.yaw + dyaw),
+    }
+}
+
+impl Mission {
+    /// The mission after update `u`.
+    ///
+    /// # Errors
+    /// No such operator or obstacle, an operator without a position to move from, or a
+    /// result that breaks the mission's rules (a task box outside the workspace or in an
+    /// obstacle); the message says which.
+    pub fn apply(&self, u: &Update) -> Result<Mission, String> {
+        let mut m = self.clone();
+        match u {
+            Update::Operator {
+                name,
+                position,
+                heading,
+            } => {
+                let sh = m.shorthand.clone();
+                let op = m
+                    .operators
+                    .iter_mut()
+                    .find(|o| o.name == *name)
+                    .ok_or_else(|| format!("no operator named \"{name}\""))?;
+                // Where they stood: their position, or the middle of their body at the
+                // ground (people move across the ground: no vertical shift then).
+                let (from, dz) = match (op.position, op.body) {
+                    (Some(p), _) => (p, position.z - p.z),
+                    (None, Some(b)) => (b.center(), 0.0),
+                    (None, None) => {
+                        return Err(format!(
+                            "operator \"{name}\" has no position or body to move from"
+                        ))
+                    }
+                };
+                let h0 = op.heading.unwrap_or(0.0);
+                let h1 = heading.unwrap_or(h0);
+                let dyaw = h1 - h0;
+                let shift = Enu::new(position.x - from.x, position.y - from.y, dz);
+                let derived = |k: &str| op.derived.contains(&k);
+                let (p, h) = (*position, h1);
+                op.body = if derived("body") {
+                    Some(sh.body(p, h))
+                } else {
+                    op.body.map(|b| carry(&b, from, dyaw, shift))
+                };
+                op.handover = if derived("handover") {
+                    sh.handover(p, h)
+                } else {
+                    carry(&op.handover, from, dyaw, shift)
+                };
+                op.behind = if derived("behind") {
+                    Some(sh.behind(p, h))
+                } else {
+                    op.behind.map(|b| carry(&b, from, dyaw, shift))
+                };
+                for a in &mut op.approach {
+                    a.region = match a.side {
+                        Some(side) => sh.approach(p, h, side),
+                        None => carry(&a.region, from, dyaw, shift),
+                    };
+                }
+                op.position = Some(p);
+                op.heading = Some(h);
+            }
+            Update::Obstacle { name, region } => {
+                let o = m
+                    .obstacles
+                    .iter_mut()
+                    .find(|o| o.name == *name)
+                    .ok_or_else(|| format!("no obstacle named \"{name}\""))?;
+                o.region = *region;
+            }
+        }
+        m.check_placement()?;
+        Ok(m)
+    }
+
+    /// The placement rules an update must keep: task boxes inside the workspace and clear of
+    /// obstacles.
+    fn check_placement(&self) -> Result<(), String> {
+        let mut boxes: Vec<(String, Box3)> = Vec::new();
+        for op in &self.operators {
+            boxes.push((format!("the handover box of {}", op.name), op.handover));
+            for (k, a) in op.approach.iter().enumerate() {
+                boxes.push((format!("approach box {k} of {}", op.name), a.region));
+            }
+        }
+        for s in &self.stations {
+            boxes.push((format!("station {}", s.name), s.region));
+        }
+        for (what, b) in &boxes {
+            if !self.workspace.contains_box(b, 1e-9) {
+                return Err(format!("{what} would leave the workspace"));
+            }
+            for o in &self.obstacles {
+                if b.overlaps(&o.region) {
+                    return Err(format!("{what} would overlap obstacle {}", o.name));
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn mockup() -> Mission {
+        super::super::load(std::path::Path::new("missions/mockup.toml")).unwrap()
+    }
+
+    #[test]
+    fn parses_updates_and_rejects_bad_ones_with_a_reason() {
+        let (at, u) =
+            Update::parse(r#"{"operator":"ho2","position":[-2,1,0],"heading":0.3}"#).unwrap();
+        assert_eq!(at, None);
+        assert_eq!(
+            u,
+            Update::Operator {
+                name: "ho2".into(),
+                position: Enu::new(-2.0, 1.0, 0.0),
+                heading: Some(0.3)
+            }
+        );
+        let (at, _) =
+            Update::parse(r#"{"at": 6, "obstacle":"tower","min":[0,0,0],"max":[1,1,1]}"#).unwrap();
+        assert_eq!(at, Some(6.0));
+        for (bad, why) in [
+            ("not json", "expected"),
+            (r#"{"operator":"ho2"}"#, "needs \"position\""),
+            (r#"{"operator":"ho2","position":[1,2]}"#, "invalid length"),
+            (
+                r#"{"operator":"ho2","position":[1,2,3],"speed":4}"#,
+                "unknown field `speed`",
+            ),
+            (r#"{"position":[1,2,3]}"#, "names an \"operator\""),
+            (
+                r#"{"obstacle":"t","min":[1,1,1],"max":[0,2,2]}"#,
+                "min must be below max",
+            ),
+            (
+                r#"{"at":-1,"operator":"ho2","position":[1,2,3]}"#,
+                "not a mission time",
+            ),
+        ] {
+            let e = Update::parse(bad).unwrap_err();
+            assert!(e.contains(why), "{bad}: {e}");
+        }
+    }
+
+    #[test]
+    fn explicit_boxes_move_and_turn_with_the_operator() {
+        let m = mockup();
+        let u = Update::Operator {
+            name: "ho1".into(),
+            position: Enu::new(2.0, 1.0, 0.0),
+            heading: None,
+        };
+        let m2 = m.apply(&u).unwrap();
+        let (a, b) = (&m.operators[0], &m2.operators[0]);
+        assert!(
+            (b.handover.center() - a.handover.center() - Enu::new(0.0, 1.0, 0.0)).norm() < 1e-12
+        );
+        assert!(
+            (b.behind.unwrap().center() - a.behind.unwrap().center() - Enu::new(0.0, 1.0, 0.0))
+                .norm()
+                < 1e-12
+        );
+        assert_eq!(b.position, Some(Enu::new(2.0, 1.0, 0.0)));
+        // A quarter turn: the handover box, 0.8 m in front (towards -x), ends up 0.8 m
+        // towards -y, turned with the operator.
+        let turned = m
+            .apply(&Update::Operator {
+                name: "ho1".into(),
+                position: Enu::new(2.0, 0.0, 0.0),
+                heading: Some(std::f64::consts::PI + std::f64::consts::FRAC_PI_2),
+            })
+            .unwrap();
+        let c = turned.operators[0].handover.center();
+        assert!((c - Enu::new(2.0, -0.8, 1.3)).norm() < 1e-9, "{c:?}");
+        assert!((turned.operators[0].handover.yaw - std::f64::consts::FRAC_PI_2).abs() < 1e-9);
+        // Out of the workspace, into the tower, or nobody by that name: refused.
+        let far = Update::Operator {
+            name: "ho1".into(),
+            position: Enu::new(2.0, 2.9, 0.0),
+            heading: None,
+        };
+        assert!(m
+            .apply(&far)
+            .unwrap_err()
+            .contains("would leave the workspace"));
+        let nobody = Update::Operator {
+            name: "ho9".into(),
+            position: Enu::default(),
+            heading: None,
+        };
+        assert_eq!(m.apply(&nobody).unwrap_err(), "no operator named \"ho9\"");
+    }
+}

@@ -1,0 +1,229 @@
+//! Live monitoring and replanning in flight, against the built-in sim (`handover demo`).
+//!
+//! These flights run the sim at 2x: a replan takes tens of milliseconds of wall time, which a
+//! faster sim turns into a look-ahead too long for the mock-up's tight tour. The sim's times
+//! (`--gust`) are sim seconds; at 2x the plan starts at 6.84 s of sim time, so mission time
+//! `t` is sim time `t + 6.84`.
+
+mod common;
+use common::{arg, assert_contains, handover, temp_file, Run};
+
+fn demo(args: &[&str]) -> Run {
+    let mut a = vec!["demo", "--speed", "2"];
+    a.extend_from_slice(args);
+    handover(&a)
+}
+
+fn rho(r: &Run) -> f64 {
+    let last = r.stdout.trim_end().lines().last().unwrap_or("");
+    last.strip_prefix("rho = ")
+        .unwrap_or_else(|| panic!("last line is not rho = VALUE:\n{}", r.stdout))
+        .parse()
+        .unwrap()
+}
+
+/// The numbers of the summary's line `replan joins: setpoint speed up to V m/s, acceleration
+/// up to A m/s²`.
+fn join_max(r: &Run) -> Option<(f64, f64)> {
+    let l = r.stdout.lines().find(|l| l.starts_with("replan joins:"))?;
+    let num = |after: &str| -> f64 {
+        l.split(after)
+            .nth(1)
+            .and_then(|x| x.split(' ').next())
+            .unwrap()
+            .parse()
+            .unwrap()
+    };
+    Some((num("speed up to "), num("acceleration up to ")))
+}
+
+/// An 8 m/s gust from the north for 2 s, from mission time 3.0 s: on the way to ho1 and into
+/// the start of its handover.
+const GUST: &str = "9.84,2,8,0,0";
+
+#[test]
+fn the_gust_fails_the_unchanged_plan_and_the_monitor_says_so() {
+    let r = demo(&["--gust", GUST, "--no-replan"]);
+    assert_eq!(r.code, 3, "{}\n{}", r.stdout, r.stderr);
+    assert!(rho(&r) < -0.05, "{}", r.stdout);
+    // The monitor predicted the failure while it could still be avoided (before ho1's
+    // handover ends at 7.05 s).
+    let t = r
+        .stdout
+        .lines()
+        .find_map(|l| l.strip_prefix("trigger (replanning off): at "))
+        .unwrap_or_else(|| panic!("no trigger in\n{}", r.stdout));
+    assert_contains(t, "predicted rho");
+    let at: f64 = t.split(' ').next().unwrap().parse().unwrap();
+    assert!((3.0..7.05).contains(&at), "{t}");
+    assert_contains(&r.stdout, "replans: none");
+}
+
+#[test]
+fn a_replan_after_the_gust_saves_the_mission() {
+    let dir = tempfile::tempdir().unwrap();
+    let trace = dir.path().join("flown.csv");
+    let r = demo(&["--gust", GUST, "--trace", &arg(&trace)]);
+    assert_eq!(r.code, 0, "{}\n{}", r.stdout, r.stderr);
+    assert!(rho(&r) > 0.02, "{}", r.stdout);
+    let taken = r
+        .stdout
+        .lines()
+        .filter(|l| l.starts_with("replan: at ") && l.contains("took over"))
+        .count();
+    assert!(taken >= 1, "{}", r.stdout);
+    assert_contains(&r.stdout, "predicted rho");
+    // The new setpoints join the old ones within what the vehicle can do: the join adds at
+    // most the limits (1.1 m/s, 1.1 m/s²) to the plans' own.
+    let (v, a) = join_max(&r).expect("a join was measured");
+    assert!(v <= 2.2 && a <= 2.2, "{v} m/s, {a} m/s²");
+    let e = handover(&["eval", "missions/mockup.toml", &arg(&trace), "--trace"]);
+    assert_eq!(e.code, 0, "{}", e.stdout);
+}
+
+/// The mock-up with ho1 one metre further in +y: position and every box.
+fn mockup_with_ho1_moved() -> String {
+    let text = std::fs::read_to_string(common::at("missions/mockup.toml")).unwrap();
+    let mut t = text;
+    for (from, to) in [
+        ("position = [2.0, 0.0, 0.0]", "position = [2.0, 1.0, 0.0]"),
+        (
+            "body = { min = [1.8, -0.25, 0.0], max = [2.2, 0.25, 1.9] }",
+            "body = { min = [1.8, 0.75, 0.0], max = [2.2, 1.25, 1.9] }",
+        ),
+        (
+            "handover = { min = [1.0, -0.2, 1.1], max = [1.4, 0.2, 1.5] }",
+            "handover = { min = [1.0, 0.8, 1.1], max = [1.4, 1.2, 1.5] }",
+        ),
+        (
+            "behind = { min = [2.2, -0.8, 0.0], max = [3.5, 0.8, 2.5] }",
+            "behind = { min = [2.2, 0.2, 0.0], max = [3.5, 1.8, 2.5] }",
+        ),
+        (
+            "approach = [{ min = [0.5, -0.3, 1.0], max = [1.0, 0.3, 1.6] }]",
+            "approach = [{ min = [0.5, 0.7, 1.0], max = [1.0, 1.3, 1.6] }]",
+        ),
+    ] {
+        assert!(t.contains(from), "the mock-up changed: {from}");
+        t = t.replacen(from, to, 1);
+    }
+    t
+}
+
+#[test]
+fn an_operator_who_steps_aside_is_served_where_they_stand() {
+    let dir = tempfile::tempdir().unwrap();
+    let trace = dir.path().join("flown.csv");
+    let r = demo(&[
+        "--move-operator",
+        "ho1,1.0,2.0,1.0,0.0",
+        "--trace",
+        &arg(&trace),
+    ]);
+    assert_eq!(r.code, 0, "{}\n{}", r.stdout, r.stderr);
+    assert_contains(&r.stdout, "replan: at 1.0");
+    assert_contains(
+        &r.stdout,
+        "site update: operator ho1 now at (2.00, 1.00, 0.00)",
+    );
+    // The flown trace satisfies the updated mission (and not the original one: ho1's old
+    // handover box was never visited for its dwell).
+    let (_d, moved) = temp_file("moved.toml", &mockup_with_ho1_moved());
+    let e = handover(&["eval", &arg(&moved), &arg(&trace), "--trace"]);
+    assert_eq!(e.code, 0, "{}", e.stdout);
+    let old = handover(&["eval", "missions/mockup.toml", &arg(&trace), "--trace"]);
+    assert_eq!(old.code, 3, "{}", old.stdout);
+}
+
+#[test]
+fn an_update_out_of_reach_ends_safe_and_says_which_task_fails() {
+    // ho2 walks to the far side of the site at 16 s, turned around: 7 s left cannot take the
+    // vehicle there, through the handover and back to the station.
+    let r = demo(&["--move-operator", "ho2,16,2.5,-1.8,0.0,3.14159"]);
+    assert_eq!(r.code, 3, "{}\n{}", r.stdout, r.stderr);
+    assert_contains(
+        &r.stdout,
+        "outcome: aborted: the mission can no longer be satisfied",
+    );
+    assert_contains(&r.stdout, "still fails handover ho2 at");
+    assert_contains(&r.stdout, "vehicle: holding in HOLD");
+    let end = r
+        .stderr
+        .lines()
+        .find(|l| l.starts_with("sim: at "))
+        .unwrap();
+    assert_contains(end, "airborne in Hold");
+}
+
+#[test]
+fn bad_updates_are_rejected_with_a_reason_and_the_flight_goes_on() {
+    // From a file: a bad line is bad input before anything flies.
+    let (_d, f) = temp_file(
+        "updates.jsonl",
+        "# ho1 steps aside\n{\"at\": 1, \"operator\": \"ho1\", \"position\": [2, 1, 0]}\n{\"operator\": \"ho1\", \"position\": [2, 1, 0]}\n",
+    );
+    let r = handover(&["demo", "--updates", &arg(&f)]);
+    assert_eq!(r.code, 2, "{}\n{}", r.stdout, r.stderr);
+    assert_contains(
+        &r.stderr,
+        &format!("{}:3: an update in a file needs \"at\"", arg(&f)),
+    );
+    // In flight, over UDP: garbage, an unknown operator and a box out of the workspace are
+    // rejected, each with its reason; the mission flies on.
+    let port = std::net::UdpSocket::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_handover"))
+        .args(["demo", "--speed", "5", "--updates-port", &port.to_string()])
+        .current_dir(common::root())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    use std::io::{BufRead, Read};
+    let stderr = child.stderr.take().unwrap();
+    let (tx, rx) = std::sync::mpsc::channel();
+    let reader = std::thread::spawn(move || {
+        let mut all = String::new();
+        for line in std::io::BufReader::new(stderr).lines() {
+            let line = line.unwrap();
+            if line.contains("mission time 0") {
+                let _ = tx.send(());
+            }
+            all.push_str(&line);
+            all.push('\n');
+        }
+        all
+    });
+    rx.recv_timeout(std::time::Duration::from_secs(60)).unwrap();
+    let me = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    for msg in [
+        "this is not json",
+        r#"{"operator": "ho7", "position": [0, 0, 0]}"#,
+        r#"{"operator": "ho1", "position": [2, 2.9, 0]}"#,
+    ] {
+        me.send_to(msg.as_bytes(), ("127.0.0.1", port)).unwrap();
+    }
+    let mut stdout = String::new();
+    child
+        .stdout
+        .take()
+        .unwrap()
+        .read_to_string(&mut stdout)
+        .unwrap();
+    let status = child.wait().unwrap();
+    let stderr = reader.join().unwrap();
+    assert_eq!(status.code(), Some(0), "{stdout}\n{stderr}");
+    assert_contains(
+        &stderr,
+        "update rejected: not a JSON object (expected ident at line 1 column 2): this is not json",
+    );
+    assert_contains(
+        &stderr,
+        "update rejected (operator ho7 now at (0.00, 0.00, 0.00)): no operator named \"ho7\"",
+    );
+    assert_contains(&stderr, "the handover box of ho1 would leave the workspace");
+    assert_contains(&stdout, "outcome: completed");
+}
