@@ -272,17 +272,36 @@ fn a_pilot_taking_the_mode_is_not_fought() {
     }
 }
 
+/// A plan file of the mock-up: flights that fly it start the plan at a sim time that does not
+/// depend on how long planning takes (at 5x: 6.86 s for PX4, 25.40 s for ArduPilot).
+fn mockup_plan(dir: &std::path::Path) -> String {
+    let plan = dir.join("plan.json");
+    let p = handover(&["plan", "missions/mockup.toml", "--out", &arg(&plan)]);
+    assert_eq!(p.code, 0, "{}", p.stderr);
+    arg(&plan)
+}
+
 #[test]
 fn after_a_link_blackout_it_holds_replans_and_finishes() {
+    let dir = tempfile::tempdir().unwrap();
+    let plan = mockup_plan(dir.path());
     for ap in ["px4", "ardupilot"] {
-        // The blackout starts on the leg from ho1 to the station, at mission time 7.6 s (PX4
-        // starts the plan at 7.9 s of sim time, the ArduPilot sim at 26.3 s). A loss during a
-        // handover would need the handover again, which the mock-up's horizon cannot fit.
-        let at = if ap == "px4" { "15.5,19" } else { "33.9,37.4" };
-        let r = handover(&["demo", "--autopilot", ap, "--speed", "5", "--blackout", at]);
+        // The blackout starts on the leg from ho1 to the station, at mission time 7.6 s.
+        let at = if ap == "px4" { "14.5,18" } else { "33.0,36.5" };
+        let r = handover(&[
+            "demo",
+            "--autopilot",
+            ap,
+            "--speed",
+            "5",
+            "--plan",
+            &plan,
+            "--blackout",
+            at,
+        ]);
         assert_contains(&r.stderr, "link lost at mission time");
         assert_contains(&r.stderr, "link back: commanding hold before anything else");
-        assert_contains(&r.stdout, "replan: after the link loss at");
+        assert_contains(&r.stdout, "the link came back: after the link loss at");
         assert_contains(&r.stdout, "outcome: completed");
         assert_contains(&r.stdout, "vehicle: land: landed and disarmed");
         assert_contains(sim_end(&r), "on the ground, disarmed");
@@ -296,9 +315,11 @@ fn after_a_link_blackout_it_holds_replans_and_finishes() {
 
 #[test]
 fn a_loss_that_leaves_no_time_for_the_rest_ends_safe_with_the_reason() {
-    // Lost in the middle of ho2's handover (mission time 18.3 s of 16.85..19.85): the
+    // Lost at mission time 18.0 s, in ho2's handover before its dwell is complete: the
     // handover must be done again, and the way to the station no longer fits the horizon.
-    let r = demo(&["--speed", "5", "--blackout", "26.2,29.7"]);
+    let dir = tempfile::tempdir().unwrap();
+    let plan = mockup_plan(dir.path());
+    let r = demo(&["--speed", "5", "--plan", &plan, "--blackout", "24.9,28.4"]);
     assert_eq!(r.code, 3, "{}\n{}", r.stdout, r.stderr);
     assert_contains(
         &r.stdout,

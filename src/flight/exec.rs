@@ -1244,7 +1244,10 @@ mod tests {
             Outcome::Aborted(why) => assert!(why.contains("panicked"), "{why}"),
             other => panic!("{other:?}"),
         }
-        assert_eq!(r.safety, Safety::Confirmed("holding in HOLD".into()));
+        match &r.safety {
+            Safety::Confirmed(s) => assert!(s.starts_with("holding in HOLD, "), "{s}"),
+            other => panic!("{other:?}"),
+        }
         assert_eq!(seen.mode, Mode::Hold);
         assert!(seen.armed && !seen.on_ground);
     }

@@ -109,7 +109,25 @@ impl Flight {
         self.reference.send_replace(Reference::Off);
         let name = mode_name(&*self.sess.ap, self.sess.state.mode);
         match a {
-            SafeAction::Hold => Safety::Confirmed(format!("holding in {name}")),
+            SafeAction::Hold => {
+                // How far it holds from people: the nearest operator's body or behind region.
+                let clear = self.here().and_then(|(p, _)| {
+                    self.m
+                        .operators
+                        .iter()
+                        .flat_map(|o| o.keep_out().map(move |(w, b)| (o, w, b)))
+                        .map(|(o, w, b)| (-b.robustness(p), format!("{} {w}", o.name)))
+                        .min_by(|x, y| x.0.total_cmp(&y.0))
+                });
+                Safety::Confirmed(match clear {
+                    Some((d, what)) => {
+                        format!(
+                            "holding in {name}, {d:.2} m from the nearest person's region ({what})"
+                        )
+                    }
+                    None => format!("holding in {name}"),
+                })
+            }
             SafeAction::Land | SafeAction::Rtl => {
                 let z = self.here().map_or(5.0, |(p, _)| p.z.abs());
                 let secs = z / 0.3 + if a == SafeAction::Rtl { 60.0 } else { 15.0 };

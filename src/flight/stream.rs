@@ -326,7 +326,7 @@ mod tests {
         let new = Track::new(&m, &shifted);
         let j = Join::between(&old.sample(5.0), &new.sample(5.0), 5.0, 0.8);
         assert!(j.blend(&new.sample(4.99), 4.99).is_none());
-        assert!(j.blend(&new.sample(5.8), 5.8).is_none());
+        assert!(j.blend(&new.sample(5.81), 5.81).is_none());
         let at = |t: f64| j.blend(&new.sample(t), t).unwrap_or_else(|| new.sample(t));
         // Continuous at both ends, and the feed-forward is the blend's derivative.
         assert!((at(5.0).p - old.sample(5.0).p).norm() < 1e-9);

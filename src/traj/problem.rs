@@ -285,9 +285,12 @@ impl Qp {
             SupportedConeT::NonnegativeConeT(n_ineq),
         ];
         // Micrometre accuracy is plenty for metres of robustness; the defaults (1e-8) cost
-        // a third more iterations.
+        // a third more iterations. Iterative refinement of each KKT solve doubles the time
+        // per iteration and changes neither the iterations nor the plans (measured on the
+        // missions: same rho to 1e-6; `tests/plan.rs` checks the plans).
         let settings = DefaultSettings {
             verbose: false,
+            iterative_refinement_enable: false,
             max_iter: 200,
             presolve_enable: false,
             tol_gap_abs: 1e-6,
