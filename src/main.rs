@@ -389,9 +389,13 @@ struct FlyArgs {
     /// Replan when the predicted rho (flown so far + the rest of the plan) falls below this, m.
     #[arg(long, default_value_t = 0.05, value_name = "M")]
     replan_margin: f64,
-    /// Replan when the tracking error stays above this for 0.5 s, m.
+    /// Replan when the tracking error stays above --tracking-tolerance (m) for
+    /// --tracking-time (s).
     #[arg(long, default_value_t = 0.35, value_name = "M")]
     tracking_tolerance: f64,
+    /// See --tracking-tolerance.
+    #[arg(long, default_value_t = 0.5, value_name = "SECONDS")]
+    tracking_time: f64,
     /// Site updates at given mission times: a file of JSON lines, each with "at" (seconds),
     /// e.g. {"at": 3, "operator": "ho1", "position": [2, 1, 0]} (docs/monitoring.md).
     #[arg(long, value_name = "FILE")]
@@ -1001,6 +1005,7 @@ fn fly_settings(
     s.monitor.replan = !f.no_replan;
     s.monitor.margin = f.replan_margin;
     s.monitor.tracking_tolerance = f.tracking_tolerance;
+    s.monitor.tracking_time = f.tracking_time;
     s.updates_port = f.updates_port;
     if let Some(path) = &f.updates {
         s.updates = read_updates(path)?;

@@ -20,6 +20,14 @@
 use crate::link::dialect as d;
 use crate::link::{Message, Mode, Personality};
 
+/// The transport the adapters speak over, for the executor: it reaches the wire only
+/// through this module.
+pub mod link {
+    pub use crate::link::{
+        dialect, Address, Connection, Header, LinkError, Message, Mode, Personality,
+    };
+}
+
 mod ardupilot;
 mod px4;
 

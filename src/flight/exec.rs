@@ -10,9 +10,9 @@ use super::state::{mode_name, Event};
 use super::stream::{self, Reference, StreamConfig, StreamStats};
 use super::track::{Line, Track};
 use super::{FlightError, FlySettings, Interrupt, PlanSource};
+use crate::autopilot::link::dialect as d;
+use crate::autopilot::link::{Connection, Message, Mode};
 use crate::autopilot::{self, Autopilot, SafeAction, Step};
-use crate::link::dialect as d;
-use crate::link::{Connection, Message, Mode};
 use crate::mission::frame::yaw_ned_to_enu;
 use crate::mission::{Enu, Mission, Update};
 use crate::monitor::{Flown, Live, Trigger};
@@ -216,6 +216,8 @@ pub(super) enum Stop {
     Done,
     /// The flight must end with this action, for this reason.
     Abort(SafeAction, String),
+    /// The mission can no longer be satisfied, for this reason: hold, then `--on-abort`.
+    Unsatisfiable(String),
     /// Someone else took the vehicle (pilot or failsafe): the companion stands back.
     Taken(String),
     /// The vehicle's state is final (link never came back, or already made safe).
@@ -341,6 +343,20 @@ impl Flight {
             Stop::Abort(a, why) => {
                 self.sess.console.warn(&format!("aborting: {why}"));
                 (Outcome::Aborted(why.clone()), self.make_safe(a, &why).await)
+            }
+            Stop::Unsatisfiable(why) => {
+                self.sess.console.warn(&format!("aborting: {why}"));
+                // Hold first (where the plan kept the vehicle clear of people), then the
+                // abort policy.
+                let held = self.make_safe(SafeAction::Hold, &why).await;
+                let a = self.sess.s.on_abort;
+                let safety = match held {
+                    Safety::Confirmed(_) if a != SafeAction::Hold => {
+                        self.make_safe(a, "after holding").await
+                    }
+                    other => other,
+                };
+                (Outcome::Aborted(why), safety)
             }
             Stop::Taken(why) => {
                 self.reference.send_replace(Reference::Off);
@@ -839,8 +855,28 @@ impl Flight {
             .live
             .as_ref()
             .map_or_else(|| track.progress(&self.m, k).1, |l| l.status().tools_left);
+        // Each operator: done, in progress (in the box now), pending.
+        let ops = self.live.as_ref().map_or_else(String::new, |l| {
+            use crate::monitor::TaskState as S;
+            let st = l.status();
+            let each: Vec<String> = self
+                .m
+                .operators
+                .iter()
+                .zip(&st.operators)
+                .map(|(o, s)| {
+                    let mark = match s {
+                        S::Served => "done",
+                        S::InProgress => "now",
+                        S::Pending => "todo",
+                    };
+                    format!("{} {mark}", o.name)
+                })
+                .collect();
+            format!("  [{}]", each.join(", "))
+        });
         let rob = match (self.live.as_ref().map(|l| l.interval()), self.predicted) {
-            (Some((lo, hi)), Some(p)) if lo.is_finite() => {
+            (Some((lo, hi)), Some(p)) => {
                 format!("  rho in [{lo:.2}, {hi:.2}] pred {p:.2}")
             }
             _ => String::new(),
@@ -851,7 +887,7 @@ impl Flight {
             .heartbeat_at
             .map_or(0, |h| h.elapsed().as_millis());
         let line = format!(
-            "flying t={t:5.1}/{:.0} s  pos ({:5.2}, {:5.2}, {:4.2})  err {err:.2} m{rob}  next {next}  tools {tools}  link {hb} ms",
+            "flying t={t:5.1}/{:.0} s  pos ({:5.2}, {:5.2}, {:4.2})  err {err:.2} m{rob}{ops}  next {next}  tools {tools}  link {hb} ms",
             self.m.timing.horizon, p.x, p.y, p.z
         );
         self.sess.console.status(&line);

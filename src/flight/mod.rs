@@ -36,7 +36,7 @@ pub use exec::fly;
 pub use replan::ReplanRecord;
 pub use report::{FlightReport, Jitter, Outcome, Safety};
 
-use crate::link::{dialect as d, Address};
+use crate::autopilot::link::{dialect as d, Address};
 use crate::mission::Update;
 use crate::monitor::MonitorSettings;
 use crate::traj::{Plan, TrajSettings};

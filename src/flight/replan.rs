@@ -232,13 +232,10 @@ impl Flight {
             };
             record.outcome = format!("the rest cannot be satisfied: {why}");
             self.replans.push(record);
-            return Some(Stop::Abort(
-                self.sess.s.on_abort,
-                format!(
-                    "the mission can no longer be satisfied ({}): {why}",
-                    p.trigger
-                ),
-            ));
+            return Some(Stop::Unsatisfiable(format!(
+                "the mission can no longer be satisfied ({}): {why}",
+                p.trigger
+            )));
         }
         if plan.score.rho <= current {
             self.kept_at = current;

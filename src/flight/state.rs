@@ -7,9 +7,9 @@
 
 use super::anchor::Home;
 use super::clock::Clock;
+use crate::autopilot::link::dialect as d;
+use crate::autopilot::link::{Header, Message, Mode};
 use crate::autopilot::{Autopilot, EstimatorReport};
-use crate::link::dialect as d;
-use crate::link::{Header, Message, Mode};
 use crate::mission::{Geodetic, Ned};
 use std::collections::VecDeque;
 use std::time::Instant;
@@ -236,7 +236,7 @@ fn ned(x: f32, y: f32, z: f32) -> Ned {
 
 /// A mode's name as the stacks' ground stations show it.
 pub fn mode_name(ap: &dyn Autopilot, m: Option<Mode>) -> &'static str {
-    use crate::link::Personality as P;
+    use crate::autopilot::link::Personality as P;
     match (ap.personality(), m) {
         (_, None) => "an unknown mode",
         (P::Px4, Some(Mode::External)) => "OFFBOARD",

@@ -9,8 +9,8 @@
 use super::anchor::Anchor;
 use super::clock::Clock;
 use super::track::{heading_of, Line, Sample, Track};
-use crate::link::dialect as d;
-use crate::link::Message;
+use crate::autopilot::link::dialect as d;
+use crate::autopilot::link::Message;
 use crate::mission::frame::yaw_enu_to_ned;
 use crate::mission::{Box3, Enu};
 use std::sync::{Arc, Mutex};

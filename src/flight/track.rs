@@ -300,6 +300,37 @@ mod tests {
     }
 
     #[test]
+    fn faces_the_operator_during_a_handover() {
+        let m = crate::mission::load(std::path::Path::new("missions/mockup.toml")).unwrap();
+        let plan = crate::traj::plan_guess(&m, &crate::traj::TrajSettings::default()).unwrap();
+        let track = Track::new(&m, &plan);
+        let ho1 = track
+            .schedule
+            .iter()
+            .find(|p| p.task == Task::Handover(0))
+            .unwrap();
+        // Mid-handover: ho1 stands at (2, 0), in +x of the handover box: yaw 0 (facing +x).
+        let t = (ho1.start + ho1.dwell / 2) as f64 * m.timing.sample_time;
+        let s = track.sample(t);
+        let yaw = track.yaw(t, &s, 1.0);
+        let to = m.operators[0].position.unwrap() - s.p;
+        assert!(
+            (yaw - to.y.atan2(to.x)).abs() < 1e-9 && yaw.abs() < 0.3,
+            "{yaw}"
+        );
+        // Moving between tasks: along the velocity.
+        let k = (0..track.trajectory.len())
+            .find(|k| {
+                let v = track.trajectory.v[*k];
+                v.x.hypot(v.y) > 0.5 && track.next_task(*k).is_some_and(|n| n.start > *k)
+            })
+            .unwrap();
+        let t = k as f64 * m.timing.sample_time;
+        let s = track.sample(t);
+        assert!((track.yaw(t, &s, 9.0) - s.v.y.atan2(s.v.x)).abs() < 1e-9);
+    }
+
+    #[test]
     fn faces_the_travel_and_keeps_the_heading_when_still() {
         assert!(
             (heading_of(Enu::new(0.0, 1.0, 0.0), 0.0) - std::f64::consts::FRAC_PI_2).abs() < 1e-12
