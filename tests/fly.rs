@@ -342,6 +342,17 @@ fn a_link_that_does_not_come_back_is_not_a_confirmed_safe_state() {
 }
 
 #[test]
+fn a_lossy_link_retries_commands_and_still_flies() {
+    // A fifth of the frames lost each way: commands are sent again when unanswered, and an
+    // unanswered one counts when the vehicle shows it done.
+    let r = handover(&["demo", "--speed", "10", "--loss", "0.2", "--seed", "2"]);
+    assert_eq!(r.code, 0, "{}\n{}", r.stdout, r.stderr);
+    assert_contains(&r.stderr, "(attempt 1 of 5); sending it again");
+    assert_contains(&r.stdout, "outcome: completed");
+    assert_contains(sim_end(&r), "on the ground, disarmed");
+}
+
+#[test]
 fn no_heartbeat_names_the_address_and_what_was_heard() {
     let port = std::net::UdpSocket::bind("127.0.0.1:0")
         .unwrap()

@@ -580,9 +580,8 @@ impl Flight {
         for step in steps {
             match step {
                 Step::Arm => {
-                    self.sess.command(autopilot::arm(true), "arming").await?;
                     self.sess
-                        .wait("the heartbeat to show the vehicle armed", 3.0, |s| s.armed)
+                        .command_shown(autopilot::arm(true), "arming", 3.0, |s| s.armed)
                         .await?;
                     self.sess.console.event("armed");
                 }
@@ -595,7 +594,13 @@ impl Flight {
                         .console
                         .event(&format!("taking off to {climb_to:.2} m"));
                     let c = self.sess.ap.takeoff(climb, home);
-                    self.sess.command(c, "the takeoff").await?;
+                    // Shown by the climb: 0.1 m up (or PX4's takeoff mode).
+                    let a = self.anchor.clone().expect("anchored before takeoff");
+                    let up = move |s: &super::state::VehicleState| {
+                        s.mode == Some(Mode::Takeoff)
+                            || s.position.is_some_and(|p| a.to_mission(p.p).z > at.z + 0.1)
+                    };
+                    self.sess.command_shown(c, "the takeoff", 3.0, up).await?;
                 }
                 Step::Climb => {
                     let a = self.anchor.clone().expect("anchored before takeoff");
@@ -664,10 +669,7 @@ impl Flight {
         };
         let c = self.sess.ap.set_mode(mode);
         self.sess
-            .command(c, &format!("the switch to {name}"))
-            .await?;
-        self.sess
-            .wait(&format!("the heartbeat to show {name}"), 3.0, move |s| {
+            .command_shown(c, &format!("the switch to {name}"), 3.0, move |s| {
                 s.mode == Some(mode)
             })
             .await?;
@@ -972,16 +974,10 @@ impl Flight {
             .event("link back: commanding hold before anything else");
         // PX4 would re-enter OFFBOARD by itself as soon as setpoints flow: hold first.
         let hold = self.sess.ap.safe_action(SafeAction::Hold);
-        let held = match self.sess.command(hold, "hold").await {
-            Ok(()) => {
-                self.sess
-                    .wait("the heartbeat to show hold", 3.0, |s| {
-                        s.mode == Some(Mode::Hold)
-                    })
-                    .await
-            }
-            Err(e) => Err(e),
-        };
+        let held = self
+            .sess
+            .command_shown(hold, "hold", 3.0, |s| s.mode == Some(Mode::Hold))
+            .await;
         if let Err(e) = held {
             return Stop::Abort(self.sess.s.on_abort, format!("after the link loss: {e}"));
         }

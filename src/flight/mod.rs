@@ -74,9 +74,9 @@ pub struct FlySettings {
     pub link_timeout: f64,
     /// After a loss, wait this long for the link to come back. Default 30.
     pub link_return_timeout: f64,
-    /// Tries per command. Default 3.
+    /// Tries per command. Default 5.
     pub command_attempts: u32,
-    /// Time per try. Default 1.5.
+    /// Time per try. Default 1.0.
     pub command_timeout: f64,
     /// After a link loss, resume by replanning (else end with `on_abort`). Default true.
     pub resume: bool,
@@ -113,8 +113,8 @@ impl FlySettings {
             ready_timeout: 60.0,
             link_timeout: 2.0,
             link_return_timeout: 30.0,
-            command_attempts: 3,
-            command_timeout: 1.5,
+            command_attempts: 5,
+            command_timeout: 1.0,
             resume: true,
             transit_speed: 0.5,
             quiet: false,

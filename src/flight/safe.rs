@@ -28,6 +28,13 @@ impl Flight {
     /// the autopilot confirmed it.
     pub(super) async fn make_safe(&mut self, action: SafeAction, why: &str) -> Safety {
         self.sess.safe_mode = true;
+        // A state heard before the link went quiet proves nothing.
+        if !self.sess.link_up() {
+            self.reference.send_replace(Reference::Off);
+            return Safety::NotConfirmed(format!(
+                "{why}, and the link is down: the vehicle's state is unknown; the autopilot's own failsafe is in charge"
+            ));
+        }
         if !self.sess.state.armed {
             self.reference.send_replace(Reference::Off);
             return Safety::Confirmed(if self.sess.state.on_ground() {
@@ -39,15 +46,10 @@ impl Flight {
         if self.sess.state.on_ground() && self.sess.state.mode != Some(Mode::External) {
             // Armed on the ground (a takeoff that never started): disarm.
             self.reference.send_replace(Reference::Off);
-            let r = self.sess.command(autopilot::arm(false), "disarming").await;
-            let r = match r {
-                Ok(()) => {
-                    self.sess
-                        .wait("the heartbeat to show disarmed", 3.0, |s| !s.armed)
-                        .await
-                }
-                Err(e) => Err(e),
-            };
+            let r = self
+                .sess
+                .command_shown(autopilot::arm(false), "disarming", 3.0, |s| !s.armed)
+                .await;
             return match r {
                 Ok(()) => Safety::Confirmed("on the ground, disarmed".into()),
                 Err(e) => Safety::NotConfirmed(format!("armed on the ground: {e}")),
@@ -74,17 +76,10 @@ impl Flight {
                 "{why}: commanding {a} (setpoints keep flowing until it shows)"
             ));
             let c = self.sess.ap.safe_action(a);
-            let name = mode_name(&*self.sess.ap, Some(a.mode()));
-            let r = match self.sess.command(c, &format!("{a}")).await {
-                Ok(()) => {
-                    self.sess
-                        .wait(&format!("the heartbeat to show {name}"), 3.0, move |s| {
-                            shows(a, s)
-                        })
-                        .await
-                }
-                Err(e) => Err(e),
-            };
+            let r = self
+                .sess
+                .command_shown(c, &format!("{a}"), 3.0, move |s| shows(a, s))
+                .await;
             match r {
                 Ok(()) => break,
                 Err(FlightError::Interrupted(Interrupt::LinkLost | Interrupt::Closed(_))) => {

@@ -167,6 +167,13 @@ impl Session {
         if !self.safe_mode && *self.cancel.borrow() {
             return Err(FlightError::Interrupted(Interrupt::Cancelled));
         }
+        // What already arrived first: a backlog (after a pause for planning) is news, not a
+        // lost link.
+        match self.inbox.try_recv() {
+            Ok(m) => return self.take(Some(m)),
+            Err(mpsc::error::TryRecvError::Disconnected) => return self.take(None),
+            Err(mpsc::error::TryRecvError::Empty) => {}
+        }
         if !self.link_down_ok && self.state.heartbeat_at.is_some() && !self.link_up() {
             return Err(FlightError::Interrupted(Interrupt::LinkLost));
         }
@@ -182,30 +189,37 @@ impl Session {
                 }
                 Ok(None)
             }
-            m = self.inbox.recv() => match m {
-                None => Err(FlightError::Interrupted(Interrupt::Closed("the link task ended".into()))),
-                Some(Err(e)) => {
-                    if e.starts_with("the link was closed") {
-                        return Err(FlightError::Interrupted(Interrupt::Closed(e)));
-                    }
-                    self.rejected += 1;
-                    Ok(None)
-                }
-                Some(Ok((h, msg))) => {
-                    let now = Instant::now();
-                    let ev = match self.clock.lock() {
-                        Ok(mut c) => self.state.update(&*self.ap, &h, &msg, now, &mut c),
-                        Err(_) => None,
-                    };
-                    if let Some(Event::Text(sev, t)) = &ev {
-                        if (*sev as u32) <= (d::MavSeverity::MAV_SEVERITY_WARNING as u32) {
-                            self.console.event(&format!("autopilot: {t}"));
-                        }
-                    }
-                    Ok(ev)
-                }
-            },
+            m = self.inbox.recv() => self.take(m),
             _ = tokio::time::sleep(Duration::from_millis(50)) => Ok(None),
+        }
+    }
+
+    /// Takes in what the link task forwarded (`None`: it ended).
+    fn take(&mut self, m: Option<Inbound>) -> Result<Option<Event>, FlightError> {
+        match m {
+            None => Err(FlightError::Interrupted(Interrupt::Closed(
+                "the link task ended".into(),
+            ))),
+            Some(Err(e)) => {
+                if e.starts_with("the link was closed") {
+                    return Err(FlightError::Interrupted(Interrupt::Closed(e)));
+                }
+                self.rejected += 1;
+                Ok(None)
+            }
+            Some(Ok((h, msg))) => {
+                let now = Instant::now();
+                let ev = match self.clock.lock() {
+                    Ok(mut c) => self.state.update(&*self.ap, &h, &msg, now, &mut c),
+                    Err(_) => None,
+                };
+                if let Some(Event::Text(sev, t)) = &ev {
+                    if (*sev as u32) <= (d::MavSeverity::MAV_SEVERITY_WARNING as u32) {
+                        self.console.event(&format!("autopilot: {t}"));
+                    }
+                }
+                Ok(ev)
+            }
         }
     }
 
@@ -244,6 +258,40 @@ impl Session {
             self.step().await?;
         }
         Ok(())
+    }
+
+    /// Sends a command and waits until the vehicle shows its effect (`shown`, at most
+    /// `seconds`): the ACK alone is not trusted, and a command whose every ACK was lost on a
+    /// lossy link still counts when the heartbeat shows it done.
+    ///
+    /// # Errors
+    /// Refused, or neither answered nor shown, or interrupted.
+    pub async fn command_shown(
+        &mut self,
+        c: d::COMMAND_LONG_DATA,
+        what: &str,
+        seconds: f64,
+        shown: impl Fn(&VehicleState) -> bool,
+    ) -> Result<(), FlightError> {
+        let sent = self.command(c, what).await;
+        let waited = match &sent {
+            Ok(()) | Err(FlightError::NoAck { .. }) => {
+                self.wait(&format!("the vehicle to show {what}"), seconds, &shown)
+                    .await
+            }
+            Err(_) => return sent,
+        };
+        match (sent, waited) {
+            (Ok(()), w) => w,
+            (Err(no_ack), Ok(())) => {
+                self.console.event(&format!(
+                    "{what}: no ACK heard ({no_ack}), but the vehicle shows it done"
+                ));
+                Ok(())
+            }
+            (Err(no_ack), Err(FlightError::Timeout { .. })) => Err(no_ack),
+            (Err(_), Err(e)) => Err(e),
+        }
     }
 
     /// Sends a command and waits for its `COMMAND_ACK`, retrying on silence
