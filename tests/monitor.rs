@@ -175,55 +175,27 @@ fn bad_updates_are_rejected_with_a_reason_and_the_flight_goes_on() {
         .local_addr()
         .unwrap()
         .port();
-    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_handover"))
-        .args(["demo", "--speed", "5", "--updates-port", &port.to_string()])
-        .current_dir(common::root())
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    use std::io::{BufRead, Read};
-    let stderr = child.stderr.take().unwrap();
-    let (tx, rx) = std::sync::mpsc::channel();
-    let reader = std::thread::spawn(move || {
-        let mut all = String::new();
-        for line in std::io::BufReader::new(stderr).lines() {
-            let line = line.unwrap();
-            if line.contains("mission time 0") {
-                let _ = tx.send(());
-            }
-            all.push_str(&line);
-            all.push('\n');
+    let port_arg = port.to_string();
+    let r = common::demo_while_flying(&["--speed", "5", "--updates-port", &port_arg], |_| {
+        let me = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+        for msg in [
+            "this is not json",
+            r#"{"operator": "ho7", "position": [0, 0, 0]}"#,
+            r#"{"operator": "ho1", "position": [2, 2.9, 0]}"#,
+        ] {
+            me.send_to(msg.as_bytes(), ("127.0.0.1", port)).unwrap();
         }
-        all
     });
-    rx.recv_timeout(std::time::Duration::from_secs(60)).unwrap();
-    let me = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
-    for msg in [
-        "this is not json",
-        r#"{"operator": "ho7", "position": [0, 0, 0]}"#,
-        r#"{"operator": "ho1", "position": [2, 2.9, 0]}"#,
-    ] {
-        me.send_to(msg.as_bytes(), ("127.0.0.1", port)).unwrap();
-    }
-    let mut stdout = String::new();
-    child
-        .stdout
-        .take()
-        .unwrap()
-        .read_to_string(&mut stdout)
-        .unwrap();
-    let status = child.wait().unwrap();
-    let stderr = reader.join().unwrap();
-    assert_eq!(status.code(), Some(0), "{stdout}\n{stderr}");
+    let (stdout, stderr) = (&r.stdout, &r.stderr);
+    assert_eq!(r.code, 0, "{stdout}\n{stderr}");
     assert_contains(
-        &stderr,
+        stderr,
         "update rejected: not a JSON object (expected ident at line 1 column 2): this is not json",
     );
     assert_contains(
-        &stderr,
+        stderr,
         "update rejected (operator ho7 now at (0.00, 0.00, 0.00)): no operator named \"ho7\"",
     );
-    assert_contains(&stderr, "the handover box of ho1 would leave the workspace");
-    assert_contains(&stdout, "outcome: completed");
+    assert_contains(stderr, "the handover box of ho1 would leave the workspace");
+    assert_contains(stdout, "outcome: completed");
 }

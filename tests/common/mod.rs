@@ -35,6 +35,50 @@ pub fn handover<S: AsRef<std::ffi::OsStr>>(args: &[S]) -> Run {
     }
 }
 
+/// Runs `handover demo ARGS`; once the plan is being flown (its stderr says "mission time
+/// 0"), calls `during` with the process id, then waits for the end.
+pub fn demo_while_flying(args: &[&str], during: impl FnOnce(u32)) -> Run {
+    use std::io::{BufRead, Read};
+    let mut child = Command::new(env!("CARGO_BIN_EXE_handover"))
+        .arg("demo")
+        .args(args)
+        .current_dir(root())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("the handover binary runs");
+    let stderr = child.stderr.take().expect("piped stderr");
+    let (tx, rx) = std::sync::mpsc::channel();
+    let reader = std::thread::spawn(move || {
+        let mut all = String::new();
+        for line in std::io::BufReader::new(stderr).lines() {
+            let line = line.expect("utf-8 stderr");
+            if line.contains("mission time 0") {
+                let _ = tx.send(());
+            }
+            all.push_str(&line);
+            all.push('\n');
+        }
+        all
+    });
+    rx.recv_timeout(std::time::Duration::from_secs(60))
+        .expect("the plan starts");
+    during(child.id());
+    let mut stdout = String::new();
+    child
+        .stdout
+        .take()
+        .expect("piped stdout")
+        .read_to_string(&mut stdout)
+        .expect("utf-8 stdout");
+    let status = child.wait().expect("the demo ends");
+    Run {
+        code: status.code().unwrap_or(-1),
+        stdout,
+        stderr: reader.join().expect("the stderr reader"),
+    }
+}
+
 /// Writes `text` to a fresh temporary file named `name` and returns its directory and path.
 pub fn temp_file(name: &str, text: &str) -> (tempfile::TempDir, PathBuf) {
     let dir = tempfile::tempdir().expect("temp dir");
