@@ -565,25 +565,17 @@ pub fn plan(m: &Mission, s: &TrajSettings) -> Result<Plan, PlanError> {
 pub fn plan_from_trajectory(m: &Mission, traj: Trajectory) -> Result<Plan, PlanError> {
     let t0 = Instant::now();
     let tour = tour::plan(m, Cost::Time, &TourSettings::default())?;
-    let c = candidate(m, traj, false)?;
-    let violations = c.traj.violations(m);
-    Ok(Plan {
-        weakest: weakest(m, &c.score),
-        energy: c.energy,
-        guess: (c.score.rho, c.energy),
-        trajectory: c.traj,
-        score: c.score,
+    let times = StageTimes {
+        tour: t0.elapsed(),
+        ..StageTimes::default()
+    };
+    Ok(unoptimized(
+        m,
+        candidate(m, traj, false)?,
         tour,
-        iterations: 0,
-        source: "plan file",
-        times: StageTimes {
-            tour: t0.elapsed(),
-            guess: std::time::Duration::ZERO,
-            optimize: std::time::Duration::ZERO,
-        },
-        violations,
-        note: None,
-    })
+        "plan file",
+        times,
+    ))
 }
 
 /// The tour and the initial trajectory alone, as a plan (`plan --guess-only`).
@@ -597,24 +589,35 @@ pub fn plan_guess(m: &Mission, s: &TrajSettings) -> Result<Plan, PlanError> {
     let t1 = Instant::now();
     let c = candidate(m, initial(m, &tour, &GuessSettings::default())?, false)?;
     let t2 = Instant::now();
-    let violations = c.traj.violations(m);
-    Ok(Plan {
+    let times = StageTimes {
+        tour: t1 - t0,
+        guess: t2 - t1,
+        optimize: std::time::Duration::ZERO,
+    };
+    Ok(unoptimized(m, c, tour, "initial guess", times))
+}
+
+/// A candidate as a plan with no optimizer run: it is its own guess.
+fn unoptimized(
+    m: &Mission,
+    c: Candidate,
+    tour: SiteTour,
+    source: &'static str,
+    times: StageTimes,
+) -> Plan {
+    Plan {
         weakest: weakest(m, &c.score),
+        violations: c.traj.violations(m),
         energy: c.energy,
         guess: (c.score.rho, c.energy),
         trajectory: c.traj,
         score: c.score,
         tour,
         iterations: 0,
-        source: "initial guess",
-        times: StageTimes {
-            tour: t1 - t0,
-            guess: t2 - t1,
-            optimize: std::time::Duration::ZERO,
-        },
-        violations,
+        source,
+        times,
         note: None,
-    })
+    }
 }
 
 /// Where a replan starts: the sample, the vehicle's state, what is done.
