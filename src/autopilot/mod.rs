@@ -171,29 +171,7 @@ pub trait Autopilot: Send + Sync {
     }
 }
 
-/// Message ids used in requests.
-pub mod ids {
-    /// HEARTBEAT.
-    pub const HEARTBEAT: u32 = 0;
-    /// SYS_STATUS (battery).
-    pub const SYS_STATUS: u32 = 1;
-    /// ATTITUDE.
-    pub const ATTITUDE: u32 = 30;
-    /// LOCAL_POSITION_NED.
-    pub const LOCAL_POSITION_NED: u32 = 32;
-    /// GLOBAL_POSITION_INT.
-    pub const GLOBAL_POSITION_INT: u32 = 33;
-    /// AUTOPILOT_VERSION.
-    pub const AUTOPILOT_VERSION: u32 = 148;
-    /// EKF_STATUS_REPORT (ArduPilot).
-    pub const EKF_STATUS_REPORT: u32 = 193;
-    /// ESTIMATOR_STATUS (PX4).
-    pub const ESTIMATOR_STATUS: u32 = 230;
-    /// HOME_POSITION.
-    pub const HOME_POSITION: u32 = 242;
-    /// EXTENDED_SYS_STATE (landed state).
-    pub const EXTENDED_SYS_STATE: u32 = 245;
-}
+pub use crate::link::ids;
 
 /// A `COMMAND_LONG` with its seven parameters; the target is filled in when sent.
 pub fn command(cmd: d::MavCmd, p: [f32; 7]) -> d::COMMAND_LONG_DATA {

@@ -8,6 +8,36 @@ pub use mavlink::dialects::ardupilotmega as dialect;
 /// A message of the dialect.
 pub type Message = dialect::MavMessage;
 
+/// Ids of the messages requested and streamed (`SET_MESSAGE_INTERVAL`, `REQUEST_MESSAGE`),
+/// from the generated dialect.
+pub mod ids {
+    use super::dialect as d;
+    use mavlink::MessageData;
+
+    /// HEARTBEAT.
+    pub const HEARTBEAT: u32 = d::HEARTBEAT_DATA::ID;
+    /// SYS_STATUS (battery).
+    pub const SYS_STATUS: u32 = d::SYS_STATUS_DATA::ID;
+    /// ATTITUDE.
+    pub const ATTITUDE: u32 = d::ATTITUDE_DATA::ID;
+    /// LOCAL_POSITION_NED.
+    pub const LOCAL_POSITION_NED: u32 = d::LOCAL_POSITION_NED_DATA::ID;
+    /// GLOBAL_POSITION_INT.
+    pub const GLOBAL_POSITION_INT: u32 = d::GLOBAL_POSITION_INT_DATA::ID;
+    /// BATTERY_STATUS.
+    pub const BATTERY_STATUS: u32 = d::BATTERY_STATUS_DATA::ID;
+    /// AUTOPILOT_VERSION.
+    pub const AUTOPILOT_VERSION: u32 = d::AUTOPILOT_VERSION_DATA::ID;
+    /// EKF_STATUS_REPORT (ArduPilot).
+    pub const EKF_STATUS_REPORT: u32 = d::EKF_STATUS_REPORT_DATA::ID;
+    /// ESTIMATOR_STATUS (PX4).
+    pub const ESTIMATOR_STATUS: u32 = d::ESTIMATOR_STATUS_DATA::ID;
+    /// HOME_POSITION.
+    pub const HOME_POSITION: u32 = d::HOME_POSITION_DATA::ID;
+    /// EXTENDED_SYS_STATE (landed state).
+    pub const EXTENDED_SYS_STATE: u32 = d::EXTENDED_SYS_STATE_DATA::ID;
+}
+
 /// Encodes and decodes frames for one endpoint.
 pub struct Codec {
     system_id: u8,

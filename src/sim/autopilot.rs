@@ -7,6 +7,7 @@
 
 use super::vehicle::{Setpoint, Vehicle, VehicleParams};
 use crate::link::dialect::{self as d, MavMessage as Msg};
+use crate::link::ids;
 pub use crate::link::{Mode, Personality};
 use crate::mission::Ned;
 use std::collections::{BTreeMap, VecDeque};
@@ -85,21 +86,6 @@ struct Target {
 
 /// How fast the sim turns towards a yaw target, rad/s.
 const MAX_YAW_RATE: f64 = 1.5;
-
-/// Message ids the sim streams.
-mod ids {
-    pub const HEARTBEAT: u32 = 0;
-    pub const SYS_STATUS: u32 = 1;
-    pub const ATTITUDE: u32 = 30;
-    pub const LOCAL_POSITION_NED: u32 = 32;
-    pub const GLOBAL_POSITION_INT: u32 = 33;
-    pub const AUTOPILOT_VERSION: u32 = 148;
-    pub const BATTERY_STATUS: u32 = 147;
-    pub const ESTIMATOR_STATUS: u32 = 230;
-    pub const EXTENDED_SYS_STATE: u32 = 245;
-    pub const HOME_POSITION: u32 = 242;
-    pub const EKF_STATUS_REPORT: u32 = 193;
-}
 
 /// One entry into the companion's mode (OFFBOARD / GUIDED), as the sim saw it.
 #[derive(Clone, Copy, Debug, PartialEq)]
