@@ -10,16 +10,9 @@ use handover::sim::{AutopilotConfig, Gust, Personality, SimSettings};
 use std::path::Path;
 
 async fn one(m: &mission::Mission, gusts: Vec<Gust>, updates: Vec<(f64, Update)>) -> Vec<f64> {
-    let port = std::net::UdpSocket::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port();
     let mut ap = AutopilotConfig::new(Personality::Px4);
     ap.scenario.gusts = gusts;
-    let mut sim = SimSettings::new(ap);
-    sim.udp_out = format!("127.0.0.1:{port}").parse().unwrap();
-    sim.bind = "127.0.0.1:0".parse().unwrap();
+    let (mut sim, port) = SimSettings::new(ap).on_loopback().unwrap();
     sim.speed = 2.0;
     let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
     let vehicle = tokio::spawn(handover::sim::run(sim, async {

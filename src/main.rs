@@ -781,19 +781,15 @@ fn run(cli: Cli) -> Result<Exit, Failure> {
                 ),
             };
             let m = mission::parse(&String::from_utf8_lossy(&bytes), &name)?;
-            let mut sim = sim_settings(&vehicle, 5.0)?;
+            let (mut sim, port) =
+                sim_settings(&vehicle, 5.0)?
+                    .on_loopback()
+                    .map_err(|e| Failure {
+                        exit: Exit::Failure,
+                        message: format!("error: no free UDP port on loopback: {e}"),
+                    })?;
             let key = read_key(signing_key.as_deref())?;
             sim.signing_key = key;
-            // A free loopback port for the companion; the sim sends there.
-            let port = std::net::UdpSocket::bind("127.0.0.1:0")
-                .and_then(|s| s.local_addr())
-                .map_err(|e| Failure {
-                    exit: Exit::Failure,
-                    message: format!("error: no free UDP port on loopback: {e}"),
-                })?
-                .port();
-            sim.udp_out = std::net::SocketAddr::from(([127, 0, 0, 1], port));
-            sim.bind = std::net::SocketAddr::from(([127, 0, 0, 1], 0));
             let address: handover::link::Address = format!("udpin:127.0.0.1:{port}")
                 .parse()
                 .map_err(|e| bad_input(format!("{e}")))?;

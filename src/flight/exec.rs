@@ -1251,16 +1251,9 @@ mod tests {
     #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
     async fn a_panic_in_a_replan_ends_in_the_safe_action() {
         let m = crate::mission::load(std::path::Path::new("missions/mockup.toml")).unwrap();
-        let port = std::net::UdpSocket::bind("127.0.0.1:0")
-            .unwrap()
-            .local_addr()
-            .unwrap()
-            .port();
         let mut ap = AutopilotConfig::new(Personality::Px4);
         ap.scenario.blackout = Some([15.5, 19.0]);
-        let mut sim = SimSettings::new(ap);
-        sim.udp_out = format!("127.0.0.1:{port}").parse().unwrap();
-        sim.bind = "127.0.0.1:0".parse().unwrap();
+        let (mut sim, port) = SimSettings::new(ap).on_loopback().unwrap();
         sim.speed = 5.0;
         let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
         let vehicle = tokio::spawn(crate::sim::run(sim, async {

@@ -53,6 +53,23 @@ impl SimSettings {
     }
 }
 
+impl SimSettings {
+    /// These settings for a sim talking to a companion on loopback: the sim binds any free
+    /// port of 127.0.0.1 and sends to a free port it found for the companion, which it
+    /// returns (the companion listens there: `udpin:127.0.0.1:PORT`).
+    ///
+    /// # Errors
+    /// No free UDP port on loopback.
+    pub fn on_loopback(mut self) -> std::io::Result<(Self, u16)> {
+        let port = std::net::UdpSocket::bind("127.0.0.1:0")?
+            .local_addr()?
+            .port();
+        self.udp_out = SocketAddr::from(([127, 0, 0, 1], port));
+        self.bind = SocketAddr::from(([127, 0, 0, 1], 0));
+        Ok((self, port))
+    }
+}
+
 /// Why the sim stopped.
 #[derive(Debug, thiserror::Error)]
 pub enum SimError {
