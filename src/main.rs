@@ -640,14 +640,7 @@ fn run(cli: Cli) -> Result<Exit, Failure> {
             json,
             cost,
         } => {
-            let bytes = std::fs::read(&path).map_err(|source| LoadError::Io {
-                path: path.clone(),
-                source,
-            })?;
-            let m = mission::parse(
-                &String::from_utf8_lossy(&bytes),
-                &path.display().to_string(),
-            )?;
+            let (m, bytes) = read_mission(&path)?;
             let settings = traj::TrajSettings {
                 energy_weight,
                 min_rho,
@@ -735,14 +728,7 @@ fn run(cli: Cli) -> Result<Exit, Failure> {
                 heartbeat_timeout,
                 fly,
             } = *args;
-            let bytes = std::fs::read(&path).map_err(|source| LoadError::Io {
-                path: path.clone(),
-                source,
-            })?;
-            let m = mission::parse(
-                &String::from_utf8_lossy(&bytes),
-                &path.display().to_string(),
-            )?;
+            let (m, bytes) = read_mission(&path)?;
             let address: handover::link::Address = connect
                 .parse()
                 .map_err(|e| bad_input(format!("--connect: {e}")))?;
@@ -767,20 +753,13 @@ fn run(cli: Cli) -> Result<Exit, Failure> {
                 vehicle,
                 fly,
             } = *args;
-            let (bytes, name) = match &path {
-                Some(p) => (
-                    std::fs::read(p).map_err(|source| LoadError::Io {
-                        path: p.clone(),
-                        source,
-                    })?,
-                    p.display().to_string(),
-                ),
+            let (m, bytes) = match &path {
+                Some(p) => read_mission(p)?,
                 None => (
+                    mission::parse(MOCKUP, "missions/mockup.toml (built in)")?,
                     MOCKUP.as_bytes().to_vec(),
-                    "missions/mockup.toml (built in)".to_string(),
                 ),
             };
-            let m = mission::parse(&String::from_utf8_lossy(&bytes), &name)?;
             let (mut sim, port) =
                 sim_settings(&vehicle, 5.0)?
                     .on_loopback()
@@ -858,6 +837,19 @@ fn run(cli: Cli) -> Result<Exit, Failure> {
             })
         }
     }
+}
+
+/// A mission file and its bytes (a plan file is checked against their hash).
+fn read_mission(path: &std::path::Path) -> Result<(mission::Mission, Vec<u8>), Failure> {
+    let bytes = std::fs::read(path).map_err(|source| LoadError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let m = mission::parse(
+        &String::from_utf8_lossy(&bytes),
+        &path.display().to_string(),
+    )?;
+    Ok((m, bytes))
 }
 
 fn runtime() -> Result<tokio::runtime::Runtime, Failure> {
