@@ -792,8 +792,8 @@ impl Flight {
             match got {
                 Ok(Some(Event::Position(p))) => {
                     let t = p.boot - self.t0;
-                    self.record(t);
-                    self.watch(t);
+                    let error = self.record(t);
+                    self.watch(t, error);
                     self.poll_updates(t);
                     if t >= horizon {
                         return Stop::Done;
@@ -827,18 +827,41 @@ impl Flight {
     }
 
     /// A position sample at mission time `t`: into the flown trace, against the plan.
-    fn record(&mut self, t: f64) {
+    /// Returns the tracking error, when the sample is within the mission.
+    fn record(&mut self, t: f64) -> Option<f64> {
         let (Some((p, v)), Some(track)) = (self.here(), self.track.as_ref()) else {
-            return;
+            return None;
         };
         if t < -self.m.timing.sample_time || t > self.m.timing.horizon + self.m.timing.sample_time {
-            return;
+            return None;
         }
         self.flown.push(t, p, v);
         let e = (track.sample(t).p - p).norm();
         self.tracking.0 += e * e;
         self.tracking.1 += 1;
         self.tracking.2 = self.tracking.2.max(e);
+        Some(e)
+    }
+
+    /// What is done by sample `k`: operators served and tools on board, as the live monitor
+    /// saw them (the plan's schedule says it before the monitor starts).
+    pub(super) fn progress(&self, k: usize) -> (Vec<bool>, usize) {
+        match (self.live.as_ref(), self.track.as_ref()) {
+            (Some(l), _) => {
+                let st = l.status();
+                let served = st
+                    .operators
+                    .iter()
+                    .map(|o| *o == crate::monitor::TaskState::Served)
+                    .collect();
+                (served, st.tools_left)
+            }
+            (None, Some(track)) => track.progress(&self.m, k),
+            (None, None) => (
+                vec![false; self.m.operators.len()],
+                self.m.vehicle.tools_at_start,
+            ),
+        }
     }
 
     fn status(&mut self) {
@@ -853,10 +876,7 @@ impl Flight {
             .next_task(k)
             .map(|n| format!("{} {}", n.task.kind(), n.task.name(&self.m)))
             .unwrap_or_else(|| "end".into());
-        let tools = self
-            .live
-            .as_ref()
-            .map_or_else(|| track.progress(&self.m, k).1, |l| l.status().tools_left);
+        let (_, tools) = self.progress(k);
         // Each operator: done, in progress (in the box now), pending.
         let ops = self.live.as_ref().map_or_else(String::new, |l| {
             use crate::monitor::TaskState as S;
@@ -1016,21 +1036,7 @@ impl Flight {
         let k0 = ((t / dt).ceil() as usize).min(self.m.timing.n.saturating_sub(1));
         let (p, v) = self.here().ok_or("no position")?;
         let track = self.track.clone().ok_or("no plan")?;
-        // What is done: as the live monitor saw it (the plan's schedule before mission
-        // time 0 has a monitor).
-        let (served, tools) = match self.live.as_ref() {
-            Some(l) => {
-                let st = l.status();
-                (
-                    st.operators
-                        .iter()
-                        .map(|o| *o == crate::monitor::TaskState::Served)
-                        .collect(),
-                    st.tools_left,
-                )
-            }
-            None => track.progress(&self.m, k0),
-        };
+        let (served, tools) = self.progress(k0);
         if served.iter().all(|s| *s) && track.next_task(k0).is_none() {
             return Err("the mission's tasks were done when the link was lost".into());
         }

@@ -35,9 +35,12 @@ pub struct ReplanRecord {
 }
 
 impl Flight {
-    /// After a position sample at mission time `t`: the live monitor, and maybe a replan.
-    pub(super) fn watch(&mut self, t: f64) {
-        let Some((p, v)) = self.here() else { return };
+    /// After a position sample at mission time `t` (tracking error `error`, when within the
+    /// mission): the live monitor, and maybe a replan.
+    pub(super) fn watch(&mut self, t: f64, error: Option<f64>) {
+        let (Some((p, v)), Some(error)) = (self.here(), error) else {
+            return;
+        };
         let Some(live) = self.live.as_mut() else {
             return;
         };
@@ -51,7 +54,6 @@ impl Flight {
         let predicted = live.predict(&track.trajectory, s.recovery);
         self.predicted = predicted;
         let k = live.samples();
-        let error = (track.sample(t).p - p).norm();
         let next = track
             .schedule
             .iter()
@@ -106,18 +108,13 @@ impl Flight {
         else {
             return;
         };
-        let st = live.status();
-        let served: Vec<bool> = st
-            .operators
-            .iter()
-            .map(|o| *o == TaskState::Served)
-            .collect();
+        let (served, tools) = self.progress(k0);
         let from = ReplanFrom {
             sample: k0,
             position,
             velocity,
             served: served.clone(),
-            tools: st.tools_left,
+            tools,
         };
         let (m, ts, prev) = (self.m.clone(), self.sess.s.traj.clone(), self.plan.clone());
         let replan = self.replanner;
