@@ -20,29 +20,11 @@ pub struct Sample {
     pub a: Enu,
 }
 
-/// The sample of `traj` at time `t` (s from its first sample); before it the first sample,
-/// after its end the last position at rest.
+/// The sample of `traj` at time `t` (the vehicle model between samples:
+/// [`Trajectory::at`]).
 pub fn along(traj: &Trajectory, t: f64) -> Sample {
-    let n = traj.len();
-    if n == 0 {
-        return Sample::default();
-    }
-    let end = (n - 1) as f64 * traj.dt;
-    if t >= end || n == 1 {
-        return Sample {
-            p: traj.p[n - 1],
-            ..Sample::default()
-        };
-    }
-    let t = t.max(0.0);
-    let k = ((t / traj.dt).floor() as usize).min(n - 2);
-    let tau = t - k as f64 * traj.dt;
-    let (p, v, a) = (traj.p[k], traj.v[k], traj.a[k]);
-    Sample {
-        p: p + v * tau + a * (0.5 * tau * tau),
-        v: v + a * tau,
-        a,
-    }
+    let (p, v, a) = traj.at(t);
+    Sample { p, v, a }
 }
 
 /// A task of the flight's schedule, in the whole mission's indices.

@@ -290,22 +290,10 @@ impl Live {
     }
 }
 
-/// Position and velocity of `traj` at time `t`, interpolated linearly.
+/// Position and velocity of `traj` at time `t` (the vehicle model between samples).
 fn at(traj: &Trajectory, t: f64) -> (Enu, Enu) {
-    let n = traj.len();
-    if n == 0 {
-        return (Enu::default(), Enu::default());
-    }
-    let x = (t / traj.dt).max(0.0);
-    let k = (x.floor() as usize).min(n - 1);
-    if k + 1 >= n {
-        return (traj.p[n - 1], traj.v[n - 1]);
-    }
-    let w = x - k as f64;
-    (
-        traj.p[k] + (traj.p[k + 1] - traj.p[k]) * w,
-        traj.v[k] + (traj.v[k + 1] - traj.v[k]) * w,
-    )
+    let (p, v, _) = traj.at(t);
+    (p, v)
 }
 
 #[cfg(test)]

@@ -66,6 +66,26 @@ impl Trajectory {
         self.p.is_empty()
     }
 
+    /// Position, velocity and acceleration at time `t` (s from the first sample) under the
+    /// vehicle model: for `t = k T_s + tau`, `p = p_k + tau v_k + tau^2/2 a_k`,
+    /// `v = v_k + tau a_k`, `a = a_k`. Before the first sample, the first; after the last,
+    /// its position at rest.
+    pub fn at(&self, t: f64) -> (Enu, Enu, Enu) {
+        let n = self.len();
+        if n == 0 {
+            return (Enu::default(), Enu::default(), Enu::default());
+        }
+        let end = (n - 1) as f64 * self.dt;
+        if t >= end || n == 1 {
+            return (self.p[n - 1], Enu::default(), Enu::default());
+        }
+        let t = t.max(0.0);
+        let k = ((t / self.dt).floor() as usize).min(n - 2);
+        let tau = t - k as f64 * self.dt;
+        let (p, v, a) = (self.p[k], self.v[k], self.a[k]);
+        (p + v * tau + a * (0.5 * tau * tau), v + a * tau, a)
+    }
+
     /// The energy figure `E = sum_{k=0}^{N-1} ||a_k||^2 T_s`.
     pub fn energy(&self) -> f64 {
         let n = self.len().saturating_sub(1);
