@@ -9,6 +9,7 @@
 pub mod autopilot;
 pub mod exit;
 pub mod flight;
+pub mod flightlog;
 pub mod link;
 pub mod mission;
 pub mod monitor;

@@ -3,6 +3,7 @@
 
 use clap::{Parser, Subcommand, ValueEnum};
 use handover::exit::Exit;
+use handover::flightlog;
 use handover::mission::{self, LoadError};
 use handover::spec;
 use handover::tour;
@@ -171,6 +172,30 @@ handover demo --autopilot ardupilot --speed 10\n  \
 handover demo missions/substation.toml --trace flown.csv && handover eval missions/substation.toml flown.csv --trace\n  \
 handover demo --blackout 12,15 --speed 2")]
     Demo(Box<DemoCommand>),
+    /// Summarize a flight log: duration, vehicle, topics and counts, plans and replans with
+    /// their reasons, events, setpoint jitter, tracking error, the monitor's lowest prediction,
+    /// and the flown trajectory's exact mission rho and energy E recomputed from the logged
+    /// telemetry (the last line is `rho = VALUE`, as after the flight).
+    ///
+    /// A log cut short (a crash, kill -9) is read up to its last complete chunk and said to
+    /// be truncated. --csv exports the flown trajectory in the semantics page's CSV (for
+    /// `handover eval --trace`); --tlog the raw MAVLink stream, both ways, as a .tlog for
+    /// MAVProxy, QGroundControl or pymavlink. Exit 0; 2 when the file is not a readable log.
+    #[command(
+        after_help = "Examples:\n  handover inspect logs/20261212-101500-mockup.mcap\n  \
+handover inspect flight.mcap --csv flown.csv && handover eval missions/mockup.toml flown.csv --trace\n  \
+handover inspect flight.mcap --tlog flight.tlog && mavproxy.py --master flight.tlog"
+    )]
+    Inspect {
+        /// The flight log (.mcap).
+        log: PathBuf,
+        /// Write the flown trajectory as CSV.
+        #[arg(long, value_name = "FILE")]
+        csv: Option<PathBuf>,
+        /// Write the raw MAVLink stream as a .tlog.
+        #[arg(long, value_name = "FILE")]
+        tlog: Option<PathBuf>,
+    },
     /// Score a trajectory against a mission: exact robustness, safety, schedule, energy.
     ///
     /// Prints the exact mission robustness rho (docs/stl.md, mission semantics), the safety
@@ -403,6 +428,18 @@ struct FlyArgs {
     /// Take site updates as JSON lines on this UDP port of 127.0.0.1 while flying.
     #[arg(long, value_name = "PORT")]
     updates_port: Option<u16>,
+    /// Write the flight log (MCAP: raw MAVLink both ways, telemetry, setpoints, plans, the
+    /// monitor, events; docs/logs.md) here. Default: logs/<UTC time>-<mission>.mcap. An
+    /// existing file is never overwritten.
+    #[arg(long, value_name = "FILE.mcap")]
+    log: Option<PathBuf>,
+    /// Write no flight log.
+    #[arg(long, conflicts_with = "log")]
+    no_log: bool,
+    /// Serve the log's channels live over the Foxglove WebSocket protocol while flying
+    /// (default address 127.0.0.1:8765; in Foxglove: Open connection, Foxglove WebSocket).
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = "127.0.0.1:8765")]
+    live: Option<std::net::SocketAddr>,
 }
 
 /// `--frame`.
@@ -738,11 +775,15 @@ fn run(cli: Cli) -> Result<Exit, Failure> {
             settings.signing_key = read_key(signing_key.as_deref())?;
             settings.heartbeat_timeout = heartbeat_timeout;
             let source = plan_source(&m, &bytes, fly.plan.as_deref())?;
+            let log = log_setup(&fly, &m, &path.display().to_string(), bytes, &settings);
             let rt = runtime()?;
             let report = rt.block_on(async {
                 let cancel = ctrl_c_watch();
-                handover::flight::fly(&m, source, settings, cancel).await
-            });
+                logged(log, settings, fly.quiet, |s| {
+                    handover::flight::fly(&m, source, s, cancel)
+                })
+                .await
+            })?;
             finish_flight(&mut out, &report, fly.trace.as_deref())
         }
         Command::Demo(args) => {
@@ -789,24 +830,60 @@ fn run(cli: Cli) -> Result<Exit, Failure> {
             // After the flight the sim runs on for 3 s of sim time, so its account shows the
             // vehicle settled in whatever state the flight left it.
             let settle = std::time::Duration::from_secs_f64(3.0 / sim.speed);
+            let label = path
+                .as_ref()
+                .map_or("mockup.toml".to_string(), |p| p.display().to_string());
+            let log = log_setup(&fly, &m, &label, bytes, &settings);
             let rt = runtime()?;
             let (report, seen) = rt.block_on(async {
                 let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
-                let vehicle = tokio::spawn(handover::sim::run(sim, async {
-                    let _ = stopped.await;
-                }));
                 let cancel = ctrl_c_watch();
-                let report = handover::flight::fly(&m, source, settings, cancel).await;
-                tokio::time::sleep(settle).await;
-                let _ = stop.send(());
-                (report, vehicle.await)
-            });
+                // The log is checked before the sim starts: a bad --log path flies nothing.
+                let report = logged(log, settings, fly.quiet, |s| async {
+                    let vehicle = tokio::spawn(handover::sim::run(sim, async {
+                        let _ = stopped.await;
+                    }));
+                    let report = handover::flight::fly(&m, source, s, cancel).await;
+                    tokio::time::sleep(settle).await;
+                    let _ = stop.send(());
+                    (report, vehicle.await)
+                })
+                .await?;
+                Ok::<_, Failure>(report)
+            })?;
             match seen {
                 Ok(Ok(r)) => eprintln!("{r}"),
                 Ok(Err(e)) => return Err(sim_failure(e)),
                 Err(e) => eprintln!("sim: ended abnormally: {e}"),
             }
             finish_flight(&mut out, &report, fly.trace.as_deref())
+        }
+        Command::Inspect { log, csv, tlog } => {
+            let contents = flightlog::read(&log).map_err(|e| bad_input(e.to_string()))?;
+            let summary =
+                flightlog::LogSummary::of(contents).map_err(|e| bad_input(e.to_string()))?;
+            let write_err = |p: &PathBuf, e: String| Failure {
+                exit: Exit::Failure,
+                message: format!("error: cannot write {}: {e}", p.display()),
+            };
+            if let Some(p) = &csv {
+                let text = summary.csv().ok_or_else(|| Failure {
+                    exit: Exit::Failure,
+                    message: format!(
+                        "error: {}: nothing was flown, so there is no flown trajectory",
+                        log.display()
+                    ),
+                })?;
+                std::fs::write(p, text).map_err(|e| write_err(p, e.to_string()))?;
+            }
+            if let Some(p) = &tlog {
+                let n = summary
+                    .write_tlog(p)
+                    .map_err(|e| write_err(p, e.to_string()))?;
+                eprintln!("tlog: {n} frames to {}", p.display());
+            }
+            writeln!(out, "{summary}")?;
+            Ok(Exit::Success)
         }
         Command::Eval {
             mission: path,
@@ -1062,6 +1139,86 @@ fn plan_source(
         .map_err(|e| bad_input(e.to_string()))?;
     let plan = traj::plan_from_trajectory(m, f.trajectory()).map_err(plan_failure)?;
     Ok(handover::flight::PlanSource::Given(Box::new(plan)))
+}
+
+/// The flight log of `fly` or `demo` (`None` with --no-log), and its header.
+fn log_setup(
+    f: &FlyArgs,
+    m: &mission::Mission,
+    mission_file: &str,
+    bytes: Vec<u8>,
+    s: &handover::flight::FlySettings,
+) -> Option<(flightlog::LogSettings, flightlog::LogHeader)> {
+    if f.no_log {
+        return None;
+    }
+    let mut ls = match &f.log {
+        Some(p) => flightlog::LogSettings::at(p.clone()),
+        None => flightlog::LogSettings {
+            numbered: true,
+            ..flightlog::LogSettings::at(flightlog::default_path(
+                std::path::Path::new("logs"),
+                &m.name,
+            ))
+        },
+    };
+    ls.live = f.live;
+    let file = std::path::Path::new(mission_file)
+        .file_name()
+        .map_or("mission.toml".into(), |n| n.to_string_lossy().to_string());
+    let metadata = [
+        ("connection", s.connect.to_string()),
+        ("rate", s.rate.to_string()),
+        ("command", std::env::args().collect::<Vec<_>>().join(" ")),
+    ]
+    .into_iter()
+    .map(|(k, v)| (k.to_string(), v))
+    .collect();
+    Some((
+        ls,
+        flightlog::LogHeader {
+            mission: m.clone(),
+            mission_bytes: bytes,
+            mission_file: file,
+            metadata,
+        },
+    ))
+}
+
+/// Runs `flight` with the log open (created and checked first: a log that cannot be
+/// written is an error before anything flies), then closes the log and says where it is.
+async fn logged<T, F, Fut>(
+    log: Option<(flightlog::LogSettings, flightlog::LogHeader)>,
+    mut s: handover::flight::FlySettings,
+    quiet: bool,
+    flight: F,
+) -> Result<T, Failure>
+where
+    F: FnOnce(handover::flight::FlySettings) -> Fut,
+    Fut: std::future::Future<Output = T>,
+{
+    let Some((ls, header)) = log else {
+        return Ok(flight(s).await);
+    };
+    let log = flightlog::FlightLog::create(&ls, &header)
+        .await
+        .map_err(|e| Failure {
+            exit: Exit::Failure,
+            message: format!("error: {e}"),
+        })?;
+    s.log = log.recorder();
+    if !quiet {
+        eprintln!("log: writing {}", log.path().display());
+        if let (Some(port), Some(a)) = (log.live_port(), ls.live) {
+            eprintln!(
+                "live: Foxglove WebSocket on ws://{}:{port} (Foxglove: Open connection, Foxglove WebSocket)",
+                a.ip()
+            );
+        }
+    }
+    let out = flight(s).await;
+    eprintln!("{}", log.finish().await);
+    Ok(out)
 }
 
 /// A watch that turns true on Ctrl-C.

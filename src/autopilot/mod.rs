@@ -24,7 +24,7 @@ use crate::link::{Message, Mode, Personality};
 /// through this module.
 pub mod link {
     pub use crate::link::{
-        dialect, Address, Connection, Header, LinkError, Message, Mode, Personality,
+        dialect, message_name, Address, Connection, Header, LinkError, Message, Mode, Personality,
     };
 }
 

@@ -1,6 +1,7 @@
 //! What the user sees while flying: events as lines on standard error, and on a terminal a
 //! one-line live status rewritten in place. `--quiet` keeps only warnings and errors.
 
+use crate::flightlog::{Record, Recorder};
 use std::io::{IsTerminal, Write};
 use std::time::{Duration, Instant};
 
@@ -13,17 +14,19 @@ pub struct Console {
     last_status: Option<Instant>,
     /// Every event, in order, for the report.
     pub events: Vec<String>,
+    log: Recorder,
 }
 
 impl Console {
     /// A console; `quiet` drops informational events and the status line.
-    pub fn new(quiet: bool) -> Self {
+    pub fn new(quiet: bool, log: Recorder) -> Self {
         Console {
             quiet,
             tty: std::io::stderr().is_terminal(),
             status_shown: false,
             last_status: None,
             events: Vec::new(),
+            log,
         }
     }
 
@@ -37,6 +40,10 @@ impl Console {
     /// An informational event.
     pub fn event(&mut self, s: &str) {
         self.events.push(s.to_string());
+        self.log.record(Record::Event {
+            warning: false,
+            text: s.to_string(),
+        });
         if !self.quiet {
             self.clear();
             eprintln!("{s}");
@@ -46,6 +53,10 @@ impl Console {
     /// A warning: shown even when quiet.
     pub fn warn(&mut self, s: &str) {
         self.events.push(format!("warning: {s}"));
+        self.log.record(Record::Event {
+            warning: true,
+            text: s.to_string(),
+        });
         self.clear();
         eprintln!("warning: {s}");
     }

@@ -13,6 +13,8 @@ use super::{FlightError, FlySettings, Interrupt, PlanSource};
 use crate::autopilot::link::dialect as d;
 use crate::autopilot::link::{Connection, Message, Mode};
 use crate::autopilot::{self, Autopilot, SafeAction, Step};
+use crate::flightlog::records::FlownSample;
+use crate::flightlog::Record;
 use crate::mission::frame::yaw_ned_to_enu;
 use crate::mission::{Enu, Mission, Update};
 use crate::monitor::{Flown, Live, Trigger};
@@ -47,7 +49,7 @@ pub(crate) async fn fly_with(
     cancel: watch::Receiver<bool>,
     replanner: Replanner,
 ) -> FlightReport {
-    let mut console = Console::new(s.quiet);
+    let mut console = Console::new(s.quiet, s.log.clone());
     let mut report = FlightReport {
         mission: m.clone(),
         connection: s.connect.to_string(),
@@ -81,7 +83,7 @@ pub(crate) async fn fly_with(
     };
     let (out_tx, out_rx) = mpsc::channel(512);
     let (in_tx, mut in_rx) = mpsc::channel(4096);
-    let link = tokio::spawn(link_task(conn, out_rx, in_tx));
+    let link = tokio::spawn(link_task(conn, out_rx, in_tx, s.log.clone()));
     let mut cancel_rx = cancel.clone();
     match detect(&mut in_rx, &mut cancel_rx, &s).await {
         Err(e) => {
@@ -459,6 +461,24 @@ impl Flight {
                 return Err(refused(interrupted(&i)));
             }
         }
+        self.sess.s.log.record(Record::Metadata(
+            "vehicle".into(),
+            [
+                ("autopilot", self.sess.ap.name().to_string()),
+                ("system", self.sess.state.system.to_string()),
+                (
+                    "firmware",
+                    self.sess
+                        .state
+                        .version
+                        .clone()
+                        .unwrap_or_else(|| "unknown".into()),
+                ),
+            ]
+            .into_iter()
+            .map(|(k, v)| (k.to_string(), v))
+            .collect(),
+        ));
         if let Some(v) = &self.sess.state.version {
             report.autopilot = Some(format!(
                 "{} {v} (system {})",
@@ -504,8 +524,10 @@ impl Flight {
                 self.m.vehicle.start.z - at.z
             )));
         }
+        self.sess.site = Some(anchor.clone());
         self.anchor = Some(anchor);
         // The plan.
+        let given = matches!(source, PlanSource::Given(_));
         let plan = match source {
             PlanSource::Given(p) => *p,
             PlanSource::Compute => {
@@ -539,6 +561,11 @@ impl Flight {
         }
         self.track = Some(Track::new(&self.m, &plan));
         self.plan = Some(plan);
+        self.log_plan(if given {
+            "initial (from a plan file)"
+        } else {
+            "initial"
+        });
         if self.sess.s.geofence {
             self.upload_fence()
                 .await
@@ -560,6 +587,7 @@ impl Flight {
             workspace: self.m.workspace,
             mask: self.sess.ap.full_setpoint_mask(),
             target: (self.sess.state.system, 1),
+            log: self.sess.s.log.clone(),
         };
         let task = stream::run(
             c,
@@ -837,10 +865,34 @@ impl Flight {
         }
         self.flown.push(t, p, v);
         let e = (track.sample(t).p - p).norm();
+        self.sess.s.log.record(Record::Flown(FlownSample {
+            t,
+            p: p.to_array(),
+            v: v.to_array(),
+            error: e,
+        }));
         self.tracking.0 += e * e;
         self.tracking.1 += 1;
         self.tracking.2 = self.tracking.2.max(e);
         Some(e)
+    }
+
+    /// Records the plan being flown, version `self.version` (1-based in the log).
+    pub(super) fn log_plan(&self, reason: &str) {
+        let (Some(plan), Some(track)) = (&self.plan, &self.track) else {
+            return;
+        };
+        if !self.sess.s.log.is_on() {
+            return;
+        }
+        self.sess.s.log.record(Record::Plan {
+            version: self.version + 1,
+            reason: reason.to_string(),
+            plan: Box::new(plan.clone()),
+            settings: traj::SettingsRecord::of(&self.sess.s.traj),
+            mission: Box::new(self.m.clone()),
+            path: track.trajectory.p.iter().map(|p| p.to_array()).collect(),
+        });
     }
 
     /// What is done by sample `k`: operators served and tools on board, as the live monitor
@@ -1086,6 +1138,7 @@ impl Flight {
             .map_err(|e| e.to_string())?;
         self.t0 = self.sess.now() - k0 as f64 * dt;
         self.version += 1;
+        self.log_plan("the link came back");
         self.reference.send_replace(Reference::Plan {
             track: Arc::new(track),
             t0: self.t0,

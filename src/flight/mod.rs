@@ -37,6 +37,7 @@ pub use replan::ReplanRecord;
 pub use report::{FlightReport, Jitter, Outcome, Safety};
 
 use crate::autopilot::link::{dialect as d, Address};
+use crate::flightlog::Recorder;
 use crate::mission::Update;
 use crate::monitor::MonitorSettings;
 use crate::traj::{Plan, TrajSettings};
@@ -92,6 +93,8 @@ pub struct FlySettings {
     pub updates: Vec<(f64, Update)>,
     /// Take site updates as JSON lines on this local UDP port (127.0.0.1).
     pub updates_port: Option<u16>,
+    /// Where the flight's records go (the flight log). Default: nowhere.
+    pub log: Recorder,
 }
 
 impl FlySettings {
@@ -122,6 +125,7 @@ impl FlySettings {
             monitor: MonitorSettings::default(),
             updates: Vec::new(),
             updates_port: None,
+            log: Recorder::off(),
         }
     }
 

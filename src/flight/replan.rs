@@ -13,6 +13,8 @@
 
 use super::exec::{Flight, Pending, Stop};
 use super::stream::{Join, Reference};
+use crate::flightlog::records::{MonitorMsg, SiteUpdate, TaskStatus};
+use crate::flightlog::Record;
 use crate::mission::Update;
 use crate::monitor::{TaskState, Trigger};
 use crate::traj::{Plan, PlanError, ReplanFrom};
@@ -53,6 +55,33 @@ impl Flight {
         let s = self.sess.s.monitor.clone();
         let predicted = live.predict(&track.trajectory, s.recovery);
         self.predicted = predicted;
+        if self.sess.s.log.is_on() {
+            let (lo, hi) = live.interval();
+            let st = live.status();
+            self.sess.s.log.record(Record::Monitor(MonitorMsg {
+                t,
+                rho_lo: Some(lo).filter(|x| x.is_finite()),
+                rho_hi: Some(hi).filter(|x| x.is_finite()),
+                rho_predicted: predicted.filter(|x| x.is_finite()),
+                error,
+                tools_left: st.tools_left,
+                tasks: self
+                    .m
+                    .operators
+                    .iter()
+                    .zip(&st.operators)
+                    .map(|(o, s)| TaskStatus {
+                        operator: o.name.clone(),
+                        state: match s {
+                            TaskState::Served => "served",
+                            TaskState::InProgress => "now",
+                            TaskState::Pending => "pending",
+                        }
+                        .into(),
+                    })
+                    .collect(),
+            }));
+        }
         let k = live.samples();
         let next = track
             .schedule
@@ -279,6 +308,12 @@ impl Flight {
         self.replans.push(record);
         self.track = Some(track);
         self.plan = Some(plan);
+        self.log_plan(
+            &self
+                .replans
+                .last()
+                .map_or(String::new(), |r| r.trigger.clone()),
+        );
         self.kept_at = f64::INFINITY;
         None
     }
@@ -328,6 +363,14 @@ impl Flight {
             }
         }
         self.sess.console.event(&format!("at {t:.2} s: {what}"));
+        self.sess.s.log.record(Record::Update(
+            SiteUpdate {
+                t,
+                what: what.clone(),
+                line: u.to_line(),
+            },
+            Box::new(m2.clone()),
+        ));
         self.m = m2;
         if let Some(track) = self.track.as_mut() {
             track.retarget(&self.m);

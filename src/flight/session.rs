@@ -14,6 +14,8 @@ use super::{FlightError, FlySettings, Interrupt};
 use crate::autopilot::link::dialect as d;
 use crate::autopilot::link::{Connection, Header, LinkError, Message};
 use crate::autopilot::{companion_heartbeat, Autopilot};
+use crate::flightlog::records::Telemetry;
+use crate::flightlog::{Record, Recorder};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use tokio::sync::{mpsc, watch};
@@ -28,20 +30,33 @@ pub async fn link_task(
     mut conn: Connection,
     mut outbox: mpsc::Receiver<Message>,
     inbox: mpsc::Sender<Inbound>,
+    log: Recorder,
 ) {
+    let frame = |out: bool, m: &Message, bytes: Vec<u8>| Record::Frame {
+        out,
+        name: crate::autopilot::link::message_name(m),
+        bytes,
+    };
     let mut beat = tokio::time::interval(Duration::from_secs(1));
     beat.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     loop {
         tokio::select! {
             m = outbox.recv() => {
                 let Some(m) = m else { return };
-                if let Err(e) = conn.send(&m).await {
-                    let _ = inbox.try_send(Err(format!("send failed: {e}")));
+                match conn.send(&m).await {
+                    Ok(Some(bytes)) => log.record(frame(true, &m, bytes)),
+                    Ok(None) => {}
+                    Err(e) => {
+                        let _ = inbox.try_send(Err(format!("send failed: {e}")));
+                    }
                 }
             }
-            got = conn.recv() => {
+            got = conn.recv_frame() => {
                 let item = match got {
-                    Ok(hm) => Ok(hm),
+                    Ok((h, m, bytes)) => {
+                        log.record(frame(false, &m, bytes));
+                        Ok((h, m))
+                    }
                     Err(LinkError::Closed) => {
                         let _ = inbox.send(Err("the link was closed by the other end".into())).await;
                         return;
@@ -53,7 +68,10 @@ pub async fn link_task(
                 let _ = inbox.try_send(item);
             }
             _ = beat.tick() => {
-                let _ = conn.send(&companion_heartbeat()).await;
+                let hb = companion_heartbeat();
+                if let Ok(Some(bytes)) = conn.send(&hb).await {
+                    log.record(frame(true, &hb, bytes));
+                }
             }
         }
     }
@@ -77,6 +95,8 @@ pub struct Session {
     pub rejected: u64,
     /// While waiting for a lost link to return, a stale heartbeat does not interrupt.
     pub link_down_ok: bool,
+    /// Where the mission is, once placed (for the log's poses).
+    pub site: Option<super::anchor::Anchor>,
     out: mpsc::Sender<Message>,
     inbox: mpsc::Receiver<Inbound>,
     cancel: watch::Receiver<bool>,
@@ -105,6 +125,7 @@ impl Session {
             safe_mode: false,
             rejected: 0,
             link_down_ok: false,
+            site: None,
             out,
             inbox,
             cancel,
@@ -213,6 +234,9 @@ impl Session {
                     Ok(mut c) => self.state.update(&*self.ap, &h, &msg, now, &mut c),
                     Err(_) => None,
                 };
+                if let Some(Event::Position(p)) = &ev {
+                    self.log_telemetry(p);
+                }
                 if let Some(Event::Text(sev, t)) = &ev {
                     if (*sev as u32) <= (d::MavSeverity::MAV_SEVERITY_WARNING as u32) {
                         self.console.event(&format!("autopilot: {t}"));
@@ -221,6 +245,23 @@ impl Session {
                 Ok(ev)
             }
         }
+    }
+
+    fn log_telemetry(&self, p: &super::state::Position) {
+        if !self.s.log.is_on() {
+            return;
+        }
+        let st = &self.state;
+        self.s.log.record(Record::Telemetry(Telemetry {
+            boot: p.boot,
+            ned: [p.p.north, p.p.east, p.p.down],
+            ned_velocity: [p.v.north, p.v.east, p.v.down],
+            position: self.site.as_ref().map(|a| a.to_mission(p.p).to_array()),
+            attitude: st.roll_pitch.zip(st.yaw).map(|((r, pi), y)| [r, pi, y]),
+            battery: st.battery,
+            mode: super::state::mode_name(&*self.ap, st.mode).to_string(),
+            armed: st.armed,
+        }));
     }
 
     /// Waits until `pred` holds, at most `seconds` of autopilot time.

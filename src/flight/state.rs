@@ -71,6 +71,8 @@ pub struct VehicleState {
     pub battery: Option<u8>,
     /// Heading, NED yaw, rad.
     pub yaw: Option<f64>,
+    /// Roll and pitch, rad.
+    pub roll_pitch: Option<(f64, f64)>,
     /// Firmware version, e.g. "1.16.0".
     pub version: Option<String>,
     /// Recent status texts with their arrival.
@@ -95,6 +97,7 @@ impl VehicleState {
             landed: None,
             battery: None,
             yaw: None,
+            roll_pitch: None,
             version: None,
             texts: VecDeque::new(),
             received: 0,
@@ -154,6 +157,7 @@ impl VehicleState {
             Message::ATTITUDE(a) => {
                 clock.observe(a.time_boot_ms, now);
                 self.yaw = Some(f64::from(a.yaw));
+                self.roll_pitch = Some((f64::from(a.roll), f64::from(a.pitch)));
                 None
             }
             Message::HOME_POSITION(hp) => {

@@ -11,6 +11,8 @@ use super::clock::Clock;
 use super::track::{heading_of, Line, Sample, Track};
 use crate::autopilot::link::dialect as d;
 use crate::autopilot::link::Message;
+use crate::flightlog::records::Setpoint;
+use crate::flightlog::{Record, Recorder};
 use crate::mission::frame::yaw_enu_to_ned;
 use crate::mission::{Box3, Enu};
 use std::sync::{Arc, Mutex};
@@ -143,6 +145,8 @@ pub struct StreamConfig {
     pub mask: d::PositionTargetTypemask,
     /// Target system and component.
     pub target: (u8, u8),
+    /// Where every setpoint sent is recorded.
+    pub log: Recorder,
 }
 
 /// The setpoint a reference gives at autopilot time `now`, with its ENU yaw.
@@ -278,6 +282,22 @@ pub async fn run(
                 continue;
             }
             st.sent += 1;
+            c.log.record(Record::Setpoint(Setpoint {
+                boot: now,
+                first: st.since.is_none() || st.last_at.is_none(),
+                reference: match &r {
+                    Reference::Off => "off",
+                    Reference::Hold { .. } => "hold",
+                    Reference::Transit { .. } => "transit",
+                    Reference::Plan { .. } => "plan",
+                }
+                .into(),
+                version: version.map(|v| v + 1),
+                p: s.p.to_array(),
+                v: s.v.to_array(),
+                a: s.a.to_array(),
+                yaw,
+            }));
             match (st.since, st.last_at) {
                 (Some(_), Some(l)) => st.periods.push(now - l),
                 _ => st.since = Some(now),
@@ -379,6 +399,7 @@ mod tests {
             workspace: m.workspace,
             mask: d::PositionTargetTypemask::POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE,
             target: (1, 1),
+            log: Recorder::off(),
         };
         let s = Sample {
             p: Enu::new(1.0, 2.0, 3.0),

@@ -4,7 +4,7 @@
 //! Receive errors are returned, never swallowed, so link health is visible to the caller.
 
 use super::address::Address;
-use super::frame::{read_stream, Codec, DecodeError, Message};
+use super::frame::{read_stream, Codec, DecodeError, Message, Received};
 use mavlink::MavHeader;
 use std::net::SocketAddr;
 use std::pin::Pin;
@@ -44,12 +44,12 @@ enum Transport {
         /// Where replies go: fixed for `udpout:`, the last sender for `udpin:`.
         peer: Option<SocketAddr>,
         fixed: bool,
-        pending: Vec<(Header, Message)>,
+        pending: Vec<Received>,
     },
     /// A byte stream: TCP or a serial port. Reading runs in its own task (`read_stream`).
     Stream {
         write: Pin<Box<dyn AsyncWrite + Send>>,
-        read: mpsc::Receiver<Result<(Header, Message), DecodeError>>,
+        read: mpsc::Receiver<Result<Received, DecodeError>>,
     },
 }
 
@@ -181,6 +181,14 @@ impl Connection {
     /// A rejected frame (the caller decides whether to go on), a socket error, or a closed
     /// stream.
     pub async fn recv(&mut self) -> Result<(Header, Message), LinkError> {
+        self.recv_frame().await.map(|(h, m, _)| (h, m))
+    }
+
+    /// [`Self::recv`], with the frame's bytes as received (for a flight log).
+    ///
+    /// # Errors
+    /// As [`Self::recv`].
+    pub async fn recv_frame(&mut self) -> Result<Received, LinkError> {
         match &mut self.transport {
             Transport::Udp {
                 sock,

@@ -82,13 +82,20 @@ impl Codec {
         out
     }
 
-    /// Every message in a datagram (a datagram may carry several frames).
-    pub fn decode(&self, bytes: &[u8]) -> Vec<Result<(MavHeader, Message), DecodeError>> {
+    /// Every message in a datagram (a datagram may carry several frames), each with its
+    /// frame's bytes as received.
+    pub fn decode(&self, bytes: &[u8]) -> Vec<Result<Received, DecodeError>> {
         let mut reader = mavlink::MavlinkReader::new(bytes);
         let mut out = Vec::new();
         loop {
-            match reader.read_message_signed::<Message>(MavlinkVersion::V2, self.signing.as_ref()) {
-                Ok(m) => out.push(Ok(m)),
+            let raw = reader
+                .read_raw_message_signed::<Message>(MavlinkVersion::V2, self.signing.as_ref());
+            match raw.map(|r| parse_raw(&r)) {
+                Ok(Ok(m)) => out.push(Ok(m)),
+                Ok(Err(e)) => {
+                    out.push(Err(e));
+                    break;
+                }
                 Err(mavlink::error::MessageReadError::Io(_)) => break,
                 Err(e) => {
                     out.push(Err(DecodeError::Rejected(e.to_string())));
@@ -109,13 +116,37 @@ impl Codec {
     }
 }
 
+/// The message's MAVLink name, e.g. `HEARTBEAT`.
+pub fn message_name(m: &Message) -> &'static str {
+    mavlink::Message::message_name(m)
+}
+
+/// A received message: its header, the message, and the frame's bytes as they came.
+pub type Received = (MavHeader, Message, Vec<u8>);
+
+/// The message of a frame that passed the CRC (and signature) check.
+fn parse_raw(raw: &mavlink::MAVLinkMessageRaw) -> Result<Received, DecodeError> {
+    use mavlink::Message as _;
+    let mavlink::MAVLinkMessageRaw::V2(v2) = raw else {
+        return Err(DecodeError::Rejected("a MAVLink 1 frame".into()));
+    };
+    let header = MavHeader {
+        system_id: v2.system_id(),
+        component_id: v2.component_id(),
+        sequence: v2.sequence(),
+    };
+    let msg = Message::parse(MavlinkVersion::V2, v2.message_id(), v2.payload())
+        .map_err(|e| DecodeError::Rejected(e.to_string()))?;
+    Ok((header, msg, v2.raw_bytes().to_vec()))
+}
+
 /// Reads frames from a byte stream (TCP, serial) as they arrive, in a task of its own, and
 /// passes every message — or why a frame was refused — to the channel it returns. The task
 /// ends when the stream does or the receiver is dropped.
 pub fn read_stream<R>(
     stream: R,
     key: Option<[u8; 32]>,
-) -> tokio::sync::mpsc::Receiver<Result<(MavHeader, Message), DecodeError>>
+) -> tokio::sync::mpsc::Receiver<Result<Received, DecodeError>>
 where
     R: tokio::io::AsyncRead + Unpin + Send + 'static,
 {
@@ -125,10 +156,10 @@ where
         let mut reader = mavlink::AsyncMavlinkReader::new(stream);
         loop {
             let got = reader
-                .read_message_signed::<Message>(MavlinkVersion::V2, signing.as_ref())
+                .read_raw_message_signed::<Message>(MavlinkVersion::V2, signing.as_ref())
                 .await;
             let item = match got {
-                Ok(hm) => Ok(hm),
+                Ok(raw) => parse_raw(&raw),
                 Err(mavlink::error::MessageReadError::Io(_)) => return,
                 Err(e) => Err(DecodeError::Rejected(e.to_string())),
             };
@@ -166,8 +197,10 @@ mod tests {
         bytes.extend(a.encode(&heartbeat()));
         let got = b.decode(&bytes);
         assert_eq!(got.len(), 2);
-        let (h0, m0) = got[0].as_ref().unwrap();
-        let (h1, _) = got[1].as_ref().unwrap();
+        let (h0, m0, f0) = got[0].as_ref().unwrap();
+        let (h1, _, _) = got[1].as_ref().unwrap();
+        // The bytes as they came, frame by frame.
+        assert_eq!(f0.as_slice(), &bytes[..f0.len()]);
         assert_eq!(
             (h0.system_id, h0.component_id, h0.sequence, h1.sequence),
             (1, 1, 0, 1)

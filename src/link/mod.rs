@@ -10,5 +10,5 @@ mod modes;
 
 pub use address::{signing_key, Address, AddressError, GRAMMAR};
 pub use connection::{Connection, Header, LinkError};
-pub use frame::{dialect, ids, read_stream, Codec, DecodeError, Message};
+pub use frame::{dialect, ids, message_name, read_stream, Codec, DecodeError, Message, Received};
 pub use modes::{Mode, Personality};

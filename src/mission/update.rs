@@ -126,6 +126,30 @@ impl Update {
         Ok((r.at, u))
     }
 
+    /// The update as one JSON line of the wire format ([`Update::parse`] reads it back to
+    /// the same update).
+    pub fn to_line(&self) -> String {
+        let j = match self {
+            Update::Operator {
+                name,
+                position: p,
+                heading,
+            } => {
+                let mut j = serde_json::json!({"operator": name, "position": p.to_array()});
+                if let Some(h) = heading {
+                    j["heading"] = serde_json::json!(h);
+                }
+                j
+            }
+            Update::Obstacle { name, region } => serde_json::json!({
+                "obstacle": name,
+                "min": region.min.to_array(),
+                "max": region.max.to_array(),
+            }),
+        };
+        j.to_string()
+    }
+
     /// What moved, for messages.
     pub fn describe(&self) -> String {
         match self {
@@ -273,6 +297,18 @@ impl Mission {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_update_written_as_a_line_reads_back_the_same() {
+        for line in [
+            r#"{"operator": "ho2", "position": [-2.0, 1.25, 0.0], "heading": 0.3}"#,
+            r#"{"operator": "ho1", "position": [2.0, 1.0, 0.1]}"#,
+            r#"{"obstacle": "tower", "min": [-0.2, -0.2, 0.0], "max": [0.2, 0.2, 4.5]}"#,
+        ] {
+            let (_, u) = Update::parse(line).unwrap();
+            assert_eq!(Update::parse(&u.to_line()).unwrap(), (None, u));
+        }
+    }
 
     fn mockup() -> Mission {
         super::super::load(std::path::Path::new("missions/mockup.toml")).unwrap()

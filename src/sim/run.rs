@@ -8,7 +8,7 @@
 
 use super::autopilot::{Autopilot, AutopilotConfig};
 use super::scenario::Scenario;
-use crate::link::{read_stream, Codec, DecodeError, Message};
+use crate::link::{read_stream, Codec, DecodeError, Message, Received};
 use std::collections::VecDeque;
 use std::future::Future;
 use std::net::SocketAddr;
@@ -216,7 +216,7 @@ pub async fn run(
                 if link.pass(ap.now) {
                     peer = from;
                     for m in codec.decode(&buf[..n]) {
-                        link.inbound.push_back((ap.now + scenario.latency, m.map(|(_, msg)| msg)));
+                        link.inbound.push_back((ap.now + scenario.latency, m.map(|(_, msg, _)| msg)));
                     }
                 }
             }
@@ -231,7 +231,7 @@ pub async fn run(
                 match got {
                     Some(m) => {
                         if link.pass(ap.now) {
-                            link.inbound.push_back((ap.now + scenario.latency, m.map(|(_, msg)| msg)));
+                            link.inbound.push_back((ap.now + scenario.latency, m.map(|(_, msg, _)| msg)));
                         }
                     }
                     None => client = None,
@@ -270,7 +270,7 @@ pub async fn run(
 /// A TCP client: where to write, and what it sent.
 type Client = (
     OwnedWriteHalf,
-    mpsc::Receiver<Result<(mavlink::MavHeader, Message), DecodeError>>,
+    mpsc::Receiver<Result<Received, DecodeError>>,
 );
 
 /// The next TCP client, or never when not serving TCP.
@@ -282,9 +282,7 @@ async fn accept(l: &Option<TcpListener>) -> std::io::Result<(tokio::net::TcpStre
 }
 
 /// The next message from the TCP client (`None` when it left), or never without one.
-async fn next(
-    c: &mut Option<Client>,
-) -> Option<Result<(mavlink::MavHeader, Message), DecodeError>> {
+async fn next(c: &mut Option<Client>) -> Option<Result<Received, DecodeError>> {
     match c {
         Some((_, rx)) => rx.recv().await,
         None => std::future::pending().await,

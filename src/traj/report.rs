@@ -36,17 +36,7 @@ impl<'a> PlanReport<'a> {
 
     /// The settings as the plan file records them.
     pub fn settings_record(&self) -> SettingsRecord {
-        let s = &self.settings;
-        SettingsRecord {
-            energy_weight: s.energy_weight,
-            min_rho: s.min_rho,
-            robustness: match s.robustness {
-                Robustness::Exact => "exact".into(),
-                Robustness::Agm => "agm".into(),
-                Robustness::Lse { .. } => "lse".into(),
-            },
-            cost: s.cost.name().into(),
-        }
+        SettingsRecord::of(&self.settings)
     }
 
     /// One JSON object: the keys of `eval --json` plus `iterations`, `source`, `guess`,
@@ -105,5 +95,21 @@ impl fmt::Display for PlanReport<'_> {
             writeln!(f, "  NOT satisfied: {w}")?;
         }
         write!(f, "{}", self.eval)
+    }
+}
+
+impl SettingsRecord {
+    /// The record of settings `s`.
+    pub fn of(s: &TrajSettings) -> Self {
+        SettingsRecord {
+            energy_weight: s.energy_weight,
+            min_rho: s.min_rho,
+            robustness: match s.robustness {
+                Robustness::Exact => "exact".into(),
+                Robustness::Agm => "agm".into(),
+                Robustness::Lse { .. } => "lse".into(),
+            },
+            cost: s.cost.name().into(),
+        }
     }
 }

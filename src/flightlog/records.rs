@@ -1,0 +1,193 @@
+//! The JSON messages of a flight log, one type per channel. Each derives its JSON Schema
+//! (`schemars`), which the log declares with the channel, so any reader can check a message
+//! against it; `inspect` and `plot` read them back with serde.
+//!
+//! Positions and velocities are in the mission frame (ENU, metres, m/s) unless the field
+//! says `ned` (the autopilot's local frame). Times: `boot` is autopilot time (s since boot),
+//! `t` is mission time (s since mission time 0).
+
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
+
+/// Topic names, one place.
+pub mod topics {
+    /// Frames received from the vehicle.
+    pub const MAVLINK_IN: &str = "/mavlink/in";
+    /// Frames sent to the vehicle.
+    pub const MAVLINK_OUT: &str = "/mavlink/out";
+    /// The vehicle's pose in the site frame (`foxglove.PoseInFrame`).
+    pub const POSE: &str = "/vehicle/pose";
+    /// Decoded telemetry.
+    pub const TELEMETRY: &str = "/vehicle/telemetry";
+    /// The samples of the flown trajectory (what the flight scored).
+    pub const FLOWN: &str = "/flown";
+    /// Every setpoint sent.
+    pub const SETPOINTS: &str = "/setpoints";
+    /// Every plan and replan.
+    pub const PLANS: &str = "/plans";
+    /// The live monitor.
+    pub const MONITOR: &str = "/monitor";
+    /// Site updates applied in flight.
+    pub const UPDATES: &str = "/site/updates";
+    /// Events (`foxglove.Log`).
+    pub const EVENTS: &str = "/events";
+    /// The site in 3D (`foxglove.SceneUpdate`).
+    pub const SCENE_SITE: &str = "/scene/site";
+    /// The planned and flown paths in 3D (`foxglove.SceneUpdate`).
+    pub const SCENE_PATHS: &str = "/scene/paths";
+    /// The frame every 3D message is in.
+    pub const FRAME_ID: &str = "site";
+}
+
+/// One MAVLink 2 frame, as it went over the wire.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct Frame {
+    /// Message name, e.g. `HEARTBEAT`.
+    pub name: String,
+    /// Message id.
+    pub msgid: u32,
+    /// Sender's system id.
+    pub sysid: u8,
+    /// Sender's component id.
+    pub compid: u8,
+    /// Sequence number.
+    pub seq: u8,
+    /// The whole frame (header to signature), base64.
+    #[schemars(extend("contentEncoding" = "base64"))]
+    pub frame: String,
+}
+
+/// Decoded telemetry, at each local position message.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct Telemetry {
+    /// Autopilot time, s.
+    pub boot: f64,
+    /// Local position, NED, m.
+    pub ned: [f64; 3],
+    /// Local velocity, NED, m/s.
+    pub ned_velocity: [f64; 3],
+    /// Position in the mission frame, once the mission is placed.
+    pub position: Option<[f64; 3]>,
+    /// Roll, pitch and yaw (NED), rad, when known.
+    pub attitude: Option<[f64; 3]>,
+    /// Battery remaining, percent, when known.
+    pub battery: Option<u8>,
+    /// The flight mode, as the autopilot names it.
+    pub mode: String,
+    /// Armed.
+    pub armed: bool,
+}
+
+/// One sample of the flown trajectory: exactly what the flight scored.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct FlownSample {
+    /// Mission time, s.
+    pub t: f64,
+    /// Position, mission frame, m.
+    pub p: [f64; 3],
+    /// Velocity, mission frame, m/s.
+    pub v: [f64; 3],
+    /// Distance to the plan at `t`, m.
+    pub error: f64,
+}
+
+/// One setpoint sent.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct Setpoint {
+    /// Autopilot time it was sent at, s.
+    pub boot: f64,
+    /// Whether it starts a stream (after a pause): no period ends at it.
+    pub first: bool,
+    /// What it follows: `hold`, `transit` or `plan`.
+    pub reference: String,
+    /// The plan version, when following a plan.
+    pub version: Option<u64>,
+    /// Position, mission frame, m.
+    pub p: [f64; 3],
+    /// Velocity feed-forward, m/s.
+    pub v: [f64; 3],
+    /// Acceleration feed-forward, m/s².
+    pub a: [f64; 3],
+    /// Heading, ENU yaw, rad.
+    pub yaw: f64,
+}
+
+/// One task of a plan's schedule.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct PlannedTask {
+    /// `handover`, `refill` or `end`.
+    pub kind: String,
+    /// The operator or station.
+    pub name: String,
+    /// Mission time it starts, s.
+    pub start: f64,
+    /// Its robustness, m.
+    pub robustness: f64,
+}
+
+/// A plan the flight took (version 1 is the first; each replan adds one).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct PlanMsg {
+    /// Plan version.
+    pub version: u64,
+    /// Why it was made: `initial`, or the replan's trigger.
+    pub reason: String,
+    /// Mission time it starts at, s.
+    pub t0: f64,
+    /// Its exact mission robustness, m.
+    pub rho: f64,
+    /// Its energy `E`.
+    pub energy: f64,
+    /// The attachment holding it as a plan file.
+    pub attachment: String,
+    /// Its schedule.
+    pub tasks: Vec<PlannedTask>,
+}
+
+/// A task's state, as the live monitor sees it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct TaskStatus {
+    /// The operator.
+    pub operator: String,
+    /// `pending`, `now` or `served`.
+    pub state: String,
+}
+
+/// The live monitor after a sample.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct MonitorMsg {
+    /// Mission time, s.
+    pub t: f64,
+    /// Lower end of the robust satisfaction interval, m (`null`: not bounded yet).
+    pub rho_lo: Option<f64>,
+    /// Upper end, m (`null`: not bounded yet).
+    pub rho_hi: Option<f64>,
+    /// Predicted `rho` of the whole mission, m.
+    pub rho_predicted: Option<f64>,
+    /// Tracking error, m.
+    pub error: f64,
+    /// Tools on board.
+    pub tools_left: usize,
+    /// Each operator's task.
+    pub tasks: Vec<TaskStatus>,
+}
+
+/// A site update the flight applied.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct SiteUpdate {
+    /// Mission time, s.
+    pub t: f64,
+    /// What changed, in words.
+    pub what: String,
+    /// The update, as a JSON line (the format of `--updates`).
+    pub line: String,
+}

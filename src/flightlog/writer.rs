@@ -1,0 +1,576 @@
+//! The writer: one thread owns the MCAP file (and the live server's channels), takes records
+//! from the queue, and flushes at most every `flush_interval`.
+
+use super::records::{topics, FlownSample, Frame, MonitorMsg, PlanMsg, PlannedTask};
+use super::records::{Setpoint, SiteUpdate, Telemetry};
+use super::{now_ns, scene, Entry, LogSettings, Record, Recorder};
+use crate::mission::Mission;
+use crate::traj::PlanFile;
+use base64::Engine;
+use foxglove::messages::{log::Level, Log, PoseInFrame, SceneUpdate, Timestamp};
+use foxglove::{
+    Channel, Context, McapAttachment, McapCompression, McapWriteOptions, McapWriterHandle,
+    PartialMetadata, WebSocketServerHandle,
+};
+use std::borrow::Cow;
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufWriter;
+use std::net::SocketAddr;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicU64;
+use std::sync::mpsc::{sync_channel, Receiver, RecvTimeoutError, SyncSender};
+use std::sync::Arc;
+use std::time::Instant;
+
+/// Why a log cannot be started.
+#[derive(Debug, thiserror::Error)]
+pub enum LogError {
+    /// The file exists already (a log is never overwritten).
+    #[error("{path}: exists already; choose another --log path (logs are never overwritten)")]
+    Exists {
+        /// The file.
+        path: PathBuf,
+    },
+    /// The file or its folder cannot be created or written.
+    #[error("{path}: cannot write the flight log: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: std::io::Error,
+    },
+    /// Not enough free space.
+    #[error("{path}: only {free_mib} MiB free on its disk, {need_mib} MiB needed for the flight log; free some space or log elsewhere (--log)")]
+    NoSpace {
+        /// The file.
+        path: PathBuf,
+        /// Free space, MiB.
+        free_mib: u64,
+        /// Needed, MiB.
+        need_mib: u64,
+    },
+    /// The MCAP writer refused.
+    #[error("{path}: cannot start the flight log: {message}")]
+    Mcap {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        message: String,
+    },
+    /// The live server could not start.
+    #[error("live view on {addr}: {message}")]
+    Live {
+        /// The address.
+        addr: SocketAddr,
+        /// Why.
+        message: String,
+    },
+}
+
+/// What the log records about the flight before it starts.
+#[derive(Clone, Debug)]
+pub struct LogHeader {
+    /// The mission.
+    pub mission: Mission,
+    /// The mission file's bytes (attached as they are).
+    pub mission_bytes: Vec<u8>,
+    /// The mission file's name.
+    pub mission_file: String,
+    /// Further metadata (`handover` record): connection, settings.
+    pub metadata: BTreeMap<String, String>,
+}
+
+/// A log being written. [`FlightLog::finish`] closes it.
+pub struct FlightLog {
+    path: PathBuf,
+    tx: SyncSender<Entry>,
+    recorder: Recorder,
+    thread: Option<std::thread::JoinHandle<WriterStats>>,
+    live: Option<Live>,
+}
+
+/// The live view: Foxglove's server, and the front that takes both subprotocol names.
+struct Live {
+    server: WebSocketServerHandle,
+    task: tokio::task::JoinHandle<()>,
+    port: u16,
+}
+
+/// How the log went.
+#[derive(Clone, Debug, Default)]
+pub struct WriterStats {
+    /// Messages written.
+    pub messages: u64,
+    /// The first write error, after which nothing more was written.
+    pub error: Option<String>,
+}
+
+impl FlightLog {
+    /// Creates the log: checks the folder and free space, writes the header, the mission as
+    /// an attachment and the metadata, flushes, and starts the writer (and the live server).
+    ///
+    /// # Errors
+    /// The file exists, cannot be written, the disk is nearly full, or the live address
+    /// cannot be bound.
+    pub async fn create(s: &LogSettings, h: &LogHeader) -> Result<Self, LogError> {
+        let mut path = s.path.clone();
+        let io = |source| LogError::Io {
+            path: s.path.clone(),
+            source,
+        };
+        if path.exists() && !s.numbered {
+            return Err(LogError::Exists { path });
+        }
+        let dir = match path.parent() {
+            Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+            _ => PathBuf::from("."),
+        };
+        std::fs::create_dir_all(&dir).map_err(io)?;
+        let free = fs4::available_space(&dir).map_err(io)?;
+        if free < s.min_free {
+            return Err(LogError::NoSpace {
+                path,
+                free_mib: free >> 20,
+                need_mib: s.min_free >> 20,
+            });
+        }
+        // Created only if absent (atomically): a log is never overwritten; two flights
+        // starting in the same second get numbered names.
+        let mut n = 1;
+        let file = loop {
+            match File::create_new(&path) {
+                Ok(f) => break f,
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists && s.numbered => {
+                    n += 1;
+                    path = super::numbered(&s.path, n);
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+                    return Err(LogError::Exists { path });
+                }
+                Err(e) => return Err(io(e)),
+            }
+        };
+        let ctx = Context::new();
+        let options = McapWriteOptions::default()
+            .compression(Some(McapCompression::Zstd))
+            .chunk_size(Some(1 << 20));
+        let mcap = foxglove::McapWriter::with_options(options)
+            .context(&ctx)
+            .create(BufWriter::new(file))
+            .map_err(|e| LogError::Mcap {
+                path: path.clone(),
+                message: e.to_string(),
+            })?;
+        let mcap_err = |e: foxglove::FoxgloveError| LogError::Mcap {
+            path: path.clone(),
+            message: e.to_string(),
+        };
+        let now = now_ns();
+        mcap.attach(&McapAttachment {
+            log_time: now,
+            create_time: now,
+            name: h.mission_file.clone(),
+            media_type: "application/toml".into(),
+            data: Cow::Borrowed(&h.mission_bytes),
+        })
+        .map_err(mcap_err)?;
+        let mut meta = h.metadata.clone();
+        meta.insert(
+            "companion".into(),
+            format!("handover {}", env!("CARGO_PKG_VERSION")),
+        );
+        meta.insert("mission".into(), h.mission.name.clone());
+        meta.insert("mission_file".into(), h.mission_file.clone());
+        meta.insert(
+            "mission_hash".into(),
+            crate::traj::mission_hash(&h.mission_bytes),
+        );
+        mcap.write_metadata("handover", meta).map_err(mcap_err)?;
+        let channels = Channels::new(&ctx);
+        // Proves the disk takes writes before anything flies.
+        mcap.flush().map_err(mcap_err)?;
+        let live = match s.live {
+            None => None,
+            Some(addr) => {
+                let live_err = |message: String| LogError::Live { addr, message };
+                let front = tokio::net::TcpListener::bind(addr)
+                    .await
+                    .map_err(|e| live_err(e.to_string()))?;
+                let port = front
+                    .local_addr()
+                    .map_err(|e| live_err(e.to_string()))?
+                    .port();
+                let server = foxglove::WebSocketServer::new()
+                    .name("handover")
+                    .context(&ctx)
+                    .bind("127.0.0.1", 0)
+                    .start()
+                    .await
+                    .map_err(|e| live_err(e.to_string()))?;
+                let backend = SocketAddr::from(([127, 0, 0, 1], server.port()));
+                let task = tokio::spawn(super::live::front(front, backend));
+                Some(Live { server, task, port })
+            }
+        };
+        let (tx, rx) = sync_channel(s.queue.max(16));
+        let mut w = Writer {
+            _ctx: ctx,
+            mcap: Some(mcap),
+            ch: channels,
+            mission: h.mission.clone(),
+            mission_bytes: h.mission_bytes.clone(),
+            flown: Vec::new(),
+            flown_changed: false,
+            live: live.is_some(),
+            stats: WriterStats::default(),
+        };
+        w.site(now);
+        let interval = s.flush_interval;
+        let thread = std::thread::Builder::new()
+            .name("flightlog".into())
+            .spawn(move || w.run(rx, interval))
+            .map_err(io)?;
+        Ok(FlightLog {
+            path,
+            tx: tx.clone(),
+            recorder: Recorder {
+                tx: Some(tx),
+                dropped: Arc::new(AtomicU64::new(0)),
+            },
+            thread: Some(thread),
+            live,
+        })
+    }
+
+    /// The flight's handle.
+    pub fn recorder(&self) -> Recorder {
+        self.recorder.clone()
+    }
+
+    /// The file.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// The live server's port, when serving.
+    pub fn live_port(&self) -> Option<u16> {
+        self.live.as_ref().map(|l| l.port)
+    }
+
+    /// Writes what is queued, closes the file (with its summary and index) and stops the
+    /// live server.
+    pub async fn finish(mut self) -> LogStats {
+        let _ = self.tx.send(Entry::Close);
+        let thread = self.thread.take();
+        let stats = tokio::task::spawn_blocking(move || thread.and_then(|t| t.join().ok()))
+            .await
+            .ok()
+            .flatten()
+            .unwrap_or_else(|| WriterStats {
+                error: Some("the log writer stopped".into()),
+                ..WriterStats::default()
+            });
+        if let Some(l) = self.live.take() {
+            l.task.abort();
+            l.server.stop().wait().await;
+        }
+        LogStats {
+            path: self.path.clone(),
+            bytes: std::fs::metadata(&self.path).map_or(0, |m| m.len()),
+            messages: stats.messages,
+            dropped: self.recorder.dropped(),
+            error: stats.error,
+        }
+    }
+}
+
+/// The log, once closed.
+#[derive(Clone, Debug)]
+pub struct LogStats {
+    /// The file.
+    pub path: PathBuf,
+    /// Its size.
+    pub bytes: u64,
+    /// Messages written.
+    pub messages: u64,
+    /// Records dropped because the queue was full.
+    pub dropped: u64,
+    /// The first write error, after which nothing more was written.
+    pub error: Option<String>,
+}
+
+impl std::fmt::Display for LogStats {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "log: {} ({} messages, {:.1} MiB",
+            self.path.display(),
+            self.messages,
+            self.bytes as f64 / (1u64 << 20) as f64
+        )?;
+        if self.dropped > 0 {
+            write!(
+                f,
+                ", {} records dropped: the writer fell behind",
+                self.dropped
+            )?;
+        }
+        write!(f, ")")?;
+        if let Some(e) = &self.error {
+            write!(f, "; writing failed: {e} (the log ends there)")?;
+        }
+        Ok(())
+    }
+}
+
+/// The channels, one per topic.
+struct Channels {
+    frames_in: Channel<Frame>,
+    frames_out: Channel<Frame>,
+    pose: Channel<PoseInFrame>,
+    telemetry: Channel<Telemetry>,
+    flown: Channel<FlownSample>,
+    setpoints: Channel<Setpoint>,
+    plans: Channel<PlanMsg>,
+    monitor: Channel<MonitorMsg>,
+    updates: Channel<SiteUpdate>,
+    events: Channel<Log>,
+    scene_site: Channel<SceneUpdate>,
+    scene_paths: Channel<SceneUpdate>,
+}
+
+impl Channels {
+    fn new(ctx: &Arc<Context>) -> Self {
+        use topics as t;
+        Channels {
+            frames_in: ctx.channel_builder(t::MAVLINK_IN).build(),
+            frames_out: ctx.channel_builder(t::MAVLINK_OUT).build(),
+            pose: ctx.channel_builder(t::POSE).build(),
+            telemetry: ctx.channel_builder(t::TELEMETRY).build(),
+            flown: ctx.channel_builder(t::FLOWN).build(),
+            setpoints: ctx.channel_builder(t::SETPOINTS).build(),
+            plans: ctx.channel_builder(t::PLANS).build(),
+            monitor: ctx.channel_builder(t::MONITOR).build(),
+            updates: ctx.channel_builder(t::UPDATES).build(),
+            events: ctx.channel_builder(t::EVENTS).build(),
+            scene_site: ctx.channel_builder(t::SCENE_SITE).build(),
+            scene_paths: ctx.channel_builder(t::SCENE_PATHS).build(),
+        }
+    }
+}
+
+struct Writer {
+    /// Channels and sinks stay connected only while their context lives.
+    _ctx: Arc<Context>,
+    mcap: Option<McapWriterHandle<BufWriter<File>>>,
+    ch: Channels,
+    mission: Mission,
+    mission_bytes: Vec<u8>,
+    /// The flown path so far (thinned), for the scene.
+    flown: Vec<[f64; 3]>,
+    flown_changed: bool,
+    live: bool,
+    stats: WriterStats,
+}
+
+fn stamp(ns: u64) -> Timestamp {
+    Timestamp::new((ns / 1_000_000_000) as u32, (ns % 1_000_000_000) as u32)
+}
+
+fn at(ns: u64) -> PartialMetadata {
+    PartialMetadata { log_time: Some(ns) }
+}
+
+impl Writer {
+    fn run(mut self, rx: Receiver<Entry>, interval: std::time::Duration) -> WriterStats {
+        let mut next = Instant::now() + interval;
+        let mut last_site = Instant::now();
+        loop {
+            let wait = next.saturating_duration_since(Instant::now());
+            match rx.recv_timeout(wait) {
+                Ok(Entry::Record(ns, r)) => self.take(ns, r),
+                Ok(Entry::Close) | Err(RecvTimeoutError::Disconnected) => break,
+                Err(RecvTimeoutError::Timeout) => {}
+            }
+            if Instant::now() >= next {
+                let ns = now_ns();
+                self.paths(ns);
+                // A viewer that connects late sees the site within two seconds.
+                if self.live && last_site.elapsed().as_secs_f64() >= 2.0 {
+                    self.site(ns);
+                    last_site = Instant::now();
+                }
+                self.flush();
+                next = Instant::now() + interval;
+            }
+        }
+        // What is still queued (records sent before the close).
+        while let Ok(Entry::Record(ns, r)) = rx.try_recv() {
+            self.take(ns, r);
+        }
+        self.paths(now_ns());
+        if let Some(m) = self.mcap.take() {
+            if let Err(e) = m.close() {
+                self.stats.error.get_or_insert(e.to_string());
+            }
+        }
+        self.stats
+    }
+
+    fn flush(&mut self) {
+        if let Some(m) = &self.mcap {
+            if let Err(e) = m.flush() {
+                // Nothing more is written: the file stays readable up to the last chunk.
+                self.stats.error = Some(e.to_string());
+                self.mcap = None;
+            }
+        }
+    }
+
+    fn site(&mut self, ns: u64) {
+        self.ch
+            .scene_site
+            .log_with_meta(&scene::site(&self.mission, stamp(ns)), at(ns));
+        self.stats.messages += 1;
+    }
+
+    fn paths(&mut self, ns: u64) {
+        if self.flown_changed {
+            self.ch
+                .scene_paths
+                .log_with_meta(&scene::path("flown", &self.flown, stamp(ns)), at(ns));
+            self.stats.messages += 1;
+            self.flown_changed = false;
+        }
+    }
+
+    fn take(&mut self, ns: u64, r: Record) {
+        if self.mcap.is_none() && !self.live {
+            return;
+        }
+        self.stats.messages += 1;
+        match r {
+            Record::Frame { out, name, bytes } => {
+                let f = frame(name, &bytes);
+                if out {
+                    self.ch.frames_out.log_with_meta(&f, at(ns));
+                } else {
+                    self.ch.frames_in.log_with_meta(&f, at(ns));
+                }
+            }
+            Record::Telemetry(t) => {
+                if let Some(p) = t.position {
+                    let yaw = t
+                        .attitude
+                        .map_or(0.0, |a| crate::mission::frame::yaw_ned_to_enu(a[2]));
+                    self.ch
+                        .pose
+                        .log_with_meta(&scene::vehicle(p, yaw, stamp(ns)), at(ns));
+                    self.stats.messages += 1;
+                }
+                self.ch.telemetry.log_with_meta(&t, at(ns));
+            }
+            Record::Flown(f) => {
+                let far = self.flown.last().is_none_or(|l| {
+                    let d: f64 = (0..3).map(|i| (l[i] - f.p[i]).powi(2)).sum();
+                    d > 0.02 * 0.02
+                });
+                if far {
+                    self.flown.push(f.p);
+                    self.flown_changed = true;
+                }
+                self.ch.flown.log_with_meta(&f, at(ns));
+            }
+            Record::Setpoint(s) => self.ch.setpoints.log_with_meta(&s, at(ns)),
+            Record::Plan {
+                version,
+                reason,
+                plan,
+                settings,
+                mission,
+                path,
+            } => {
+                let file = PlanFile::new(&mission, &self.mission_bytes, &plan, settings);
+                let name = format!("plan-{version}.json");
+                let json = serde_json::to_vec_pretty(&file).expect("plan files serialize");
+                if let Some(m) = &self.mcap {
+                    if let Err(e) = m.attach(&McapAttachment {
+                        log_time: ns,
+                        create_time: ns,
+                        name: name.clone(),
+                        media_type: "application/json".into(),
+                        data: Cow::Owned(json),
+                    }) {
+                        self.stats.error.get_or_insert(e.to_string());
+                    }
+                }
+                let msg = PlanMsg {
+                    version,
+                    reason,
+                    t0: file.trajectory.t0,
+                    rho: file.rho,
+                    energy: file.energy,
+                    attachment: name,
+                    tasks: file
+                        .sequence
+                        .iter()
+                        .map(|t| PlannedTask {
+                            kind: t.kind.clone(),
+                            name: t.name.clone(),
+                            start: t.start,
+                            robustness: t.robustness,
+                        })
+                        .collect(),
+                };
+                self.ch.plans.log_with_meta(&msg, at(ns));
+                self.ch
+                    .scene_paths
+                    .log_with_meta(&scene::path("plan", &path, stamp(ns)), at(ns));
+                self.stats.messages += 1;
+            }
+            Record::Monitor(m) => self.ch.monitor.log_with_meta(&m, at(ns)),
+            Record::Update(u, m) => {
+                self.ch.updates.log_with_meta(&u, at(ns));
+                self.mission = *m;
+                self.site(ns);
+            }
+            Record::Event { warning, text } => {
+                let level = if warning { Level::Warning } else { Level::Info };
+                self.ch.events.log_with_meta(
+                    &Log {
+                        timestamp: Some(stamp(ns)),
+                        level: level as i32,
+                        message: text,
+                        name: "handover".into(),
+                        file: String::new(),
+                        line: 0,
+                    },
+                    at(ns),
+                );
+            }
+            Record::Metadata(name, entries) => {
+                self.stats.messages -= 1;
+                if let Some(m) = &self.mcap {
+                    if let Err(e) = m.write_metadata(&name, entries) {
+                        self.stats.error.get_or_insert(e.to_string());
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// The JSON record of a frame (MAVLink 2 header: seq at 4, sysid 5, compid 6, msgid 7..10).
+fn frame(name: &str, bytes: &[u8]) -> Frame {
+    let b = |i: usize| bytes.get(i).copied().unwrap_or(0);
+    Frame {
+        name: name.to_string(),
+        msgid: u32::from(b(7)) | u32::from(b(8)) << 8 | u32::from(b(9)) << 16,
+        sysid: b(5),
+        compid: b(6),
+        seq: b(4),
+        frame: base64::engine::general_purpose::STANDARD.encode(bytes),
+    }
+}
