@@ -62,8 +62,8 @@ fn the_gust_fails_the_unchanged_plan_and_the_monitor_says_so() {
 #[test]
 fn a_replan_after_the_gust_saves_the_mission() {
     let dir = tempfile::tempdir().unwrap();
-    let trace = dir.path().join("flown.csv");
-    let r = demo(&["--gust", GUST, "--trace", &arg(&trace)]);
+    let (trace, log) = (dir.path().join("flown.csv"), dir.path().join("g.mcap"));
+    let r = demo(&["--gust", GUST, "--trace", &arg(&trace), "--log", &arg(&log)]);
     assert_eq!(r.code, 0, "{}\n{}", r.stdout, r.stderr);
     assert!(rho(&r) > 0.02, "{}", r.stdout);
     let taken = r
@@ -79,6 +79,18 @@ fn a_replan_after_the_gust_saves_the_mission() {
     assert!(v <= 2.2 && a <= 2.2, "{v} m/s, {a} m/s²");
     let e = handover(&["eval", "missions/mockup.toml", &arg(&trace), "--trace"]);
     assert_eq!(e.code, 0, "{}", e.stdout);
+    // The log has every plan taken with its reason, and gives the flight's rho again.
+    let i = handover(&["inspect", &arg(&log)]);
+    assert_eq!(i.code, 0, "{}", i.stderr);
+    assert_eq!(i.stdout.lines().last(), r.stdout.lines().last());
+    let replans: Vec<&str> = i
+        .stdout
+        .lines()
+        .filter(|l| l.starts_with("replan "))
+        .collect();
+    assert_eq!(replans.len(), taken, "{}", i.stdout);
+    assert_contains(replans[0], "predicted rho");
+    assert_contains(&i.stdout, "plan-2.json");
 }
 
 /// The mock-up with ho1 one metre further in +y: position and every box.
@@ -119,6 +131,8 @@ fn an_operator_who_steps_aside_is_served_where_they_stand() {
         "ho1,1.0,2.0,1.0,0.0",
         "--trace",
         &arg(&trace),
+        "--log",
+        &arg(&dir.path().join("u.mcap")),
     ]);
     assert_eq!(r.code, 0, "{}\n{}", r.stdout, r.stderr);
     assert_contains(&r.stdout, "replan: at 1.0");
@@ -133,6 +147,11 @@ fn an_operator_who_steps_aside_is_served_where_they_stand() {
     assert_eq!(e.code, 0, "{}", e.stdout);
     let old = handover(&["eval", "missions/mockup.toml", &arg(&trace), "--trace"]);
     assert_eq!(old.code, 3, "{}", old.stdout);
+    // From the log: the update is applied to the attached mission before scoring.
+    let i = handover(&["inspect", &arg(&dir.path().join("u.mcap"))]);
+    assert_eq!(i.code, 0, "{}", i.stderr);
+    assert_contains(&i.stdout, "site update at 1.0");
+    assert_eq!(i.stdout.lines().last(), r.stdout.lines().last());
 }
 
 #[test]

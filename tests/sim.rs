@@ -87,7 +87,7 @@ fn heartbeats(bytes: &[u8], codec: &Codec) -> usize {
     codec
         .decode(bytes)
         .into_iter()
-        .filter(|m| matches!(m, Ok((_, Message::HEARTBEAT(_)))))
+        .filter(|m| matches!(m, Ok((_, Message::HEARTBEAT(_), _))))
         .count()
 }
 
@@ -167,12 +167,12 @@ fn with_a_key_unsigned_commands_are_refused_and_said_so() {
             sim_addr = Some(from);
             for m in signed.decode(&buf[..n]) {
                 match m {
-                    Ok((_, Message::STATUSTEXT(t)))
+                    Ok((_, Message::STATUSTEXT(t), _))
                         if t.text.to_str().unwrap_or("").starts_with("Rejected") =>
                     {
                         rejected = true
                     }
-                    Ok((_, Message::COMMAND_ACK(_))) => acked = true,
+                    Ok((_, Message::COMMAND_ACK(_), _)) => acked = true,
                     _ => {}
                 }
             }

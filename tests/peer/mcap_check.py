@@ -70,7 +70,8 @@ def main():
         frames = Counter()
         encodings = {}
         try:
-            for schema, channel, message, decoded in reader.iter_decoded_messages():
+            # In file order: sorting by log time would read to the end first.
+            for schema, channel, message, decoded in reader.iter_decoded_messages(log_time_order=False):
                 topics[channel.topic] += 1
                 encodings[channel.topic] = [
                     channel.message_encoding,
