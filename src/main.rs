@@ -186,6 +186,32 @@ handover demo --blackout 12,15 --speed 2")]
 handover inspect flight.mcap --csv flown.csv && handover eval missions/mockup.toml flown.csv --trace\n  \
 handover inspect flight.mcap --tlog flight.tlog && mavproxy.py --master flight.tlog"
     )]
+    /// Draw a plan file or a flight log to SVG and PNG.
+    ///
+    /// Top, side and front views of the site with every box and the planned (and flown)
+    /// paths; velocity and acceleration per axis against the limits; each task's robustness
+    /// over time; from a log, the position error and the live robust satisfaction interval;
+    /// and the energy profile (|a|² over time, normalized), with and without the energy term,
+    /// as in the seed's figure 2. The second plan of that comparison is --compare, or planned
+    /// now with W = 0 (when the plan has an energy term) or W = 0.01 (when it has none).
+    #[command(
+        after_help = "Examples:\n  handover plan missions/mockup.toml --out plan.json && handover plot plan.json --mission missions/mockup.toml\n  \
+handover plot logs/20261212-101500-mockup.mcap --out flight\n  \
+handover plan missions/mockup.toml --energy-weight 0.01 --out w.json && handover plot plan.json --mission missions/mockup.toml --compare w.json"
+    )]
+    Plot {
+        /// A plan file (from `handover plan --out`) or a flight log (.mcap).
+        input: PathBuf,
+        /// The mission of a plan file (a log carries its own).
+        #[arg(long, value_name = "FILE")]
+        mission: Option<PathBuf>,
+        /// The plan to compare the energy profile with.
+        #[arg(long, value_name = "PLAN.json")]
+        compare: Option<PathBuf>,
+        /// Write OUT.svg and OUT.png (default: next to the input, with its name).
+        #[arg(long, short, value_name = "OUT")]
+        out: Option<PathBuf>,
+    },
     Inspect {
         /// The flight log (.mcap).
         log: PathBuf,
@@ -857,6 +883,48 @@ fn run(cli: Cli) -> Result<Exit, Failure> {
                 Err(e) => eprintln!("sim: ended abnormally: {e}"),
             }
             finish_flight(&mut out, &report, fly.trace.as_deref())
+        }
+        Command::Plot {
+            input,
+            mission: mission_path,
+            compare,
+            out: stem,
+        } => {
+            let head = {
+                use std::io::Read;
+                let mut b = [0u8; 8];
+                std::fs::File::open(&input)
+                    .and_then(|mut f| f.read(&mut b).map(|n| b[..n].to_vec()))
+                    .map_err(|e| bad_input(format!("{}: {e}", input.display())))?
+            };
+            let fig = if head.starts_with(b"\x89MCAP") {
+                let contents = flightlog::read(&input).map_err(|e| bad_input(e.to_string()))?;
+                let summary =
+                    flightlog::LogSummary::of(contents).map_err(|e| bad_input(e.to_string()))?;
+                handover::plot::log_figure(&summary, compare.as_deref())
+            } else {
+                let mp = mission_path.ok_or_else(|| {
+                    bad_input(format!(
+                        "{}: a plan file needs its mission: --mission FILE",
+                        input.display()
+                    ))
+                })?;
+                let (m, bytes) = read_mission(&mp)?;
+                let f = traj::PlanFile::read(&input).map_err(|e| bad_input(e.to_string()))?;
+                f.check_mission(&m, &bytes, &input)
+                    .map_err(|e| bad_input(e.to_string()))?;
+                handover::plot::plan_figure(&m, &bytes, &f, compare.as_deref())
+            }
+            .map_err(|e| bad_input(format!("{}: {e}", input.display())))?;
+            let stem = stem.unwrap_or_else(|| input.with_extension(""));
+            let written = handover::plot::write(&fig, &stem).map_err(|e| Failure {
+                exit: Exit::Failure,
+                message: format!("error: {e}"),
+            })?;
+            for p in written {
+                writeln!(out, "{}", p.display())?;
+            }
+            Ok(Exit::Success)
         }
         Command::Inspect { log, csv, tlog } => {
             let contents = flightlog::read(&log).map_err(|e| bad_input(e.to_string()))?;

@@ -90,6 +90,28 @@ fn a_demo_log_is_read_by_the_official_reader_and_inspect_recomputes_the_flight()
         assert!(counts.get(t).copied().unwrap_or(0) > 0, "{t}: {counts:?}");
     }
 
+    // The log draws: the flight's paths and time plots, the error and the live interval.
+    let stem = dir.path().join("fig");
+    let p = handover(&["plot", &arg(&log), "--out", &arg(&stem)]);
+    assert_eq!(p.code, 0, "{}\n{}", p.stdout, p.stderr);
+    let svg = std::fs::read_to_string(stem.with_extension("svg")).unwrap();
+    let flown_rho: f64 = last_line(&r)
+        .strip_prefix("rho = ")
+        .unwrap()
+        .parse()
+        .unwrap();
+    for needle in [
+        &format!("flown rho = {flown_rho:.3} m"),
+        "position error, flown vs plan",
+        "live robust satisfaction interval",
+        "energy profile",
+        "flown x",
+    ] {
+        assert_contains(&svg, needle);
+    }
+    let png = std::fs::read(stem.with_extension("png")).unwrap();
+    assert_eq!(&png[..4], b"\x89PNG");
+
     // The official reader decodes every message, protobuf and JSON, each JSON message valid
     // against its channel's schema; it counts what inspect counts.
     let peer = dir.path().join("mcap.json");

@@ -334,3 +334,80 @@ fn plan_json_has_the_eval_keys_and_stage_times() {
     assert_eq!(r.code, 2);
     assert_contains(&r.stderr, "needs the exact robustness");
 }
+
+/// The width and height of a PNG file (its IHDR chunk).
+fn png_size(p: &std::path::Path) -> (u32, u32) {
+    let b = std::fs::read(p).unwrap();
+    assert_eq!(
+        &b[..8],
+        b"\x89PNG\r\n\x1a\n",
+        "{} is not a PNG",
+        p.display()
+    );
+    let be = |i: usize| u32::from_be_bytes([b[i], b[i + 1], b[i + 2], b[i + 3]]);
+    (be(16), be(20))
+}
+
+#[test]
+fn plot_draws_a_plan_with_its_energy_profile_against_one_without_the_energy_term() {
+    let dir = tempfile::tempdir().unwrap();
+    let (w0, w1) = (dir.path().join("w0.json"), dir.path().join("w1.json"));
+    let energy = |out: &std::path::Path, w: &str| -> f64 {
+        let r = handover(&[
+            "plan",
+            "missions/mockup.toml",
+            "--energy-weight",
+            w,
+            "--json",
+            "--out",
+            &arg(out),
+        ]);
+        assert_eq!(r.code, 0, "{}", r.stderr);
+        let j: serde_json::Value = serde_json::from_str(&r.stdout).unwrap();
+        j["energy"].as_f64().unwrap()
+    };
+    let (e0, e1) = (energy(&w0, "0"), energy(&w1, "0.01"));
+    let stem = dir.path().join("fig");
+    let r = handover(&[
+        "plot",
+        &arg(&w0),
+        "--mission",
+        "missions/mockup.toml",
+        "--compare",
+        &arg(&w1),
+        "--out",
+        &arg(&stem),
+    ]);
+    assert_eq!(r.code, 0, "{}\n{}", r.stdout, r.stderr);
+    let (svg, png) = (stem.with_extension("svg"), stem.with_extension("png"));
+    assert_eq!(r.stdout, format!("{}\n{}\n", arg(&svg), arg(&png)));
+    let text = std::fs::read_to_string(&svg).unwrap();
+    for needle in [
+        "top view",
+        "side view",
+        "velocity [m/s] and limits",
+        "energy profile",
+    ] {
+        assert_contains(&text, needle);
+    }
+    // The legend carries both plans' E, and the saving of the one with the energy term.
+    assert_contains(
+        &text,
+        &format!("without the energy term (W = 0): E = {e0:.2}"),
+    );
+    let saving = (e1 / e0 - 1.0) * 100.0;
+    assert!(saving < -5.0, "{e1} vs {e0}");
+    assert_contains(
+        &text,
+        &format!("with the energy term (W = 0.01): E = {e1:.2} ({saving:+.0}%)"),
+    );
+    assert!(!text.contains("position error"), "a plan has no flight");
+    assert_eq!(png_size(&png), (1500, 1500));
+    // A plan file needs its mission, and the right one.
+    let r = handover(&["plot", &arg(&w0)]);
+    assert_eq!(r.code, 2);
+    assert_contains(&r.stderr, "a plan file needs its mission: --mission FILE");
+    let r = handover(&["plot", &arg(&w0), "--mission", "missions/mockup-side.toml"]);
+    assert_eq!(r.code, 2);
+    assert_contains(&r.stderr, "the plan is for mission \"mockup\"");
+}

@@ -217,7 +217,16 @@ impl PlanFile {
             path: path.to_path_buf(),
             source,
         })?;
-        let f: PlanFile = serde_json::from_str(&text).map_err(|e| PlanFileError::Format {
+        Self::parse(&text, path)
+    }
+
+    /// Parses and checks a plan file's text; `path` names it in errors (a file, or a log's
+    /// attachment).
+    ///
+    /// # Errors
+    /// As [`PlanFile::read`], but for I/O.
+    pub fn parse(text: &str, path: &Path) -> Result<Self, PlanFileError> {
+        let f: PlanFile = serde_json::from_str(text).map_err(|e| PlanFileError::Format {
             path: path.to_path_buf(),
             line: e.line(),
             column: e.column(),

@@ -1,0 +1,318 @@
+//! Pictures of a plan or a flight, to SVG and PNG: top, side and front views of the site with
+//! every box, the planned and flown paths; time plots of velocity and acceleration against
+//! their limits, each task's robustness, the position error and the live robust satisfaction
+//! interval (from a log); and the energy profile of the seed's figure 2: `|a_k|²` over time,
+//! normalized, for a plan with the energy term and one without.
+//!
+//! A [`Figure`] holds what is drawn; [`plan_figure`] and [`log_figure`] make one, [`write`]
+//! draws it to `STEM.svg` and `STEM.png`.
+
+mod draw;
+
+use crate::flightlog::LogSummary;
+use crate::mission::Mission;
+use crate::spec::{Score, Trajectory};
+use crate::traj::{self, PlanFile, TrajSettings};
+use plotters::prelude::*;
+use std::path::{Path, PathBuf};
+
+/// Why a picture could not be made.
+#[derive(Debug, thiserror::Error)]
+#[error("cannot draw {path}: {message}")]
+pub struct PlotError {
+    /// The file.
+    pub path: String,
+    /// What went wrong.
+    pub message: String,
+}
+
+/// A planned path: its label, its first sample's mission time, the trajectory.
+#[derive(Clone, Debug)]
+pub struct PlannedPath {
+    /// E.g. `plan 1`, `replan 2 at 5.20 s`.
+    pub label: String,
+    /// Mission time of the first sample, s.
+    pub t0: f64,
+    /// The trajectory.
+    pub traj: Trajectory,
+}
+
+/// Everything a picture shows.
+#[derive(Clone, Debug)]
+pub struct Figure {
+    /// The site.
+    pub mission: Mission,
+    /// The title.
+    pub title: String,
+    /// The plans, the first one first.
+    pub plans: Vec<PlannedPath>,
+    /// The flown trajectory (from mission time 0) and its exact score.
+    pub flown: Option<(Trajectory, Score)>,
+    /// The schedule shaded in the time plots and the tasks plotted: the flown one, else the
+    /// first plan's.
+    pub score: Score,
+    /// Tracking error over mission time: (t, m).
+    pub error: Vec<(f64, f64)>,
+    /// The live monitor over mission time: (t, interval low, high, predicted rho).
+    pub monitor: Vec<(f64, Option<f64>, Option<f64>, Option<f64>)>,
+    /// The energy profiles compared: (legend, trajectory, mission time of its first sample).
+    pub energy: Option<[(String, Trajectory, f64); 2]>,
+}
+
+fn t0_of(m: &Mission, tr: &Trajectory) -> f64 {
+    (m.timing.n + 1).saturating_sub(tr.len()) as f64 * m.timing.sample_time
+}
+
+/// The weight the comparison plan uses: none when `w` has the energy term, else 0.01 (the
+/// planner guide's example: as robust, 15% less energy on the mock-up).
+pub fn other_weight(w: f64) -> f64 {
+    if w > 0.0 {
+        0.0
+    } else {
+        0.01
+    }
+}
+
+/// The energy comparison of `traj` (planned with weight `w`) and `other` (weight `w2`).
+fn energy_pair(
+    m: &Mission,
+    (traj, w): (&Trajectory, f64),
+    (other, w2): (&Trajectory, f64),
+) -> [(String, Trajectory, f64); 2] {
+    let (e, e2) = (traj.energy(), other.energy());
+    let label = |w: f64, e: f64, vs: f64| {
+        let term = if w > 0.0 { "with" } else { "without" };
+        let change = if vs > 0.0 {
+            format!(" ({:+.0}%)", (e / vs - 1.0) * 100.0)
+        } else {
+            String::new()
+        };
+        format!("{term} the energy term (W = {w}): E = {e:.2}{change}")
+    };
+    // The plan with the energy term says how much it saves against the one without.
+    let (vs1, vs2) = if w > 0.0 { (e2, 0.0) } else { (0.0, e) };
+    let mut pair = [
+        (label(w, e, vs1), traj.clone(), t0_of(m, traj)),
+        (label(w2, e2, vs2), other.clone(), t0_of(m, other)),
+    ];
+    // Without first, as in the seed's figure.
+    if w > 0.0 {
+        pair.swap(0, 1);
+    }
+    pair
+}
+
+/// The plan for the energy comparison: `compare` when given, else planned now with
+/// [`other_weight`].
+///
+/// # Errors
+/// The comparison plan is for another mission, or planning fails.
+fn comparison(
+    m: &Mission,
+    mission_bytes: &[u8],
+    w: f64,
+    compare: Option<&Path>,
+) -> Result<(Trajectory, f64), String> {
+    match compare {
+        Some(p) => {
+            let f = PlanFile::read(p).map_err(|e| e.to_string())?;
+            f.check_mission(m, mission_bytes, p)
+                .map_err(|e| e.to_string())?;
+            Ok((f.trajectory(), f.settings.energy_weight))
+        }
+        None => {
+            let w2 = other_weight(w);
+            let s = TrajSettings {
+                energy_weight: w2,
+                ..TrajSettings::default()
+            };
+            let plan = traj::plan(m, &s).map_err(|e| format!("planning with W = {w2}: {e}"))?;
+            Ok((plan.trajectory, w2))
+        }
+    }
+}
+
+/// The figure of plan file `f` for mission `m` (read from `mission_bytes`).
+///
+/// # Errors
+/// The comparison plan cannot be had, or the plan does not score.
+pub fn plan_figure(
+    m: &Mission,
+    mission_bytes: &[u8],
+    f: &PlanFile,
+    compare: Option<&Path>,
+) -> Result<Figure, String> {
+    let tr = f.trajectory();
+    let score = crate::spec::score(m, &tr.p).map_err(|e| e.to_string())?;
+    let w = f.settings.energy_weight;
+    let (other, w2) = comparison(m, mission_bytes, w, compare)?;
+    Ok(Figure {
+        title: format!(
+            "mission \"{}\": plan rho = {:.3} m, E = {:.2}",
+            m.name, score.rho, f.energy
+        ),
+        mission: m.clone(),
+        plans: vec![PlannedPath {
+            label: "plan".into(),
+            t0: t0_of(m, &tr),
+            traj: tr.clone(),
+        }],
+        flown: None,
+        score,
+        error: Vec::new(),
+        monitor: Vec::new(),
+        energy: Some(energy_pair(m, (&tr, w), (&other, w2))),
+    })
+}
+
+/// The figure of a flight log: the plans it took (from its attachments), the flown
+/// trajectory, the position error and the live monitor, and the first plan's energy profile
+/// against one planned with [`other_weight`] (or `compare`).
+///
+/// # Errors
+/// A plan attachment does not read, or the comparison plan cannot be had.
+pub fn log_figure(s: &LogSummary, compare: Option<&Path>) -> Result<Figure, String> {
+    let m = &s.mission;
+    let l = &s.log;
+    let mut plans = Vec::new();
+    let mut first: Option<PlanFile> = None;
+    for p in &l.plans {
+        let bytes = l
+            .attachment(&p.attachment)
+            .ok_or_else(|| format!("the plan attachment {} is missing", p.attachment))?;
+        let text = std::str::from_utf8(bytes).map_err(|e| e.to_string())?;
+        let label = PathBuf::from(format!("{}:{}", l.path.display(), p.attachment));
+        let f = PlanFile::parse(text, &label).map_err(|e| e.to_string())?;
+        let tr = f.trajectory();
+        plans.push(PlannedPath {
+            label: if p.version == 1 {
+                "plan".into()
+            } else {
+                format!("replan {} at {:.2} s", p.version, p.t0)
+            },
+            t0: f.trajectory.t0,
+            traj: tr,
+        });
+        first.get_or_insert(f);
+    }
+    let flown = s
+        .flown
+        .as_ref()
+        .map(|f| (f.trajectory.clone(), f.score.clone()));
+    let score = match (&flown, plans.first()) {
+        (Some((_, sc)), _) => sc.clone(),
+        (None, Some(p)) => crate::spec::score(m, &p.traj.p).map_err(|e| e.to_string())?,
+        (None, None) => return Err("the log holds no plan and no flight to draw".into()),
+    };
+    let energy = match &first {
+        Some(f) => {
+            let bytes = l
+                .meta("handover", "mission_file")
+                .and_then(|n| l.attachment(n))
+                .unwrap_or_default();
+            let w = f.settings.energy_weight;
+            let (other, w2) = comparison(m, bytes, w, compare)?;
+            Some(energy_pair(m, (&f.trajectory(), w), (&other, w2)))
+        }
+        None => None,
+    };
+    let title = match &flown {
+        Some((_, sc)) => format!(
+            "flight of mission \"{}\": flown rho = {:.3} m{}",
+            m.name,
+            sc.rho,
+            if l.truncated.is_some() {
+                " (log truncated)"
+            } else {
+                ""
+            }
+        ),
+        None => format!("mission \"{}\": nothing flown", m.name),
+    };
+    Ok(Figure {
+        title,
+        mission: m.clone(),
+        plans,
+        flown,
+        score,
+        error: l.flown.iter().map(|x| (x.t, x.error)).collect(),
+        monitor: l
+            .monitor
+            .iter()
+            .map(|x| (x.t, x.rho_lo, x.rho_hi, x.rho_predicted))
+            .collect(),
+        energy,
+    })
+}
+
+fn size(f: &Figure) -> (u32, u32) {
+    let panels = 6
+        + usize::from(!f.error.is_empty())
+        + usize::from(!f.monitor.is_empty())
+        + usize::from(f.energy.is_some());
+    (1500, 500 * panels.div_ceil(3) as u32)
+}
+
+fn err(path: &Path) -> impl Fn(String) -> PlotError + '_ {
+    move |message| PlotError {
+        path: path.display().to_string(),
+        message,
+    }
+}
+
+/// Draws `f` to an SVG file.
+///
+/// # Errors
+/// The file cannot be written.
+pub fn svg(f: &Figure, path: &Path) -> Result<(), PlotError> {
+    let root = SVGBackend::new(path, size(f)).into_drawing_area();
+    draw::figure(root, f).map_err(err(path))
+}
+
+/// Draws `f` to a PNG file.
+///
+/// # Errors
+/// The file cannot be written.
+pub fn png(f: &Figure, path: &Path) -> Result<(), PlotError> {
+    let root = BitMapBackend::new(path, size(f)).into_drawing_area();
+    draw::figure(root, f).map_err(err(path))
+}
+
+/// Draws `f` to `STEM.svg` and `STEM.png`; returns both paths.
+///
+/// # Errors
+/// A file cannot be written.
+pub fn write(f: &Figure, stem: &Path) -> Result<[PathBuf; 2], PlotError> {
+    let svg_path = stem.with_extension("svg");
+    let png_path = stem.with_extension("png");
+    svg(f, &svg_path)?;
+    png(f, &png_path)?;
+    Ok([svg_path, png_path])
+}
+
+/// Draws plan `traj` (scored `score`) of mission `m` to an SVG file (`plan --svg`).
+///
+/// # Errors
+/// The file cannot be written.
+pub fn plan_svg(
+    m: &Mission,
+    traj: &Trajectory,
+    score: &Score,
+    path: &Path,
+) -> Result<(), PlotError> {
+    let f = Figure {
+        title: format!("mission \"{}\": rho = {:.3} m", m.name, score.rho),
+        mission: m.clone(),
+        plans: vec![PlannedPath {
+            label: "plan".into(),
+            t0: t0_of(m, traj),
+            traj: traj.clone(),
+        }],
+        flown: None,
+        score: score.clone(),
+        error: Vec::new(),
+        monitor: Vec::new(),
+        energy: None,
+    };
+    svg(&f, path)
+}
