@@ -156,9 +156,12 @@ handover sim --udp-out 127.0.0.1:14550 --param COM_OBL_RC_ACT=0 --wind 0,2,0")]
     ///
     /// The summary gives the outcome, each task's time, the flown trajectory's exact rho
     /// (from telemetry, in the mission frame), tracking error and setpoint jitter; its last
-    /// line is `rho = VALUE`. Exit 0: flown and satisfied; 1: did not fly (link, preflight);
-    /// 3: flown or aborted with the vehicle safe, but not satisfied; 4: the safe state was not
-    /// confirmed. See docs/flying.md.
+    /// line is `rho = VALUE`. The flight log (MCAP) records everything sent and received, the
+    /// plans, the monitor and the events; --live serves it to Foxglove while flying.
+    ///
+    /// Exit 0: flown and satisfied; 1: did not fly (link, preflight, the log cannot be
+    /// written); 3: flown or aborted with the vehicle safe, but not satisfied; 4: the safe
+    /// state was not confirmed. See docs/flying.md and docs/logs.md.
     #[command(after_help = FLY_HELP)]
     Fly(Box<FlyCommand>),
     /// Fly a mission against the built-in sim, in-process on loopback: no other program, no
@@ -170,7 +173,8 @@ handover sim --udp-out 127.0.0.1:14550 --param COM_OBL_RC_ACT=0 --wind 0,2,0")]
     #[command(after_help = "Examples:\n  handover demo\n  \
 handover demo --autopilot ardupilot --speed 10\n  \
 handover demo missions/substation.toml --trace flown.csv && handover eval missions/substation.toml flown.csv --trace\n  \
-handover demo --blackout 12,15 --speed 2")]
+handover demo --blackout 12,15 --speed 2\n  \
+handover demo --speed 1 --live        # and in Foxglove: Open connection, ws://127.0.0.1:8765")]
     Demo(Box<DemoCommand>),
     /// Summarize a flight log: duration, vehicle, topics and counts, plans and replans with
     /// their reasons, events, setpoint jitter, tracking error, the monitor's lowest prediction,
@@ -307,7 +311,10 @@ tcp://HOST:PORT, serial:///DEVICE:BAUD.\n\nExamples:\n  \
 handover fly missions/mockup.toml --connect udpin:0.0.0.0:14540        # PX4 SITL\n  \
 handover fly missions/mockup.toml --connect tcpout:127.0.0.1:5760      # ArduPilot SITL\n  \
 handover fly missions/mockup.toml --connect serial:/dev/ttyACM0:921600 --geofence\n  \
-handover plan missions/mockup.toml --out plan.json && handover fly missions/mockup.toml --plan plan.json\n\n\
+handover plan missions/mockup.toml --out plan.json && handover fly missions/mockup.toml --plan plan.json\n  \
+handover fly missions/mockup.toml --connect udpin:0.0.0.0:14540 --log flight.mcap --live\n\n\
+Every flight writes a log (MCAP; --log, default logs/<UTC time>-<mission>.mcap), checked \
+before take-off; open it in Foxglove or read it with `handover inspect` (docs/logs.md).\n\n\
 PX4: set COM_OBL_RC_ACT=5 (hold) when flying without RC. See docs/flying.md.";
 
 /// `handover sim`'s flags.

@@ -283,3 +283,67 @@ fn inspect_refuses_what_is_not_a_flight_log() {
     assert_eq!(r.code, 2, "{}", r.stderr);
     assert_contains(&r.stderr, "none.mcap");
 }
+
+#[test]
+fn the_documented_foxglove_layout_names_only_topics_and_fields_the_log_has() {
+    use handover::flightlog::records::{self, topics as t};
+    let text = std::fs::read_to_string(common::at("docs/foxglove-layout.json")).unwrap();
+    let layout: serde_json::Value = serde_json::from_str(&text).expect("valid JSON");
+    let known = [
+        t::MAVLINK_IN,
+        t::MAVLINK_OUT,
+        t::POSE,
+        t::TELEMETRY,
+        t::FLOWN,
+        t::SETPOINTS,
+        t::PLANS,
+        t::MONITOR,
+        t::UPDATES,
+        t::EVENTS,
+        t::SCENE_SITE,
+        t::SCENE_PATHS,
+    ];
+    // The JSON channels' fields, from the schemas the log declares.
+    let fields = |schema: schemars::Schema| -> Vec<String> {
+        schema.as_value()["properties"]
+            .as_object()
+            .unwrap()
+            .keys()
+            .cloned()
+            .collect()
+    };
+    let of = |topic: &str| match topic {
+        t::MONITOR => fields(schemars::schema_for!(records::MonitorMsg)),
+        t::FLOWN => fields(schemars::schema_for!(records::FlownSample)),
+        _ => Vec::new(),
+    };
+    let mut strings = Vec::new();
+    fn walk(v: &serde_json::Value, out: &mut Vec<String>) {
+        match v {
+            serde_json::Value::String(s) => out.push(s.clone()),
+            serde_json::Value::Array(a) => a.iter().for_each(|x| walk(x, out)),
+            serde_json::Value::Object(o) => o.iter().for_each(|(k, x)| {
+                out.push(k.clone());
+                walk(x, out)
+            }),
+            _ => {}
+        }
+    }
+    walk(&layout, &mut strings);
+    let mut seen = 0;
+    for s in strings.iter().filter(|s| s.starts_with('/')) {
+        let (topic, field) = s.split_once('.').unwrap_or((s.as_str(), ""));
+        assert!(
+            known.contains(&topic),
+            "the layout names {s}, which no log has"
+        );
+        if !field.is_empty() {
+            assert!(
+                of(topic).iter().any(|f| f == field),
+                "{topic} has no field {field}"
+            );
+        }
+        seen += 1;
+    }
+    assert!(seen >= 8, "{seen}");
+}

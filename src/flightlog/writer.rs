@@ -222,6 +222,7 @@ impl FlightLog {
             mission: h.mission.clone(),
             mission_bytes: h.mission_bytes.clone(),
             flown: Vec::new(),
+            plan_path: Vec::new(),
             flown_changed: false,
             live: live.is_some(),
             stats: WriterStats::default(),
@@ -370,6 +371,8 @@ struct Writer {
     mission_bytes: Vec<u8>,
     /// The flown path so far (thinned), for the scene.
     flown: Vec<[f64; 3]>,
+    /// The planned path being flown, for the scene.
+    plan_path: Vec<[f64; 3]>,
     flown_changed: bool,
     live: bool,
     stats: WriterStats,
@@ -397,9 +400,15 @@ impl Writer {
             if Instant::now() >= next {
                 let ns = now_ns();
                 self.paths(ns);
-                // A viewer that connects late sees the site within two seconds.
+                // A viewer that connects late sees the site and the paths within two seconds.
                 if self.live && last_site.elapsed().as_secs_f64() >= 2.0 {
                     self.site(ns);
+                    self.flown_changed = true;
+                    if !self.plan_path.is_empty() {
+                        let p = scene::path("plan", &self.plan_path, stamp(ns));
+                        self.ch.scene_paths.log_with_meta(&p, at(ns));
+                        self.stats.messages += 1;
+                    }
                     last_site = Instant::now();
                 }
                 self.flush();
@@ -528,6 +537,7 @@ impl Writer {
                 self.ch
                     .scene_paths
                     .log_with_meta(&scene::path("plan", &path, stamp(ns)), at(ns));
+                self.plan_path = path;
                 self.stats.messages += 1;
             }
             Record::Monitor(m) => self.ch.monitor.log_with_meta(&m, at(ns)),
@@ -572,5 +582,56 @@ fn frame(name: &str, bytes: &[u8]) -> Frame {
         compid: b(6),
         seq: b(4),
         frame: base64::engine::general_purpose::STANDARD.encode(bytes),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn header() -> LogHeader {
+        let text = std::fs::read_to_string("missions/mockup.toml").unwrap();
+        LogHeader {
+            mission: crate::mission::parse(&text, "mockup.toml").unwrap(),
+            mission_bytes: text.into_bytes(),
+            mission_file: "mockup.toml".into(),
+            metadata: BTreeMap::new(),
+        }
+    }
+
+    #[tokio::test]
+    async fn a_disk_without_room_is_refused_before_the_file_is_made() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("x.mcap");
+        let s = LogSettings {
+            min_free: u64::MAX,
+            ..LogSettings::at(path.clone())
+        };
+        let e = FlightLog::create(&s, &header()).await.err().unwrap();
+        assert!(matches!(e, LogError::NoSpace { .. }), "{e}");
+        assert!(e.to_string().contains("MiB free"), "{e}");
+        assert!(!path.exists());
+    }
+
+    #[tokio::test]
+    async fn numbered_names_never_overwrite() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("a.mcap");
+        std::fs::write(&path, "keep").unwrap();
+        let s = LogSettings {
+            numbered: true,
+            ..LogSettings::at(path.clone())
+        };
+        let log = FlightLog::create(&s, &header()).await.unwrap();
+        assert_eq!(log.path(), dir.path().join("a-2.mcap"));
+        let stats = log.finish().await;
+        assert!(stats.error.is_none(), "{stats}");
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), "keep");
+        let c = super::super::read(&dir.path().join("a-2.mcap")).unwrap();
+        assert!(c.truncated.is_none());
+        assert_eq!(
+            c.attachment("mockup.toml").map(<[u8]>::len),
+            Some(header().mission_bytes.len())
+        );
     }
 }

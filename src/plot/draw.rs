@@ -109,6 +109,9 @@ fn hull(pts: Vec<(f64, f64)>) -> Vec<(f64, f64)> {
 
 type R<T> = Result<T, String>;
 
+/// A panel of the figure: draws itself on its cell.
+type Panel<'a, DB> = Box<dyn Fn(&DrawingArea<DB, Shift>) -> R<()> + 'a>;
+
 fn s<E: std::fmt::Display>(e: E) -> String {
     e.to_string()
 }
@@ -339,7 +342,7 @@ pub fn figure<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, f: &Figure) -> R
     let m = &f.mission;
     let dt = m.timing.sample_time;
     let span = (0.0, m.timing.horizon);
-    let mut panels: Vec<Box<dyn Fn(&DrawingArea<DB, Shift>) -> R<()> + '_>> = Vec::new();
+    let mut panels: Vec<Panel<'_, DB>> = Vec::new();
     panels.push(Box::new(|a| {
         view(a, f, "top view", |p| (p.x, p.y), ("x [m]", "y [m]"))
     }));
@@ -420,16 +423,16 @@ pub fn figure<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, f: &Figure) -> R
     if !f.monitor.is_empty() {
         panels.push(Box::new(move |a| {
             let clip = |v: f64| v.clamp(-1.0, 1.5);
-            let pick = |g: fn(&(f64, Option<f64>, Option<f64>, Option<f64>)) -> Option<f64>| {
+            let pick = |g: fn(&super::MonitorPoint) -> Option<f64>| {
                 f.monitor
                     .iter()
-                    .filter_map(|x| g(x).map(|v| (x.0, clip(v))))
+                    .filter_map(|x| g(x).map(|v| (x.t, clip(v))))
                     .collect::<Vec<_>>()
             };
             let mut lines = vec![
-                line("interval low", pick(|x| x.1), RGBColor(40, 70, 200), 2),
-                line("interval high", pick(|x| x.2), RGBColor(200, 40, 40), 2),
-                line("predicted rho", pick(|x| x.3), FLOWN, 2),
+                line("interval low", pick(|x| x.lo), RGBColor(40, 70, 200), 2),
+                line("interval high", pick(|x| x.hi), RGBColor(200, 40, 40), 2),
+                line("predicted rho", pick(|x| x.predicted), FLOWN, 2),
             ];
             if let Some((_, sc)) = &f.flown {
                 lines.push(line(

@@ -37,6 +37,19 @@ pub struct PlannedPath {
     pub traj: Trajectory,
 }
 
+/// The live monitor at one mission time (`None`: unbounded or not known yet).
+#[derive(Clone, Copy, Debug)]
+pub struct MonitorPoint {
+    /// Mission time, s.
+    pub t: f64,
+    /// Low end of the robust satisfaction interval, m.
+    pub lo: Option<f64>,
+    /// High end, m.
+    pub hi: Option<f64>,
+    /// Predicted rho, m.
+    pub predicted: Option<f64>,
+}
+
 /// Everything a picture shows.
 #[derive(Clone, Debug)]
 pub struct Figure {
@@ -53,8 +66,8 @@ pub struct Figure {
     pub score: Score,
     /// Tracking error over mission time: (t, m).
     pub error: Vec<(f64, f64)>,
-    /// The live monitor over mission time: (t, interval low, high, predicted rho).
-    pub monitor: Vec<(f64, Option<f64>, Option<f64>, Option<f64>)>,
+    /// The live monitor over mission time.
+    pub monitor: Vec<MonitorPoint>,
     /// The energy profiles compared: (legend, trajectory, mission time of its first sample).
     pub energy: Option<[(String, Trajectory, f64); 2]>,
 }
@@ -239,7 +252,12 @@ pub fn log_figure(s: &LogSummary, compare: Option<&Path>) -> Result<Figure, Stri
         monitor: l
             .monitor
             .iter()
-            .map(|x| (x.t, x.rho_lo, x.rho_hi, x.rho_predicted))
+            .map(|x| MonitorPoint {
+                t: x.t,
+                lo: x.rho_lo,
+                hi: x.rho_hi,
+                predicted: x.rho_predicted,
+            })
             .collect(),
         energy,
     })
