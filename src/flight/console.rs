@@ -50,6 +50,14 @@ impl Console {
         }
     }
 
+    /// An event for the log only (acks, mode changes): too many for the terminal.
+    pub fn note(&mut self, s: &str) {
+        self.log.record(Record::Event {
+            warning: false,
+            text: s.to_string(),
+        });
+    }
+
     /// A warning: shown even when quiet.
     pub fn warn(&mut self, s: &str) {
         self.events.push(format!("warning: {s}"));

@@ -608,8 +608,9 @@ impl Flight {
         for step in steps {
             match step {
                 Step::Arm => {
+                    // Armed shows in the heartbeat (1 Hz): 5 s rides out four lost in a row.
                     self.sess
-                        .command_shown(autopilot::arm(true), "arming", 3.0, |s| s.armed)
+                        .command_shown(autopilot::arm(true), "arming", 5.0, |s| s.armed)
                         .await?;
                     self.sess.console.event("armed");
                 }

@@ -207,6 +207,9 @@ impl Flight {
         };
         if p.mission != self.m {
             record.outcome = "discarded: the site changed meanwhile".into();
+            self.sess
+                .console
+                .note(&format!("replan {}", record.outcome));
             self.replans.push(record);
             return None;
         }
@@ -269,6 +272,9 @@ impl Flight {
                 "kept the current plan (predicted rho {current:.3} >= the replan's {:.3})",
                 plan.score.rho
             );
+            self.sess
+                .console
+                .note(&format!("replan {}", record.outcome));
             self.replans.push(record);
             return None;
         }

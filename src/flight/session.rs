@@ -230,10 +230,23 @@ impl Session {
             }
             Some(Ok((h, msg))) => {
                 let now = Instant::now();
+                let was = (self.state.mode, self.state.armed, self.state.heartbeats);
                 let ev = match self.clock.lock() {
                     Ok(mut c) => self.state.update(&*self.ap, &h, &msg, now, &mut c),
                     Err(_) => None,
                 };
+                if was.2 > 0 && (was.0, was.1) != (self.state.mode, self.state.armed) {
+                    let name = |m| super::state::mode_name(&*self.ap, m);
+                    let arm = |a: bool| if a { "armed" } else { "disarmed" };
+                    let note = format!(
+                        "the vehicle shows {} {} (was {} {})",
+                        arm(self.state.armed),
+                        name(self.state.mode),
+                        arm(was.1),
+                        name(was.0)
+                    );
+                    self.console.note(&note);
+                }
                 if let Some(Event::Position(p)) = &ev {
                     self.log_telemetry(p);
                 }
@@ -361,7 +374,13 @@ impl Session {
             while Instant::now() < deadline {
                 match self.step().await? {
                     Some(Event::Ack(a)) if a.command == c.command => match a.result {
-                        d::MavResult::MAV_RESULT_ACCEPTED => return Ok(()),
+                        d::MavResult::MAV_RESULT_ACCEPTED => {
+                            self.console.note(&format!(
+                                "{what}: accepted (attempt {} of {attempts})",
+                                attempt + 1
+                            ));
+                            return Ok(());
+                        }
                         d::MavResult::MAV_RESULT_IN_PROGRESS => {
                             deadline = Instant::now()
                                 + self
