@@ -123,15 +123,8 @@ impl fmt::Display for FlightReport {
         }
         if let Some(fl) = &self.flown {
             writeln!(f, "tasks (from telemetry, mission time):")?;
-            for s in &fl.score.schedule {
-                writeln!(
-                    f,
-                    "  {:<8} {:<10} at {:6.2} s  robustness {:+.3}",
-                    s.task.kind(),
-                    s.task.name(m),
-                    s.start as f64 * m.timing.sample_time,
-                    s.value
-                )?;
+            for l in fl.task_lines(m) {
+                writeln!(f, "{l}")?;
             }
             writeln!(
                 f,
@@ -152,16 +145,7 @@ impl fmt::Display for FlightReport {
             writeln!(f, "tracking error: rms {rms:.3} m, max {max:.3} m")?;
         }
         if let Some(j) = &self.jitter {
-            writeln!(
-                f,
-                "setpoints: {} at {:.0} Hz of autopilot time; jitter |period - {:.0} ms|: median {:.2} ms, p99 {:.2} ms, max {:.2} ms",
-                j.sent,
-                j.rate,
-                1000.0 / j.rate,
-                j.median_ms,
-                j.p99_ms,
-                j.max_ms
-            )?;
+            writeln!(f, "{j}")?;
         }
         for p in &self.prestreamed {
             writeln!(f, "offboard/guided entered after {p:.2} s of setpoints")?;

@@ -49,6 +49,21 @@ impl Jitter {
     }
 }
 
+impl fmt::Display for Jitter {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "setpoints: {} at {:.0} Hz of autopilot time; jitter |period - {:.0} ms|: median {:.2} ms, p99 {:.2} ms, max {:.2} ms",
+            self.sent,
+            self.rate,
+            1000.0 / self.rate,
+            self.median_ms,
+            self.p99_ms,
+            self.max_ms
+        )
+    }
+}
+
 /// Why a log cannot be summarized.
 #[derive(Debug, thiserror::Error)]
 #[error("{path}: {message}")]
@@ -234,11 +249,7 @@ impl fmt::Display for LogSummary {
             writeln!(f, "  {}", e.2)?;
         }
         if let Some(j) = &self.jitter {
-            writeln!(
-                f,
-                "setpoints: {} at {:.0} Hz of autopilot time; jitter |period - {:.0} ms|: median {:.2} ms, p99 {:.2} ms, max {:.2} ms",
-                j.sent, j.rate, 1000.0 / j.rate, j.median_ms, j.p99_ms, j.max_ms
-            )?;
+            writeln!(f, "{j}")?;
         }
         if let Some(e) = self.max_error {
             writeln!(f, "max tracking error {e:.3} m")?;
@@ -255,15 +266,8 @@ impl fmt::Display for LogSummary {
                     fl.covered,
                     m.timing.horizon
                 )?;
-                for s in &fl.score.schedule {
-                    writeln!(
-                        f,
-                        "  {:<8} {:<10} at {:6.2} s  robustness {:+.3}",
-                        s.task.kind(),
-                        s.task.name(m),
-                        s.start as f64 * m.timing.sample_time,
-                        s.value
-                    )?;
+                for l in fl.task_lines(m) {
+                    writeln!(f, "{l}")?;
                 }
                 writeln!(f, "flown energy E = {:.2}", fl.energy)?;
                 write!(f, "rho = {:.4}", fl.score.rho)

@@ -24,6 +24,25 @@ pub struct FlownScore {
     pub covered: f64,
 }
 
+impl FlownScore {
+    /// The schedule, one line per task: kind, name, mission time, robustness.
+    pub fn task_lines(&self, m: &Mission) -> Vec<String> {
+        self.score
+            .schedule
+            .iter()
+            .map(|s| {
+                format!(
+                    "  {:<8} {:<10} at {:6.2} s  robustness {:+.3}",
+                    s.task.kind(),
+                    s.task.name(m),
+                    s.start as f64 * m.timing.sample_time,
+                    s.value
+                )
+            })
+            .collect()
+    }
+}
+
 impl Flown {
     /// Adds a sample at mission time `t`; samples older than the last are ignored.
     pub fn push(&mut self, t: f64, p: Enu, v: Enu) {

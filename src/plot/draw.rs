@@ -342,16 +342,6 @@ pub fn figure<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, f: &Figure) -> R
     let m = &f.mission;
     let dt = m.timing.sample_time;
     let span = (0.0, m.timing.horizon);
-    let mut panels: Vec<Panel<'_, DB>> = Vec::new();
-    panels.push(Box::new(|a| {
-        view(a, f, "top view", |p| (p.x, p.y), ("x [m]", "y [m]"))
-    }));
-    panels.push(Box::new(|a| {
-        view(a, f, "side view", |p| (p.x, p.z), ("x [m]", "z [m]"))
-    }));
-    panels.push(Box::new(|a| {
-        view(a, f, "front view", |p| (p.y, p.z), ("y [m]", "z [m]"))
-    }));
     // Task windows of the schedule, shaded in the time plots.
     let windows: Vec<(f64, f64, RGBColor)> = f
         .score
@@ -370,14 +360,18 @@ pub fn figure<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, f: &Figure) -> R
             (a, b, c)
         })
         .collect();
+    let w = &windows;
+    let mut panels: Vec<Panel<'_, DB>> = Vec::new();
+    panels.push(Box::new(|a| {
+        view(a, f, "top view", |p| (p.x, p.y), ("x [m]", "y [m]"))
+    }));
+    panels.push(Box::new(|a| {
+        view(a, f, "side view", |p| (p.x, p.z), ("x [m]", "z [m]"))
+    }));
+    panels.push(Box::new(|a| {
+        view(a, f, "front view", |p| (p.y, p.z), ("y [m]", "z [m]"))
+    }));
     let lim = |l: [f64; 3]| l.iter().flat_map(|x| [*x, -*x]).collect::<Vec<f64>>();
-    let (w1, w2, w3, w4, w5) = (
-        windows.clone(),
-        windows.clone(),
-        windows.clone(),
-        windows.clone(),
-        windows,
-    );
     panels.push(Box::new(move |a| {
         series(
             a,
@@ -385,7 +379,7 @@ pub fn figure<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, f: &Figure) -> R
             span,
             &per_axis(f, |t| &t.v),
             &lim(m.vehicle.max_velocity),
-            &w1,
+            w,
         )
     }));
     panels.push(Box::new(move |a| {
@@ -395,7 +389,7 @@ pub fn figure<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, f: &Figure) -> R
             span,
             &per_axis(f, |t| &t.a),
             &lim(m.vehicle.max_acceleration),
-            &w2,
+            w,
         )
     }));
     panels.push(Box::new(move |a| {
@@ -405,7 +399,7 @@ pub fn figure<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, f: &Figure) -> R
             span,
             &task_lines(f),
             &[0.0],
-            &w3,
+            w,
         )
     }));
     if !f.error.is_empty() {
@@ -416,7 +410,7 @@ pub fn figure<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, f: &Figure) -> R
                 span,
                 &[line("error", f.error.clone(), FLOWN, 2)],
                 &[0.0],
-                &w4,
+                w,
             )
         }));
     }
@@ -448,7 +442,7 @@ pub fn figure<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, f: &Figure) -> R
                 span,
                 &lines,
                 &[0.0],
-                &w5,
+                w,
             )
         }));
     }
