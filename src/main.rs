@@ -469,6 +469,10 @@ struct FlyArgs {
     /// Write no flight log.
     #[arg(long, conflicts_with = "log")]
     no_log: bool,
+    /// Refuse to fly when the log's disk has less than this free, MiB (a flight of the
+    /// mock-up takes about 1 MiB; a minute about 2).
+    #[arg(long, default_value_t = 64, value_name = "MIB")]
+    log_min_free: u64,
     /// Serve the log's channels live over the Foxglove WebSocket protocol while flying
     /// (default address 127.0.0.1:8765; in Foxglove: Open connection, Foxglove WebSocket).
     #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = "127.0.0.1:8765")]
@@ -1238,6 +1242,7 @@ fn log_setup(
         },
     };
     ls.live = f.live;
+    ls.min_free = f.log_min_free << 20;
     let file = std::path::Path::new(mission_file)
         .file_name()
         .map_or("mission.toml".into(), |n| n.to_string_lossy().to_string());

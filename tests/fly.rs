@@ -92,8 +92,16 @@ fn flies_the_mockup(autopilot: &str) -> Vec<(f64, bool)> {
     let main = readme_main_args();
     assert_eq!(main[0], "demo", "{main:?}");
     let mut args: Vec<&str> = main[1..].iter().map(String::as_str).collect();
-    let trace_arg = arg(&trace);
-    args.extend_from_slice(&["--autopilot", autopilot, "--trace", &trace_arg]);
+    let (trace_arg, log) = (arg(&trace), dir.path().join("flight.mcap"));
+    let log_arg = arg(&log);
+    args.extend_from_slice(&[
+        "--autopilot",
+        autopilot,
+        "--trace",
+        &trace_arg,
+        "--log",
+        &log_arg,
+    ]);
     let r = demo(&args);
     assert_eq!(r.code, 0, "{}\n{}", r.stdout, r.stderr);
     assert_contains(&r.stdout, "outcome: completed");
@@ -126,6 +134,16 @@ fn flies_the_mockup(autopilot: &str) -> Vec<(f64, bool)> {
     let e = handover(&["eval", "missions/mockup.toml", &arg(&trace), "--trace"]);
     assert_eq!(e.code, 0, "{}{}", e.stdout, e.stderr);
     assert!((rho(&e) - flown).abs() < 1e-4, "{} vs {flown}", e.stdout);
+    // Its log names the autopilot and its firmware, and gives the same rho again.
+    let i = handover(&["inspect", &log_arg]);
+    assert_eq!(i.code, 0, "{}", i.stderr);
+    let name = if autopilot == "px4" {
+        "PX4"
+    } else {
+        "ArduPilot"
+    };
+    assert_contains(&i.stdout, &format!("vehicle: {name} firmware "));
+    assert_eq!(i.stdout.lines().last(), r.stdout.lines().last());
     entries(&r)
 }
 

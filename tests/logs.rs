@@ -347,3 +347,57 @@ fn the_documented_foxglove_layout_names_only_topics_and_fields_the_log_has() {
     }
     assert!(seen >= 8, "{seen}");
 }
+
+/// A small tmpfs of `kib` KiB, unmounted when dropped (`None` where mounting is not allowed).
+struct SmallDisk(tempfile::TempDir);
+
+impl SmallDisk {
+    fn new(kib: u32) -> Option<Self> {
+        let dir = tempfile::tempdir().unwrap();
+        let ok = std::process::Command::new("mount")
+            .args(["-t", "tmpfs", "-o", &format!("size={kib}k"), "tmpfs"])
+            .arg(dir.path())
+            .output()
+            .is_ok_and(|o| o.status.success());
+        ok.then_some(SmallDisk(dir))
+    }
+}
+
+impl Drop for SmallDisk {
+    fn drop(&mut self) {
+        let _ = std::process::Command::new("umount")
+            .arg(self.0.path())
+            .status();
+    }
+}
+
+#[test]
+fn a_full_disk_is_refused_before_take_off_and_one_that_fills_in_flight_stops_only_the_log() {
+    let Some(disk) = SmallDisk::new(400) else {
+        eprintln!("skipping: cannot mount a small tmpfs here (needs root)");
+        return;
+    };
+    // Less free than --log-min-free (64 MiB): refused, nothing flies.
+    let a = disk.0.path().join("a.mcap");
+    let r = handover(&["demo", "--log", &arg(&a)]);
+    assert_eq!(r.code, 1, "{}\n{}", r.stdout, r.stderr);
+    assert_contains(
+        &r.stderr,
+        "MiB free on its disk, 64 MiB needed for the flight log",
+    );
+    assert!(!r.stderr.contains("armed"), "{}", r.stderr);
+    assert!(!a.exists());
+    // Let it fly on 400 KiB: the disk fills mid-flight (a flight logs about 1 MiB). The flight
+    // completes and lands; the log says where it ends and reads back up to there.
+    let b = disk.0.path().join("b.mcap");
+    let r = handover(&["demo", "--log", &arg(&b), "--log-min-free", "0"]);
+    assert_eq!(r.code, 0, "{}\n{}", r.stdout, r.stderr);
+    assert_contains(&r.stdout, "outcome: completed");
+    assert_contains(&r.stdout, "vehicle: land: landed and disarmed");
+    assert_contains(&r.stderr, "writing failed: ");
+    assert_contains(&r.stderr, "(the log ends there)");
+    let i = handover(&["inspect", &arg(&b)]);
+    assert_eq!(i.code, 0, "{}", i.stderr);
+    assert_contains(&i.stdout, "TRUNCATED");
+    assert_contains(&i.stdout, "attachments: mockup.toml");
+}

@@ -173,12 +173,24 @@ pub fn path(id: &str, points: &[[f64; 3]], ts: Timestamp) -> SceneUpdate {
     }
 }
 
-/// The vehicle's pose at `p` with ENU heading `yaw`.
-pub fn vehicle(p: [f64; 3], yaw: f64, ts: Timestamp) -> PoseInFrame {
+/// The vehicle's pose at `p` with attitude `q` (`[x, y, z, w]`, body FLU in ENU).
+pub fn vehicle(p: [f64; 3], q: [f64; 4], ts: Timestamp) -> PoseInFrame {
     PoseInFrame {
         timestamp: Some(ts),
         frame_id: FRAME_ID.to_string(),
-        pose: Some(pose(Enu::from_array(p), yaw)),
+        pose: Some(Pose {
+            position: Some(Vector3 {
+                x: p[0],
+                y: p[1],
+                z: p[2],
+            }),
+            orientation: Some(Quaternion {
+                x: q[0],
+                y: q[1],
+                z: q[2],
+                w: q[3],
+            }),
+        }),
     }
 }
 

@@ -42,7 +42,7 @@ pub enum LogError {
         source: std::io::Error,
     },
     /// Not enough free space.
-    #[error("{path}: only {free_mib} MiB free on its disk, {need_mib} MiB needed for the flight log; free some space or log elsewhere (--log)")]
+    #[error("{path}: only {free_mib} MiB free on its disk, {need_mib} MiB needed for the flight log; free some space, log elsewhere (--log) or lower --log-min-free")]
     NoSpace {
         /// The file.
         path: PathBuf,
@@ -471,12 +471,11 @@ impl Writer {
             }
             Record::Telemetry(t) => {
                 if let Some(p) = t.position {
-                    let yaw = t
-                        .attitude
-                        .map_or(0.0, |a| crate::mission::frame::yaw_ned_to_enu(a[2]));
+                    let [roll, pitch, yaw] = t.attitude.unwrap_or_default();
+                    let q = crate::mission::frame::attitude_ned_to_enu(roll, pitch, yaw);
                     self.ch
                         .pose
-                        .log_with_meta(&scene::vehicle(p, yaw, stamp(ns)), at(ns));
+                        .log_with_meta(&scene::vehicle(p, q, stamp(ns)), at(ns));
                     self.stats.messages += 1;
                 }
                 self.ch.telemetry.log_with_meta(&t, at(ns));

@@ -122,6 +122,37 @@ pub fn yaw_ned_to_enu(yaw_ned: f64) -> f64 {
     wrap_angle(FRAC_PI_2 - yaw_ned)
 }
 
+/// Hamilton product of quaternions `[x, y, z, w]`.
+fn qmul(a: [f64; 4], b: [f64; 4]) -> [f64; 4] {
+    let [ax, ay, az, aw] = a;
+    let [bx, by, bz, bw] = b;
+    [
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+        aw * bw - ax * bx - ay * by - az * bz,
+    ]
+}
+
+/// The vehicle's attitude as a quaternion `[x, y, z, w]` of its body (x forward, y left,
+/// z up) in the mission frame (ENU), from MAVLink's roll, pitch and yaw (body x forward,
+/// y right, z down, in NED; ZYX order):
+///
+/// `q = q_T ⊗ q_z(yaw) ⊗ q_y(pitch) ⊗ q_x(roll) ⊗ q_F`, where `q_T` (a half turn about
+/// `(1, 1, 0)/√2`) takes NED to ENU and `q_F` (a half turn about x) takes FLU to FRD.
+pub fn attitude_ned_to_enu(roll: f64, pitch: f64, yaw: f64) -> [f64; 4] {
+    let half = |a: f64| (a / 2.0).sin_cos();
+    let (sr, cr) = half(roll);
+    let (sp, cp) = half(pitch);
+    let (sy, cy) = half(yaw);
+    let q_ned = qmul(
+        qmul([0.0, 0.0, sy, cy], [0.0, sp, 0.0, cp]),
+        [sr, 0.0, 0.0, cr],
+    );
+    let r = std::f64::consts::FRAC_1_SQRT_2;
+    qmul(qmul([r, r, 0.0, 0.0], q_ned), [1.0, 0.0, 0.0, 0.0])
+}
+
 /// A geodetic position: latitude and longitude in degrees (WGS 84), altitude in m AMSL.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct Geodetic {
@@ -161,6 +192,36 @@ impl Geodetic {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `v` turned by the unit quaternion `q`.
+    fn turn(q: [f64; 4], v: [f64; 3]) -> [f64; 3] {
+        let p = qmul(
+            qmul(q, [v[0], v[1], v[2], 0.0]),
+            [-q[0], -q[1], -q[2], q[3]],
+        );
+        [p[0], p[1], p[2]]
+    }
+
+    #[test]
+    fn attitude_in_the_mission_frame_points_the_nose_where_the_vehicle_looks() {
+        let near = |a: [f64; 3], b: [f64; 3]| (0..3).all(|i| (a[i] - b[i]).abs() < 1e-12);
+        // Level, facing north (NED yaw 0): nose along +y (north), up along +z.
+        let q = attitude_ned_to_enu(0.0, 0.0, 0.0);
+        assert!(near(turn(q, [1.0, 0.0, 0.0]), [0.0, 1.0, 0.0]));
+        assert!(near(turn(q, [0.0, 0.0, 1.0]), [0.0, 0.0, 1.0]));
+        // Any yaw alone is the ENU heading of yaw_ned_to_enu.
+        for yaw in [-2.0, -0.3, 0.7, 3.0] {
+            let h = yaw_ned_to_enu(yaw);
+            let nose = turn(attitude_ned_to_enu(0.0, 0.0, yaw), [1.0, 0.0, 0.0]);
+            assert!(near(nose, [h.cos(), h.sin(), 0.0]), "{yaw}: {nose:?}");
+        }
+        // Nose up 0.3 rad facing north: forward is north and up.
+        let nose = turn(attitude_ned_to_enu(0.0, 0.3, 0.0), [1.0, 0.0, 0.0]);
+        assert!(near(nose, [0.0, 0.3f64.cos(), 0.3f64.sin()]), "{nose:?}");
+        // Rolled right 0.2 rad facing north: the left side (body +y) rises.
+        let left = turn(attitude_ned_to_enu(0.2, 0.0, 0.0), [0.0, 1.0, 0.0]);
+        assert!(near(left, [-(0.2f64.cos()), 0.0, 0.2f64.sin()]), "{left:?}");
+    }
     use proptest::prelude::*;
 
     proptest! {
