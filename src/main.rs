@@ -184,7 +184,8 @@ handover demo --speed 1 --live        # and in Foxglove: Open connection, ws://1
     /// A log cut short (a crash, kill -9) is read up to its last complete chunk and said to
     /// be truncated. --csv exports the flown trajectory in the semantics page's CSV (for
     /// `handover eval --trace`); --tlog the raw MAVLink stream, both ways, as a .tlog for
-    /// MAVProxy, QGroundControl or pymavlink. Exit 0; 2 when the file is not a readable log.
+    /// MAVProxy, QGroundControl or pymavlink; --json prints the summary as one JSON object.
+    /// Exit 0; 2 when the file is not a readable log.
     #[command(
         after_help = "Examples:\n  handover inspect logs/20261212-101500-mockup.mcap\n  \
 handover inspect flight.mcap --csv flown.csv && handover eval missions/mockup.toml flown.csv --trace\n  \
@@ -225,6 +226,9 @@ handover plan missions/mockup.toml --energy-weight 0.01 --out w.json && handover
         /// Write the raw MAVLink stream as a .tlog.
         #[arg(long, value_name = "FILE")]
         tlog: Option<PathBuf>,
+        /// Print one JSON object instead of the text summary.
+        #[arg(long)]
+        json: bool,
     },
     /// Score a trajectory against a mission: exact robustness, safety, schedule, energy.
     ///
@@ -937,7 +941,12 @@ fn run(cli: Cli) -> Result<Exit, Failure> {
             }
             Ok(Exit::Success)
         }
-        Command::Inspect { log, csv, tlog } => {
+        Command::Inspect {
+            log,
+            csv,
+            tlog,
+            json,
+        } => {
             let contents = flightlog::read(&log).map_err(|e| bad_input(e.to_string()))?;
             let summary =
                 flightlog::LogSummary::of(contents).map_err(|e| bad_input(e.to_string()))?;
@@ -961,7 +970,11 @@ fn run(cli: Cli) -> Result<Exit, Failure> {
                     .map_err(|e| write_err(p, e.to_string()))?;
                 eprintln!("tlog: {n} frames to {}", p.display());
             }
-            writeln!(out, "{summary}")?;
+            if json {
+                writeln!(out, "{}", summary.to_json())?;
+            } else {
+                writeln!(out, "{summary}")?;
+            }
             Ok(Exit::Success)
         }
         Command::Eval {

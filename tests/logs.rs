@@ -66,6 +66,20 @@ fn a_demo_log_is_read_by_the_official_reader_and_inspect_recomputes_the_flight()
     assert_contains(&i.stdout, "plan 1: initial");
     assert_contains(&i.stdout, "replans: none");
     assert!(!i.stdout.contains("TRUNCATED"), "{}", i.stdout);
+    // The same numbers as JSON, unrounded.
+    let j = handover(&["inspect", &arg(&log), "--json"]);
+    assert_eq!(j.code, 0, "{}", j.stderr);
+    let j: serde_json::Value = serde_json::from_str(&j.stdout).unwrap();
+    let text_rho: f64 = last_line(&i)
+        .strip_prefix("rho = ")
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!((j["rho"].as_f64().unwrap() - text_rho).abs() <= 5e-5, "{j}");
+    assert_eq!(j["flown"]["tasks"].as_array().unwrap().len(), 4, "{j}");
+    assert_eq!(j["plans"][0]["reason"], "initial");
+    assert_eq!(j["metadata"]["vehicle"]["autopilot"], "PX4");
+    assert!(j["truncated"].is_null());
     // The same jitter as the flight's summary, from the logged setpoints.
     let jitter = |s: &str| {
         s.lines()

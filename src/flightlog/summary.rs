@@ -159,6 +159,50 @@ impl LogSummary {
         })
     }
 
+    /// The summary as one JSON object (the keys of the text summary; numbers unrounded).
+    pub fn to_json(&self) -> serde_json::Value {
+        use serde_json::json;
+        let l = &self.log;
+        let m = &self.mission;
+        let flown = self.flown.as_ref().map(|f| {
+            json!({
+                "samples": l.flown.len(),
+                "covered": f.covered,
+                "rho": f.score.rho,
+                "energy": f.energy,
+                "tasks": f.score.schedule.iter().map(|s| json!({
+                    "kind": s.task.kind(),
+                    "name": s.task.name(m),
+                    "start": s.start as f64 * m.timing.sample_time,
+                    "robustness": s.value,
+                })).collect::<Vec<_>>(),
+            })
+        });
+        json!({
+            "log": l.path.display().to_string(),
+            "truncated": l.truncated,
+            "mission": m.name,
+            "duration": l.span.map_or(0.0, |(a, b)| (b - a) as f64 / 1e9),
+            "metadata": l.metadata,
+            "topics": l.counts,
+            "attachments": l.attachments.iter().map(|a| a.0.clone()).collect::<Vec<_>>(),
+            "plans": l.plans.iter().map(|p| json!({
+                "version": p.version, "reason": p.reason, "t0": p.t0, "rho": p.rho,
+            })).collect::<Vec<_>>(),
+            "updates": l.updates.iter().map(|u| json!({"t": u.t, "what": u.what})).collect::<Vec<_>>(),
+            "events": l.events.len(),
+            "warnings": l.events.iter().filter(|e| e.1).map(|e| e.2.clone()).collect::<Vec<_>>(),
+            "jitter": self.jitter.map(|j| json!({
+                "sent": j.sent, "rate": j.rate, "median_ms": j.median_ms,
+                "p99_ms": j.p99_ms, "max_ms": j.max_ms,
+            })),
+            "max_error": self.max_error,
+            "min_predicted": self.min_predicted,
+            "flown": flown,
+            "rho": self.flown.as_ref().map(|f| f.score.rho),
+        })
+    }
+
     /// The flown trajectory as the semantics page's CSV (what `eval --trace` reads).
     pub fn csv(&self) -> Option<String> {
         self.flown.as_ref().map(|f| f.trajectory.to_csv())
