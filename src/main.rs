@@ -176,21 +176,6 @@ handover demo missions/substation.toml --trace flown.csv && handover eval missio
 handover demo --blackout 12,15 --speed 2\n  \
 handover demo --speed 1 --live        # and in Foxglove: Open connection, ws://127.0.0.1:8765")]
     Demo(Box<DemoCommand>),
-    /// Summarize a flight log: duration, vehicle, topics and counts, plans and replans with
-    /// their reasons, events, setpoint jitter, tracking error, the monitor's lowest prediction,
-    /// and the flown trajectory's exact mission rho and energy E recomputed from the logged
-    /// telemetry (the last line is `rho = VALUE`, as after the flight).
-    ///
-    /// A log cut short (a crash, kill -9) is read up to its last complete chunk and said to
-    /// be truncated. --csv exports the flown trajectory in the semantics page's CSV (for
-    /// `handover eval --trace`); --tlog the raw MAVLink stream, both ways, as a .tlog for
-    /// MAVProxy, QGroundControl or pymavlink; --json prints the summary as one JSON object.
-    /// Exit 0; 2 when the file is not a readable log.
-    #[command(
-        after_help = "Examples:\n  handover inspect logs/20261212-101500-mockup.mcap\n  \
-handover inspect flight.mcap --csv flown.csv && handover eval missions/mockup.toml flown.csv --trace\n  \
-handover inspect flight.mcap --tlog flight.tlog && mavproxy.py --master flight.tlog"
-    )]
     /// Draw a plan file or a flight log to SVG and PNG.
     ///
     /// Top, side and front views of the site with every box and the planned (and flown)
@@ -217,6 +202,23 @@ handover plan missions/mockup.toml --energy-weight 0.01 --out w.json && handover
         #[arg(long, short, value_name = "OUT")]
         out: Option<PathBuf>,
     },
+    /// Summarize a flight log, recomputing the flight from what it recorded.
+    ///
+    /// Duration, vehicle, topics and counts, plans and replans with their reasons, events,
+    /// setpoint jitter, tracking error, the monitor's lowest prediction, and the flown
+    /// trajectory's exact mission rho and energy E recomputed from the logged telemetry (the
+    /// last line is `rho = VALUE`, as after the flight).
+    ///
+    /// A log cut short (a crash, kill -9) is read up to its last complete chunk and said to
+    /// be truncated. --csv exports the flown trajectory in the semantics page's CSV (for
+    /// `handover eval --trace`); --tlog the raw MAVLink stream, both ways, as a .tlog for
+    /// MAVProxy, QGroundControl or pymavlink; --json prints the summary as one JSON object.
+    /// Exit 0; 2 when the file is not a readable log.
+    #[command(
+        after_help = "Examples:\n  handover inspect logs/20261212-101500-mockup.mcap\n  \
+handover inspect flight.mcap --csv flown.csv && handover eval missions/mockup.toml flown.csv --trace\n  \
+handover inspect flight.mcap --tlog flight.tlog && mavproxy.py --master flight.tlog"
+    )]
     Inspect {
         /// The flight log (.mcap).
         log: PathBuf,

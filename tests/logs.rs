@@ -415,3 +415,27 @@ fn a_full_disk_is_refused_before_take_off_and_one_that_fills_in_flight_stops_onl
     assert_contains(&i.stdout, "TRUNCATED");
     assert_contains(&i.stdout, "attachments: mockup.toml");
 }
+
+#[test]
+fn inspect_and_plot_explain_themselves() {
+    let h = handover(&["--help"]);
+    assert_contains(
+        &h.stdout,
+        "plot     Draw a plan file or a flight log to SVG and PNG",
+    );
+    assert_contains(&h.stdout, "inspect  Summarize a flight log");
+    for cmd in ["inspect", "plot"] {
+        let r = handover(&[cmd, "--help"]);
+        assert_eq!(r.code, 0);
+        assert_contains(&r.stdout, "Examples:");
+    }
+    let fly = handover(&["fly", "--help"]);
+    for flag in [
+        "--log <FILE.mcap>",
+        "--no-log",
+        "--live [<ADDR>]",
+        "--log-min-free <MIB>",
+    ] {
+        assert_contains(&fly.stdout, flag);
+    }
+}
