@@ -325,6 +325,15 @@ impl Flight {
         self.sess.state.yaw.map_or(0.0, yaw_ned_to_enu)
     }
 
+    /// The heading to hold: the last setpoint's, else the vehicle's own.
+    pub(super) fn hold_yaw(&self) -> f64 {
+        self.stats
+            .lock()
+            .ok()
+            .and_then(|s| s.last)
+            .map_or(self.heading(), |l| l.1)
+    }
+
     async fn run(&mut self, source: PlanSource, report: &mut FlightReport) {
         if let Err(e) = self.prepare(source, report).await {
             report.outcome = e;
@@ -744,12 +753,7 @@ impl Flight {
                 .send_replace(Reference::Transit { line, start: t });
             self.sess.pass(line.duration()).await?;
         }
-        let yaw = self
-            .stats
-            .lock()
-            .ok()
-            .and_then(|s| s.last)
-            .map_or(self.heading(), |l| l.1);
+        let yaw = self.hold_yaw();
         self.reference
             .send_replace(Reference::Hold { p: start, yaw });
         let a = self.anchor.clone().expect("anchored");

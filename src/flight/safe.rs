@@ -57,12 +57,7 @@ impl Flight {
         }
         // Keep streaming: a hold where the vehicle is now.
         if let Some((p, _)) = self.here() {
-            let yaw = self
-                .stats
-                .lock()
-                .ok()
-                .and_then(|s| s.last)
-                .map_or(self.heading(), |l| l.1);
+            let yaw = self.hold_yaw();
             let p = if self.m.workspace.robustness(p) >= 0.0 {
                 p
             } else {
