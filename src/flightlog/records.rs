@@ -6,6 +6,7 @@
 //! says `ned` (the autopilot's local frame). Times: `boot` is autopilot time (s since boot),
 //! `t` is mission time (s since mission time 0).
 
+use crate::traj::TaskRecord;
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
@@ -116,20 +117,6 @@ pub struct Setpoint {
     pub yaw: f64,
 }
 
-/// One task of a plan's schedule.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
-#[serde(deny_unknown_fields)]
-pub struct PlannedTask {
-    /// `handover`, `refill` or `end`.
-    pub kind: String,
-    /// The operator or station.
-    pub name: String,
-    /// Mission time it starts, s.
-    pub start: f64,
-    /// Its robustness, m.
-    pub robustness: f64,
-}
-
 /// A plan the flight took (version 1 is the first; each replan adds one).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
@@ -147,7 +134,7 @@ pub struct PlanMsg {
     /// The attachment holding it as a plan file.
     pub attachment: String,
     /// Its schedule.
-    pub tasks: Vec<PlannedTask>,
+    pub tasks: Vec<TaskRecord>,
 }
 
 /// A task's state, as the live monitor sees it.

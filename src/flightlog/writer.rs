@@ -1,7 +1,7 @@
 //! The writer: one thread owns the MCAP file (and the live server's channels), takes records
 //! from the queue, and flushes at most every `flush_interval`.
 
-use super::records::{topics, FlownSample, Frame, MonitorMsg, PlanMsg, PlannedTask};
+use super::records::{topics, FlownSample, Frame, MonitorMsg, PlanMsg};
 use super::records::{Setpoint, SiteUpdate, Telemetry};
 use super::{now_ns, scene, Entry, LogSettings, Record, Recorder};
 use crate::mission::Mission;
@@ -19,7 +19,7 @@ use std::io::BufWriter;
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicU64;
-use std::sync::mpsc::{sync_channel, Receiver, RecvTimeoutError, SyncSender};
+use std::sync::mpsc::{sync_channel, Receiver, RecvTimeoutError};
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -85,7 +85,6 @@ pub struct LogHeader {
 /// A log being written. [`FlightLog::finish`] closes it.
 pub struct FlightLog {
     path: PathBuf,
-    tx: SyncSender<Entry>,
     recorder: Recorder,
     thread: Option<std::thread::JoinHandle<WriterStats>>,
     live: Option<Live>,
@@ -120,9 +119,6 @@ impl FlightLog {
             path: s.path.clone(),
             source,
         };
-        if path.exists() && !s.numbered {
-            return Err(LogError::Exists { path });
-        }
         let dir = match path.parent() {
             Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
             _ => PathBuf::from("."),
@@ -224,6 +220,7 @@ impl FlightLog {
             flown: Vec::new(),
             plan_path: Vec::new(),
             flown_changed: false,
+            plan_changed: false,
             live: live.is_some(),
             stats: WriterStats::default(),
         };
@@ -235,7 +232,6 @@ impl FlightLog {
             .map_err(io)?;
         Ok(FlightLog {
             path,
-            tx: tx.clone(),
             recorder: Recorder {
                 tx: Some(tx),
                 dropped: Arc::new(AtomicU64::new(0)),
@@ -263,7 +259,9 @@ impl FlightLog {
     /// Writes what is queued, closes the file (with its summary and index) and stops the
     /// live server.
     pub async fn finish(mut self) -> LogStats {
-        let _ = self.tx.send(Entry::Close);
+        if let Some(tx) = &self.recorder.tx {
+            let _ = tx.send(Entry::Close);
+        }
         let thread = self.thread.take();
         let stats = tokio::task::spawn_blocking(move || thread.and_then(|t| t.join().ok()))
             .await
@@ -374,8 +372,15 @@ struct Writer {
     /// The planned path being flown, for the scene.
     plan_path: Vec<[f64; 3]>,
     flown_changed: bool,
+    plan_changed: bool,
     live: bool,
     stats: WriterStats,
+}
+
+/// Logs `msg` on `ch` at `ns`, counted.
+fn put<T: foxglove::Encode>(stats: &mut WriterStats, ch: &Channel<T>, msg: &T, ns: u64) {
+    ch.log_with_meta(msg, at(ns));
+    stats.messages += 1;
 }
 
 fn stamp(ns: u64) -> Timestamp {
@@ -399,18 +404,14 @@ impl Writer {
             }
             if Instant::now() >= next {
                 let ns = now_ns();
-                self.paths(ns);
                 // A viewer that connects late sees the site and the paths within two seconds.
                 if self.live && last_site.elapsed().as_secs_f64() >= 2.0 {
                     self.site(ns);
                     self.flown_changed = true;
-                    if !self.plan_path.is_empty() {
-                        let p = scene::path("plan", &self.plan_path, stamp(ns));
-                        self.ch.scene_paths.log_with_meta(&p, at(ns));
-                        self.stats.messages += 1;
-                    }
+                    self.plan_changed = true;
                     last_site = Instant::now();
                 }
+                self.paths(ns);
                 self.flush();
                 next = Instant::now() + interval;
             }
@@ -439,46 +440,45 @@ impl Writer {
     }
 
     fn site(&mut self, ns: u64) {
-        self.ch
-            .scene_site
-            .log_with_meta(&scene::site(&self.mission, stamp(ns)), at(ns));
-        self.stats.messages += 1;
+        let site = scene::site(&self.mission, stamp(ns));
+        put(&mut self.stats, &self.ch.scene_site, &site, ns);
     }
 
+    /// The paths that changed since they were last sent.
     fn paths(&mut self, ns: u64) {
-        if self.flown_changed {
-            self.ch
-                .scene_paths
-                .log_with_meta(&scene::path("flown", &self.flown, stamp(ns)), at(ns));
-            self.stats.messages += 1;
-            self.flown_changed = false;
+        if self.flown_changed && !self.flown.is_empty() {
+            let p = scene::path("flown", &self.flown, stamp(ns));
+            put(&mut self.stats, &self.ch.scene_paths, &p, ns);
         }
+        if self.plan_changed && !self.plan_path.is_empty() {
+            let p = scene::path("plan", &self.plan_path, stamp(ns));
+            put(&mut self.stats, &self.ch.scene_paths, &p, ns);
+        }
+        self.flown_changed = false;
+        self.plan_changed = false;
     }
 
     fn take(&mut self, ns: u64, r: Record) {
         if self.mcap.is_none() && !self.live {
             return;
         }
-        self.stats.messages += 1;
+        let st = &mut self.stats;
         match r {
             Record::Frame { out, name, bytes } => {
-                let f = frame(name, &bytes);
-                if out {
-                    self.ch.frames_out.log_with_meta(&f, at(ns));
+                let ch = if out {
+                    &self.ch.frames_out
                 } else {
-                    self.ch.frames_in.log_with_meta(&f, at(ns));
-                }
+                    &self.ch.frames_in
+                };
+                put(st, ch, &frame(name, &bytes), ns);
             }
             Record::Telemetry(t) => {
                 if let Some(p) = t.position {
                     let [roll, pitch, yaw] = t.attitude.unwrap_or_default();
                     let q = crate::mission::frame::attitude_ned_to_enu(roll, pitch, yaw);
-                    self.ch
-                        .pose
-                        .log_with_meta(&scene::vehicle(p, q, stamp(ns)), at(ns));
-                    self.stats.messages += 1;
+                    put(st, &self.ch.pose, &scene::vehicle(p, q, stamp(ns)), ns);
                 }
-                self.ch.telemetry.log_with_meta(&t, at(ns));
+                put(st, &self.ch.telemetry, &t, ns);
             }
             Record::Flown(f) => {
                 let far = self.flown.last().is_none_or(|l| {
@@ -489,9 +489,9 @@ impl Writer {
                     self.flown.push(f.p);
                     self.flown_changed = true;
                 }
-                self.ch.flown.log_with_meta(&f, at(ns));
+                put(st, &self.ch.flown, &f, ns);
             }
-            Record::Setpoint(s) => self.ch.setpoints.log_with_meta(&s, at(ns)),
+            Record::Setpoint(s) => put(st, &self.ch.setpoints, &s, ns),
             Record::Plan {
                 version,
                 reason,
@@ -511,7 +511,7 @@ impl Writer {
                         media_type: "application/json".into(),
                         data: Cow::Owned(json),
                     }) {
-                        self.stats.error.get_or_insert(e.to_string());
+                        st.error.get_or_insert(e.to_string());
                     }
                 }
                 let msg = PlanMsg {
@@ -521,49 +521,35 @@ impl Writer {
                     rho: file.rho,
                     energy: file.energy,
                     attachment: name,
-                    tasks: file
-                        .sequence
-                        .iter()
-                        .map(|t| PlannedTask {
-                            kind: t.kind.clone(),
-                            name: t.name.clone(),
-                            start: t.start,
-                            robustness: t.robustness,
-                        })
-                        .collect(),
+                    tasks: file.sequence.clone(),
                 };
-                self.ch.plans.log_with_meta(&msg, at(ns));
-                self.ch
-                    .scene_paths
-                    .log_with_meta(&scene::path("plan", &path, stamp(ns)), at(ns));
+                put(st, &self.ch.plans, &msg, ns);
                 self.plan_path = path;
-                self.stats.messages += 1;
+                self.plan_changed = true;
+                self.paths(ns);
             }
-            Record::Monitor(m) => self.ch.monitor.log_with_meta(&m, at(ns)),
+            Record::Monitor(m) => put(st, &self.ch.monitor, &m, ns),
             Record::Update(u, m) => {
-                self.ch.updates.log_with_meta(&u, at(ns));
+                put(st, &self.ch.updates, &u, ns);
                 self.mission = *m;
                 self.site(ns);
             }
             Record::Event { warning, text } => {
                 let level = if warning { Level::Warning } else { Level::Info };
-                self.ch.events.log_with_meta(
-                    &Log {
-                        timestamp: Some(stamp(ns)),
-                        level: level as i32,
-                        message: text,
-                        name: "handover".into(),
-                        file: String::new(),
-                        line: 0,
-                    },
-                    at(ns),
-                );
+                let log = Log {
+                    timestamp: Some(stamp(ns)),
+                    level: level as i32,
+                    message: text,
+                    name: "handover".into(),
+                    file: String::new(),
+                    line: 0,
+                };
+                put(st, &self.ch.events, &log, ns);
             }
             Record::Metadata(name, entries) => {
-                self.stats.messages -= 1;
                 if let Some(m) = &self.mcap {
                     if let Err(e) = m.write_metadata(&name, entries) {
-                        self.stats.error.get_or_insert(e.to_string());
+                        st.error.get_or_insert(e.to_string());
                     }
                 }
             }

@@ -14,7 +14,7 @@ pub use optimize::{
     plan, plan_from_trajectory, plan_guess, replan, Plan, PlanError, ReplanFrom, Robustness,
     StageTimes, TrajSettings,
 };
-pub use planfile::{mission_hash, PlanFile, PlanFileError, SettingsRecord};
+pub use planfile::{mission_hash, PlanFile, PlanFileError, SettingsRecord, TaskRecord};
 pub use report::PlanReport;
 
 pub use crate::spec::{Scheduled, Score, Task, Trajectory};

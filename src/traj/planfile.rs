@@ -76,7 +76,7 @@ pub struct SettingsRecord {
 }
 
 /// One task of the schedule.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct TaskRecord {
     /// `"handover"`, `"refill"` or `"end"`.
