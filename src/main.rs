@@ -586,10 +586,7 @@ struct Failure {
 impl From<LoadError> for Failure {
     fn from(e: LoadError) -> Self {
         match &e {
-            LoadError::Io { .. } => Failure {
-                exit: Exit::Failure,
-                message: format!("error: {e}"),
-            },
+            LoadError::Io { .. } => failure(e),
             // Each problem already starts with `file:line:col:`.
             LoadError::Invalid { .. } => Failure {
                 exit: Exit::BadInput,
@@ -608,10 +605,7 @@ impl From<std::io::Error> for Failure {
                 message: String::new(),
             };
         }
-        Failure {
-            exit: Exit::Failure,
-            message: format!("error: writing output: {e}"),
-        }
+        failure(format!("writing output: {e}"))
     }
 }
 
@@ -630,10 +624,7 @@ impl From<spec::CsvError> for Failure {
 
 impl From<tour::SiteError> for Failure {
     fn from(e: tour::SiteError) -> Self {
-        Failure {
-            exit: Exit::Failure,
-            message: format!("error: {e}"),
-        }
+        failure(e)
     }
 }
 
@@ -648,6 +639,22 @@ fn plan_failure(e: traj::PlanError) -> Failure {
         exit,
         message: format!("error: {e}"),
     }
+}
+
+/// A runtime failure (exit 1): I/O, the link, a solver.
+fn failure(message: impl std::fmt::Display) -> Failure {
+    Failure {
+        exit: Exit::Failure,
+        message: format!("error: {message}"),
+    }
+}
+
+fn cannot_write(p: &std::path::Path, e: impl std::fmt::Display) -> Failure {
+    failure(format!("cannot write {}: {e}", p.display()))
+}
+
+fn cannot_read(p: &std::path::Path, e: impl std::fmt::Display) -> Failure {
+    failure(format!("cannot read {}: {e}", p.display()))
 }
 
 fn bad_input(message: String) -> Failure {
@@ -745,22 +752,17 @@ fn run(cli: Cli) -> Result<Exit, Failure> {
             let plan = plan.map_err(plan_failure)?;
             let report = traj::PlanReport::new(&m, &plan, &settings)
                 .map_err(|e| bad_input(e.to_string()))?;
-            let write_err = |p: &PathBuf, e: String| Failure {
-                exit: Exit::Failure,
-                message: format!("error: cannot write {}: {e}", p.display()),
-            };
             if let Some(p) = &csv {
-                std::fs::write(p, plan.trajectory.to_csv())
-                    .map_err(|e| write_err(p, e.to_string()))?;
+                std::fs::write(p, plan.trajectory.to_csv()).map_err(|e| cannot_write(p, e))?;
             }
             if let Some(p) = &plan_out {
                 traj::PlanFile::new(&m, &bytes, &plan, report.settings_record())
                     .write(p)
-                    .map_err(|e| write_err(p, e.to_string()))?;
+                    .map_err(|e| cannot_write(p, e))?;
             }
             if let Some(p) = &svg {
                 handover::plot::plan_svg(&m, &plan.trajectory, &plan.score, p)
-                    .map_err(|e| write_err(p, e.to_string()))?;
+                    .map_err(|e| cannot_write(p, e))?;
             }
             if json {
                 writeln!(out, "{}", report.to_json())?;
@@ -844,13 +846,9 @@ fn run(cli: Cli) -> Result<Exit, Failure> {
                     MOCKUP.as_bytes().to_vec(),
                 ),
             };
-            let (mut sim, port) =
-                sim_settings(&vehicle, 5.0)?
-                    .on_loopback()
-                    .map_err(|e| Failure {
-                        exit: Exit::Failure,
-                        message: format!("error: no free UDP port on loopback: {e}"),
-                    })?;
+            let (mut sim, port) = sim_settings(&vehicle, 5.0)?
+                .on_loopback()
+                .map_err(|e| failure(format!("no free UDP port on loopback: {e}")))?;
             let key = read_key(signing_key.as_deref())?;
             sim.signing_key = key;
             let address: handover::link::Address = format!("udpin:127.0.0.1:{port}")
@@ -934,10 +932,7 @@ fn run(cli: Cli) -> Result<Exit, Failure> {
             }
             .map_err(|e| bad_input(format!("{}: {e}", input.display())))?;
             let stem = stem.unwrap_or_else(|| input.with_extension(""));
-            let written = handover::plot::write(&fig, &stem).map_err(|e| Failure {
-                exit: Exit::Failure,
-                message: format!("error: {e}"),
-            })?;
+            let written = handover::plot::write(&fig, &stem).map_err(failure)?;
             for p in written {
                 writeln!(out, "{}", p.display())?;
             }
@@ -952,24 +947,17 @@ fn run(cli: Cli) -> Result<Exit, Failure> {
             let contents = flightlog::read(&log).map_err(|e| bad_input(e.to_string()))?;
             let summary =
                 flightlog::LogSummary::of(contents).map_err(|e| bad_input(e.to_string()))?;
-            let write_err = |p: &PathBuf, e: String| Failure {
-                exit: Exit::Failure,
-                message: format!("error: cannot write {}: {e}", p.display()),
-            };
             if let Some(p) = &csv {
-                let text = summary.csv().ok_or_else(|| Failure {
-                    exit: Exit::Failure,
-                    message: format!(
-                        "error: {}: nothing was flown, so there is no flown trajectory",
+                let text = summary.csv().ok_or_else(|| {
+                    failure(format!(
+                        "{}: nothing was flown, so there is no flown trajectory",
                         log.display()
-                    ),
+                    ))
                 })?;
-                std::fs::write(p, text).map_err(|e| write_err(p, e.to_string()))?;
+                std::fs::write(p, text).map_err(|e| cannot_write(p, e))?;
             }
             if let Some(p) = &tlog {
-                let n = summary
-                    .write_tlog(p)
-                    .map_err(|e| write_err(p, e.to_string()))?;
+                let n = summary.write_tlog(p).map_err(|e| cannot_write(p, e))?;
                 eprintln!("tlog: {n} frames to {}", p.display());
             }
             if json {
@@ -1028,10 +1016,7 @@ fn runtime() -> Result<tokio::runtime::Runtime, Failure> {
         .worker_threads(2)
         .enable_all()
         .build()
-        .map_err(|e| Failure {
-            exit: Exit::Failure,
-            message: format!("error: {e}"),
-        })
+        .map_err(failure)
 }
 
 fn sim_failure(e: handover::sim::SimError) -> Failure {
@@ -1053,10 +1038,7 @@ fn personality_name(p: handover::sim::Personality) -> &'static str {
 
 fn read_key(f: Option<&std::path::Path>) -> Result<Option<[u8; 32]>, Failure> {
     let Some(f) = f else { return Ok(None) };
-    let text = std::fs::read_to_string(f).map_err(|e| Failure {
-        exit: Exit::Failure,
-        message: format!("error: cannot read {}: {e}", f.display()),
-    })?;
+    let text = std::fs::read_to_string(f).map_err(|e| cannot_read(f, e))?;
     handover::link::signing_key(&text)
         .map(Some)
         .map_err(|e| bad_input(format!("{}: {e}", f.display())))
@@ -1175,10 +1157,7 @@ fn fly_settings(
 
 /// A file of timed site updates: one JSON object per line, each with "at".
 fn read_updates(path: &std::path::Path) -> Result<Vec<(f64, handover::mission::Update)>, Failure> {
-    let text = std::fs::read_to_string(path).map_err(|e| Failure {
-        exit: Exit::Failure,
-        message: format!("error: cannot read {}: {e}", path.display()),
-    })?;
+    let text = std::fs::read_to_string(path).map_err(|e| cannot_read(path, e))?;
     let mut out = Vec::new();
     for (i, line) in text.lines().enumerate() {
         let l = line.trim();
@@ -1297,10 +1276,7 @@ where
     };
     let log = flightlog::FlightLog::create(&ls, &header)
         .await
-        .map_err(|e| Failure {
-            exit: Exit::Failure,
-            message: format!("error: {e}"),
-        })?;
+        .map_err(failure)?;
     s.log = log.recorder();
     if !quiet {
         eprintln!("log: writing {}", log.path().display());
@@ -1336,10 +1312,7 @@ fn finish_flight(
     trace: Option<&std::path::Path>,
 ) -> Result<Exit, Failure> {
     if let (Some(p), Some(f)) = (trace, &report.flown) {
-        std::fs::write(p, f.trajectory.to_csv()).map_err(|e| Failure {
-            exit: Exit::Failure,
-            message: format!("error: cannot write {}: {e}", p.display()),
-        })?;
+        std::fs::write(p, f.trajectory.to_csv()).map_err(|e| cannot_write(p, e))?;
     }
     writeln!(out, "{report}")?;
     Ok(report.exit())
