@@ -167,11 +167,7 @@ fn ardupilot_flies_the_mockup_in_guided() {
 fn demo_interrupted(args: &[&str]) -> Run {
     common::demo_while_flying(args, |pid| {
         std::thread::sleep(std::time::Duration::from_millis(400));
-        let killed = std::process::Command::new("kill")
-            .args(["-INT", &pid.to_string()])
-            .status()
-            .unwrap();
-        assert!(killed.success());
+        common::signal(pid, "INT");
     })
 }
 

@@ -109,11 +109,8 @@ fn a_demo_log_is_read_by_the_official_reader_and_inspect_recomputes_the_flight()
     let p = handover(&["plot", &arg(&log), "--out", &arg(&stem)]);
     assert_eq!(p.code, 0, "{}\n{}", p.stdout, p.stderr);
     let svg = std::fs::read_to_string(stem.with_extension("svg")).unwrap();
-    let flown_rho: f64 = last_line(&r)
-        .strip_prefix("rho = ")
-        .unwrap()
-        .parse()
-        .unwrap();
+    // Unrounded (the summary's 4 decimals rounded again to 3 can differ from the title's).
+    let flown_rho = j["rho"].as_f64().unwrap();
     for needle in [
         &format!("flown rho = {flown_rho:.3} m"),
         "position error, flown vs plan",
@@ -174,11 +171,7 @@ fn a_flight_killed_mid_flight_leaves_a_log_inspect_reads_and_calls_truncated() {
     let r = demo_while_flying(&["--speed", "2", "--log", &arg(&log)], |pid| {
         flying = std::time::Instant::now();
         std::thread::sleep(std::time::Duration::from_secs(3));
-        let k = std::process::Command::new("kill")
-            .args(["-9", &pid.to_string()])
-            .status()
-            .unwrap();
-        assert!(k.success());
+        common::signal(pid, "KILL");
     });
     let killed_after = flying.elapsed().as_secs_f64();
     assert_eq!(r.code, -1, "killed by a signal: {}", r.stderr);

@@ -79,6 +79,15 @@ pub fn demo_while_flying(args: &[&str], during: impl FnOnce(u32)) -> Run {
     }
 }
 
+/// Sends signal `sig` (`INT`, `KILL`) to process `pid` with `kill`.
+pub fn signal(pid: u32, sig: &str) {
+    let sent = Command::new("kill")
+        .args([&format!("-{sig}"), &pid.to_string()])
+        .status()
+        .expect("kill runs");
+    assert!(sent.success(), "kill -{sig} {pid}");
+}
+
 /// Writes `text` to a fresh temporary file named `name` and returns its directory and path.
 pub fn temp_file(name: &str, text: &str) -> (tempfile::TempDir, PathBuf) {
     let dir = tempfile::tempdir().expect("temp dir");
