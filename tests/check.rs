@@ -132,9 +132,9 @@ fn missing_and_mistyped_fields_are_named() {
 #[test]
 fn exit_codes_follow_the_table() {
     assert_eq!(handover(&["check", "missions/mockup.toml"]).code, 0);
-    // Unreadable file: runtime failure, 1, naming the file.
+    // Unreadable file: bad input, 2, naming the file (as for every command).
     let r = handover(&["check", "missions/no-such-file.toml"]);
-    assert_eq!(r.code, 1);
+    assert_eq!(r.code, 2);
     assert_contains(
         &r.stderr,
         "cannot read mission file missions/no-such-file.toml",
@@ -168,7 +168,7 @@ fn start_inside_a_keep_out_region_is_refused() {
     assert_eq!(r.code, 2);
     assert_contains(
         &r.stderr,
-        "vehicle.start: the start [2.5, 0, 1] is inside ho1 behind",
+        "vehicle.start: the start [2.5, 0, 1] is inside the behind region of \"ho1\"",
     );
 }
 
@@ -195,4 +195,94 @@ fn the_format_reference_documents_every_key() {
             "docs/mission-format.md does not mention `{path}`"
         );
     }
+}
+
+/// A site that can never be flown: every mistake gets its message at its line, in one run.
+#[test]
+fn unflyable_site_every_mistake_at_its_line() {
+    let f = "tests/data/unflyable.toml";
+    let r = handover(&["check", f]);
+    assert_eq!(r.code, 2, "bad input exits 2\n{}", r.stderr);
+    let expected = [
+        format!("{f}:12:9: vehicle.start: the start [-3, 0, 1] is inside the behind region of \"ho2\" (0.500 m deep)"),
+        "  fix: move the start out of the behind region of \"ho2\"".to_string(),
+        format!("{f}:31:1: stations[0]: station \"rs1\" lies entirely inside obstacle \"container\", which the vehicle must never enter"),
+        "  fix: move the box clear of the obstacle".to_string(),
+        format!("{f}:39:11: operators[0].heading: heading = 180 is more than a full turn (2π rad): headings are radians"),
+        "  fix: did you mean 3.1416 rad (180°)? or write heading_deg = 180".to_string(),
+        format!("{f}:46:12: operators[1].handover: the handover box of \"ho1\" lies entirely inside the body of \"ho1\", which the vehicle must never enter"),
+        "  fix: move the box out of the body of \"ho1\", or correct that region's bounds".to_string(),
+        format!("{f}:53:12: operators[2].handover: the handover box of \"ho2\" lies entirely inside the behind region of \"ho1\", which the vehicle must never enter"),
+        "  fix: move the box out of the behind region of \"ho1\", or correct that region's bounds".to_string(),
+        format!("{f}: 5 problems found"),
+    ];
+    // Exactly these lines, in file order.
+    let got: Vec<&str> = r.stderr.lines().collect();
+    assert_eq!(got, expected, "\n{}", r.stderr);
+    assert!(r.stdout.is_empty());
+}
+
+/// `heading_deg = 90` is `heading = pi/2`: the same boxes, turned ones (30°) included.
+#[test]
+fn heading_deg_gives_the_same_boxes_as_heading() {
+    let text = std::fs::read_to_string(at("missions/mockup-front.toml")).unwrap();
+    let ho1 = "heading = 3.141592653589793";
+    assert!(text.contains(ho1));
+    for (rad, deg) in [
+        ("heading = 1.5707963267948966", "heading_deg = 90"),
+        ("heading = 0.5235987755982988", "heading_deg = 30"),
+    ] {
+        let (_a, a) = temp_file("site.toml", &text.replacen(ho1, rad, 1));
+        let (_b, b) = temp_file("site.toml", &text.replacen(ho1, deg, 1));
+        let ra = handover(&["check".to_string(), "--explain".to_string(), arg(&a)]);
+        let rb = handover(&["check".to_string(), "--explain".to_string(), arg(&b)]);
+        assert_eq!(ra.code, 0, "{}", ra.stderr);
+        assert_eq!(rb.code, 0, "{}", rb.stderr);
+        // Everything but the last line (`PATH: ok`) is the same.
+        let body = |s: &str| {
+            s.lines()
+                .filter(|l| !l.ends_with(": ok"))
+                .collect::<Vec<_>>()
+                .join("\n")
+        };
+        assert_eq!(body(&ra.stdout), body(&rb.stdout), "{rad} / {deg}");
+        assert_contains(&rb.stdout, "(derived)");
+        let (ma, mb) = (mission::load(&a).unwrap(), mission::load(&b).unwrap());
+        assert_eq!(ma.operators, mb.operators, "{rad} / {deg}");
+    }
+}
+
+/// A horizon below the lower bound `check` prints: the mission cannot be satisfied, exit 3,
+/// said at the horizon's line; the file is still a valid mission for the other commands.
+#[test]
+fn a_horizon_below_the_lower_bound_exits_3_at_its_line() {
+    let text = std::fs::read_to_string(at("missions/mockup.toml")).unwrap();
+    assert!(text.contains("\nhorizon = 23.0 "));
+    let (_d, p) = temp_file(
+        "m.toml",
+        &text.replacen("horizon = 23.0", "horizon = 12.0", 1),
+    );
+    let r = handover(&["check".to_string(), arg(&p)]);
+    assert_eq!(r.code, 3, "{}", r.stderr);
+    let f = arg(&p);
+    assert_eq!(
+        r.stderr,
+        format!(
+            "{f}:8:11: timing.horizon: the horizon 12 s is below the lower bound on the mission time, 14.05 s: the mission cannot be satisfied\n  \
+             fix: lengthen the horizon to at least 14.05 s, or shorten the dwells, raise the vehicle's limits or bring the boxes closer to the start\n"
+        )
+    );
+    // The summary is still printed, with its bound, but not "ok".
+    assert_contains(&r.stdout, "mission time >= 14.05 s");
+    assert!(!r.stdout.contains(": ok"), "{}", r.stdout);
+    // Not a parse error: other commands load the mission.
+    let r = handover(&["spec".to_string(), arg(&p)]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    // At the horizon the fix suggests, check passes.
+    let (_d, p) = temp_file(
+        "m.toml",
+        &text.replacen("horizon = 23.0", "horizon = 14.05", 1),
+    );
+    let r = handover(&["check".to_string(), arg(&p)]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
 }

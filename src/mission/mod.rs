@@ -22,7 +22,7 @@ pub use geometry::Box3;
 pub use raw::key_paths;
 pub use shorthand::{Shorthand, Side};
 pub use source::{Diagnostic, FieldPath};
-pub use summary::{explain, rest_to_rest_time, summary, Summary};
+pub use summary::{explain, feasibility, rest_to_rest_time, summary, Summary};
 pub use update::Update;
 
 use serde::Serialize;
@@ -204,6 +204,11 @@ pub enum LoadError {
     },
 }
 
+fn render_each(file: &str, problems: &[Diagnostic]) -> String {
+    let s: Vec<String> = problems.iter().map(|d| d.render(file)).collect();
+    s.join("\n")
+}
+
 fn render_all(file: &str, problems: &[Diagnostic]) -> String {
     let mut s: Vec<String> = problems.iter().map(|d| d.render(file)).collect();
     s.push(format!(
@@ -214,17 +219,54 @@ fn render_all(file: &str, problems: &[Diagnostic]) -> String {
     s.join("\n")
 }
 
+/// A valid mission that no trajectory can satisfy, and why ([`feasibility`]), each reason at
+/// its line (`handover check`, exit 3).
+#[derive(Debug, thiserror::Error)]
+#[error("{}", render_each(.file, .problems))]
+pub struct Unsatisfiable {
+    /// The file name as given.
+    pub file: String,
+    /// Every reason found, in file order.
+    pub problems: Vec<Diagnostic>,
+}
+
 /// Reads and checks a mission file.
 ///
 /// # Errors
 /// [`LoadError::Io`] when the file cannot be read, [`LoadError::Invalid`] with every problem
 /// found when it is not a valid mission.
 pub fn load(path: &Path) -> Result<Mission, LoadError> {
-    let text = std::fs::read_to_string(path).map_err(|source| LoadError::Io {
+    parse(&read(path)?, &path.display().to_string())
+}
+
+/// Reads and checks a mission file like [`load`], then looks for what makes the valid
+/// mission impossible to satisfy ([`feasibility`]), located in the file.
+///
+/// # Errors
+/// As [`load`].
+pub fn check(path: &Path) -> Result<(Mission, Option<Unsatisfiable>), LoadError> {
+    let text = read(path)?;
+    let file = path.display().to_string();
+    let m = parse(&text, &file)?;
+    let mut problems = feasibility(&m);
+    if problems.is_empty() {
+        return Ok((m, None));
+    }
+    // The text parsed as a mission, so it parses as TOML: the lines are found.
+    if let Ok(source) = source::Source::parse(&text) {
+        for d in &mut problems {
+            d.at = Some(source.locate(&d.path));
+        }
+    }
+    problems.sort_by_key(|d| d.at);
+    Ok((m, Some(Unsatisfiable { file, problems })))
+}
+
+fn read(path: &Path) -> Result<String, LoadError> {
+    std::fs::read_to_string(path).map_err(|source| LoadError::Io {
         path: path.to_path_buf(),
         source,
-    })?;
-    parse(&text, &path.display().to_string())
+    })
 }
 
 /// Checks mission text; `file` names it in messages.

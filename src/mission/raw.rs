@@ -110,7 +110,9 @@ impl RawNamedBox {
 pub struct RawOperator {
     pub name: String,
     pub position: Option<[f64; 3]>,
+    /// Radians; `heading_deg` is the same in degrees (at most one of the two).
     pub heading: Option<f64>,
+    pub heading_deg: Option<f64>,
     pub body: Option<RawBox>,
     pub handover: Option<RawBox>,
     pub behind: Option<RawBox>,
@@ -201,6 +203,7 @@ pub const KEYS: Keys = Keys::Table(&[
             ("name", Keys::Leaf),
             ("position", Keys::Leaf),
             ("heading", Keys::Leaf),
+            ("heading_deg", Keys::Leaf),
             ("body", BOX),
             ("handover", BOX),
             ("behind", BOX),

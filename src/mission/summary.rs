@@ -1,5 +1,6 @@
 //! What `handover check` prints: the mission at a glance and a first feasibility figure.
 
+use super::source::{Diagnostic, FieldPath};
 use super::{Box3, Enu, Mission};
 use std::fmt;
 
@@ -90,6 +91,34 @@ pub fn summary(m: &Mission) -> Summary<'_> {
         time_lower_bound: dwell + travel,
         min_refills,
     }
+}
+
+/// Why no trajectory can satisfy a checked mission, found without planning: the horizon is
+/// below [`Summary::time_lower_bound`]. Empty when the bound leaves room. The diagnostics
+/// name their field (`timing.horizon`) but carry no line: [`super::check`] locates them.
+///
+/// This is not a reason to refuse the file: every command still loads such a mission.
+pub fn feasibility(m: &Mission) -> Vec<Diagnostic> {
+    let s = summary(m);
+    let t = &m.timing;
+    let bound = s.time_lower_bound;
+    if bound <= t.horizon + 1e-9 {
+        return Vec::new();
+    }
+    // The shortest horizon the bound allows, as a whole number of samples.
+    let need = ((bound / t.sample_time - 1e-9).ceil() * t.sample_time * 1e9).round() / 1e9;
+    vec![Diagnostic::new(
+        FieldPath::root("timing").key("horizon"),
+        format!(
+            "the horizon {} s is below the lower bound on the mission time, {bound:.2} s: \
+             the mission cannot be satisfied",
+            t.horizon
+        ),
+    )
+    .fix(format!(
+        "lengthen the horizon to at least {need} s, or shorten the dwells, raise the vehicle's \
+         limits or bring the boxes closer to the start"
+    ))]
 }
 
 fn p3(p: Enu) -> String {
@@ -246,6 +275,38 @@ pub fn explain(m: &Mission) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    const MOCKUP: &str = include_str!("../../missions/mockup.toml");
+
+    #[test]
+    fn a_horizon_below_the_bound_cannot_be_satisfied() {
+        let m = crate::mission::parse(MOCKUP, "mockup.toml").unwrap();
+        assert!(feasibility(&m).is_empty());
+        let short = MOCKUP.replacen("horizon = 23.0", "horizon = 12.0", 1);
+        let m = crate::mission::parse(&short, "short.toml").unwrap();
+        let bound = summary(&m).time_lower_bound;
+        assert!(bound > 12.0 && bound < 14.05, "{bound}");
+        let p = feasibility(&m);
+        assert_eq!(p.len(), 1, "{p:#?}");
+        assert_eq!(p[0].path.to_string(), "timing.horizon");
+        assert_eq!(
+            p[0].message,
+            "the horizon 12 s is below the lower bound on the mission time, 14.05 s: the mission cannot be satisfied"
+        );
+        // The horizon suggested is the bound rounded up to a whole number of samples.
+        assert!(
+            p[0].fix
+                .as_deref()
+                .unwrap()
+                .starts_with("lengthen the horizon to at least 14.05 s"),
+            "{:?}",
+            p[0].fix
+        );
+        // At the suggested horizon the bound leaves room.
+        let enough = MOCKUP.replacen("horizon = 23.0", "horizon = 14.05", 1);
+        let m = crate::mission::parse(&enough, "enough.toml").unwrap();
+        assert!(feasibility(&m).is_empty());
+    }
 
     #[test]
     fn rest_to_rest_matches_the_closed_form() {

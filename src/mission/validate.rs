@@ -9,8 +9,12 @@
 //! - the dwells of the shortest valid sequence fit in the horizon;
 //! - every box has `min < max` on every axis, finite numbers;
 //! - the start lies strictly inside the workspace and outside every obstacle, body and behind
-//!   region;
+//!   region (every operator's);
 //! - handover, approach and station boxes lie inside the workspace and overlap no obstacle;
+//! - no handover or station box lies entirely inside an obstacle, a body or a behind region
+//!   (any operator's): the vehicle could never dwell there;
+//! - an operator's heading is `heading` (radians, `|h| <= 2π`) or `heading_deg` (degrees,
+//!   `|h| <= 360`), not both;
 //! - positive velocity and acceleration limits; capacity at least 1;
 //! - at least one station and one operator; names unique across obstacles, stations and
 //!   operators; every operator has a handover box, written or derived from the shorthand.
@@ -19,6 +23,7 @@ use super::raw::{RawApproach, RawBox, RawMission, RawShorthand, KEYS};
 use super::source::{did_you_mean, Diagnostic, FieldPath, Source};
 use super::{Approach, Box3, Enu, Mission, Operator, Region, Shorthand, Side, Timing, Vehicle};
 use std::collections::BTreeMap;
+use std::f64::consts::TAU;
 
 /// The most samples any duration may have (`10^7`: 5.8 days at 50 ms).
 const MAX_SAMPLES: usize = 10_000_000;
@@ -149,9 +154,14 @@ impl Checker {
         // even when timing, limits or other parts are wrong.
         let start = self.finite3(FieldPath::root("vehicle").key("start"), raw.vehicle.start);
         if let (Some(ws), Some(start)) = (&workspace, start) {
-            let valid = |v: &[Option<Region>]| v.iter().flatten().cloned().collect::<Vec<_>>();
-            let ops: Vec<Operator> = operators.iter().flatten().map(|(o, _)| o.clone()).collect();
-            self.placement(start, ws, &valid(&obstacles), &valid(&stations), &ops);
+            // Keep each part's index in the file: paths name the part as written.
+            let obs: Vec<Region> = obstacles.iter().flatten().cloned().collect();
+            let sts: Vec<(usize, Region)> = indexed(&stations);
+            let ops: Vec<(usize, Operator)> = indexed(&operators)
+                .into_iter()
+                .map(|(i, (op, _))| (i, op))
+                .collect();
+            self.placement(start, ws, &obs, &sts, &ops);
         }
         let obstacles: Option<Vec<Region>> = obstacles.into_iter().collect();
         let stations: Option<Vec<Region>> = stations.into_iter().collect();
@@ -462,17 +472,7 @@ impl Checker {
         let position = raw
             .position
             .and_then(|p| self.finite3(path.key("position"), p));
-        let heading = raw.heading.and_then(|h| {
-            if h.is_finite() {
-                Some(h)
-            } else {
-                self.report(
-                    Diagnostic::new(path.key("heading"), format!("heading = {h} is not a finite angle"))
-                        .fix("write the direction the operator faces, radians, 0 = +x, counter-clockwise"),
-                );
-                None
-            }
-        });
+        let heading = self.heading(&path, raw);
         let pose = position.zip(heading);
         let mut derived = Vec::new();
         let mut pick = |key: &'static str,
@@ -493,7 +493,8 @@ impl Checker {
         let handover = match handover {
             Some(h) => h,
             None => {
-                let missing = match (raw.position.is_some(), raw.heading.is_some()) {
+                let has_heading = raw.heading.is_some() || raw.heading_deg.is_some();
+                let missing = match (raw.position.is_some(), has_heading) {
                     (false, false) => "position and heading",
                     (false, true) => "position",
                     (true, false) => "heading",
@@ -535,7 +536,7 @@ impl Checker {
                                 ap,
                                 format!("approach \"{s}\" needs the operator's position and heading"),
                             )
-                            .fix("add position = [x, y, z] and heading = radians, or write the approach box"),
+                            .fix("add position = [x, y, z] and heading (radians) or heading_deg, or write the approach box"),
                         );
                     }
                     (None, _) => {
@@ -568,6 +569,69 @@ impl Checker {
             derived,
         };
         Some((op, approach_ok))
+    }
+
+    /// The operator's heading in radians, from `heading` (radians) or `heading_deg` (degrees),
+    /// at most one of them. A heading beyond a full turn is refused: it is almost always
+    /// degrees written as radians.
+    fn heading(&mut self, path: &FieldPath, raw: &super::raw::RawOperator) -> Option<f64> {
+        match (raw.heading, raw.heading_deg) {
+            (None, None) => None,
+            (Some(_), Some(_)) => {
+                self.report(
+                    Diagnostic::new(
+                        path.key("heading_deg"),
+                        "both heading and heading_deg are given",
+                    )
+                    .fix("keep one of them: heading in radians or heading_deg in degrees"),
+                );
+                None
+            }
+            (Some(h), None) if !h.is_finite() => {
+                self.report(
+                    Diagnostic::new(path.key("heading"), format!("heading = {h} is not a finite angle"))
+                        .fix("write the direction the operator faces, radians, 0 = +x, counter-clockwise"),
+                );
+                None
+            }
+            (Some(h), None) if h.abs() > TAU => {
+                self.report(
+                    Diagnostic::new(
+                        path.key("heading"),
+                        format!(
+                            "heading = {h} is more than a full turn (2π rad): headings are radians"
+                        ),
+                    )
+                    .fix(format!(
+                        "did you mean {:.4} rad ({h}°)? or write heading_deg = {h}",
+                        h.to_radians()
+                    )),
+                );
+                None
+            }
+            (Some(h), None) => Some(h),
+            (None, Some(d)) if !d.is_finite() => {
+                self.report(
+                    Diagnostic::new(path.key("heading_deg"), format!("heading_deg = {d} is not a finite angle"))
+                        .fix("write the direction the operator faces, degrees, 0 = +x, counter-clockwise"),
+                );
+                None
+            }
+            (None, Some(d)) if d.abs() > 360.0 => {
+                self.report(
+                    Diagnostic::new(
+                        path.key("heading_deg"),
+                        format!("heading_deg = {d} is more than a full turn (360°)"),
+                    )
+                    .fix(format!(
+                        "write the same direction within one turn: heading_deg = {}",
+                        d % 360.0
+                    )),
+                );
+                None
+            }
+            (None, Some(d)) => Some(d.to_radians()),
+        }
     }
 
     fn unique_names(&mut self, raw: &RawMission) {
@@ -609,14 +673,15 @@ impl Checker {
         }
     }
 
-    /// Where things are: the start is free; task boxes are reachable.
+    /// Where things are: the start is free; task boxes are reachable (inside the workspace,
+    /// clear of obstacles, and not wholly inside a region the vehicle must never enter).
     fn placement(
         &mut self,
         start: Enu,
         workspace: &Box3,
         obstacles: &[Region],
-        stations: &[Region],
-        operators: &[Operator],
+        stations: &[(usize, Region)],
+        operators: &[(usize, Operator)],
     ) {
         let sp = FieldPath::root("vehicle").key("start");
         let r_ws = workspace.robustness(start);
@@ -633,14 +698,23 @@ impl Checker {
                 .fix("move the start inside [workspace], or widen the workspace"),
             );
         }
+        // Every region the vehicle must never enter: obstacles, and every operator's body and
+        // behind region.
+        let people: Vec<(String, Box3)> = operators
+            .iter()
+            .flat_map(|(_, op)| {
+                let named = |what: &str, b: Option<Box3>| {
+                    b.map(|b| (format!("the {what} of \"{}\"", op.name), b))
+                };
+                named("body", op.body)
+                    .into_iter()
+                    .chain(named("behind region", op.behind))
+            })
+            .collect();
         let keep_out = obstacles
             .iter()
             .map(|o| (format!("obstacle \"{}\"", o.name), o.region))
-            .chain(
-                operators
-                    .iter()
-                    .flat_map(|op| op.keep_out().map(|(w, b)| (format!("{} {w}", op.name), *b))),
-            );
+            .chain(people.iter().cloned());
         for (what, b) in keep_out {
             let r = b.robustness(start);
             if r >= 0.0 {
@@ -653,16 +727,20 @@ impl Checker {
                 );
             }
         }
-        let mut task_boxes: Vec<(FieldPath, String, Box3)> = Vec::new();
-        for (i, s) in stations.iter().enumerate() {
+        // Boxes the vehicle must dwell in (stations, handover boxes) and boxes it may pass
+        // through (approach boxes: one of an operator's is enough, so one that cannot be
+        // entered does not doom the mission on its own).
+        let mut task_boxes: Vec<(FieldPath, String, Box3, bool)> = Vec::new();
+        for (i, s) in stations {
             task_boxes.push((
-                FieldPath::root("stations").index(i),
+                FieldPath::root("stations").index(*i),
                 format!("station \"{}\"", s.name),
                 s.region,
+                true,
             ));
         }
-        for (i, op) in operators.iter().enumerate() {
-            let p = FieldPath::root("operators").index(i);
+        for (i, op) in operators {
+            let p = FieldPath::root("operators").index(*i);
             let hp = if op.derived.contains(&"handover") {
                 p.clone()
             } else {
@@ -672,6 +750,7 @@ impl Checker {
                 hp,
                 format!("the handover box of \"{}\"", op.name),
                 op.handover,
+                true,
             ));
             for (k, a) in op.approach.iter().enumerate() {
                 let ap = p.key("approach").index(k);
@@ -679,10 +758,19 @@ impl Checker {
                     Some(s) => format!("the {} approach box of \"{}\"", s.name(), op.name),
                     None => format!("approach box {k} of \"{}\"", op.name),
                 };
-                task_boxes.push((ap, label, a.region));
+                task_boxes.push((ap, label, a.region, false));
             }
         }
-        for (path, label, b) in task_boxes {
+        // Every region here is a box, so convex: all eight corners inside means the whole
+        // box is inside.
+        let inside = |b: &Box3, region: &Box3| region.contains_box(b, 1e-9);
+        let entirely_inside = |path: &FieldPath, label: &str, what: &str| {
+            Diagnostic::new(
+                path.clone(),
+                format!("{label} lies entirely inside {what}, which the vehicle must never enter"),
+            )
+        };
+        for (path, label, b, dwell) in task_boxes {
             if !workspace.contains_box(&b, 1e-9) {
                 self.report(
                     Diagnostic::new(path.clone(), format!("{label} is not inside the workspace"))
@@ -690,14 +778,28 @@ impl Checker {
                 );
             }
             for o in obstacles {
-                if b.overlaps(&o.region) {
+                let what = format!("obstacle \"{}\"", o.name);
+                if dwell && inside(&b, &o.region) {
                     self.report(
-                        Diagnostic::new(
-                            path.clone(),
-                            format!("{label} overlaps obstacle \"{}\"", o.name),
-                        )
-                        .fix("move the box clear of the obstacle"),
+                        entirely_inside(&path, &label, &what)
+                            .fix("move the box clear of the obstacle"),
                     );
+                } else if b.overlaps(&o.region) {
+                    self.report(
+                        Diagnostic::new(path.clone(), format!("{label} overlaps {what}"))
+                            .fix("move the box clear of the obstacle"),
+                    );
+                }
+            }
+            // Touching or overlapping a body or behind region is allowed: only the part
+            // outside is flown.
+            if dwell {
+                for (what, region) in &people {
+                    if inside(&b, region) {
+                        self.report(entirely_inside(&path, &label, what).fix(format!(
+                            "move the box out of {what}, or correct that region's bounds"
+                        )));
+                    }
                 }
             }
         }
@@ -733,6 +835,261 @@ impl Checker {
 
 const AXES: [&str; 3] = ["x", "y", "z"];
 
+/// The parts that were valid, each with its index in the file.
+fn indexed<T: Clone>(parts: &[Option<T>]) -> Vec<(usize, T)> {
+    parts
+        .iter()
+        .enumerate()
+        .filter_map(|(i, p)| p.clone().map(|p| (i, p)))
+        .collect()
+}
+
 fn fmt3(p: Enu) -> String {
     format!("[{}, {}, {}]", p.x, p.y, p.z)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MOCKUP: &str = include_str!("../../missions/mockup.toml");
+
+    /// The mock-up with `from` replaced by `to` (which must be there).
+    fn mockup_with(edits: &[(&str, &str)]) -> String {
+        let mut text = MOCKUP.to_string();
+        for (from, to) in edits {
+            assert!(text.contains(from), "the mock-up has no {from:?}");
+            text = text.replacen(from, to, 1);
+        }
+        text
+    }
+
+    fn problems(text: &str) -> Vec<Diagnostic> {
+        parse(text).expect_err("the text is not a valid mission")
+    }
+
+    /// The one problem of `text`, as `path: message`.
+    fn only(text: &str) -> (String, Diagnostic) {
+        let p = problems(text);
+        assert_eq!(p.len(), 1, "{p:#?}");
+        let d = p.into_iter().next().unwrap();
+        (format!("{}: {}", d.path, d.message), d)
+    }
+
+    const HO1_BODY: &str = "body = { min = [1.8, -0.25, 0.0], max = [2.2, 0.25, 1.9] }";
+    const HO1_HANDOVER: &str = "handover = { min = [1.0, -0.2, 1.1], max = [1.4, 0.2, 1.5] }";
+    const RS1: &str = "min = [-0.25, -2.25, 0.75]\nmax = [0.25, -1.75, 1.25]";
+
+    #[test]
+    fn the_mockup_is_valid() {
+        assert!(parse(MOCKUP).is_ok());
+    }
+
+    #[test]
+    fn a_heading_beyond_a_full_turn_suggests_radians() {
+        let text = mockup_with(&[("heading = 0.0 ", "heading = 180 ")]);
+        let (what, d) = only(&text);
+        assert_eq!(
+            what,
+            "operators[1].heading: heading = 180 is more than a full turn (2π rad): headings are radians"
+        );
+        assert_eq!(
+            d.fix.as_deref(),
+            Some("did you mean 3.1416 rad (180°)? or write heading_deg = 180")
+        );
+        // A full turn itself, either way round, is still an angle.
+        let text = mockup_with(&[("heading = 0.0 ", "heading = -6.283185307179586 ")]);
+        assert!(parse(&text).is_ok());
+    }
+
+    #[test]
+    fn heading_deg_is_the_heading_in_degrees() {
+        let deg = mockup_with(&[("heading = 3.141592653589793", "heading_deg = 180")]);
+        let a = parse(MOCKUP).unwrap();
+        let b = parse(&deg).unwrap();
+        assert_eq!(b.operators[0].heading, Some(std::f64::consts::PI));
+        assert_eq!(a, b);
+    }
+
+    #[test]
+    fn heading_and_heading_deg_together_are_refused() {
+        let text = mockup_with(&[("heading = 0.0 ", "heading = 0.0\nheading_deg = 0 ")]);
+        let (what, _) = only(&text);
+        assert_eq!(
+            what,
+            "operators[1].heading_deg: both heading and heading_deg are given"
+        );
+        let text = mockup_with(&[("heading = 0.0 ", "heading_deg = 400 ")]);
+        let (what, d) = only(&text);
+        assert_eq!(
+            what,
+            "operators[1].heading_deg: heading_deg = 400 is more than a full turn (360°)"
+        );
+        assert_eq!(
+            d.fix.as_deref(),
+            Some("write the same direction within one turn: heading_deg = 40")
+        );
+    }
+
+    #[test]
+    fn the_start_is_refused_in_an_obstacle_a_body_or_any_behind_region() {
+        for (start, region) in [
+            ("[0.0, 0.0, 1.0]", "obstacle \"tower\""),
+            ("[2.0, 0.0, 1.0]", "the body of \"ho1\""),
+            ("[-2.0, 0.0, 1.0]", "the body of \"ho2\""),
+            ("[3.0, 0.0, 1.0]", "the behind region of \"ho1\""),
+            ("[-3.0, 0.0, 1.0]", "the behind region of \"ho2\""),
+        ] {
+            let text = mockup_with(&[("start = [0.5, 2.0, 1.0]", &format!("start = {start}"))]);
+            let (what, d) = only(&text);
+            assert!(
+                what.starts_with(&format!(
+                    "vehicle.start: the start {}",
+                    start.replace(".0", "")
+                )) && what.contains(&format!(" is inside {region} (")),
+                "{what}"
+            );
+            assert_eq!(
+                d.fix.as_deref(),
+                Some(format!("move the start out of {region}").as_str())
+            );
+        }
+    }
+
+    #[test]
+    fn a_handover_box_inside_its_own_body_is_refused() {
+        let text = mockup_with(&[(
+            HO1_BODY,
+            "body = { min = [0.9, -0.5, 0.0], max = [2.2, 0.5, 1.9] }",
+        )]);
+        let (what, _) = only(&text);
+        assert_eq!(
+            what,
+            "operators[0].handover: the handover box of \"ho1\" lies entirely inside the body of \"ho1\", which the vehicle must never enter"
+        );
+    }
+
+    #[test]
+    fn a_handover_box_inside_another_operators_behind_region_is_refused() {
+        let text = mockup_with(&[(
+            "handover = { min = [-1.4, -0.2, 1.1], max = [-1.0, 0.2, 1.5] }",
+            "handover = { min = [2.6, -0.2, 1.1], max = [3.0, 0.2, 1.5] }",
+        )]);
+        let (what, d) = only(&text);
+        assert_eq!(
+            what,
+            "operators[1].handover: the handover box of \"ho2\" lies entirely inside the behind region of \"ho1\", which the vehicle must never enter"
+        );
+        assert_eq!(
+            d.fix.as_deref(),
+            Some(
+                "move the box out of the behind region of \"ho1\", or correct that region's bounds"
+            )
+        );
+    }
+
+    #[test]
+    fn a_station_inside_an_obstacle_gets_one_message() {
+        let text = mockup_with(&[(
+            "[[stations]]",
+            "[[obstacles]]\nname = \"container\"\nmin = [-1.0, -2.8, 0.0]\nmax = [1.0, -1.2, 2.0]\n\n[[stations]]",
+        )]);
+        let (what, _) = only(&text);
+        assert_eq!(
+            what,
+            "stations[0]: station \"rs1\" lies entirely inside obstacle \"container\", which the vehicle must never enter"
+        );
+        // Only partly inside: the overlap message as before.
+        let text = mockup_with(&[(
+            "[[stations]]",
+            "[[obstacles]]\nname = \"container\"\nmin = [-1.0, -2.8, 0.0]\nmax = [1.0, -2.0, 2.0]\n\n[[stations]]",
+        )]);
+        let (what, _) = only(&text);
+        assert_eq!(
+            what,
+            "stations[0]: station \"rs1\" overlaps obstacle \"container\""
+        );
+    }
+
+    #[test]
+    fn partial_overlap_with_a_body_or_behind_region_is_allowed() {
+        // ho1's handover box reaches 0.1 m into its body; the station half into ho2's behind.
+        let text = mockup_with(&[
+            (
+                HO1_HANDOVER,
+                "handover = { min = [1.5, -0.2, 1.1], max = [1.9, 0.2, 1.5] }",
+            ),
+            (RS1, "min = [-2.4, -0.25, 0.75]\nmax = [-2.0, 0.25, 1.25]"),
+        ]);
+        let m = parse(&text).unwrap();
+        assert!(m.operators[0]
+            .handover
+            .overlaps(m.operators[0].body.as_ref().unwrap()));
+        // Touching the region from inside still counts as inside.
+        let text = mockup_with(&[(
+            HO1_HANDOVER,
+            "handover = { min = [1.8, -0.2, 1.1], max = [2.2, 0.2, 1.5] }",
+        )]);
+        let (what, _) = only(&text);
+        assert!(
+            what.ends_with(
+                "lies entirely inside the body of \"ho1\", which the vehicle must never enter"
+            ),
+            "{what}"
+        );
+    }
+
+    #[test]
+    fn turned_boxes_are_judged_by_their_corners() {
+        // ho2's behind region narrowed to 1.0 x 2.0 m around (-2.8, 0), and ho1's handover box
+        // moved there: a 0.8 m square turned by 45°. Its bounds before turning fit (0.4 m
+        // from the centre), its corners (0.57 m from the centre) do not.
+        let behind = "behind = { min = [-3.5, -0.8, 0.0], max = [-2.2, 0.8, 2.5] }";
+        let narrow = "behind = { min = [-3.3, -1.0, 0.0], max = [-2.3, 1.0, 2.5] }";
+        let turned =
+            "handover = { min = [-3.2, -0.4, 1.1], max = [-2.4, 0.4, 1.5], yaw = 0.7853981633974483 }";
+        let text = mockup_with(&[(HO1_HANDOVER, turned), (behind, narrow)]);
+        assert!(parse(&text).is_ok(), "{:#?}", parse(&text).err());
+        // The region turned with the square: inside.
+        let narrow_turned = "behind = { min = [-3.3, -1.0, 0.0], max = [-2.3, 1.0, 2.5], yaw = 0.7853981633974483 }";
+        let text = mockup_with(&[(HO1_HANDOVER, turned), (behind, narrow_turned)]);
+        let (what, _) = only(&text);
+        assert_eq!(
+            what,
+            "operators[0].handover: the handover box of \"ho1\" lies entirely inside the behind region of \"ho2\", which the vehicle must never enter"
+        );
+        // A shorthand operator turned by 30°, its handover box inside its own (large) body.
+        let text = mockup_with(&[
+            ("heading = 0.0 ", "heading_deg = 30 "),
+            (
+                "body = { min = [-2.2, -0.25, 0.0], max = [-1.8, 0.25, 1.9] }\nhandover = { min = [-1.4, -0.2, 1.1], max = [-1.0, 0.2, 1.5] }\n",
+                "",
+            ),
+            ("[workspace]", "[shorthand]\nbody_size = [2.0, 1.0, 1.9]\n\n[workspace]"),
+        ]);
+        let p = problems(&text);
+        assert!(
+            p.iter().any(|d| d.path.to_string() == "operators[1]"
+                && d.message == "the handover box of \"ho2\" lies entirely inside the body of \"ho2\", which the vehicle must never enter"),
+            "{p:#?}"
+        );
+    }
+
+    #[test]
+    fn paths_keep_the_index_in_the_file_after_an_invalid_operator() {
+        let text = mockup_with(&[
+            ("heading = 3.141592653589793", "heading = 180"),
+            (
+                "handover = { min = [-1.4, -0.2, 1.1], max = [-1.0, 0.2, 1.5] }",
+                "handover = { min = [-1.4, -0.2, 3.8], max = [-1.0, 0.2, 4.2] }",
+            ),
+        ]);
+        let p = problems(&text);
+        let paths: Vec<String> = p.iter().map(|d| d.path.to_string()).collect();
+        assert_eq!(
+            paths,
+            ["operators[0].heading", "operators[1].handover"],
+            "{p:#?}"
+        );
+    }
 }
