@@ -43,6 +43,7 @@ fn second(k: usize) -> Vec<Record> {
             p: [t, 1.0, 1.0],
             v: [0.1, 0.0, 0.0],
             a: [0.0; 3],
+            joining: false,
             yaw: 0.3,
         }));
         v.push(Record::Flown(FlownSample {

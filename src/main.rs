@@ -3,6 +3,7 @@
 
 use clap::{Parser, Subcommand, ValueEnum};
 use handover::exit::Exit;
+use handover::flight::say;
 use handover::flightlog;
 use handover::mission::{self, LoadError};
 use handover::spec;
@@ -94,16 +95,16 @@ handover plan missions/mockup.toml --guess-only --csv guess.csv"
     Plan {
         /// The mission file.
         mission: PathBuf,
-        /// Weight W of the energy in the objective rho - W E (W >= 0).
+        /// Weight W of the energy in the objective rho - W E (W >= 0) [default: 0].
+        #[arg(long, value_name = "W", allow_negative_numbers = true)]
+        energy_weight: Option<f64>,
+        /// Least energy subject to rho >= R (metres), instead of rho - W E.
         #[arg(
             long,
-            default_value_t = 0.0,
-            value_name = "W",
-            allow_negative_numbers = true
+            value_name = "R",
+            allow_negative_numbers = true,
+            conflicts_with = "energy_weight"
         )]
-        energy_weight: f64,
-        /// Least energy subject to rho >= R (metres), instead of rho - W E.
-        #[arg(long, value_name = "R", allow_negative_numbers = true)]
         min_rho: Option<f64>,
         /// Which robustness the optimizer climbs; the reported rho is always the exact one.
         #[arg(long, value_enum, default_value_t = RobustnessArg::Exact)]
@@ -405,6 +406,11 @@ struct VehicleArgs {
     /// Sim seconds after boot until the position estimate is valid (default: PX4 2, ArduPilot 20).
     #[arg(long, value_name = "SECONDS")]
     ready_after: Option<f64>,
+    /// Sim seconds from an accepted takeoff until the climb begins, the motors' spool-up
+    /// (default: PX4 0, ArduPilot 2.65, which puts the first 5 cm of climb 2.9 s after the
+    /// takeoff, as ArduCopter SITL does).
+    #[arg(long, value_name = "SECONDS")]
+    takeoff_delay: Option<f64>,
 }
 
 /// How to fly (`fly` and `demo`).
@@ -433,6 +439,10 @@ struct FlyArgs {
     /// Refuse to fly below this battery level, percent.
     #[arg(long, default_value_t = 30, value_name = "PERCENT")]
     min_battery: u8,
+    /// Wait this long (autopilot seconds) for the vehicle to be ready: a position
+    /// estimate, home and the estimator's flags (ArduCopter SITL takes about 42 s).
+    #[arg(long, default_value_t = 60.0, value_name = "SECONDS")]
+    ready_timeout: f64,
     /// After a lost link comes back, end with --on-abort instead of replanning and flying on.
     #[arg(long)]
     no_resume: bool,
@@ -473,7 +483,7 @@ struct FlyArgs {
     #[arg(long, value_name = "FILE.mcap")]
     log: Option<PathBuf>,
     /// Write no flight log.
-    #[arg(long, conflicts_with = "log")]
+    #[arg(long, conflicts_with_all = ["log", "live"])]
     no_log: bool,
     /// Refuse to fly when the log's disk has less than this free, MiB (a flight of the
     /// mock-up takes about 1 MiB; a minute about 2).
@@ -586,7 +596,8 @@ struct Failure {
 impl From<LoadError> for Failure {
     fn from(e: LoadError) -> Self {
         match &e {
-            LoadError::Io { .. } => failure(e),
+            // A missing, unreadable or non-UTF-8 input file is bad input, as for every command.
+            LoadError::Io { .. } => bad_input(e.to_string()),
             // Each problem already starts with `file:line:col:`.
             LoadError::Invalid { .. } => Failure {
                 exit: Exit::BadInput,
@@ -612,7 +623,7 @@ impl From<std::io::Error> for Failure {
 impl From<spec::CsvError> for Failure {
     fn from(e: spec::CsvError) -> Self {
         let exit = match &e {
-            spec::CsvError::Io { .. } => Exit::Failure,
+            spec::CsvError::Io { .. } => Exit::BadInput,
             spec::CsvError::Format { .. } => Exit::BadInput,
         };
         Failure {
@@ -629,6 +640,13 @@ impl From<tour::SiteError> for Failure {
 }
 
 fn plan_failure(e: traj::PlanError) -> Failure {
+    if let traj::PlanError::Settings { field, why } = &e {
+        let flag = match *field {
+            "robustness" => "lse-k".to_string(),
+            f => f.replace('_', "-"),
+        };
+        return bad_input(format!("--{flag}: {why}"));
+    }
     let exit = match &e {
         traj::PlanError::Settings { .. } => Exit::BadInput,
         // The tour cannot fit the horizon: the mission cannot be satisfied.
@@ -653,8 +671,9 @@ fn cannot_write(p: &std::path::Path, e: impl std::fmt::Display) -> Failure {
     failure(format!("cannot write {}: {e}", p.display()))
 }
 
+/// An input file that cannot be read is bad input (exit 2), whatever the command.
 fn cannot_read(p: &std::path::Path, e: impl std::fmt::Display) -> Failure {
-    failure(format!("cannot read {}: {e}", p.display()))
+    bad_input(format!("cannot read {}: {e}", p.display()))
 }
 
 fn bad_input(message: String) -> Failure {
@@ -671,11 +690,16 @@ fn run(cli: Cli) -> Result<Exit, Failure> {
             mission: path,
             explain,
         } => {
-            let m = mission::load(&path)?;
+            let (m, unsatisfiable) = mission::check(&path)?;
             write!(out, "{}", mission::summary(&m))?;
             if explain {
                 writeln!(out)?;
                 write!(out, "{}", mission::explain(&m))?;
+            }
+            if let Some(why) = unsatisfiable {
+                out.flush()?;
+                eprintln!("{why}");
+                return Ok(Exit::Unsatisfied);
             }
             writeln!(out, "{}: ok", path.display())?;
             Ok(Exit::Success)
@@ -685,6 +709,16 @@ fn run(cli: Cli) -> Result<Exit, Failure> {
             width,
             max_operators,
         } => {
+            if !(20..=100_000).contains(&width) {
+                return Err(bad_input(format!(
+                    "--width must be 20..100000, not {width}"
+                )));
+            }
+            if max_operators > 6 {
+                return Err(bad_input(format!(
+                    "--max-operators {max_operators}: writing every sequence out is bounded at 6 operators (6! orders and their refills)"
+                )));
+            }
             let m = mission::load(&path)?;
             // Too many operators to write every sequence: show the tour's.
             let one = if m.operators.len() > max_operators {
@@ -727,9 +761,8 @@ fn run(cli: Cli) -> Result<Exit, Failure> {
             json,
             cost,
         } => {
-            let (m, bytes) = read_mission(&path)?;
             let settings = traj::TrajSettings {
-                energy_weight,
+                energy_weight: energy_weight.unwrap_or(0.0),
                 min_rho,
                 robustness: match robustness {
                     RobustnessArg::Exact => traj::Robustness::Exact,
@@ -744,6 +777,13 @@ fn run(cli: Cli) -> Result<Exit, Failure> {
                 cost: cost.into(),
                 ..traj::TrajSettings::default()
             };
+            if !(lse_k.is_finite() && lse_k > 0.0 && lse_k <= 1e6) {
+                return Err(bad_input(format!(
+                    "--lse-k must be a positive number, at most 1e6, not {lse_k}"
+                )));
+            }
+            settings.validate().map_err(plan_failure)?;
+            let (m, bytes) = read_mission(&path)?;
             let plan = if guess_only {
                 traj::plan_guess(&m, &settings)
             } else {
@@ -785,6 +825,7 @@ fn run(cli: Cli) -> Result<Exit, Failure> {
             } = *args;
             let mut settings = sim_settings(&vehicle, 1.0)?;
             settings.autopilot.system_id = system_id;
+            settings.validate().map_err(bad_input)?;
             settings.udp_out = udp_out;
             settings.tcp_listen = tcp_listen.map(|p| std::net::SocketAddr::from(([0, 0, 0, 0], p)));
             settings.signing_key = read_key(signing_key.as_deref())?;
@@ -810,23 +851,30 @@ fn run(cli: Cli) -> Result<Exit, Failure> {
                 heartbeat_timeout,
                 fly,
             } = *args;
-            let (m, bytes) = read_mission(&path)?;
             let address: handover::link::Address = connect
                 .parse()
                 .map_err(|e| bad_input(format!("--connect: {e}")))?;
             let mut settings = fly_settings(&fly, address)?;
             settings.system_id = system_id;
             settings.component_id = component_id;
-            settings.signing_key = read_key(signing_key.as_deref())?;
             settings.heartbeat_timeout = heartbeat_timeout;
+            // Every number is checked before any file is read or anything connects.
+            settings.validate().map_err(bad_input)?;
+            settings.signing_key = read_key(signing_key.as_deref())?;
+            let (m, bytes) = read_mission(&path)?;
+            read_update_files(&fly, &m, &mut settings)?;
             let source = plan_source(&m, &bytes, fly.plan.as_deref())?;
             let log = log_setup(&fly, &m, &path.display().to_string(), bytes, &settings);
             let rt = runtime()?;
             let report = rt.block_on(async {
                 let cancel = ctrl_c_watch();
-                logged(log, settings, fly.quiet, |s| {
-                    handover::flight::fly(&m, source, s, cancel)
-                })
+                logged(
+                    log,
+                    settings,
+                    fly.quiet,
+                    |r: &handover::flight::FlightReport| r.autopilot.is_some(),
+                    |s| handover::flight::fly(&m, source, s, cancel),
+                )
                 .await
             })?;
             finish_flight(&mut out, &report, fly.trace.as_deref())
@@ -839,6 +887,17 @@ fn run(cli: Cli) -> Result<Exit, Failure> {
                 vehicle,
                 fly,
             } = *args;
+            // Every number is checked before any file is read or anything starts.
+            let sim_base = sim_settings(&vehicle, 5.0)?;
+            let placeholder: handover::link::Address = "udpin:127.0.0.1:0"
+                .parse()
+                .map_err(|e| bad_input(format!("{e}")))?;
+            let mut settings = fly_settings(&fly, placeholder)?;
+            settings.validate().map_err(bad_input)?;
+            let mut moved = Vec::new();
+            for mv in &moves {
+                moved.push(move_operator(mv)?);
+            }
             let (m, bytes) = match &path {
                 Some(p) => read_mission(p)?,
                 None => (
@@ -846,31 +905,29 @@ fn run(cli: Cli) -> Result<Exit, Failure> {
                     MOCKUP.as_bytes().to_vec(),
                 ),
             };
-            let (mut sim, port) = sim_settings(&vehicle, 5.0)?
+            settings.updates.extend(moved);
+            read_update_files(&fly, &m, &mut settings)?;
+            let source = plan_source(&m, &bytes, fly.plan.as_deref())?;
+            let key = read_key(signing_key.as_deref())?;
+            let (mut sim, port) = sim_base
                 .on_loopback()
                 .map_err(|e| failure(format!("no free UDP port on loopback: {e}")))?;
-            let key = read_key(signing_key.as_deref())?;
             sim.signing_key = key;
-            let address: handover::link::Address = format!("udpin:127.0.0.1:{port}")
+            settings.connect = format!("udpin:127.0.0.1:{port}")
                 .parse()
                 .map_err(|e| bad_input(format!("{e}")))?;
-            let mut settings = fly_settings(&fly, address)?;
             settings.signing_key = key;
-            for mv in &moves {
-                settings.updates.push(move_operator(mv)?);
-            }
-            let source = plan_source(&m, &bytes, fly.plan.as_deref())?;
             if !fly.quiet {
-                eprintln!(
-                    "demo: the built-in {} sim at {}x real time on 127.0.0.1, mission \"{}\"",
+                say(format_args!(
+                    "demo: the built-in {} sim at {}x real time on 127.0.0.1, mission \"{}\"\n",
                     personality_name(sim.autopilot.personality),
                     sim.speed,
                     m.name
-                );
+                ));
             }
             // After the flight the sim runs on for 3 s of sim time, so its account shows the
             // vehicle settled in whatever state the flight left it.
-            let settle = std::time::Duration::from_secs_f64(3.0 / sim.speed);
+            let settle = std::time::Duration::from_secs_f64(3.0 / sim.speed.max(0.01));
             let label = path
                 .as_ref()
                 .map_or("mockup.toml".to_string(), |p| p.display().to_string());
@@ -880,7 +937,15 @@ fn run(cli: Cli) -> Result<Exit, Failure> {
                 let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
                 let cancel = ctrl_c_watch();
                 // The log is checked before the sim starts: a bad --log path flies nothing.
-                let report = logged(log, settings, fly.quiet, |s| async {
+                type Ran = (
+                    handover::flight::FlightReport,
+                    Result<
+                        Result<handover::sim::SimReport, handover::sim::SimError>,
+                        tokio::task::JoinError,
+                    >,
+                );
+                let connected = |r: &Ran| r.0.autopilot.is_some();
+                let report = logged(log, settings, fly.quiet, connected, |s| async {
                     let vehicle = tokio::spawn(handover::sim::run(sim, async {
                         let _ = stopped.await;
                     }));
@@ -893,9 +958,9 @@ fn run(cli: Cli) -> Result<Exit, Failure> {
                 Ok::<_, Failure>(report)
             })?;
             match seen {
-                Ok(Ok(r)) => eprintln!("{r}"),
+                Ok(Ok(r)) => say(format_args!("{r}\n")),
                 Ok(Err(e)) => return Err(sim_failure(e)),
-                Err(e) => eprintln!("sim: ended abnormally: {e}"),
+                Err(e) => say(format_args!("sim: ended abnormally: {e}\n")),
             }
             finish_flight(&mut out, &report, fly.trace.as_deref())
         }
@@ -974,13 +1039,13 @@ fn run(cli: Cli) -> Result<Exit, Failure> {
             trace,
             lse_k,
         } => {
-            let m = mission::load(&path)?;
-            let traj = spec::Trajectory::read_csv(&trajectory)?;
-            if !(lse_k.is_finite() && lse_k > 0.0) {
+            if !(lse_k.is_finite() && lse_k > 0.0 && lse_k <= 1e6) {
                 return Err(bad_input(format!(
-                    "--lse-k must be a positive number, not {lse_k}"
+                    "--lse-k must be a positive number, at most 1e6, not {lse_k}"
                 )));
             }
+            let m = mission::load(&path)?;
+            let traj = spec::Trajectory::read_csv(&trajectory)?;
             let settings = spec::EvalSettings { trace, lse_k };
             let ev = spec::evaluate(&m, &traj, &settings)
                 .map_err(|e| bad_input(format!("{}: {e}", trajectory.display())))?;
@@ -1004,10 +1069,14 @@ fn read_mission(path: &std::path::Path) -> Result<(mission::Mission, Vec<u8>), F
         path: path.to_path_buf(),
         source,
     })?;
-    let m = mission::parse(
-        &String::from_utf8_lossy(&bytes),
-        &path.display().to_string(),
-    )?;
+    let text = std::str::from_utf8(&bytes).map_err(|e| {
+        bad_input(format!(
+            "cannot read mission file {}: it is not UTF-8 text (byte {} is not)",
+            path.display(),
+            e.valid_up_to()
+        ))
+    })?;
+    let m = mission::parse(text, &path.display().to_string())?;
     Ok((m, bytes))
 }
 
@@ -1057,6 +1126,9 @@ fn sim_settings(
     if let Some(r) = v.ready_after {
         ap.ready_after = r;
     }
+    if let Some(d) = v.takeoff_delay {
+        ap.takeoff_delay = d;
+    }
     if let Some(f) = &v.vehicle_file {
         ap.vehicle = handover::sim::VehicleParams::read(f).map_err(bad_input)?;
     }
@@ -1102,7 +1174,6 @@ fn sim_settings(
     sc.pilot_at = v.pilot_at.or(sc.pilot_at);
     sc.deny_arming = v.deny_arming.clone().or(sc.deny_arming);
     sc.seed = v.seed.unwrap_or(sc.seed);
-    sc.validate().map_err(bad_input)?;
     settings.autopilot.scenario = sc;
     let known = handover::sim::autopilot::default_params(personality);
     let mut overrides = Vec::new();
@@ -1119,10 +1190,13 @@ fn sim_settings(
         }
         let x: f32 = value
             .parse()
-            .map_err(|_| bad_input(format!("--param {p}: {value} is not a number")))?;
+            .ok()
+            .filter(|x: &f32| x.is_finite())
+            .ok_or_else(|| bad_input(format!("--param {p}: {value} is not a finite number")))?;
         overrides.push((name.to_string(), x));
     }
     settings.autopilot.params = overrides;
+    settings.validate().map_err(bad_input)?;
     Ok(settings)
 }
 
@@ -1148,11 +1222,46 @@ fn fly_settings(
     s.monitor.tracking_tolerance = f.tracking_tolerance;
     s.monitor.tracking_time = f.tracking_time;
     s.updates_port = f.updates_port;
-    if let Some(path) = &f.updates {
-        s.updates = read_updates(path)?;
-    }
-    s.validate().map_err(bad_input)?;
+    s.ready_timeout = f.ready_timeout;
+    s.inject_panic = injected_panic()?;
     Ok(s)
+}
+
+/// `HANDOVER_INJECT_PANIC=WHERE@T`: a panic at mission time T in the executor, the monitor,
+/// the stream or the log writer, for tests of the supervisor (docs/flying.md). Unset in a
+/// real flight.
+fn injected_panic() -> Result<Option<handover::flight::InjectPanic>, Failure> {
+    match std::env::var("HANDOVER_INJECT_PANIC") {
+        Ok(v) if !v.is_empty() => v
+            .parse()
+            .map(Some)
+            .map_err(|e| bad_input(format!("HANDOVER_INJECT_PANIC: {e}"))),
+        _ => Ok(None),
+    }
+}
+
+/// Reads `--updates FILE` and checks every update, with `--move-operator`'s, against the
+/// mission before anything flies: an unknown operator or an impossible position is bad input.
+fn read_update_files(
+    f: &FlyArgs,
+    m: &mission::Mission,
+    s: &mut handover::flight::FlySettings,
+) -> Result<(), Failure> {
+    if let Some(path) = &f.updates {
+        s.updates.extend(read_updates(path)?);
+    }
+    let mut sorted: Vec<&(f64, handover::mission::Update)> = s.updates.iter().collect();
+    sorted.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut site = m.clone();
+    for (t, u) in sorted {
+        site = site.apply(u).map_err(|e| {
+            bad_input(format!(
+                "the site update at mission time {t} s ({}): {e}",
+                u.describe()
+            ))
+        })?;
+    }
+    Ok(())
 }
 
 /// A file of timed site updates: one JSON object per line, each with "at".
@@ -1236,7 +1345,11 @@ fn log_setup(
         },
     };
     ls.live = f.live;
-    ls.min_free = f.log_min_free << 20;
+    ls.min_free = f.log_min_free.saturating_mul(1 << 20);
+    ls.inject_panic = s
+        .inject_panic
+        .filter(|i| i.point == handover::flight::PanicPoint::Log)
+        .map(|i| i.at);
     let file = std::path::Path::new(mission_file)
         .file_name()
         .map_or("mission.toml".into(), |n| n.to_string_lossy().to_string());
@@ -1261,10 +1374,12 @@ fn log_setup(
 
 /// Runs `flight` with the log open (created and checked first: a log that cannot be
 /// written is an error before anything flies), then closes the log and says where it is.
+/// A flight that never reached an autopilot (`connected` false) leaves no log.
 async fn logged<T, F, Fut>(
     log: Option<(flightlog::LogSettings, flightlog::LogHeader)>,
     mut s: handover::flight::FlySettings,
     quiet: bool,
+    connected: impl Fn(&T) -> bool,
     flight: F,
 ) -> Result<T, Failure>
 where
@@ -1279,16 +1394,24 @@ where
         .map_err(failure)?;
     s.log = log.recorder();
     if !quiet {
-        eprintln!("log: writing {}", log.path().display());
+        say(format_args!("log: writing {}\n", log.path().display()));
         if let (Some(port), Some(a)) = (log.live_port(), ls.live) {
-            eprintln!(
-                "live: Foxglove WebSocket on ws://{}:{port} (Foxglove: Open connection, Foxglove WebSocket)",
+            say(format_args!(
+                "live: Foxglove WebSocket on ws://{}:{port} (Foxglove: Open connection, Foxglove WebSocket)\n",
                 a.ip()
-            );
+            ));
         }
     }
     let out = flight(s).await;
-    eprintln!("{}", log.finish().await);
+    let stats = log.finish().await;
+    if connected(&out) {
+        say(format_args!("{stats}\n"));
+    } else if std::fs::remove_file(&stats.path).is_ok() && !quiet {
+        say(format_args!(
+            "log: no autopilot was reached, so {} was removed\n",
+            stats.path.display()
+        ));
+    }
     Ok(out)
 }
 
@@ -1314,6 +1437,7 @@ fn finish_flight(
     if let (Some(p), Some(f)) = (trace, &report.flown) {
         std::fs::write(p, f.trajectory.to_csv()).map_err(|e| cannot_write(p, e))?;
     }
-    writeln!(out, "{report}")?;
+    // The flight is over: a closed stdout loses the summary, not the flight's exit code.
+    let _ = writeln!(out, "{report}");
     Ok(report.exit())
 }

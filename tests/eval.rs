@@ -200,9 +200,9 @@ fn eval_rejects_bad_files_with_their_line() {
         &r.stderr,
         "the trajectory has 201 samples; the mission has N + 1 = 461",
     );
-    // A missing file is a runtime failure.
+    // A missing file is bad input, as for every command.
     let r = handover(&["eval", "missions/mockup.toml", "no-such.csv"]);
-    assert_eq!(r.code, 1);
+    assert_eq!(r.code, 2);
 }
 
 #[test]

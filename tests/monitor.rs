@@ -77,6 +77,21 @@ fn a_replan_after_the_gust_saves_the_mission() {
     // most the limits (1.1 m/s, 1.1 m/s²) to the plans' own.
     let (v, a) = join_max(&r).expect("a join was measured");
     assert!(v <= 2.2 && a <= 2.2, "{v} m/s, {a} m/s²");
+    // The summary's figures are what was sent: the logged setpoints of the joins.
+    let c = handover::flightlog::read(&log).expect("the log reads");
+    let axis = |x: [f64; 3]| x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let joins: Vec<_> = c.setpoints.iter().filter(|s| s.joining).collect();
+    assert!(!joins.is_empty(), "no setpoint logged as joining");
+    let sent_v = joins.iter().map(|s| axis(s.v)).fold(0.0, f64::max);
+    let sent_a = joins.iter().map(|s| axis(s.a)).fold(0.0, f64::max);
+    assert!(
+        (sent_v - v).abs() <= 0.006,
+        "summary {v} m/s, logged {sent_v} m/s"
+    );
+    assert!(
+        (sent_a - a).abs() <= 0.006,
+        "summary {a} m/s², logged {sent_a} m/s²"
+    );
     let e = handover(&["eval", "missions/mockup.toml", &arg(&trace), "--trace"]);
     assert_eq!(e.code, 0, "{}", e.stdout);
     // The log has every plan taken with its reason, and gives the flight's rho again.

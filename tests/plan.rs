@@ -322,7 +322,7 @@ fn plan_json_has_the_eval_keys_and_stage_times() {
     // Bad settings are bad input.
     let r = handover(&["plan", "missions/mockup.toml", "--energy-weight", "-1"]);
     assert_eq!(r.code, 2);
-    assert_contains(&r.stderr, "energy_weight: must be a finite number >= 0");
+    assert_contains(&r.stderr, "--energy-weight: must be a finite number >= 0");
     let r = handover(&[
         "plan",
         "missions/mockup.toml",

@@ -50,7 +50,7 @@ fn bad_flags_are_bad_input() {
         (vec!["sim", "--wind", "1,2"], "expected 3 finite numbers"),
         (
             vec!["sim", "--loss", "1.5"],
-            "loss = 1.5 must be between 0 and 1",
+            "loss (--loss) = 1.5 must be in 0..1",
         ),
         (vec!["sim", "--speed", "0"], "--speed must be in (0, 100]"),
         (

@@ -81,7 +81,7 @@ impl Clock {
 
     /// The wall time that `seconds` of autopilot time take.
     pub fn wall(&self, seconds: f64) -> Duration {
-        Duration::from_secs_f64((seconds / self.rate).clamp(0.0, 1e6))
+        Duration::try_from_secs_f64((seconds / self.rate).clamp(0.0, 1e6)).unwrap_or_default()
     }
 }
 

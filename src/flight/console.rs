@@ -32,7 +32,7 @@ impl Console {
 
     fn clear(&mut self) {
         if self.status_shown {
-            eprint!("\r\x1b[2K");
+            say(format_args!("\r\x1b[2K"));
             self.status_shown = false;
         }
     }
@@ -46,7 +46,7 @@ impl Console {
         });
         if !self.quiet {
             self.clear();
-            eprintln!("{s}");
+            say(format_args!("{s}\n"));
         }
     }
 
@@ -66,7 +66,7 @@ impl Console {
             text: s.to_string(),
         });
         self.clear();
-        eprintln!("warning: {s}");
+        say(format_args!("warning: {s}\n"));
     }
 
     /// The live status line (on a terminal, at most 5 times a second).
@@ -81,8 +81,7 @@ impl Console {
             return;
         }
         self.last_status = Some(Instant::now());
-        eprint!("\r\x1b[2K{s}");
-        let _ = std::io::stderr().flush();
+        say(format_args!("\r\x1b[2K{s}"));
         self.status_shown = true;
     }
 
@@ -90,4 +89,12 @@ impl Console {
     pub fn finish(&mut self) {
         self.clear();
     }
+}
+
+/// Writes to standard error and ignores failure: a closed pipe or terminal (EPIPE) must never
+/// stop a flight. `eprint!` would panic there.
+pub fn say(args: std::fmt::Arguments<'_>) {
+    let mut e = std::io::stderr().lock();
+    let _ = e.write_fmt(args);
+    let _ = e.flush();
 }

@@ -5,9 +5,10 @@ use super::clock::Clock;
 use super::console::Console;
 use super::replan::ReplanRecord;
 use super::report::{FlightReport, Jitter, Outcome, Safety};
-use super::session::{link_task, Inbound, Session};
+use super::session::{link_task, Inbound, Progress, Session};
 use super::state::{mode_name, Event};
 use super::stream::{self, Reference, StreamConfig, StreamStats};
+use super::supervise::{CatchPanic, InjectPanic, PanicPoint};
 use super::track::{Line, Track};
 use super::{FlightError, FlySettings, Interrupt, PlanSource};
 use crate::autopilot::link::dialect as d;
@@ -24,6 +25,15 @@ use std::collections::VecDeque;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use tokio::sync::{mpsc, watch};
+
+/// The longest a healthy vehicle takes from an accepted takeoff to 0.1 m up, autopilot
+/// seconds: ArduCopter's spool-up takes 2.8–3.0 s (4.7 SITL), PX4 SIH none; 15 s is past
+/// anything healthy, and a stall (no climb for 5 s once it started) ends the wait sooner.
+const TAKEOFF_BOUND: f64 = 15.0;
+
+/// No 5 cm of climb for this long, autopilot seconds, is a stalled climb (both stacks climb
+/// at 0.5–1 m/s once airborne).
+const CLIMB_STALL: f64 = 5.0;
 
 /// The planner of replans in flight (`traj::replan`; tests put in one that fails).
 pub(crate) type Replanner =
@@ -68,24 +78,49 @@ pub(crate) async fn fly_with(
         monitor: None,
         join_max: None,
         events: Vec::new(),
+        panic: None,
     };
     if let Err(e) = s.validate() {
         report.outcome = Outcome::Refused(e);
         return report;
     }
-    let conn = match Connection::open(&s.connect, s.system_id, s.component_id, s.signing_key).await
-    {
+    // One bound for the connection (a `tcpin` accept, a `tcpout` connect) and the first
+    // heartbeat: the heartbeat timeout, and Ctrl-C.
+    let deadline = tokio::time::Instant::now() + seconds(s.heartbeat_timeout);
+    let mut cancel_rx = cancel.clone();
+    console.event(&format!(
+        "waiting for {} on {} ({} s)",
+        match s.connect {
+            crate::autopilot::link::Address::TcpIn(_) => "a client, then its heartbeat",
+            _ => "a heartbeat",
+        },
+        s.connect,
+        s.heartbeat_timeout
+    ));
+    let opened = tokio::select! {
+        c = Connection::open(&s.connect, s.system_id, s.component_id, s.signing_key) => {
+            c.map_err(|e| e.to_string())
+        }
+        _ = tokio::time::sleep_until(deadline) => Err(format!(
+            "nothing connected on {} within {} s",
+            s.connect, s.heartbeat_timeout
+        )),
+        _ = cancelled(&mut cancel_rx) => Err(format!(
+            "interrupted (Ctrl-C) while waiting for a connection on {}",
+            s.connect
+        )),
+    };
+    let conn = match opened {
         Ok(c) => c,
         Err(e) => {
-            report.outcome = Outcome::Refused(e.to_string());
+            report.outcome = Outcome::Refused(e);
             return report;
         }
     };
     let (out_tx, out_rx) = mpsc::channel(512);
     let (in_tx, mut in_rx) = mpsc::channel(4096);
     let link = tokio::spawn(link_task(conn, out_rx, in_tx, s.log.clone()));
-    let mut cancel_rx = cancel.clone();
-    match detect(&mut in_rx, &mut cancel_rx, &s).await {
+    match detect(&mut in_rx, &mut cancel_rx, &s, deadline).await {
         Err(e) => {
             report.outcome = Outcome::Refused(e);
         }
@@ -119,8 +154,15 @@ pub(crate) async fn fly_with(
                     }
                 }
             }
-            f.run(source, &mut report).await;
-            f.finish(&mut report).await;
+            // The supervisor: a panic in the flight's own code ends in the safe state, sent
+            // through the link, whose task outlives it.
+            let ran = CatchPanic::new(f.run(source, &mut report)).await;
+            if let Err(msg) = ran {
+                f.after_panic(&msg, &mut report).await;
+            }
+            if let Err(msg) = CatchPanic::new(f.finish(&mut report)).await {
+                report.panic.get_or_insert(msg);
+            }
             report.events = std::mem::take(&mut f.sess.console.events);
         }
     }
@@ -154,13 +196,30 @@ async fn updates_task(sock: tokio::net::UdpSocket, tx: mpsc::Sender<String>) {
     }
 }
 
+/// Completes when `cancel` turns true (never, once its sender is gone).
+async fn cancelled(cancel: &mut watch::Receiver<bool>) {
+    loop {
+        if *cancel.borrow_and_update() {
+            return;
+        }
+        if cancel.changed().await.is_err() {
+            std::future::pending::<()>().await;
+        }
+    }
+}
+
+/// `x` seconds as a `Duration`, saturating (settings are checked, this is the backstop).
+pub(super) fn seconds(x: f64) -> Duration {
+    Duration::try_from_secs_f64(x.max(0.0)).unwrap_or(Duration::MAX / 4)
+}
+
 /// Waits for the heartbeat of an autopilot; otherwise says what was heard.
 async fn detect(
     inbox: &mut mpsc::Receiver<Inbound>,
     cancel: &mut watch::Receiver<bool>,
     s: &FlySettings,
+    deadline: tokio::time::Instant,
 ) -> Result<(Box<dyn Autopilot>, u8), String> {
-    let deadline = tokio::time::Instant::now() + Duration::from_secs_f64(s.heartbeat_timeout);
     let mut heard: BTreeMap<(u8, u8), String> = BTreeMap::new();
     let (mut frames, mut rejected, mut last_error) = (0u64, 0u64, None);
     loop {
@@ -224,6 +283,8 @@ pub(super) enum Stop {
     Taken(String),
     /// The vehicle's state is final (link never came back, or already made safe).
     Final(Safety, String),
+    /// A part of the flight panicked (its message): the supervisor makes the vehicle safe.
+    Panicked(String),
 }
 
 /// One flight.
@@ -383,9 +444,72 @@ impl Flight {
                 (Outcome::Aborted(why), s)
             }
             Stop::Final(s, why) => (Outcome::Aborted(why), s),
+            Stop::Panicked(msg) => {
+                self.after_panic(&msg, report).await;
+                return;
+            }
         };
         report.outcome = outcome;
         report.safety = safety;
+    }
+
+    /// After a panic with message `msg`: the vehicle to the `--on-abort` state through the
+    /// link, with a stream running (the stream may be what failed). When making it safe
+    /// panics too, the safe action is sent without waiting, and the report says so.
+    async fn after_panic(&mut self, msg: &str, report: &mut FlightReport) {
+        let why = format!("internal error: {msg}");
+        self.sess
+            .console
+            .warn(&format!("{why}; making the vehicle safe"));
+        report.panic = Some(msg.to_string());
+        report.outcome = Outcome::Aborted(why.clone());
+        self.restart_stream_if_dead().await;
+        let a = self.sess.s.on_abort;
+        report.safety = match CatchPanic::new(self.make_safe(a, &why)).await {
+            Ok(s) => s,
+            Err(again) => {
+                self.reference.send_replace(Reference::Off);
+                let mut c = self.sess.ap.safe_action(a);
+                c.target_system = self.sess.state.system;
+                c.target_component = 1;
+                for _ in 0..3 {
+                    let _ = self.sess.send(Message::COMMAND_LONG(c.clone())).await;
+                }
+                Safety::NotConfirmed(format!(
+                    "making the vehicle safe failed too ({again}); {a} was sent three times without waiting for it"
+                ))
+            }
+        };
+    }
+
+    /// Starts a new setpoint stream when the current one has ended unasked (it panicked).
+    async fn restart_stream_if_dead(&mut self) {
+        let dead = self.stream.as_ref().is_some_and(|h| h.is_finished());
+        if !dead {
+            return;
+        }
+        if let Some(h) = self.stream.take() {
+            let _ = h.await;
+        }
+        if self.stats.is_poisoned() {
+            self.stats = Arc::new(Mutex::new(StreamStats::default()));
+        }
+        self.start_stream();
+    }
+
+    /// The panic of a stream that ended unasked, once.
+    async fn stream_panic(&mut self) -> Option<String> {
+        if !self.stream.as_ref().is_some_and(|h| h.is_finished()) || *self.stream_stop.borrow() {
+            return None;
+        }
+        let h = self.stream.take()?;
+        Some(match h.await {
+            Err(e) if e.is_panic() => format!(
+                "the setpoint stream panicked: {}",
+                super::supervise::panic_message(e.into_panic().as_ref())
+            ),
+            _ => "the setpoint stream stopped".into(),
+        })
     }
 
     /// Everything before arming. `Err` is the outcome (nothing commanded).
@@ -415,6 +539,7 @@ impl Flight {
         // Ready: position, home, estimator, and the autopilot's clock rate measured.
         let deadline = Instant::now() + self.sess.wall(self.sess.s.ready_timeout);
         let mut asked: Option<Instant> = None;
+        let mut told: Option<Instant> = None;
         loop {
             let st = &self.sess.state;
             let measured = self
@@ -427,19 +552,34 @@ impl Flight {
             if ready && measured {
                 break;
             }
+            let mut missing = Vec::new();
+            if st.position.is_none() {
+                missing.push("no LOCAL_POSITION_NED");
+            }
+            if st.home.is_none() {
+                missing.push("no HOME_POSITION");
+            }
+            match st.estimator_ok {
+                None => missing.push("no estimator report"),
+                Some(false) => missing.push("the estimator reports no valid position"),
+                Some(true) => {}
+            }
+            if !measured {
+                missing.push("the autopilot's clock rate not yet measured");
+            }
+            // Say what is awaited at once, then every 10 s.
+            if told.is_none_or(|t| t.elapsed() > self.sess.wall(10.0)) {
+                let first = told.is_none();
+                told = Some(Instant::now());
+                let text = format!(
+                    "{} for the vehicle to be ready ({} s): {}",
+                    if first { "waiting" } else { "still waiting" },
+                    self.sess.s.ready_timeout,
+                    missing.join(", ")
+                );
+                self.sess.console.event(&text);
+            }
             if Instant::now() > deadline {
-                let mut missing = Vec::new();
-                if st.position.is_none() {
-                    missing.push("no LOCAL_POSITION_NED");
-                }
-                if st.home.is_none() {
-                    missing.push("no HOME_POSITION");
-                }
-                match st.estimator_ok {
-                    None => missing.push("no estimator report"),
-                    Some(false) => missing.push("the estimator reports no valid position"),
-                    Some(true) => {}
-                }
                 return Err(refused(format!(
                     "the vehicle is not ready after {} s: {}",
                     self.sess.s.ready_timeout,
@@ -597,6 +737,12 @@ impl Flight {
             mask: self.sess.ap.full_setpoint_mask(),
             target: (self.sess.state.system, 1),
             log: self.sess.s.log.clone(),
+            inject_panic: self
+                .sess
+                .s
+                .inject_panic
+                .filter(|i| i.point == PanicPoint::Stream)
+                .map(|i| i.at),
         };
         let task = stream::run(
             c,
@@ -632,22 +778,63 @@ impl Flight {
                         .console
                         .event(&format!("taking off to {climb_to:.2} m"));
                     let c = self.sess.ap.takeoff(climb, home);
-                    // Shown by the climb: 0.1 m up (or PX4's takeoff mode).
+                    match self.sess.command(c, "the takeoff").await {
+                        // Unanswered but perhaps taken: the climb will tell.
+                        Ok(()) | Err(FlightError::NoAck { .. }) => {}
+                        Err(e) => return Err(e),
+                    }
+                    // Shown by the climb: 0.1 m up (or PX4's takeoff mode). ArduCopter
+                    // spools its motors up first: its first 5 cm of climb come 2.8–3.0 s
+                    // after the takeoff is accepted (4.7 SITL); PX4 SIH climbs at once.
                     let a = self.anchor.clone().expect("anchored before takeoff");
                     let up = move |s: &super::state::VehicleState| {
                         s.mode == Some(Mode::Takeoff)
                             || s.position.is_some_and(|p| a.to_mission(p.p).z > at.z + 0.1)
                     };
-                    self.sess.command_shown(c, "the takeoff", 3.0, up).await?;
+                    let a = self.anchor.clone().expect("anchored before takeoff");
+                    let alt = move |s: &super::state::VehicleState| {
+                        s.position.map(|p| a.to_mission(p.p).z)
+                    };
+                    self.sess
+                        .wait_progress(
+                            "the vehicle to leave the ground",
+                            TAKEOFF_BOUND,
+                            Progress {
+                                min: 0.02,
+                                stall: 5.0,
+                                from_start: false,
+                                every: 2.0,
+                                label: "altitude",
+                                unit: "m",
+                                armed: true,
+                            },
+                            alt,
+                            up,
+                        )
+                        .await?;
                 }
                 Step::Climb => {
                     let a = self.anchor.clone().expect("anchored before takeoff");
+                    let alt = move |s: &super::state::VehicleState| {
+                        s.position.map(|p| a.to_mission(p.p).z)
+                    };
                     let secs = climb_to / 0.3 + 15.0;
                     self.sess
-                        .wait(&format!("the climb to {climb_to:.2} m"), secs, move |s| {
-                            s.position
-                                .is_some_and(|p| a.to_mission(p.p).z >= climb_to - 0.15)
-                        })
+                        .wait_progress(
+                            &format!("the climb to {climb_to:.2} m"),
+                            secs,
+                            Progress {
+                                min: 0.05,
+                                stall: CLIMB_STALL,
+                                from_start: true,
+                                every: 2.0,
+                                label: "altitude",
+                                unit: "m",
+                                armed: true,
+                            },
+                            &alt,
+                            |s| alt(s).is_some_and(|z| z >= climb_to - 0.15),
+                        )
                         .await?;
                 }
                 Step::Prestream => self.prestream().await?,
@@ -825,7 +1012,10 @@ impl Flight {
             match got {
                 Ok(Some(Event::Position(p))) => {
                     let t = p.boot - self.t0;
+                    let inject = self.sess.s.inject_panic;
+                    InjectPanic::fire(inject.as_ref(), PanicPoint::Executor, t);
                     let error = self.record(t);
+                    InjectPanic::fire(inject.as_ref(), PanicPoint::Monitor, t);
                     self.watch(t, error);
                     self.poll_updates(t);
                     if t >= horizon {
@@ -854,6 +1044,9 @@ impl Flight {
             }
             if let Some(v) = self.stats.lock().ok().and_then(|s| s.violation.clone()) {
                 return Stop::Abort(self.sess.s.on_abort, v);
+            }
+            if let Some(msg) = self.stream_panic().await {
+                return Stop::Panicked(msg);
             }
             self.status();
         }
@@ -1010,7 +1203,7 @@ impl Flight {
         ));
         // Wait for the link to return (wall time: the autopilot's clock is not visible).
         self.sess.link_down_ok = true;
-        let wait = Duration::from_secs_f64(self.sess.s.link_return_timeout);
+        let wait = seconds(self.sess.s.link_return_timeout);
         let deadline = Instant::now()
             + self
                 .sess
@@ -1041,6 +1234,14 @@ impl Flight {
                 }
                 Err(FlightError::Interrupted(Interrupt::Closed(why))) => {
                     return Stop::Final(Safety::NotConfirmed(why.clone()), why)
+                }
+                Err(FlightError::Interrupted(Interrupt::Fault(why))) => {
+                    // No resume from an estimate that cannot be trusted: safe when back.
+                    self.sess.console.warn(&format!(
+                        "the vehicle reported {why} while the link was down; the companion will make it safe when it is back"
+                    ));
+                    cancelled = true;
+                    self.sess.safe_mode = true;
                 }
                 _ => {}
             }

@@ -28,13 +28,16 @@ mod safe;
 mod session;
 pub mod state;
 pub mod stream;
+mod supervise;
 pub mod track;
 
 pub use crate::autopilot::SafeAction;
 pub use anchor::{Anchor, Placement};
+pub use console::say;
 pub use exec::fly;
 pub use replan::ReplanRecord;
 pub use report::{FlightReport, Jitter, Outcome, Safety};
+pub use supervise::{InjectPanic, PanicPoint};
 
 use crate::autopilot::link::{dialect as d, Address};
 use crate::flightlog::Recorder;
@@ -95,6 +98,8 @@ pub struct FlySettings {
     pub updates_port: Option<u16>,
     /// Where the flight's records go (the flight log). Default: nowhere.
     pub log: Recorder,
+    /// A panic to inject, for tests of the supervisor (`HANDOVER_INJECT_PANIC`). Default none.
+    pub inject_panic: Option<InjectPanic>,
 }
 
 impl FlySettings {
@@ -126,38 +131,76 @@ impl FlySettings {
             updates: Vec::new(),
             updates_port: None,
             log: Recorder::off(),
+            inject_panic: None,
         }
     }
 
-    /// Checks the numbers.
+    /// Checks the numbers: each finite and in its documented range, so that no later
+    /// conversion (to a `Duration`, a rate) can fail.
     ///
     /// # Errors
     /// The first setting out of range, named as its flag.
     pub fn validate(&self) -> Result<(), String> {
-        let pos = |name: &str, v: f64| {
-            if v.is_finite() && v > 0.0 {
+        let within = |name: &str, v: f64, lo: f64, hi: f64, unit: &str| {
+            if v.is_finite() && v > lo && v <= hi {
                 Ok(())
             } else {
-                Err(format!("--{name} must be a positive number, not {v}"))
+                Err(format!(
+                    "--{name} must be a number above {lo} and at most {hi} {unit}, not {v}"
+                ))
             }
         };
-        pos("rate", self.rate)?;
-        if !(2.0..=500.0).contains(&self.rate) {
+        within("rate", self.rate, 0.0, 500.0, "Hz")?;
+        if self.rate < 2.0 {
             return Err(format!(
                 "--rate {} Hz: PX4 needs more than 2 Hz; use 2..500",
                 self.rate
             ));
         }
-        pos("prestream", self.prestream)?;
-        pos("heartbeat-timeout", self.heartbeat_timeout)?;
-        pos("ready-timeout", self.ready_timeout)?;
-        pos("link-timeout", self.link_timeout)?;
-        pos("transit-speed", self.transit_speed)?;
+        within("prestream", self.prestream, 0.0, 60.0, "s")?;
+        within(
+            "heartbeat-timeout",
+            self.heartbeat_timeout,
+            0.0,
+            3600.0,
+            "s",
+        )?;
+        within("ready-timeout", self.ready_timeout, 0.0, 3600.0, "s")?;
+        within("link-timeout", self.link_timeout, 0.0, 60.0, "s")?;
+        within(
+            "link-return-timeout",
+            self.link_return_timeout,
+            0.0,
+            3600.0,
+            "s",
+        )?;
+        within("command-timeout", self.command_timeout, 0.0, 60.0, "s")?;
+        within("transit-speed", self.transit_speed, 0.0, 20.0, "m/s")?;
+        if self.command_attempts == 0 || self.command_attempts > 100 {
+            return Err(format!(
+                "--command-attempts must be 1..100, not {}",
+                self.command_attempts
+            ));
+        }
         if self.min_battery > 100 {
             return Err(format!("--min-battery {} is over 100%", self.min_battery));
         }
+        if self.system_id == 0 {
+            return Err("--system-id 0 is the broadcast address; use 1..255".into());
+        }
+        if self.component_id == 0 {
+            return Err("--component-id 0 is the broadcast address; use 1..255".into());
+        }
+        if self.updates_port == Some(0) {
+            return Err("--updates-port 0 is no port; use 1..65535".into());
+        }
         self.monitor.validate()?;
-        self.traj.validate().map_err(|e| e.to_string())
+        self.traj.validate().map_err(|e| match e {
+            crate::traj::PlanError::Settings { field, why } => {
+                format!("--{}: {why}", field.replace('_', "-"))
+            }
+            other => other.to_string(),
+        })
     }
 }
 
@@ -179,6 +222,9 @@ pub enum Interrupt {
     LinkLost,
     /// The link closed.
     Closed(String),
+    /// The vehicle reported something impossible (described): a non-finite or absurd
+    /// estimate, a reboot.
+    Fault(String),
 }
 
 /// Why a step of the flight failed.
@@ -211,7 +257,7 @@ pub enum FlightError {
         seconds: f64,
     },
     /// Interrupted.
-    #[error("{}", match .0 { Interrupt::Cancelled => "interrupted (Ctrl-C)".to_string(), Interrupt::LinkLost => "the link was lost".to_string(), Interrupt::Closed(e) => e.clone() })]
+    #[error("{}", match .0 { Interrupt::Cancelled => "interrupted (Ctrl-C)".to_string(), Interrupt::LinkLost => "the link was lost".to_string(), Interrupt::Closed(e) => e.clone(), Interrupt::Fault(e) => format!("the vehicle reported {e}") })]
     Interrupted(Interrupt),
 }
 

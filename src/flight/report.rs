@@ -70,11 +70,17 @@ pub struct FlightReport {
     pub join_max: Option<(f64, f64)>,
     /// Events in order.
     pub events: Vec<String>,
+    /// A panic in the flight's own code, caught by the supervisor (exit 4 whatever the
+    /// vehicle's state).
+    pub panic: Option<String>,
 }
 
 impl FlightReport {
     /// The exit code (`docs/exit-codes.md`).
     pub fn exit(&self) -> Exit {
+        if self.panic.is_some() {
+            return Exit::Unsafe;
+        }
         match (&self.outcome, &self.safety) {
             (_, Safety::NotConfirmed(_)) => Exit::Unsafe,
             (Outcome::Refused(_), _) => Exit::Failure,
@@ -172,6 +178,9 @@ impl fmt::Display for FlightReport {
                 "replan joins: setpoint speed up to {v:.2} m/s, acceleration up to {a:.2} m/s² on any axis (the plans' limits {:.2} m/s, {:.2} m/s²; a join adds at most as much again)",
                 m.max_velocity[0], m.max_acceleration[0]
             )?;
+        }
+        if let Some(p) = &self.panic {
+            writeln!(f, "internal error (a bug in the companion, caught): {p}")?;
         }
         if let Some(r) = self.plan_rho {
             writeln!(f, "planned rho = {r:.4}")?;

@@ -77,6 +77,26 @@ pub async fn link_task(
     }
 }
 
+/// How [`Session::wait_progress`] judges progress.
+#[derive(Clone, Copy, Debug)]
+pub struct Progress {
+    /// The smallest change that counts, in the measure's unit.
+    pub min: f64,
+    /// No change for this long (autopilot seconds) is a stall.
+    pub stall: f64,
+    /// Count the stall from the start (else from the first change: a quantity that only
+    /// starts moving after a delay).
+    pub from_start: bool,
+    /// Report the measure this often, autopilot seconds.
+    pub every: f64,
+    /// What the measure is and its unit, for the messages ("altitude", "m").
+    pub label: &'static str,
+    /// See `label`.
+    pub unit: &'static str,
+    /// The vehicle must stay armed: a disarm ends the wait at once.
+    pub armed: bool,
+}
+
 /// The executor's session with one autopilot.
 pub struct Session {
     /// The adapter.
@@ -101,6 +121,7 @@ pub struct Session {
     inbox: mpsc::Receiver<Inbound>,
     cancel: watch::Receiver<bool>,
     cancel_gone: bool,
+    fault_told: bool,
 }
 
 impl Session {
@@ -130,6 +151,7 @@ impl Session {
             inbox,
             cancel,
             cancel_gone: false,
+            fault_told: false,
         }
     }
 
@@ -148,7 +170,7 @@ impl Session {
         self.clock
             .lock()
             .map(|c| c.wall(seconds))
-            .unwrap_or(Duration::from_secs_f64(seconds))
+            .unwrap_or_else(|_| super::exec::seconds(seconds))
     }
 
     /// The link's sender (for the setpoint stream).
@@ -165,6 +187,13 @@ impl Session {
             .send(m)
             .await
             .map_err(|_| FlightError::Interrupted(Interrupt::Closed("the link task ended".into())))
+    }
+
+    /// Whether an ACK may answer our command: MAVLink 2 names its target, and one for
+    /// another system or component is not ours (0 is an autopilot that does not fill it).
+    fn for_us(&self, a: &d::COMMAND_ACK_DATA) -> bool {
+        (a.target_system == 0 || a.target_system == self.s.system_id)
+            && (a.target_component == 0 || a.target_component == self.s.component_id)
     }
 
     /// How long without a heartbeat means the link is lost, in wall time.
@@ -187,6 +216,14 @@ impl Session {
     pub async fn step(&mut self) -> Result<Option<Event>, FlightError> {
         if !self.safe_mode && *self.cancel.borrow() {
             return Err(FlightError::Interrupted(Interrupt::Cancelled));
+        }
+        // An impossible report interrupts once; the safe path that follows takes no more
+        // from the faulty estimate (it never entered the state).
+        if !self.safe_mode && !self.fault_told {
+            if let Some(f) = &self.state.fault {
+                self.fault_told = true;
+                return Err(FlightError::Interrupted(Interrupt::Fault(f.clone())));
+            }
         }
         // What already arrived first: a backlog (after a pause for planning) is news, not a
         // lost link.
@@ -302,6 +339,85 @@ impl Session {
         }
     }
 
+    /// Waits until `done` holds while a measured quantity (`measure`, e.g. the altitude)
+    /// makes progress: at most `bound` seconds of autopilot time in all, a bound no healthy
+    /// vehicle reaches, and it gives up sooner on a stall (no change of `progress.min` in
+    /// `progress.stall` seconds, counted from the first change, or from the start when
+    /// `progress.from_start`). Says what it waits for when it begins, and the quantity every
+    /// `progress.every` seconds.
+    ///
+    /// # Errors
+    /// A stall or the bound (as a timeout naming `what`), or an interruption.
+    pub async fn wait_progress(
+        &mut self,
+        what: &str,
+        bound: f64,
+        progress: Progress,
+        measure: impl Fn(&VehicleState) -> Option<f64>,
+        done: impl Fn(&VehicleState) -> bool,
+    ) -> Result<(), FlightError> {
+        let start = self.now();
+        let deadline = Instant::now() + self.wall(bound);
+        let mut told = start;
+        let mut best = measure(&self.state);
+        let mut moved = progress.from_start.then_some(start);
+        loop {
+            if done(&self.state) {
+                return Ok(());
+            }
+            if progress.armed && !self.state.armed {
+                return Err(FlightError::Timeout {
+                    what: format!("{what}: the vehicle disarmed"),
+                    seconds: self.now() - start,
+                });
+            }
+            let now = self.now();
+            let m = measure(&self.state);
+            if let Some(x) = m {
+                match best {
+                    Some(b) if (x - b).abs() < progress.min => {}
+                    _ => {
+                        if best.is_some() {
+                            moved = Some(now);
+                        }
+                        best = Some(x);
+                    }
+                }
+            }
+            if moved.is_some_and(|t| now - t > progress.stall) {
+                return Err(FlightError::Timeout {
+                    what: format!(
+                        "{what}: no progress for {} s ({})",
+                        progress.stall,
+                        m.map_or("no measurement".into(), |x| format!(
+                            "{} {x:.2} {}",
+                            progress.label, progress.unit
+                        ))
+                    ),
+                    seconds: now - start,
+                });
+            }
+            if Instant::now() > deadline {
+                return Err(FlightError::Timeout {
+                    what: what.to_string(),
+                    seconds: bound,
+                });
+            }
+            if now - told >= progress.every {
+                told = now;
+                self.console.event(&format!(
+                    "waiting for {what}: {:.1} s of at most {bound:.0} s{}",
+                    now - start,
+                    m.map_or(String::new(), |x| format!(
+                        ", {} {x:.2} {}",
+                        progress.label, progress.unit
+                    ))
+                ));
+            }
+            self.step().await?;
+        }
+    }
+
     /// Lets `seconds` of autopilot time pass, taking in messages.
     ///
     /// # Errors
@@ -373,7 +489,9 @@ impl Session {
                     .max(Duration::from_millis(100));
             while Instant::now() < deadline {
                 match self.step().await? {
-                    Some(Event::Ack(a)) if a.command == c.command => match a.result {
+                    Some(Event::Ack(a)) if a.command == c.command && self.for_us(&a) => match a
+                        .result
+                    {
                         d::MavResult::MAV_RESULT_ACCEPTED => {
                             self.console.note(&format!(
                                 "{what}: accepted (attempt {} of {attempts})",

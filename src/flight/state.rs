@@ -79,6 +79,56 @@ pub struct VehicleState {
     pub texts: VecDeque<(Instant, String)>,
     /// Messages received from the vehicle.
     pub received: u64,
+    /// The first impossible thing the vehicle reported (a non-finite or absurd estimate, a
+    /// clock that went back: a reboot). Such a report never enters the state above.
+    pub fault: Option<String>,
+    /// The latest `time_boot_ms` heard.
+    last_boot_ms: Option<u32>,
+}
+
+/// Beyond these the local estimate is not a vehicle's: metres from the local origin, m/s.
+const MAX_LOCAL_DISTANCE: f64 = 1e5;
+const MAX_SPEED: f64 = 100.0;
+
+/// Why a local position sample cannot be the vehicle's, if it cannot: not finite, too far,
+/// too fast, or a jump from the previous sample no vehicle makes.
+fn impossible(p: &Position, prev: Option<&Position>) -> Option<String> {
+    let a = [p.p.north, p.p.east, p.p.down, p.v.north, p.v.east, p.v.down];
+    if a.iter().any(|x| !x.is_finite()) {
+        return Some(format!(
+            "a non-finite position estimate ({:?}, velocity {:?})",
+            [p.p.north, p.p.east, p.p.down],
+            [p.v.north, p.v.east, p.v.down]
+        ));
+    }
+    if a[..3].iter().any(|x| x.abs() > MAX_LOCAL_DISTANCE) {
+        return Some(format!(
+            "a position estimate {:.0} km from the local origin",
+            a[..3].iter().fold(0.0f64, |m, x| m.max(x.abs())) / 1000.0
+        ));
+    }
+    if a[3..].iter().any(|x| x.abs() > MAX_SPEED) {
+        return Some(format!(
+            "a velocity estimate over {MAX_SPEED} m/s ({:?})",
+            [p.v.north, p.v.east, p.v.down]
+        ));
+    }
+    if let Some(q) = prev {
+        let dt = p.boot - q.boot;
+        let d = ((p.p.north - q.p.north).powi(2)
+            + (p.p.east - q.p.east).powi(2)
+            + (p.p.down - q.p.down).powi(2))
+        .sqrt();
+        // A jump: further than the top speed allows in the time between (plus a metre of
+        // estimator reset).
+        if dt >= 0.0 && d > 1.0 + MAX_SPEED * dt {
+            return Some(format!(
+                "the position estimate jumped {d:.1} m in {:.0} ms",
+                dt * 1000.0
+            ));
+        }
+    }
+    None
 }
 
 impl VehicleState {
@@ -101,7 +151,26 @@ impl VehicleState {
             version: None,
             texts: VecDeque::new(),
             received: 0,
+            fault: None,
+            last_boot_ms: None,
         }
+    }
+
+    /// Takes in a `time_boot_ms`: false (and a fault) when it went back by more than a
+    /// second, which is a reboot; a little back is a reordered datagram.
+    fn boot_time(&mut self, ms: u32) -> bool {
+        if let Some(last) = self.last_boot_ms {
+            if u64::from(ms) + 1000 < u64::from(last) {
+                self.fault.get_or_insert(format!(
+                    "the autopilot's clock went back from {:.1} s to {:.1} s (a reboot)",
+                    f64::from(last) / 1000.0,
+                    f64::from(ms) / 1000.0
+                ));
+                return false;
+            }
+        }
+        self.last_boot_ms = Some(self.last_boot_ms.map_or(ms, |l| l.max(ms)));
+        true
     }
 
     /// Takes in one message; returns what waiters may want.
@@ -145,22 +214,54 @@ impl VehicleState {
                 Some(Event::Heartbeat)
             }
             Message::LOCAL_POSITION_NED(p) => {
-                clock.observe(p.time_boot_ms, now);
+                if !self.boot_time(p.time_boot_ms) {
+                    return None;
+                }
                 let pos = Position {
                     boot: f64::from(p.time_boot_ms) / 1000.0,
                     p: ned(p.x, p.y, p.z),
                     v: ned(p.vx, p.vy, p.vz),
                 };
+                if let Some(why) = impossible(&pos, self.position.as_ref()) {
+                    self.fault.get_or_insert(why);
+                    return None;
+                }
+                clock.observe(p.time_boot_ms, now);
                 self.position = Some(pos);
                 Some(Event::Position(pos))
             }
             Message::ATTITUDE(a) => {
+                if !self.boot_time(a.time_boot_ms) {
+                    return None;
+                }
+                let (r, p, y) = (f64::from(a.roll), f64::from(a.pitch), f64::from(a.yaw));
+                let angle = |x: f64| x.is_finite() && x.abs() <= 2.0 * std::f64::consts::PI;
+                if !(angle(r) && angle(p) && angle(y)) {
+                    self.fault.get_or_insert(format!(
+                        "an impossible attitude (roll {r}, pitch {p}, yaw {y} rad)"
+                    ));
+                    return None;
+                }
                 clock.observe(a.time_boot_ms, now);
-                self.yaw = Some(f64::from(a.yaw));
-                self.roll_pitch = Some((f64::from(a.roll), f64::from(a.pitch)));
+                self.yaw = Some(y);
+                self.roll_pitch = Some((r, p));
                 None
             }
             Message::HOME_POSITION(hp) => {
+                let lat_lon_ok = hp.latitude.unsigned_abs() <= 900_000_000
+                    && hp.longitude.unsigned_abs() <= 1_800_000_000;
+                let local_ok = [hp.x, hp.y, hp.z]
+                    .iter()
+                    .all(|x| x.is_finite() && f64::from(x.abs()) <= MAX_LOCAL_DISTANCE);
+                if !(lat_lon_ok && local_ok) {
+                    self.fault.get_or_insert(format!(
+                        "an impossible home position (lat {}, lon {}, local {:?})",
+                        f64::from(hp.latitude) * 1e-7,
+                        f64::from(hp.longitude) * 1e-7,
+                        [hp.x, hp.y, hp.z]
+                    ));
+                    return None;
+                }
                 self.home = Some(Home {
                     geo: Geodetic {
                         lat: f64::from(hp.latitude) * 1e-7,

@@ -127,8 +127,8 @@ pub struct StreamStats {
     pub violation: Option<String>,
     /// For each plan version, when its first setpoint went out.
     pub first_sent: Vec<(u64, std::time::Instant)>,
-    /// The largest setpoint speed and acceleration on any axis (differences of consecutive
-    /// position and velocity setpoints over their period) while a replan joined, m/s and m/s².
+    /// The largest velocity and acceleration feed-forward on any axis of the setpoints sent
+    /// while a replan joined, m/s and m/s².
     pub join_max: (f64, f64),
 }
 
@@ -147,6 +147,8 @@ pub struct StreamConfig {
     pub target: (u8, u8),
     /// Where every setpoint sent is recorded.
     pub log: Recorder,
+    /// Panic at this mission time of a plan (tests of the supervisor only).
+    pub inject_panic: Option<f64>,
 }
 
 /// The setpoint a reference gives at autopilot time `now`, with its ENU yaw.
@@ -178,13 +180,21 @@ pub fn setpoint(r: &Reference, now: f64, last_yaw: f64) -> Option<(Sample, f64)>
 }
 
 /// Keeps `s` inside `ws` (with 1 mm of tolerance): returns it unchanged, or the nearest
-/// point inside at rest and a description of the violation.
-pub fn contain(ws: &Box3, s: Sample) -> (Sample, Option<String>) {
+/// point inside at rest and a description of the violation. A setpoint with a non-finite
+/// number is no setpoint at all: `None`, and it is never sent.
+pub fn contain(ws: &Box3, s: Sample) -> Option<(Sample, Option<String>)> {
+    let all = [s.p, s.v, s.a];
+    if !all
+        .iter()
+        .all(|x| x.x.is_finite() && x.y.is_finite() && x.z.is_finite())
+    {
+        return None;
+    }
     if ws.robustness(s.p) >= -1e-3 {
-        return (s, None);
+        return Some((s, None));
     }
     let inside = ws.nearest_point(s.p);
-    (
+    Some((
         Sample {
             p: inside,
             ..Sample::default()
@@ -193,7 +203,7 @@ pub fn contain(ws: &Box3, s: Sample) -> (Sample, Option<String>) {
             "a setpoint at ({:.2}, {:.2}, {:.2}) is outside the workspace; held at ({:.2}, {:.2}, {:.2}) instead",
             s.p.x, s.p.y, s.p.z, inside.x, inside.y, inside.z
         )),
-    )
+    ))
 }
 
 /// The message of setpoint `s` with ENU yaw `yaw`, at autopilot time `now`.
@@ -260,7 +270,24 @@ pub async fn run(
             }
             continue;
         };
-        let (s, violation) = contain(&c.workspace, s);
+        if let (Some(at), Reference::Plan { t0, .. }) = (c.inject_panic, &r) {
+            if now - t0 >= at {
+                panic!(
+                    "injected panic in the Stream at mission time {:.2} s",
+                    now - t0
+                );
+            }
+        }
+        let Some((s, violation)) = contain(&c.workspace, s) else {
+            // Not sent: the autopilot holds the last target (ArduPilot) or fails safe
+            // (PX4), and the executor aborts on the violation.
+            if let Ok(mut st) = stats.lock() {
+                st.violation.get_or_insert_with(|| {
+                    "a setpoint with a non-finite number was not sent".into()
+                });
+            }
+            continue;
+        };
         last_yaw = yaw;
         let (version, joining) = match &r {
             Reference::Plan {
@@ -297,20 +324,19 @@ pub async fn run(
                 v: s.v.to_array(),
                 a: s.a.to_array(),
                 yaw,
+                joining,
             }));
             match (st.since, st.last_at) {
                 (Some(_), Some(l)) => st.periods.push(now - l),
                 _ => st.since = Some(now),
             }
             if joining {
-                if let (Some((prev, _)), Some(l)) = (st.last, st.last_at) {
-                    let h = (now - l).max(1e-6);
-                    let axis = |d: Enu| d.x.abs().max(d.y.abs()).max(d.z.abs());
-                    let speed = axis(s.p - prev.p) / h;
-                    let accel = axis(s.v - prev.v) / h;
-                    st.join_max.0 = st.join_max.0.max(speed);
-                    st.join_max.1 = st.join_max.1.max(accel);
-                }
+                // What was sent: the setpoint's own velocity and acceleration feed-forward
+                // (a difference of positions over a period would read a clock correction
+                // or a restarted stream as a huge speed).
+                let axis = |d: Enu| d.x.abs().max(d.y.abs()).max(d.z.abs());
+                st.join_max.0 = st.join_max.0.max(axis(s.v));
+                st.join_max.1 = st.join_max.1.max(axis(s.a));
             }
             if let Some(v) = version {
                 if !st.first_sent.iter().any(|(x, _)| *x == v) {
@@ -370,17 +396,23 @@ mod tests {
             v: Enu::new(1.0, 0.0, 0.0),
             a: Enu::default(),
         };
-        assert_eq!(contain(&ws, ok), (ok, None));
+        assert_eq!(contain(&ws, ok), Some((ok, None)));
         let (s, why) = contain(
             &ws,
             Sample {
                 p: Enu::new(1.5, 0.0, 1.0),
                 ..ok
             },
-        );
+        )
+        .unwrap();
         assert_eq!(s.p, Enu::new(1.0, 0.0, 1.0));
         assert_eq!(s.v, Enu::default());
         assert!(why.unwrap().contains("outside the workspace"));
+        let nan = Sample {
+            v: Enu::new(f64::NAN, 0.0, 0.0),
+            ..ok
+        };
+        assert_eq!(contain(&ws, nan), None);
     }
 
     #[test]
@@ -400,6 +432,7 @@ mod tests {
             mask: d::PositionTargetTypemask::POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE,
             target: (1, 1),
             log: Recorder::off(),
+            inject_panic: None,
         };
         let s = Sample {
             p: Enu::new(1.0, 2.0, 3.0),

@@ -54,6 +54,9 @@ pub struct LogSettings {
     pub min_free: u64,
     /// Records the queue holds before it drops (and counts) new ones. Default 16384.
     pub queue: usize,
+    /// Make the writer panic at the first flown sample at or after this mission time (tests
+    /// of the supervisor only). Default none.
+    pub inject_panic: Option<f64>,
 }
 
 impl LogSettings {
@@ -66,6 +69,7 @@ impl LogSettings {
             flush_interval: Duration::from_secs(1),
             min_free: 64 << 20,
             queue: 16384,
+            inject_panic: None,
         }
     }
 }

@@ -115,6 +115,10 @@ pub struct Setpoint {
     pub a: [f64; 3],
     /// Heading, ENU yaw, rad.
     pub yaw: f64,
+    /// Sent while a replan joined the previous plan (the summary's join figures come from
+    /// exactly these setpoints).
+    #[serde(default)]
+    pub joining: bool,
 }
 
 /// A plan the flight took (version 1 is the first; each replan adds one).

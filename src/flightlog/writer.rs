@@ -223,6 +223,7 @@ impl FlightLog {
             plan_changed: false,
             live: live.is_some(),
             stats: WriterStats::default(),
+            inject_panic: s.inject_panic,
         };
         w.site(now);
         let interval = s.flush_interval;
@@ -263,14 +264,21 @@ impl FlightLog {
             let _ = tx.send(Entry::Close);
         }
         let thread = self.thread.take();
-        let stats = tokio::task::spawn_blocking(move || thread.and_then(|t| t.join().ok()))
-            .await
-            .ok()
-            .flatten()
-            .unwrap_or_else(|| WriterStats {
-                error: Some("the log writer stopped".into()),
-                ..WriterStats::default()
-            });
+        let joined = tokio::task::spawn_blocking(move || thread.map(|t| t.join())).await;
+        let stopped = |why: String| WriterStats {
+            error: Some(format!(
+                "the log writer stopped ({why}); the file is readable up to its last flush"
+            )),
+            ..WriterStats::default()
+        };
+        let stats = match joined {
+            Ok(Some(Ok(stats))) => stats,
+            Ok(Some(Err(p))) => stopped(format!(
+                "it panicked: {}",
+                crate::exit::panic_message(p.as_ref())
+            )),
+            Ok(None) | Err(_) => stopped("it could not be joined".into()),
+        };
         if let Some(l) = self.live.take() {
             l.task.abort();
             l.server.stop().wait().await;
@@ -375,6 +383,7 @@ struct Writer {
     plan_changed: bool,
     live: bool,
     stats: WriterStats,
+    inject_panic: Option<f64>,
 }
 
 /// Logs `msg` on `ch` at `ns`, counted.
@@ -481,6 +490,9 @@ impl Writer {
                 put(st, &self.ch.telemetry, &t, ns);
             }
             Record::Flown(f) => {
+                if self.inject_panic.is_some_and(|t| f.t >= t) {
+                    panic!("injected panic in the Log at mission time {:.2} s", f.t);
+                }
                 let far = self.flown.last().is_none_or(|l| {
                     let d: f64 = (0..3).map(|i| (l[i] - f.p[i]).powi(2)).sum();
                     d > 0.02 * 0.02

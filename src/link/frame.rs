@@ -36,6 +36,10 @@ pub mod ids {
     pub const HOME_POSITION: u32 = d::HOME_POSITION_DATA::ID;
     /// EXTENDED_SYS_STATE (landed state).
     pub const EXTENDED_SYS_STATE: u32 = d::EXTENDED_SYS_STATE_DATA::ID;
+    /// GPS_GLOBAL_ORIGIN (the EKF origin).
+    pub const GPS_GLOBAL_ORIGIN: u32 = d::GPS_GLOBAL_ORIGIN_DATA::ID;
+    /// SIM_STATE (ArduPilot SITL's ground truth).
+    pub const SIM_STATE: u32 = d::SIM_STATE_DATA::ID;
 }
 
 /// Encodes and decodes frames for one endpoint.

@@ -65,8 +65,8 @@ impl MonitorSettings {
             ("replan-interval", self.min_interval),
             ("lookahead", self.lookahead),
         ] {
-            if !v.is_finite() || v < 0.0 {
-                return Err(format!("--{name} must be a number >= 0, not {v}"));
+            if !v.is_finite() || !(0.0..=1e4).contains(&v) {
+                return Err(format!("--{name} must be a number in 0..10000, not {v}"));
             }
         }
         if self.lookahead < 0.05 {

@@ -42,6 +42,11 @@ pub struct AutopilotConfig {
     /// Sim seconds after boot before the position estimate is valid (PX4 ~2 s, ArduPilot
     /// ~20 s for its EKF origin).
     pub ready_after: f64,
+    /// Sim seconds from an accepted NAV_TAKEOFF until the motors have spooled up and the
+    /// climb begins. ArduCopter 4.7 SITL shows its first 5 cm of climb 2.8–3.0 s after the
+    /// takeoff is accepted, so the ArduPilot default is 2.65 s (plus the first 5 cm of the
+    /// climb itself); PX4 SIH climbs at once (0).
+    pub takeoff_delay: f64,
     /// Local `z` (NED, m) of the estimator's frame on the ground. Default 0.15.
     pub ground_z: f64,
     /// Geodetic origin (lat, lon degrees, alt m AMSL) of the local frame.
@@ -63,6 +68,10 @@ impl AutopilotConfig {
             ready_after: match personality {
                 Personality::Px4 => 2.0,
                 Personality::ArduPilot => 20.0,
+            },
+            takeoff_delay: match personality {
+                Personality::Px4 => 0.0,
+                Personality::ArduPilot => 2.65,
             },
             ground_z: 0.15,
             origin: (47.397742, 8.545594, 488.0),
@@ -116,6 +125,8 @@ pub struct Autopilot {
     setpoint_times: VecDeque<f64>,
     hold_at: Ned,
     takeoff_alt: f64,
+    /// Until this sim time the motors spool up: the vehicle stays on the ground.
+    spool_until: f64,
     armed_at: f64,
     was_airborne: bool,
     /// Stream intervals (seconds) by message id; `None`: not streamed.
@@ -224,6 +235,7 @@ impl Autopilot {
             setpoint_times: VecDeque::new(),
             hold_at: ground,
             takeoff_alt: 2.5,
+            spool_until: 0.0,
             armed_at: 0.0,
             was_airborne: false,
             intervals,
@@ -732,7 +744,8 @@ impl Autopilot {
                     if self.mode != Mode::External {
                         return self.ack(c.command, R::MAV_RESULT_TEMPORARILY_REJECTED);
                     }
-                    // ArduPilot GUIDED takeoff: climb, then hold (still GUIDED).
+                    // ArduPilot GUIDED takeoff: spool up, climb, then hold (still GUIDED).
+                    self.spool_until = self.now + self.config.takeoff_delay;
                     self.target = Target {
                         sp: Setpoint {
                             position: Some(Ned {
@@ -935,6 +948,13 @@ impl Autopilot {
             }
         }
         let mut sp = self.mode_setpoint();
+        if self.now < self.spool_until && self.vehicle.on_the_ground() {
+            // Spooling up: no thrust to climb yet.
+            sp = Setpoint {
+                position: Some(self.vehicle.p),
+                ..Setpoint::default()
+            };
+        }
         // The controller flies the estimate: a drifting estimate moves the true vehicle.
         let e = self.estimate_error();
         if let Some(p) = sp.position.as_mut() {
@@ -1070,12 +1090,53 @@ impl Autopilot {
                 })
             }
             ids::EXTENDED_SYS_STATE => Msg::EXTENDED_SYS_STATE(d::EXTENDED_SYS_STATE_DATA { vtol_state: d::MavVtolState::MAV_VTOL_STATE_MC, landed_state: landed }),
-            ids::SYS_STATUS => Msg::SYS_STATUS(d::SYS_STATUS_DATA {
-                voltage_battery: (14_000.0 + 2_800.0 * self.battery) as u16,
-                current_battery: if v.armed { 1200 } else { 50 },
-                battery_remaining: (100.0 * self.battery) as i8,
-                ..Default::default()
-            }),
+            ids::SYS_STATUS => {
+                // ArduPilot reports its pre-arm checks passing as the PREARM_CHECK sensor's
+                // health ("always healthy when armed"), once its EKF has an origin.
+                use d::MavSysStatusSensor as S;
+                let prearm = self.config.personality == Personality::ArduPilot
+                    && (self.ready() || v.armed);
+                let health = if prearm { S::MAV_SYS_STATUS_PREARM_CHECK } else { S::empty() };
+                Msg::SYS_STATUS(d::SYS_STATUS_DATA {
+                    onboard_control_sensors_present: S::MAV_SYS_STATUS_PREARM_CHECK,
+                    onboard_control_sensors_enabled: S::MAV_SYS_STATUS_PREARM_CHECK,
+                    onboard_control_sensors_health: health,
+                    voltage_battery: (14_000.0 + 2_800.0 * self.battery) as u16,
+                    current_battery: if v.armed { 1200 } else { 50 },
+                    battery_remaining: (100.0 * self.battery) as i8,
+                    ..Default::default()
+                })
+            }
+            ids::GPS_GLOBAL_ORIGIN => {
+                // The EKF origin: the local frame's geodetic origin, once the estimate is valid.
+                if !self.ready() {
+                    return None;
+                }
+                Msg::GPS_GLOBAL_ORIGIN(d::GPS_GLOBAL_ORIGIN_DATA {
+                    latitude: (lat0 * 1e7) as i32,
+                    longitude: (lon0 * 1e7) as i32,
+                    altitude: ((alt0 + self.config.ground_z) * 1000.0) as i32,
+                    time_usec: (self.now * 1e6) as u64,
+                })
+            }
+            ids::SIM_STATE => {
+                // ArduPilot SITL's ground truth: the true position, not the estimate. Its
+                // `lat`/`lon` floats carry degE7, as `lat_int`/`lon_int` do.
+                let (la, lo) = ((lat * 1e7).round(), (lon * 1e7).round());
+                Msg::SIM_STATE(d::SIM_STATE_DATA {
+                    q1: 1.0,
+                    yaw: self.yaw as f32,
+                    lat: la as f32,
+                    lon: lo as f32,
+                    lat_int: la as i32,
+                    lon_int: lo as i32,
+                    alt: (alt0 - (v.p.down - self.config.ground_z)) as f32,
+                    vn: v.v.north as f32,
+                    ve: v.v.east as f32,
+                    vd: v.v.down as f32,
+                    ..Default::default()
+                })
+            }
             ids::BATTERY_STATUS => Msg::BATTERY_STATUS(d::BATTERY_STATUS_DATA {
                 battery_remaining: (100.0 * self.battery) as i8,
                 current_battery: if v.armed { 1200 } else { 50 },
@@ -1390,6 +1451,53 @@ mod tests {
         ));
         fly(&mut ap, 6.0, None);
         assert!(!ap.vehicle.armed, "LAND disarms on the ground");
+    }
+
+    /// Seconds from an accepted NAV_TAKEOFF to the first 5 cm of climb.
+    fn first_climb(personality: Personality) -> f64 {
+        let mut ap = Autopilot::new(AutopilotConfig::new(personality));
+        fly(&mut ap, 25.0, None);
+        let (mode, alt) = match personality {
+            Personality::Px4 => (0.0, f32::NAN),
+            Personality::ArduPilot => (4.0, 1.0),
+        };
+        if personality == Personality::ArduPilot {
+            ap.handle(&cmd(
+                d::MavCmd::MAV_CMD_DO_SET_MODE,
+                [1.0, mode, 0.0, 0.0, 0.0, 0.0, 0.0],
+            ));
+        }
+        ap.handle(&cmd(
+            d::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+            [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        ));
+        ap.handle(&cmd(
+            d::MavCmd::MAV_CMD_NAV_TAKEOFF,
+            [0.0, 0.0, 0.0, f32::NAN, 0.0, 0.0, alt],
+        ));
+        let (z0, t0) = (ap.vehicle.p.down, ap.now);
+        let out = ap.step(0.004);
+        assert!(
+            out.iter().any(|m| matches!(m, Msg::COMMAND_ACK(a)
+                if a.result == d::MavResult::MAV_RESULT_ACCEPTED)),
+            "{out:?}"
+        );
+        while ap.vehicle.p.down > z0 - 0.05 {
+            assert!(ap.now - t0 < 10.0, "no climb");
+            ap.step(0.004);
+        }
+        ap.now - t0
+    }
+
+    #[test]
+    fn takeoff_timing_matches_the_real_stacks() {
+        // ArduCopter 4.7 SITL: the first 5 cm of climb 2.8–3.0 s after the takeoff is
+        // accepted (the motors spool up first); PX4 SIH climbs at once.
+        let ap = first_climb(Personality::ArduPilot);
+        assert!((ap - 2.9).abs() <= 0.5, "ArduPilot: {ap:.2} s");
+        let px4 = first_climb(Personality::Px4);
+        assert!(px4 < 0.6, "PX4: {px4:.2} s");
+        eprintln!("first 5 cm of climb after the takeoff: ArduPilot {ap:.2} s, PX4 {px4:.2} s");
     }
 
     fn offboard_hover(scenario: crate::sim::Scenario) -> Autopilot {

@@ -39,6 +39,35 @@ pub struct SimSettings {
 }
 
 impl SimSettings {
+    /// Checks the numbers, each named as its flag: the speed, the physics step, the
+    /// autopilot's timing and the scenario.
+    ///
+    /// # Errors
+    /// The first one out of range.
+    pub fn validate(&self) -> Result<(), String> {
+        if !(self.speed.is_finite() && self.speed > 0.0 && self.speed <= 100.0) {
+            return Err(format!("--speed must be in (0, 100], not {}", self.speed));
+        }
+        if !(self.physics_dt.is_finite() && self.physics_dt > 0.0 && self.physics_dt <= 0.05) {
+            return Err(format!(
+                "the physics step must be in (0, 0.05] s, not {}",
+                self.physics_dt
+            ));
+        }
+        if self.autopilot.system_id == 0 {
+            return Err("--system-id 0 is the broadcast address; use 1..255".into());
+        }
+        let r = self.autopilot.ready_after;
+        if !(r.is_finite() && (0.0..=3600.0).contains(&r)) {
+            return Err(format!("--ready-after must be in 0..3600 s, not {r}"));
+        }
+        let d = self.autopilot.takeoff_delay;
+        if !(d.is_finite() && (0.0..=60.0).contains(&d)) {
+            return Err(format!("--takeoff-delay must be in 0..60 s, not {d}"));
+        }
+        self.autopilot.scenario.validate()
+    }
+
     /// Defaults for an autopilot.
     pub fn new(autopilot: AutopilotConfig) -> Self {
         SimSettings {
@@ -172,12 +201,7 @@ pub async fn run(
     s: SimSettings,
     shutdown: impl Future<Output = ()>,
 ) -> Result<SimReport, SimError> {
-    if !(s.speed.is_finite() && s.speed > 0.0 && s.speed <= 100.0) {
-        return Err(SimError::Settings(format!(
-            "--speed must be in (0, 100], not {}",
-            s.speed
-        )));
-    }
+    s.validate().map_err(SimError::Settings)?;
     let sock = UdpSocket::bind(s.bind)
         .await
         .map_err(|source| SimError::Socket {

@@ -77,30 +77,69 @@ impl Scenario {
     /// # Errors
     /// The first field out of range.
     pub fn validate(&self) -> Result<(), String> {
-        if !(0.0..=1.0).contains(&self.loss) {
-            return Err(format!("loss = {} must be between 0 and 1", self.loss));
-        }
-        if !(self.latency >= 0.0 && self.latency.is_finite()) {
-            return Err(format!("latency = {} must be >= 0 seconds", self.latency));
-        }
-        if !(self.position_noise >= 0.0 && self.position_noise.is_finite()) {
-            return Err(format!(
-                "position_noise = {} must be >= 0 metres",
-                self.position_noise
-            ));
-        }
+        // Each message names the file's key and the flag that sets it.
+        let key = |name: &str| format!("{name} (--{})", name.replace('_', "-"));
+        let within = |name: &str, v: f64, hi: f64, unit: &str| {
+            if v.is_finite() && (0.0..=hi).contains(&v) {
+                Ok(())
+            } else {
+                Err(format!("{} = {v} must be in 0..{hi} {unit}", key(name)))
+            }
+        };
+        within("loss", self.loss, 1.0, "(a fraction)")?;
+        within("latency", self.latency, 10.0, "seconds")?;
+        within("position_noise", self.position_noise, 100.0, "metres")?;
+        // Speeds of wind and drift: finite and below what any multirotor flies in.
+        let speeds = |name: &str, v: &[f64; 3]| {
+            if v.iter().all(|x| x.is_finite() && x.abs() <= 100.0) {
+                Ok(())
+            } else {
+                Err(format!(
+                    "{} = {v:?} must be finite and at most 100 m/s on each axis",
+                    key(name)
+                ))
+            }
+        };
+        speeds("wind", &self.wind)?;
+        speeds("position_drift", &self.position_drift)?;
+        let time = |name: &str, t: f64| {
+            if t.is_finite() && t >= 0.0 {
+                Ok(())
+            } else {
+                Err(format!(
+                    "{} = {t} must be a sim time >= 0 seconds",
+                    key(name)
+                ))
+            }
+        };
         if let Some([a, b]) = self.blackout {
-            if b.is_nan() || a.is_nan() || b <= a {
-                return Err(format!("blackout = [{a}, {b}] must end after it starts"));
+            time("blackout", a)?;
+            time("blackout", b)?;
+            if b <= a {
+                return Err(format!(
+                    "{} = [{a}, {b}] must end after it starts",
+                    key("blackout")
+                ));
+            }
+        }
+        for (name, t) in [
+            ("estimator_failure_at", self.estimator_failure_at),
+            ("low_battery_at", self.low_battery_at),
+            ("pilot_at", self.pilot_at),
+        ] {
+            if let Some(t) = t {
+                time(name, t)?;
             }
         }
         for g in &self.gusts {
-            if g.duration.is_nan() || g.duration <= 0.0 {
+            time("gust", g.start)?;
+            if !(g.duration.is_finite() && g.duration > 0.0) {
                 return Err(format!(
-                    "a gust at {} s has duration {}; it must be positive",
+                    "a gust (--gust) at {} s has duration {}; it must be positive",
                     g.start, g.duration
                 ));
             }
+            speeds("gust", &g.velocity)?;
         }
         Ok(())
     }
@@ -204,6 +243,6 @@ mod tests {
         std::fs::write(&p, "loss = 2.0\n").unwrap();
         assert!(Scenario::read(&p)
             .unwrap_err()
-            .contains("loss = 2 must be between 0 and 1"));
+            .contains("loss (--loss) = 2 must be in 0..1"));
     }
 }
