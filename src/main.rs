@@ -31,7 +31,8 @@ enum Command {
     ///
     /// Every problem in the file is reported at once, as `file:line:col: field: what`, with a
     /// fix. The summary ends with a lower bound on the mission time (dwells plus straight-line
-    /// rest-to-rest legs), a first check that the horizon is long enough.
+    /// rest-to-rest legs), a first check that the horizon is long enough: a horizon below it
+    /// cannot be satisfied (exit 3, naming the horizon's line).
     #[command(after_help = "Examples:\n  handover check missions/mockup.toml\n  \
 handover check --explain missions/mockup-front.toml   # show the boxes the shorthand derived")]
     Check {
@@ -369,6 +370,10 @@ struct VehicleArgs {
     /// Standard deviation of the position estimate's noise, m.
     #[arg(long, value_name = "M")]
     position_noise: Option<f64>,
+    /// Wander of the position estimate, m: a slow random walk about the truth with this
+    /// standard deviation per axis (0.3 gives about PX4 SIH's 0.5 m of error).
+    #[arg(long, value_name = "M")]
+    position_wander: Option<f64>,
     /// Drift of the position estimate from boot, NED m/s: NORTH,EAST,DOWN.
     #[arg(long, value_name = "N,E,D", allow_negative_numbers = true)]
     position_drift: Option<String>,
@@ -580,7 +585,7 @@ fn main() -> ExitCode {
         Ok(exit) => exit.into(),
         Err(Failure { exit, message }) => {
             if !message.is_empty() {
-                eprintln!("{message}");
+                say(format_args!("{message}\n"));
             }
             exit.into()
         }
@@ -698,7 +703,7 @@ fn run(cli: Cli) -> Result<Exit, Failure> {
             }
             if let Some(why) = unsatisfiable {
                 out.flush()?;
-                eprintln!("{why}");
+                say(format_args!("{why}\n"));
                 return Ok(Exit::Unsatisfied);
             }
             writeln!(out, "{}: ok", path.display())?;
@@ -830,10 +835,10 @@ fn run(cli: Cli) -> Result<Exit, Failure> {
             settings.tcp_listen = tcp_listen.map(|p| std::net::SocketAddr::from(([0, 0, 0, 0], p)));
             settings.signing_key = read_key(signing_key.as_deref())?;
             let speed = settings.speed;
-            eprintln!(
-                "handover sim: {} vehicle, system id {system_id}, sending to {udp_out}, {speed}x real time; Ctrl-C stops it",
+            say(format_args!(
+                "handover sim: {} vehicle, system id {system_id}, sending to {udp_out}, {speed}x real time; Ctrl-C stops it\n",
                 personality_name(settings.autopilot.personality)
-            );
+            ));
             let rt = runtime()?;
             rt.block_on(handover::sim::run(settings, async {
                 let _ = tokio::signal::ctrl_c().await;
@@ -1023,7 +1028,7 @@ fn run(cli: Cli) -> Result<Exit, Failure> {
             }
             if let Some(p) = &tlog {
                 let n = summary.write_tlog(p).map_err(|e| cannot_write(p, e))?;
-                eprintln!("tlog: {n} frames to {}", p.display());
+                say(format_args!("tlog: {n} frames to {}\n", p.display()));
             }
             if json {
                 writeln!(out, "{}", summary.to_json())?;
@@ -1167,6 +1172,7 @@ fn sim_settings(
         sc.blackout = Some([x[0], x[1]]);
     }
     sc.position_noise = v.position_noise.unwrap_or(sc.position_noise);
+    sc.position_wander = v.position_wander.unwrap_or(sc.position_wander);
     sc.loss = v.loss.unwrap_or(sc.loss);
     sc.latency = v.latency.unwrap_or(sc.latency);
     sc.estimator_failure_at = v.estimator_failure_at.or(sc.estimator_failure_at);

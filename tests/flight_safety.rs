@@ -272,6 +272,7 @@ const FLAGS: &[(&str, &str)] = &[
     ("demo", "--ready-after"),
     ("demo", "--takeoff-delay"),
     ("demo", "--position-noise"),
+    ("demo", "--position-wander"),
     ("demo", "--loss"),
     ("demo", "--latency"),
     ("demo", "--estimator-failure-at"),

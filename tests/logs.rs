@@ -29,6 +29,36 @@ fn json(path: &std::path::Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
 }
 
+/// `inspect LOG --json`.
+fn inspect_json(log: &std::path::Path) -> serde_json::Value {
+    let r = handover(&["inspect", &arg(log), "--json"]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    serde_json::from_str(&r.stdout).unwrap()
+}
+
+/// The chunk records of an MCAP file, by its framing (an opcode byte and a little-endian
+/// `u64` length before each record): (offset, length of the body).
+fn chunks(b: &[u8]) -> Vec<(usize, usize)> {
+    let mut out = Vec::new();
+    let mut p = 8;
+    while p + 9 <= b.len() {
+        let len = u64::from_le_bytes(b[p + 1..p + 9].try_into().unwrap()) as usize;
+        match b[p] {
+            0x06 => out.push((p, len)),
+            0x02 => break,
+            _ => {}
+        }
+        p += 9 + len;
+    }
+    out
+}
+
+/// The data rows of a trajectory CSV.
+fn csv_rows(path: &std::path::Path) -> Vec<String> {
+    let text = std::fs::read_to_string(path).unwrap();
+    text.lines().skip(1).map(String::from).collect()
+}
+
 #[test]
 fn a_demo_log_is_read_by_the_official_reader_and_inspect_recomputes_the_flight() {
     let dir = tempfile::tempdir().unwrap();
@@ -185,7 +215,7 @@ fn a_flight_killed_mid_flight_leaves_a_log_inspect_reads_and_calls_truncated() {
     let covered: f64 = i
         .stdout
         .lines()
-        .find_map(|l| l.split("mission time 0..").nth(1))
+        .find_map(|l| l.split("covers mission time 0–").nth(1))
         .and_then(|s| s.split(' ').next())
         .unwrap_or_else(|| panic!("no flown samples in\n{}", i.stdout))
         .parse()
@@ -212,6 +242,210 @@ fn a_flight_killed_mid_flight_leaves_a_log_inspect_reads_and_calls_truncated() {
             "{theirs:?} {counts:?}"
         );
     }
+}
+
+#[test]
+fn a_log_cut_short_is_scored_only_as_far_as_it_goes_and_damage_is_not_truncation() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("whole.mcap");
+    let r = handover(&["demo", "--log", &arg(&log)]);
+    assert_eq!(r.code, 0, "{}\n{}", r.stdout, r.stderr);
+    let bytes = std::fs::read(&log).unwrap();
+    let whole = inspect_json(&log);
+    let rho = whole["rho"].as_f64().expect("the whole flight's rho");
+    let horizon = whole["horizon"].as_f64().unwrap();
+    let whole_csv = dir.path().join("whole.csv");
+    let w = handover(&["inspect", &arg(&log), "--csv", &arg(&whole_csv)]);
+    assert_eq!(w.code, 0, "{}", w.stderr);
+    let whole_rows = csv_rows(&whole_csv);
+
+    // One flight, cut at 30, 45, 60 and 75 % of its bytes.
+    let mut partial = 0;
+    for pct in [30, 45, 60, 75] {
+        let len = bytes.len() * pct / 100;
+        let cut = dir.path().join(format!("cut{pct}.mcap"));
+        std::fs::write(&cut, &bytes[..len]).unwrap();
+        let i = handover(&["inspect", &arg(&cut)]);
+        assert_eq!(i.code, 0, "{pct} %: {}\n{}", i.stdout, i.stderr);
+        assert_contains(&i.stdout, "TRUNCATED: the file was not closed");
+        assert!(!i.stdout.contains("CORRUPTED"), "{pct} %: {}", i.stdout);
+        let j = inspect_json(&cut);
+        assert_eq!(j["truncated"]["size"], serde_json::json!(len), "{j}");
+        assert_eq!(j["corrupted"], serde_json::json!([]));
+        if j["flown"].is_null() {
+            // Cut before mission time 0 (taking off).
+            assert_eq!(last_line(&i), "nothing flown: no rho");
+            assert!(j["rho"].is_null() && j["rho_interval"].is_null(), "{j}");
+            continue;
+        }
+        let csv = dir.path().join(format!("cut{pct}.csv"));
+        let c = handover(&["inspect", &arg(&cut), "--csv", &arg(&csv)]);
+        assert_eq!(c.code, 0, "{}", c.stderr);
+        let end = j["span"][1].as_f64().unwrap();
+        assert_contains(
+            &i.stdout,
+            &format!("covers mission time 0–{end:.2} s of {horizon:.2} s"),
+        );
+        // The CSV holds the flown rows only: the whole flight's first rows, up to the cut (the
+        // last row's acceleration is 0: the velocity after it is not in the log).
+        let rows = csv_rows(&csv);
+        let t_last: f64 = rows
+            .last()
+            .unwrap()
+            .split(',')
+            .next()
+            .unwrap()
+            .parse()
+            .unwrap();
+        assert!((t_last - end).abs() < 1e-9, "{pct} %: {t_last} vs {end}");
+        for (k, row) in rows.iter().enumerate() {
+            if k + 1 < rows.len() {
+                assert_eq!(row, &whole_rows[k], "{pct} %, row {k}");
+            } else {
+                let a: Vec<&str> = row.split(',').collect();
+                let b: Vec<&str> = whole_rows[k].split(',').collect();
+                assert_eq!(a[..7], b[..7], "{pct} %, last row");
+            }
+        }
+        if j["flown"]["complete"] == true {
+            // Cut after the mission's end (while landing): the whole flight's rho.
+            assert_eq!(rows.len(), whole_rows.len());
+            assert_eq!(last_line(&i), format!("rho = {rho:.4}"));
+            continue;
+        }
+        partial += 1;
+        assert!(rows.len() < whole_rows.len());
+        // No rho made up from a padded trajectory: the robust satisfaction interval, whose
+        // lower end is -inf before the horizon (an unflown sample may still leave the
+        // workspace).
+        assert!(j["rho"].is_null(), "{j}");
+        assert!(
+            !i.stdout.lines().any(|l| l.starts_with("rho =")),
+            "{}",
+            i.stdout
+        );
+        assert_eq!(j["rho_interval"][0], "-inf");
+        let hi = j["rho_interval"][1].as_f64().unwrap();
+        assert_eq!(
+            last_line(&i),
+            format!("rho in [-inf, {hi:.4}] (flown 0–{end:.2} s of {horizon:.2} s)")
+        );
+        // The whole flight continues this prefix (its first rows are the cut's, as above), and
+        // the interval holds the rho of every continuation.
+        assert!(
+            rho <= hi,
+            "{pct} %: the whole flight's rho {rho} above {hi}"
+        );
+        // The energy of the flown rows is a part of the whole flight's sum.
+        let e = j["flown"]["energy"].as_f64().unwrap();
+        assert!(
+            e <= whole["flown"]["energy"].as_f64().unwrap() + 1e-9,
+            "{e}"
+        );
+        // No task after the cut: no schedule, only what the monitor had seen by then.
+        assert!(j["flown"]["tasks"].is_null(), "{j}");
+        assert!(!i.stdout.contains("robustness "), "{}", i.stdout);
+        for op in j["flown"]["operators"].as_array().unwrap() {
+            if let Some(t) = op["served_by"].as_f64() {
+                assert!(t <= end, "{op}");
+            }
+        }
+        for l in i
+            .stdout
+            .lines()
+            .filter_map(|l| l.split("served by ").nth(1))
+        {
+            let t: f64 = l.trim_end_matches(" s").parse().unwrap();
+            assert!(t <= end, "{l}");
+        }
+
+        // The picture ends at the cut too: the flown path and every curve drawn from the flight.
+        let stem = dir.path().join(format!("cut{pct}"));
+        let p = handover(&["plot", &arg(&cut), "--out", &arg(&stem)]);
+        assert_eq!(p.code, 0, "{}\n{}", p.stdout, p.stderr);
+        let svg = std::fs::read_to_string(stem.with_extension("svg")).unwrap();
+        assert_contains(
+            &svg,
+            &format!(
+                "flown 0–{end:.2} s of {horizon:.2} s, rho in [-inf, {hi:.3}] m (log truncated)"
+            ),
+        );
+        let s =
+            handover::flightlog::LogSummary::of(handover::flightlog::read(&cut).unwrap()).unwrap();
+        let fig = handover::plot::log_figure(&s, None).unwrap();
+        assert_eq!(fig.flown.as_ref().unwrap().traj.len(), rows.len());
+        assert!((fig.cut().unwrap() - end).abs() < 1e-9);
+        let curves = fig.curves();
+        let flight: Vec<_> = curves.iter().filter(|c| c.flight).collect();
+        assert!(flight.len() >= 8, "{}", flight.len());
+        for c in &flight {
+            let last = c.points.last().map_or(0.0, |p| p.0);
+            assert!(
+                last <= end + 1e-9,
+                "{pct} %: {} / {} ends at {last}",
+                c.panel,
+                c.name
+            );
+        }
+        let flown_x = curves.iter().find(|c| c.name == "flown x").unwrap();
+        assert_eq!(flown_x.points.len(), rows.len());
+        assert!((flown_x.points.last().unwrap().0 - end).abs() < 1e-9);
+    }
+    assert!(
+        partial >= 2,
+        "only {partial} of the cuts ended before the horizon"
+    );
+
+    // Damaged bytes in a chunk in the middle, whole records after them: corrupted, not
+    // truncated; the rest of the file is read, and only the flown part before the damage is
+    // scored.
+    let middle = bytes.len() / 2;
+    let &(at, len) = chunks(&bytes)
+        .iter()
+        .min_by_key(|(p, _)| p.abs_diff(middle))
+        .unwrap();
+    let mut bad = bytes.clone();
+    bad[at + 9 + len / 2..at + 9 + len / 2 + 32].fill(0xA5);
+    let damaged = dir.path().join("damaged.mcap");
+    std::fs::write(&damaged, &bad).unwrap();
+    let i = handover(&["inspect", &arg(&damaged)]);
+    assert_eq!(i.code, 0, "{}\n{}", i.stdout, i.stderr);
+    assert_contains(
+        &i.stdout,
+        &format!("CORRUPTED at byte {at}: a chunk that does not read"),
+    );
+    assert!(!i.stdout.contains("TRUNCATED"), "{}", i.stdout);
+    let j = inspect_json(&damaged);
+    assert!(j["truncated"].is_null());
+    assert_eq!(j["corrupted"][0]["at_byte"], serde_json::json!(at));
+    assert!(j["corrupted"][0]["resumed_at_byte"].as_u64().unwrap() > (at + len) as u64);
+    assert_eq!(j["duration"], whole["duration"], "read on to the end");
+    assert_eq!(j["topics"]["/plans"], whole["topics"]["/plans"]);
+    let unscored = &j["flown"]["unscored"];
+    assert!(unscored["samples"].as_u64().unwrap() > 0, "{j}");
+    assert!(j["span"][1].as_f64().unwrap() <= unscored["from"].as_f64().unwrap());
+    assert!(j["rho"].is_null());
+    assert!(rho <= j["rho_interval"][1].as_f64().unwrap());
+    assert_contains(&i.stdout, "are not scored");
+    let p = handover(&["plot", &arg(&damaged), "--out", &arg(&dir.path().join("d"))]);
+    assert_eq!(p.code, 0, "{}", p.stderr);
+
+    // Whatever the middle byte is, overwriting it and what follows is damage, not a cut.
+    let mut bad = bytes.clone();
+    bad[middle..middle + 64].fill(0x5A);
+    std::fs::write(&damaged, &bad).unwrap();
+    let i = handover(&["inspect", &arg(&damaged)]);
+    assert_eq!(i.code, 0, "{}\n{}", i.stdout, i.stderr);
+    let n: usize = i
+        .stdout
+        .lines()
+        .find_map(|l| l.strip_prefix("CORRUPTED at byte "))
+        .and_then(|l| l.split(':').next())
+        .unwrap_or_else(|| panic!("{}", i.stdout))
+        .parse()
+        .unwrap();
+    assert!(n <= middle, "{n}");
+    assert!(!i.stdout.contains("TRUNCATED"), "{}", i.stdout);
 }
 
 #[test]

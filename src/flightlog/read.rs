@@ -1,13 +1,32 @@
-//! Reading a flight log back, complete or cut short: every record up to the first one that
-//! cannot be read (after a crash, the last chunk may be incomplete), and whether the file was
-//! closed properly.
+//! Reading a flight log back, whole, cut short or damaged, and saying which.
+//!
+//! The file is walked record by record from its start, by MCAP's own framing (an opcode and a
+//! length before each record): each chunk is decompressed and checked against its CRC and
+//! the message indexes that follow it, each attachment against its CRC. Two ways a file can
+//! fall short are told apart, and what can be read is read in both:
+//!
+//! - **truncated**: its end is missing. The writer stopped (a crash, `kill -9`, a full disk)
+//!   or the copy was cut: the file ends between two records before its footer, or its last
+//!   record runs past the end, or its last bytes are not a whole record and nothing whole
+//!   follows them. Everything before is read.
+//! - **corrupted at byte N**: the record at byte N does not read (a chunk that fails its CRC
+//!   or does not decompress, a record that does not parse, a message index that does not match
+//!   its chunk, an attachment that fails its CRC) and whole records follow it. Reading goes on
+//!   at the next record that checks (found by scanning: a chunk or an attachment whose CRC
+//!   matches, or the footer at the end of the file); the bytes between are lost.
+//!
+//! A closed file's data and summary section CRCs are checked as well, which finds damage in
+//! records without a CRC of their own (metadata, schemas and channels outside chunks, the
+//! index at the end).
 
 use super::records::{topics, FlownSample, MonitorMsg, PlanMsg, Setpoint, SiteUpdate, Telemetry};
 use foxglove::messages::Log;
 use foxglove::Decode;
-use mcap::read::{ChunkFlattener, Options};
-use mcap::records::Record;
+use mcap::records::{op, Record};
+use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
+use mcap::McapError;
 use std::collections::BTreeMap;
+use std::fmt;
 use std::path::{Path, PathBuf};
 
 /// Why a log cannot be read at all.
@@ -45,14 +64,72 @@ pub struct LoggedFrame {
     pub bytes: Vec<u8>,
 }
 
+/// Where a file that was not closed ends.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Truncation {
+    /// The file's size, bytes.
+    pub size: u64,
+    /// The first byte not read: where the incomplete record starts, or the file's size when
+    /// it ends between two records.
+    pub at: u64,
+    /// Whether all of the data was read (only the index after it, or the file's last bytes,
+    /// are missing).
+    pub data_complete: bool,
+    /// What is there, in words.
+    pub why: String,
+}
+
+impl fmt::Display for Truncation {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "the file was not closed (a crash, a kill, a full disk or a copy cut short): {}",
+            self.why
+        )
+    }
+}
+
+/// A damaged stretch of a file with readable records after it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Corruption {
+    /// The first byte of the damaged record; `None` when only the data section's CRC shows
+    /// the damage (a record without a CRC of its own was changed).
+    pub at: Option<u64>,
+    /// Where reading went on.
+    pub resumed: Option<u64>,
+    /// What is wrong, in words.
+    pub why: String,
+    /// Flown samples read before the damage (the ones after it follow a gap).
+    pub flown_before: usize,
+    /// Setpoints read before the damage.
+    pub setpoints_before: usize,
+}
+
+impl fmt::Display for Corruption {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match (self.at, self.resumed) {
+            (Some(at), Some(on)) => write!(
+                f,
+                "at byte {at}: {}; {} bytes skipped, read on from byte {on}",
+                self.why,
+                on - at
+            ),
+            (Some(at), None) => write!(f, "at byte {at}: {}", self.why),
+            (None, _) => write!(f, "{}", self.why),
+        }
+    }
+}
+
 /// Everything read from a log.
 #[derive(Clone, Debug, Default)]
 pub struct LogContents {
     /// The file.
     pub path: PathBuf,
-    /// Set when the file was not closed properly (a crash, a kill), with where reading
-    /// stopped.
-    pub truncated: Option<String>,
+    /// Set when the end of the file is missing (it was not closed: a crash, a kill, a full
+    /// disk, a copy cut short).
+    pub truncated: Option<Truncation>,
+    /// Damaged stretches with readable records after them, in file order.
+    pub corrupted: Vec<Corruption>,
     /// Metadata records by name.
     pub metadata: BTreeMap<String, BTreeMap<String, String>>,
     /// Attachments: name, media type, bytes.
@@ -108,58 +185,334 @@ fn json<T: serde::de::DeserializeOwned>(
     })
 }
 
-/// Reads the log at `path`.
-///
-/// # Errors
-/// The file cannot be read, is not MCAP, or holds messages this version does not write.
-pub fn read(path: &Path) -> Result<LogContents, ReadError> {
-    let buf = std::fs::read(path).map_err(|source| ReadError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
-    let bad = |message: String| ReadError::Format {
-        path: path.to_path_buf(),
-        message,
-    };
-    if !buf.starts_with(mcap::MAGIC) {
-        return Err(bad("not an MCAP file (no MCAP magic at its start)".into()));
+/// A whole record at some offset of the file.
+struct Whole<'a> {
+    /// The offset after it.
+    end: usize,
+    /// Its opcode.
+    op: u8,
+    /// The record, or a chunk's records (decompressed and checked against its CRC).
+    records: Vec<Record<'a>>,
+    /// Whether a CRC vouched for it (a chunk's or an attachment's), or it is the footer that
+    /// ends the file.
+    checked: bool,
+}
+
+/// Why no whole record starts at an offset.
+enum NotWhole {
+    /// It runs past the end of the file.
+    PastEnd(String),
+    /// Its bytes do not read.
+    Damaged(String),
+}
+
+/// Opcodes from this one up are private records, which readers skip.
+const PRIVATE: u8 = 0x80;
+
+/// The whole record at `pos` (MCAP framing: opcode, `u64` length, body).
+fn record_at(buf: &[u8], pos: usize) -> Result<Whole<'_>, NotWhole> {
+    let rest = buf.len() - pos;
+    if rest < 9 {
+        return Err(NotWhole::PastEnd(format!(
+            "{rest} bytes, less than a record's opcode and length"
+        )));
     }
-    let mut c = LogContents {
-        path: path.to_path_buf(),
-        ..LogContents::default()
+    let opc = buf[pos];
+    let mut len = [0u8; 8];
+    len.copy_from_slice(&buf[pos + 1..pos + 9]);
+    let len = u64::from_le_bytes(len);
+    if opc == 0 || (opc > op::DATA_END && opc < PRIVATE) {
+        return Err(NotWhole::Damaged(format!(
+            "no record starts there (opcode 0x{opc:02x})"
+        )));
+    }
+    if len > (rest - 9) as u64 {
+        return Err(NotWhole::PastEnd(format!(
+            "a record of {len} bytes, of which {} are in the file",
+            rest - 9
+        )));
+    }
+    let end = pos + 9 + len as usize;
+    let whole = |records, checked| Whole {
+        end,
+        op: opc,
+        records,
+        checked,
     };
-    let complete = mcap::read::footer(&buf).is_ok();
-    let reader = ChunkFlattener::new_with_options(&buf, Options::IgnoreEndMagic.into())
-        .map_err(|e| bad(e.to_string()))?;
-    let mut topic_of: BTreeMap<u16, String> = BTreeMap::new();
-    let mut stopped = None;
-    let mut ended = false;
-    for rec in reader {
-        let rec = match rec {
-            Ok(r) => r,
-            Err(e) => {
-                stopped = Some(e.to_string());
-                break;
+    if opc >= PRIVATE {
+        return Ok(whole(Vec::new(), false));
+    }
+    let rec = mcap::parse_record(opc, &buf[pos + 9..end]).map_err(|e| {
+        NotWhole::Damaged(format!(
+            "a record (opcode 0x{opc:02x}) that does not parse: {e}"
+        ))
+    })?;
+    Ok(match rec {
+        Record::Chunk { header, .. } => {
+            let checked = header.uncompressed_crc != 0;
+            let records = chunk_records(&buf[pos..end], header.uncompressed_size)
+                .map_err(|e| NotWhole::Damaged(format!("a chunk that does not read: {e}")))?;
+            whole(records, checked)
+        }
+        Record::Attachment { crc, .. } => whole(vec![rec], crc != 0),
+        Record::Footer(_) => whole(vec![rec], buf[end..] == *mcap::MAGIC),
+        other => whole(vec![other], false),
+    })
+}
+
+/// The largest chunk read, decompressed: a larger size in a chunk header is damage.
+const MAX_CHUNK: u64 = 1 << 30;
+
+/// The records of the chunk record `rec` (opcode, length, body), decompressed in full and
+/// checked against the chunk's CRC before any is parsed (damaged contents never reach the
+/// parser).
+fn chunk_records(rec: &[u8], uncompressed: u64) -> Result<Vec<Record<'static>>, McapError> {
+    if uncompressed > MAX_CHUNK {
+        return Err(McapError::ChunkTooLarge(uncompressed));
+    }
+    let limit = (uncompressed as usize).max(rec.len());
+    let mut r = LinearReader::new_with_options(
+        LinearReaderOptions::default()
+            .with_skip_start_magic(true)
+            .with_skip_end_magic(true)
+            .with_prevalidate_chunk_crcs(true)
+            .with_record_length_limit(limit),
+    );
+    let mut rest = rec;
+    let mut out = Vec::new();
+    while let Some(ev) = r.next_event() {
+        match ev? {
+            LinearReadEvent::ReadRequest(need) => {
+                let n = need.min(rest.len());
+                r.insert(n).copy_from_slice(&rest[..n]);
+                r.notify_read(n);
+                rest = &rest[n..];
             }
-        };
+            LinearReadEvent::Record { opcode, data } => {
+                out.push(mcap::parse_record(opcode, data)?.into_owned());
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// Whether the records from `q` on are whole up to one a CRC vouches for.
+fn checks_from(buf: &[u8], q: usize) -> bool {
+    let mut p = q;
+    while p < buf.len() {
+        match record_at(buf, p) {
+            Ok(w) if w.checked => return true,
+            Ok(w) => p = w.end,
+            Err(_) => return false,
+        }
+    }
+    false
+}
+
+/// Where reading can go on after the damaged record at `pos`: the end of the record when its
+/// length is intact, else the first offset after it from which the records check.
+fn resync(buf: &[u8], pos: usize) -> Option<usize> {
+    let mut len = [0u8; 8];
+    let hint = buf.get(pos + 1..pos + 9).and_then(|b| {
+        len.copy_from_slice(b);
+        usize::try_from(u64::from_le_bytes(len))
+            .ok()
+            .and_then(|l| l.checked_add(pos + 9))
+            .filter(|&e| e < buf.len())
+    });
+    hint.into_iter()
+        .chain(pos + 1..buf.len())
+        .find(|&q| checks_from(buf, q))
+}
+
+/// What walking the file found, record by record (damage skipped).
+enum Step<'a> {
+    /// A whole record at an offset.
+    Record(usize, Whole<'a>),
+    /// Damage at an offset, what it is, and where reading goes on.
+    Damaged(usize, String, usize),
+    /// The end of what can be read: the offset, and why (`None`: the end of the file).
+    End(usize, Option<NotWhole>),
+}
+
+/// Walks the file from byte `pos`.
+struct Walk<'a> {
+    buf: &'a [u8],
+    pos: usize,
+    done: bool,
+}
+
+impl<'a> Walk<'a> {
+    fn new(buf: &'a [u8], pos: usize) -> Self {
+        Walk {
+            buf,
+            pos,
+            done: false,
+        }
+    }
+
+    /// Skips the whole record just returned as damaged after all (`why`).
+    fn reject(&mut self, at: usize, why: String) -> Step<'a> {
+        match resync(self.buf, at) {
+            Some(q) => {
+                self.pos = q;
+                Step::Damaged(at, why, q)
+            }
+            None => {
+                self.done = true;
+                Step::End(at, Some(NotWhole::Damaged(why)))
+            }
+        }
+    }
+}
+
+impl<'a> Iterator for Walk<'a> {
+    type Item = Step<'a>;
+
+    fn next(&mut self) -> Option<Step<'a>> {
+        if self.done {
+            return None;
+        }
+        let at = self.pos;
+        if at >= self.buf.len() {
+            self.done = true;
+            return Some(Step::End(at, None));
+        }
+        Some(match record_at(self.buf, at) {
+            Ok(w) => {
+                self.pos = w.end;
+                if w.op == op::FOOTER {
+                    self.done = true;
+                }
+                Step::Record(at, w)
+            }
+            Err(e) => match resync(self.buf, at) {
+                Some(q) => {
+                    self.pos = q;
+                    let why = match e {
+                        NotWhole::PastEnd(w) => {
+                            format!("its length runs past the end of the file ({w})")
+                        }
+                        NotWhole::Damaged(w) => w,
+                    };
+                    Step::Damaged(at, why, q)
+                }
+                None => {
+                    self.done = true;
+                    Step::End(at, Some(e))
+                }
+            },
+        })
+    }
+}
+
+/// Every channel the file defines anywhere (in chunks and in its summary), damage skipped.
+fn all_channels(buf: &[u8]) -> BTreeMap<u16, String> {
+    let mut out = BTreeMap::new();
+    for step in Walk::new(buf, mcap::MAGIC.len()) {
+        if let Step::Record(_, w) = step {
+            for r in w.records {
+                if let Record::Channel(ch) = r {
+                    out.insert(ch.id, ch.topic);
+                }
+            }
+        }
+    }
+    out
+}
+
+/// The data and summary section CRCs of a closed file: the first that does not match.
+fn section_crcs(buf: &[u8]) -> Option<McapError> {
+    let mut r = LinearReader::new_with_options(
+        LinearReaderOptions::default()
+            .with_emit_chunks(true)
+            .with_validate_data_section_crc(true)
+            .with_validate_summary_section_crc(true)
+            .with_record_length_limit(buf.len()),
+    );
+    let mut rest = buf;
+    while let Some(ev) = r.next_event() {
+        match ev {
+            Ok(LinearReadEvent::ReadRequest(need)) => {
+                let n = need.min(rest.len());
+                r.insert(n).copy_from_slice(&rest[..n]);
+                r.notify_read(n);
+                rest = &rest[n..];
+            }
+            Ok(LinearReadEvent::Record { .. }) => {}
+            Err(e) => return Some(e),
+        }
+    }
+    None
+}
+
+/// The messages of a chunk not yet matched by a message index: (channel, log time) → count.
+type Unindexed = BTreeMap<(u16, u64), u32>;
+
+/// Takes the entries of message index `mi` from `left`; false when one is not there.
+fn indexed(left: &mut Unindexed, mi: &mcap::records::MessageIndex) -> bool {
+    for e in &mi.records {
+        match left.get_mut(&(mi.channel_id, e.log_time)) {
+            Some(n) if *n > 0 => *n -= 1,
+            _ => return false,
+        }
+    }
+    true
+}
+
+/// The records read so far, decoded.
+struct Decoder<'p> {
+    path: &'p Path,
+    c: LogContents,
+    topic_of: BTreeMap<u16, String>,
+    /// Every channel of the file, looked up once a message names one not defined yet.
+    all: Option<BTreeMap<u16, String>>,
+}
+
+impl Decoder<'_> {
+    fn bad(&self, message: String) -> ReadError {
+        ReadError::Format {
+            path: self.path.to_path_buf(),
+            message,
+        }
+    }
+
+    fn take(&mut self, rec: Record<'_>, buf: &[u8]) -> Result<(), ReadError> {
+        let path = self.path;
+        let c = &mut self.c;
         match rec {
             Record::Channel(ch) => {
-                topic_of.insert(ch.id, ch.topic.clone());
+                self.topic_of.insert(ch.id, ch.topic);
             }
             Record::Metadata(m) => {
-                c.metadata.insert(m.name.clone(), m.metadata.clone());
+                c.metadata.insert(m.name, m.metadata);
             }
             Record::Attachment { header, data, .. } => {
                 c.attachments
                     .push((header.name, header.media_type, data.into_owned()));
             }
-            Record::DataEnd(_) | Record::Footer(_) => ended = true,
             Record::Message { header, data } => {
-                let Some(topic) = topic_of.get(&header.channel_id) else {
-                    return Err(bad(format!(
-                        "a message on channel {} that was never defined",
-                        header.channel_id
-                    )));
+                let id = header.channel_id;
+                let topic = match self.topic_of.get(&id) {
+                    Some(t) => t.clone(),
+                    // Its definition may be in a damaged part: the summary repeats it.
+                    None if !c.corrupted.is_empty() => {
+                        let all = self.all.get_or_insert_with(|| all_channels(buf));
+                        match all.get(&id) {
+                            Some(t) => t.clone(),
+                            None => {
+                                *c.counts
+                                    .entry(format!("(channel {id}, its definition lost)"))
+                                    .or_default() += 1;
+                                return Ok(());
+                            }
+                        }
+                    }
+                    None => {
+                        return Err(
+                            self.bad(format!("a message on channel {id} that was never defined"))
+                        )
+                    }
                 };
                 let ns = header.log_time;
                 c.span = Some(match c.span {
@@ -168,13 +521,17 @@ pub fn read(path: &Path) -> Result<LogContents, ReadError> {
                 });
                 *c.counts.entry(topic.clone()).or_default() += 1;
                 let d = &data[..];
-                match topic.as_str() {
+                let topic = topic.as_str();
+                match topic {
                     topics::MAVLINK_IN | topics::MAVLINK_OUT => {
                         let f: super::records::Frame = json(path, topic, d)?;
                         use base64::Engine;
                         let bytes = base64::engine::general_purpose::STANDARD
                             .decode(&f.frame)
-                            .map_err(|e| bad(format!("a frame on {topic}: {e}")))?;
+                            .map_err(|e| ReadError::Format {
+                                path: path.to_path_buf(),
+                                message: format!("a frame on {topic}: {e}"),
+                            })?;
                         c.frames.push(LoggedFrame {
                             ns,
                             out: topic == topics::MAVLINK_OUT,
@@ -189,7 +546,10 @@ pub fn read(path: &Path) -> Result<LogContents, ReadError> {
                     topics::MONITOR => c.monitor.push(json(path, topic, d)?),
                     topics::UPDATES => c.updates.push(json(path, topic, d)?),
                     topics::EVENTS => {
-                        let l = Log::decode(d).map_err(|e| bad(format!("an event: {e}")))?;
+                        let l = Log::decode(d).map_err(|e| ReadError::Format {
+                            path: path.to_path_buf(),
+                            message: format!("an event: {e}"),
+                        })?;
                         c.events.push((ns, l.level >= 3, l.message));
                     }
                     _ => {}
@@ -197,17 +557,395 @@ pub fn read(path: &Path) -> Result<LogContents, ReadError> {
             }
             _ => {}
         }
+        Ok(())
     }
-    if !complete || !ended || stopped.is_some() {
-        let at = c.span.map_or(0.0, |(a, b)| (b - a) as f64 / 1e9);
-        c.truncated = Some(match stopped {
-            Some(e) => format!(
-                "the file was not closed (the recording stopped, for example in a crash); read up to {at:.1} s, where: {e}"
-            ),
-            None => format!(
-                "the file was not closed (the recording stopped, for example in a crash); read up to {at:.1} s"
-            ),
+
+    fn damaged(&mut self, at: Option<usize>, why: String, resumed: Option<usize>) {
+        let c = &mut self.c;
+        c.corrupted.push(Corruption {
+            at: at.map(|a| a as u64),
+            resumed: resumed.map(|r| r as u64),
+            why,
+            flown_before: c.flown.len(),
+            setpoints_before: c.setpoints.len(),
         });
     }
-    Ok(c)
+}
+
+/// Reads the log at `path`: all of it, or as much as can be read when it was cut short or is
+/// damaged (see the module's documentation).
+///
+/// # Errors
+/// The file cannot be read, is not MCAP, or holds messages this version does not write.
+pub fn read(path: &Path) -> Result<LogContents, ReadError> {
+    let buf = std::fs::read(path).map_err(|source| ReadError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    contents(path, &buf)
+}
+
+/// Reads the log `buf`, the bytes of the file at `path`.
+fn contents(path: &Path, buf: &[u8]) -> Result<LogContents, ReadError> {
+    if !buf.starts_with(mcap::MAGIC) {
+        return Err(ReadError::Format {
+            path: path.to_path_buf(),
+            message: "not an MCAP file (no MCAP magic at its start)".into(),
+        });
+    }
+    let mut d = Decoder {
+        path,
+        c: LogContents {
+            path: path.to_path_buf(),
+            ..LogContents::default()
+        },
+        topic_of: BTreeMap::new(),
+        all: None,
+    };
+    let size = buf.len();
+    let mut data_end = false;
+    let mut footer = None;
+    let mut end = None;
+    // The last chunk's messages, until its message indexes have been matched against them.
+    let mut unindexed: Option<Unindexed> = None;
+    let mut walk = Walk::new(buf, mcap::MAGIC.len());
+    while let Some(step) = walk.next() {
+        match step {
+            Step::Record(at, w) => {
+                if w.op == op::MESSAGE_INDEX {
+                    if let (Some(left), Some(Record::MessageIndex(mi))) =
+                        (unindexed.as_mut(), w.records.first())
+                    {
+                        if !indexed(left, mi) {
+                            unindexed = None;
+                            match walk
+                                .reject(at, "a message index that does not match its chunk".into())
+                            {
+                                Step::Damaged(at, why, q) => d.damaged(Some(at), why, Some(q)),
+                                Step::End(at, why) => end = Some((at, why)),
+                                Step::Record(..) => unreachable!("reject skips"),
+                            }
+                            continue;
+                        }
+                    }
+                } else {
+                    unindexed = None;
+                }
+                if w.op == op::CHUNK {
+                    let mut left = Unindexed::new();
+                    for r in &w.records {
+                        if let Record::Message { header, .. } = r {
+                            *left
+                                .entry((header.channel_id, header.log_time))
+                                .or_default() += 1;
+                        }
+                    }
+                    unindexed = Some(left);
+                }
+                match w.op {
+                    op::DATA_END => data_end = true,
+                    op::FOOTER => footer = Some(w.end),
+                    _ => {}
+                }
+                for r in w.records {
+                    d.take(r, buf)?;
+                }
+            }
+            Step::Damaged(at, why, q) => {
+                unindexed = None;
+                d.damaged(Some(at), why, Some(q));
+            }
+            Step::End(at, why) => end = Some((at, why)),
+        }
+    }
+    let truncated = match (footer, end) {
+        (Some(f), _) => {
+            let tail = &buf[f..];
+            if tail == mcap::MAGIC {
+                None
+            } else if tail.len() < mcap::MAGIC.len() && mcap::MAGIC.starts_with(tail) {
+                Some(Truncation {
+                    size: size as u64,
+                    at: size as u64,
+                    data_complete: true,
+                    why: format!(
+                        "it ends at byte {size}, {} bytes short of its closing magic; all of it was read",
+                        mcap::MAGIC.len() - tail.len()
+                    ),
+                })
+            } else {
+                d.damaged(
+                    Some(f),
+                    format!(
+                        "{} bytes after the footer are not the closing magic",
+                        tail.len()
+                    ),
+                    None,
+                );
+                None
+            }
+        }
+        (None, Some((at, why))) => {
+            let what = match &why {
+                None if data_end => format!(
+                    "it ends at byte {size} in its summary section (the index after the data); all of the data was read"
+                ),
+                None => format!("it ends at byte {size}, after a whole record, with no footer"),
+                Some(NotWhole::PastEnd(w)) => format!(
+                    "it ends at byte {size} inside a record that starts at byte {at} ({w})"
+                ),
+                Some(NotWhole::Damaged(w)) => format!(
+                    "its last {} bytes, from byte {at}, are not a whole record ({w})",
+                    size - at
+                ),
+            };
+            Some(Truncation {
+                size: size as u64,
+                at: at as u64,
+                data_complete: data_end,
+                why: what,
+            })
+        }
+        (None, None) => unreachable!("a walk ends at the footer or with an end"),
+    };
+    if truncated.is_none() && d.c.corrupted.is_empty() {
+        match section_crcs(buf) {
+            None => {}
+            Some(McapError::BadDataCrc { .. }) => d.damaged(
+                None,
+                "the data section does not match its CRC, though each of its records reads: a record without a CRC of its own (metadata, a schema or channel, a message index) was changed".into(),
+                None,
+            ),
+            Some(McapError::BadSummaryCrc { .. }) => {
+                let start = mcap::read::footer(buf).map_or(0, |f| f.summary_start as usize);
+                d.damaged(
+                    Some(start),
+                    "the summary section (the index after the data) does not match its CRC; the data before it is whole".into(),
+                    None,
+                )
+            }
+            Some(e) => d.damaged(None, format!("the file does not check: {e}"), None),
+        }
+    }
+    d.c.truncated = truncated;
+    Ok(d.c)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::borrow::Cow;
+
+    /// A small closed log: metadata, an attachment, then 300 flown samples in zstd chunks of
+    /// about 1 KiB (the channel is defined in the first chunk); and every chunk's offset.
+    fn small_log() -> (Vec<u8>, Vec<usize>) {
+        let mut w = mcap::WriteOptions::new()
+            .compression(Some(mcap::Compression::Zstd))
+            .chunk_size(Some(1024))
+            .create(std::io::Cursor::new(Vec::new()))
+            .unwrap();
+        let meta = [("mission_file".to_string(), "m.toml".to_string())];
+        w.write_metadata(&mcap::records::Metadata {
+            name: "handover".into(),
+            metadata: meta.into_iter().collect(),
+        })
+        .unwrap();
+        w.attach(&mcap::Attachment {
+            log_time: 0,
+            create_time: 0,
+            name: "m.toml".into(),
+            media_type: "application/toml".into(),
+            data: Cow::Borrowed(b"name = \"small\"\n"),
+        })
+        .unwrap();
+        let ch = w
+            .add_channel(0, topics::FLOWN, "json", &BTreeMap::new())
+            .unwrap();
+        for i in 0..300u32 {
+            let s = FlownSample {
+                t: f64::from(i) * 0.02,
+                p: [f64::from(i), 0.0, 1.0],
+                v: [1.0, 0.0, 0.0],
+                error: 0.0,
+            };
+            let ns = 1_000_000_000 + u64::from(i) * 20_000_000;
+            let h = mcap::records::MessageHeader {
+                channel_id: ch,
+                sequence: i,
+                log_time: ns,
+                publish_time: ns,
+            };
+            w.write_to_known_channel(&h, &serde_json::to_vec(&s).unwrap())
+                .unwrap();
+        }
+        w.finish().unwrap();
+        let buf = w.into_inner().into_inner();
+        let chunks = Walk::new(&buf, mcap::MAGIC.len())
+            .filter_map(|s| match s {
+                Step::Record(at, w) if w.op == op::CHUNK => Some(at),
+                _ => None,
+            })
+            .collect();
+        (buf, chunks)
+    }
+
+    fn read_bytes(buf: &[u8]) -> LogContents {
+        contents(Path::new("x.mcap"), buf).unwrap()
+    }
+
+    fn xs(c: &LogContents) -> Vec<f64> {
+        c.flown.iter().map(|s| s.p[0]).collect()
+    }
+
+    #[test]
+    fn a_closed_log_reads_whole() {
+        let (buf, chunks) = small_log();
+        assert!(chunks.len() >= 8, "{chunks:?}");
+        let c = read_bytes(&buf);
+        assert_eq!(c.truncated, None);
+        assert_eq!(c.corrupted, Vec::new());
+        assert_eq!(c.flown.len(), 300);
+        assert_eq!(c.meta("handover", "mission_file"), Some("m.toml"));
+        assert_eq!(c.attachment("m.toml"), Some(&b"name = \"small\"\n"[..]));
+    }
+
+    #[test]
+    fn a_log_cut_anywhere_is_truncated_never_corrupted_and_reads_a_prefix() {
+        let (buf, chunks) = small_log();
+        let all = xs(&read_bytes(&buf));
+        let mut last = 0;
+        for len in (8..buf.len()).step_by(5).chain([chunks[3], chunks[3] + 9]) {
+            let c = read_bytes(&buf[..len]);
+            let t = c
+                .truncated
+                .as_ref()
+                .unwrap_or_else(|| panic!("cut at {len}"));
+            assert!(c.corrupted.is_empty(), "cut at {len}: {:?}", c.corrupted);
+            assert_eq!(t.size, len as u64);
+            assert!(t.at <= len as u64);
+            let got = xs(&c);
+            assert_eq!(got[..], all[..got.len()], "cut at {len}");
+            if len != chunks[3] && len != chunks[3] + 9 {
+                assert!(
+                    got.len() >= last,
+                    "cut at {len}: fewer samples than a shorter cut"
+                );
+                last = got.len();
+            }
+        }
+        // Between two records: everything before the cut is read.
+        let c = read_bytes(&buf[..chunks[3]]);
+        let t = c.truncated.unwrap();
+        assert_eq!(t.at, chunks[3] as u64);
+        assert!(
+            t.why.contains("after a whole record, with no footer"),
+            "{}",
+            t.why
+        );
+        // Inside a record: it starts where the record does.
+        let t = read_bytes(&buf[..chunks[3] + 9]).truncated.unwrap();
+        assert_eq!(t.at, chunks[3] as u64);
+        assert!(
+            t.why.contains("inside a record that starts at byte"),
+            "{}",
+            t.why
+        );
+        // Without the last bytes (the closing magic): all of it was read.
+        let c = read_bytes(&buf[..buf.len() - 3]);
+        assert!(c.truncated.unwrap().data_complete);
+        assert_eq!(c.flown.len(), 300);
+    }
+
+    #[test]
+    fn a_damaged_chunk_is_corrupted_at_its_offset_and_the_rest_is_read() {
+        let (buf, chunks) = small_log();
+        let all = xs(&read_bytes(&buf));
+        let k = chunks.len() / 2;
+        let (at, next) = (chunks[k], chunks[k + 1]);
+        let mut bad = buf.clone();
+        bad[at + 60..at + 68].fill(0xA5);
+        let c = read_bytes(&bad);
+        assert_eq!(c.truncated, None);
+        assert_eq!(c.corrupted.len(), 1, "{:?}", c.corrupted);
+        let d = &c.corrupted[0];
+        assert_eq!(d.at, Some(at as u64));
+        assert!(d.resumed.unwrap() <= next as u64, "{d:?}");
+        assert!(d.why.starts_with("a chunk that does not read"), "{}", d.why);
+        // What is before is read, then a gap, then the rest to the end.
+        let got = xs(&c);
+        assert_eq!(got[..d.flown_before], all[..d.flown_before]);
+        assert_eq!(got.last(), all.last());
+        assert!(got.len() < all.len());
+        assert_eq!(c.counts[topics::FLOWN], got.len() as u64);
+        // Damaged and then cut short: both.
+        let c = read_bytes(&bad[..chunks[k + 2] + 20]);
+        assert_eq!(c.corrupted.len(), 1);
+        assert!(c.truncated.is_some());
+    }
+
+    #[test]
+    fn a_damaged_first_chunk_loses_the_channel_definition_but_not_the_later_messages() {
+        let (buf, chunks) = small_log();
+        let mut bad = buf.clone();
+        bad[chunks[0] + 70] ^= 0xff;
+        let c = read_bytes(&bad);
+        assert_eq!(c.corrupted.len(), 1, "{:?}", c.corrupted);
+        assert_eq!(c.corrupted[0].at, Some(chunks[0] as u64));
+        // Later chunks' messages are decoded with the channel the summary repeats.
+        assert!(c.flown.len() > 250, "{}", c.flown.len());
+        assert_eq!(c.flown.last().unwrap().p[0], 299.0);
+    }
+
+    #[test]
+    fn a_garbled_length_is_found_past_by_scanning() {
+        let (buf, chunks) = small_log();
+        let k = chunks.len() / 2;
+        let mut bad = buf.clone();
+        // The chunk's length now points into the middle of its own data.
+        bad[chunks[k] + 1..chunks[k] + 9].copy_from_slice(&100u64.to_le_bytes());
+        let c = read_bytes(&bad);
+        assert_eq!(c.truncated, None);
+        let d = &c.corrupted[0];
+        assert_eq!(d.at, Some(chunks[k] as u64));
+        assert!(d.resumed.unwrap() > chunks[k] as u64 + 109);
+        assert!(d.resumed.unwrap() <= chunks[k + 1] as u64);
+        assert_eq!(c.flown.last().unwrap().p[0], 299.0);
+        // A length past the end of the file, in the middle: corrupted too, not truncated.
+        bad[chunks[k] + 1..chunks[k] + 9].copy_from_slice(&(1u64 << 40).to_le_bytes());
+        let c = read_bytes(&bad);
+        assert_eq!(c.truncated, None);
+        assert_eq!(c.corrupted[0].at, Some(chunks[k] as u64));
+        assert!(
+            c.corrupted[0].why.contains("runs past the end"),
+            "{:?}",
+            c.corrupted
+        );
+    }
+
+    #[test]
+    fn damage_without_a_crc_of_its_own_is_found_by_the_data_section_crc() {
+        let (buf, _) = small_log();
+        let at = buf.windows(6).position(|w| w == b"m.toml").unwrap();
+        let mut bad = buf.clone();
+        bad[at] = b'n';
+        let c = read_bytes(&bad);
+        assert_eq!(c.truncated, None);
+        assert_eq!(c.corrupted.len(), 1, "{:?}", c.corrupted);
+        assert_eq!(c.corrupted[0].at, None);
+        assert!(c.corrupted[0]
+            .why
+            .contains("data section does not match its CRC"));
+        assert_eq!(c.flown.len(), 300);
+        // A damaged attachment is found by its own CRC.
+        let at = buf.windows(5).position(|w| w == b"small").unwrap();
+        let mut bad = buf.clone();
+        bad[at] = b'S';
+        let c = read_bytes(&bad);
+        assert!(
+            c.corrupted[0].why.contains("Attachment CRC"),
+            "{:?}",
+            c.corrupted
+        );
+        assert!(c.attachment("m.toml").is_none());
+    }
 }

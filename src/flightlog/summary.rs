@@ -3,10 +3,19 @@
 //! order), energy, tracking error, setpoint jitter, replans, the monitor's lowest prediction;
 //! and the exports: the flown trajectory as the semantics page's CSV, the raw MAVLink stream
 //! as a `.tlog`.
+//!
+//! A flight whose samples stop before the horizon (the log was cut short, is damaged, or the
+//! flight stopped) is scored only as far as it went, never padded: the flown part, its
+//! energy, each operator's task at its end, and the robust satisfaction interval of the
+//! mission over it from the online monitor ([`crate::spec::Monitor`]) instead of one `rho`.
+//! Samples after a damaged stretch of the log follow a gap in the trajectory and are not
+//! scored.
 
 use super::read::LogContents;
 use crate::mission::{self, Mission, Update};
+use crate::monitor::flown::FlownPrefix;
 use crate::monitor::{Flown, FlownScore};
+use crate::spec::{Score, Task, TaskState, Trajectory};
 use std::collections::BTreeMap;
 use std::fmt;
 use std::io::Write;
@@ -74,6 +83,88 @@ pub struct SummaryError {
     pub message: String,
 }
 
+/// The flown trajectory as a log has it.
+#[derive(Clone, Debug)]
+pub enum FlownPart {
+    /// Flown to the horizon: the exact score, as the flight's summary gives it.
+    Complete(FlownScore),
+    /// The samples stop before the horizon: the flown part only.
+    Partial(FlownPrefix),
+}
+
+impl FlownPart {
+    /// The trajectory on the mission grid from mission time 0: `N + 1` rows when complete,
+    /// else the flown rows only.
+    pub fn trajectory(&self) -> &Trajectory {
+        match self {
+            FlownPart::Complete(f) => &f.trajectory,
+            FlownPart::Partial(p) => &p.trajectory,
+        }
+    }
+
+    /// Mission time of its last row, s.
+    pub fn end(&self) -> f64 {
+        let t = self.trajectory();
+        t.len().saturating_sub(1) as f64 * t.dt
+    }
+
+    /// Whether it covers the whole mission.
+    pub fn complete(&self) -> bool {
+        matches!(self, FlownPart::Complete(_))
+    }
+
+    /// The exact `rho`, when complete.
+    pub fn rho(&self) -> Option<f64> {
+        match self {
+            FlownPart::Complete(f) => Some(f.score.rho),
+            FlownPart::Partial(_) => None,
+        }
+    }
+
+    /// The exact score and its schedule, when complete.
+    pub fn score(&self) -> Option<&Score> {
+        match self {
+            FlownPart::Complete(f) => Some(&f.score),
+            FlownPart::Partial(_) => None,
+        }
+    }
+
+    /// The robust satisfaction interval of the mission: `[rho, rho]` when complete.
+    pub fn interval(&self) -> (f64, f64) {
+        match self {
+            FlownPart::Complete(f) => (f.score.rho, f.score.rho),
+            FlownPart::Partial(p) => p.interval,
+        }
+    }
+
+    /// Energy `E` of the flown rows.
+    pub fn energy(&self) -> f64 {
+        match self {
+            FlownPart::Complete(f) => f.energy,
+            FlownPart::Partial(p) => p.energy,
+        }
+    }
+
+    /// Mission time of the last telemetry sample scored, s.
+    pub fn covered(&self) -> f64 {
+        match self {
+            FlownPart::Complete(f) => f.covered,
+            FlownPart::Partial(p) => p.covered,
+        }
+    }
+}
+
+/// Flown samples that follow a gap in the log (a damaged stretch) and are not scored.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Unscored {
+    /// How many.
+    pub samples: usize,
+    /// Mission time of the last sample before the gap (0 when the gap is at the start), s.
+    pub from: f64,
+    /// Mission time of the first sample after it, s.
+    pub to: f64,
+}
+
 /// The summary of a log.
 #[derive(Clone, Debug)]
 pub struct LogSummary {
@@ -81,14 +172,66 @@ pub struct LogSummary {
     pub log: LogContents,
     /// The mission, with the site updates applied.
     pub mission: Mission,
-    /// The flown trajectory's exact score (`None` when nothing was flown).
-    pub flown: Option<FlownScore>,
+    /// The flown trajectory and its score (`None` when nothing was flown).
+    pub flown: Option<FlownPart>,
+    /// Flown samples it was made from.
+    pub flown_samples: usize,
+    /// Flown samples after a gap in the log, not scored.
+    pub unscored: Option<Unscored>,
     /// Largest tracking error, m.
     pub max_error: Option<f64>,
     /// Setpoint jitter.
     pub jitter: Option<Jitter>,
     /// The monitor's lowest prediction of `rho`.
     pub min_predicted: Option<f64>,
+}
+
+/// The flown samples that can be scored: from the start up to the first gap a damaged
+/// stretch of the log leaves in them (consecutive samples more than a sample time apart).
+fn scorable(log: &LogContents, dt: f64) -> (usize, Option<Unscored>) {
+    let f = &log.flown;
+    for c in &log.corrupted {
+        let i = c.flown_before;
+        if i >= f.len() {
+            break;
+        }
+        let (from, gap) = match i {
+            // Nothing before the damage: the start of the flight is lost unless the first
+            // sample after it is at mission time 0.
+            0 => (0.0, f[0].t > dt),
+            _ => (f[i - 1].t, f[i].t - f[i - 1].t > dt),
+        };
+        if gap {
+            let unscored = Unscored {
+                samples: f.len() - i,
+                from,
+                to: f[i].t,
+            };
+            return (i, Some(unscored));
+        }
+    }
+    (f.len(), None)
+}
+
+/// JSON has no infinities: they are written as strings.
+fn number(x: f64) -> serde_json::Value {
+    if x.is_finite() {
+        serde_json::json!(x)
+    } else if x > 0.0 {
+        serde_json::json!("inf")
+    } else if x < 0.0 {
+        serde_json::json!("-inf")
+    } else {
+        serde_json::Value::Null
+    }
+}
+
+fn state_name(s: TaskState) -> &'static str {
+    match s {
+        TaskState::Served => "served",
+        TaskState::InProgress => "now",
+        TaskState::Pending => "pending",
+    }
 }
 
 impl LogSummary {
@@ -99,7 +242,10 @@ impl LogSummary {
     pub fn of(log: LogContents) -> Result<Self, SummaryError> {
         let bad = |message: String| SummaryError {
             path: log.path.display().to_string(),
-            message,
+            message: match log.corrupted.first() {
+                Some(c) => format!("{message} (the file is corrupted {c})"),
+                None => message,
+            },
         };
         let file = log
             .meta("handover", "mission_file")
@@ -119,25 +265,32 @@ impl LogSummary {
                 .apply(&up)
                 .map_err(|e| bad(format!("site update at {:.2} s: {e}", u.t)))?;
         }
+        let (usable, unscored) = scorable(&log, m.timing.sample_time);
         let mut flown = Flown::default();
-        for s in &log.flown {
+        for s in &log.flown[..usable] {
             flown.push(
                 s.t,
                 mission::Enu::from_array(s.p),
                 mission::Enu::from_array(s.v),
             );
         }
-        let score = if flown.is_empty() {
-            None
+        let part = if flown.covers(&m) {
+            Some(FlownPart::Complete(
+                flown.score(&m).map_err(|e| bad(e.to_string()))?,
+            ))
         } else {
-            Some(flown.score(&m).map_err(|e| bad(e.to_string()))?)
+            let p = flown.score_prefix(&m).map_err(|e| bad(e.to_string()))?;
+            (!p.trajectory.is_empty()).then_some(FlownPart::Partial(p))
         };
         let max_error = log.flown.iter().map(|s| s.error).reduce(f64::max);
+        // No period spans a damaged stretch: the setpoints lost there were sent.
+        let gaps: Vec<usize> = log.corrupted.iter().map(|c| c.setpoints_before).collect();
         let periods: Vec<f64> = log
             .setpoints
             .windows(2)
-            .filter(|w| !w[1].first)
-            .map(|w| w[1].boot - w[0].boot)
+            .enumerate()
+            .filter(|(i, w)| !w[1].first && !gaps.contains(&(i + 1)))
+            .map(|(_, w)| w[1].boot - w[0].boot)
             .collect();
         let rate = log
             .meta("handover", "rate")
@@ -151,7 +304,9 @@ impl LogSummary {
             .reduce(f64::min);
         Ok(LogSummary {
             mission: m,
-            flown: score,
+            flown: part,
+            flown_samples: usable,
+            unscored,
             max_error,
             jitter,
             min_predicted,
@@ -159,28 +314,75 @@ impl LogSummary {
         })
     }
 
-    /// The summary as one JSON object (the keys of the text summary; numbers unrounded).
+    /// The summary as one JSON object (the keys of the text summary; numbers unrounded,
+    /// infinities as the strings `"inf"` and `"-inf"`).
     pub fn to_json(&self) -> serde_json::Value {
         use serde_json::json;
         let l = &self.log;
         let m = &self.mission;
+        let dt = m.timing.sample_time;
         let flown = self.flown.as_ref().map(|f| {
-            json!({
-                "samples": l.flown.len(),
-                "covered": f.covered,
-                "rho": f.score.rho,
-                "energy": f.energy,
-                "tasks": f.score.schedule.iter().map(|s| json!({
-                    "kind": s.task.kind(),
-                    "name": s.task.name(m),
-                    "start": s.start as f64 * m.timing.sample_time,
-                    "robustness": s.value,
-                })).collect::<Vec<_>>(),
-            })
+            let (lo, hi) = f.interval();
+            let mut o = json!({
+                "samples": self.flown_samples,
+                "covered": f.covered(),
+                "span": [0.0, f.end()],
+                "horizon": m.timing.horizon,
+                "complete": f.complete(),
+                "rho": f.rho(),
+                "rho_interval": [number(lo), number(hi)],
+                "energy": f.energy(),
+                "unscored": self.unscored.map(|u| json!({
+                    "samples": u.samples, "from": u.from, "to": u.to,
+                })),
+            });
+            match f {
+                FlownPart::Complete(f) => {
+                    o["tasks"] = f
+                        .score
+                        .schedule
+                        .iter()
+                        .map(|s| {
+                            json!({
+                                "kind": s.task.kind(),
+                                "name": s.task.name(m),
+                                "start": s.start as f64 * dt,
+                                "robustness": s.value,
+                            })
+                        })
+                        .collect();
+                }
+                FlownPart::Partial(p) => {
+                    o["operators"] = p
+                        .operators
+                        .iter()
+                        .enumerate()
+                        .map(|(q, (state, since))| {
+                            json!({
+                                "name": Task::Handover(q).name(m),
+                                "state": state_name(*state),
+                                "served_by": since,
+                            })
+                        })
+                        .collect();
+                    o["tools_left"] = json!(p.tools_left);
+                }
+            }
+            o
         });
         json!({
             "log": l.path.display().to_string(),
-            "truncated": l.truncated,
+            "truncated": l.truncated.as_ref().map(|t| json!({
+                "message": t.to_string(),
+                "at_byte": t.at,
+                "size": t.size,
+                "data_complete": t.data_complete,
+            })),
+            "corrupted": l.corrupted.iter().map(|c| json!({
+                "message": c.to_string(),
+                "at_byte": c.at,
+                "resumed_at_byte": c.resumed,
+            })).collect::<Vec<_>>(),
             "mission": m.name,
             "duration": l.span.map_or(0.0, |(a, b)| (b - a) as f64 / 1e9),
             "metadata": l.metadata,
@@ -197,15 +399,27 @@ impl LogSummary {
                 "p99_ms": j.p99_ms, "max_ms": j.max_ms,
             })),
             "max_error": self.max_error,
+            "tracking": self.max_error.map(|max| json!({
+                "rms": (l.flown.iter().map(|s| s.error * s.error).sum::<f64>()
+                    / l.flown.len() as f64).sqrt(),
+                "max": max,
+            })),
             "min_predicted": self.min_predicted,
             "flown": flown,
-            "rho": self.flown.as_ref().map(|f| f.score.rho),
+            "horizon": m.timing.horizon,
+            "span": self.flown.as_ref().map(|f| [0.0, f.end()]),
+            "rho": self.flown.as_ref().and_then(FlownPart::rho),
+            "rho_interval": self.flown.as_ref().map(|f| {
+                let (lo, hi) = f.interval();
+                [number(lo), number(hi)]
+            }),
         })
     }
 
-    /// The flown trajectory as the semantics page's CSV (what `eval --trace` reads).
+    /// The flown trajectory as the semantics page's CSV (what `eval --trace` reads): its flown
+    /// rows only when it stops before the horizon.
     pub fn csv(&self) -> Option<String> {
-        self.flown.as_ref().map(|f| f.trajectory.to_csv())
+        self.flown.as_ref().map(|f| f.trajectory().to_csv())
     }
 
     /// Messages of each type in the raw stream, both ways.
@@ -243,10 +457,24 @@ impl fmt::Display for LogSummary {
         let l = &self.log;
         let m = &self.mission;
         writeln!(f, "log: {}", l.path.display())?;
-        if let Some(t) = &l.truncated {
-            writeln!(f, "TRUNCATED: {t}")?;
+        const SHOWN: usize = 5;
+        for c in l.corrupted.iter().take(SHOWN) {
+            match c.at {
+                Some(_) => writeln!(f, "CORRUPTED {c}")?,
+                None => writeln!(f, "CORRUPTED: {c}")?,
+            }
+        }
+        if l.corrupted.len() > SHOWN {
+            writeln!(
+                f,
+                "CORRUPTED: {} more damaged stretches",
+                l.corrupted.len() - SHOWN
+            )?;
         }
         let dur = l.span.map_or(0.0, |(a, b)| (b - a) as f64 / 1e9);
+        if let Some(t) = &l.truncated {
+            writeln!(f, "TRUNCATED: {t}; read up to {dur:.1} s of recording")?;
+        }
         writeln!(f, "mission \"{}\"; recorded {dur:.1} s", m.name)?;
         let meta = |k: &str| l.meta("handover", k).unwrap_or("?");
         writeln!(
@@ -301,22 +529,72 @@ impl fmt::Display for LogSummary {
         if let Some(p) = self.min_predicted {
             writeln!(f, "monitor: lowest predicted rho {p:.3}")?;
         }
-        match &self.flown {
-            Some(fl) => {
-                writeln!(
+        let horizon = m.timing.horizon;
+        let Some(fl) = &self.flown else {
+            return match self.unscored {
+                Some(u) => write!(
                     f,
-                    "flown ({} samples, mission time 0..{:.2} s of {:.2} s), recomputed from the log:",
-                    l.flown.len(),
-                    fl.covered,
-                    m.timing.horizon
-                )?;
+                    "nothing scored: the flown samples start at {:.2} s, after a damaged part of the log; no rho",
+                    u.to
+                ),
+                None => write!(f, "nothing flown: no rho"),
+            };
+        };
+        let end = fl.end();
+        write!(
+            f,
+            "flown ({} samples), recomputed from the log: covers mission time 0–{end:.2} s of {horizon:.2} s",
+            self.flown_samples
+        )?;
+        if fl.complete() {
+            writeln!(f)?;
+        } else {
+            writeln!(f, "; the rest is not in the log")?;
+        }
+        if let Some(u) = self.unscored {
+            writeln!(
+                f,
+                "  {} flown samples after a damaged part of the log (nothing between {:.2} s and {:.2} s) are not scored",
+                u.samples, u.from, u.to
+            )?;
+        }
+        match fl {
+            FlownPart::Complete(fl) => {
                 for l in fl.task_lines(m) {
                     writeln!(f, "{l}")?;
                 }
                 writeln!(f, "flown energy E = {:.2}", fl.energy)?;
                 write!(f, "rho = {:.4}", fl.score.rho)
             }
-            None => write!(f, "nothing flown: no rho"),
+            FlownPart::Partial(p) => {
+                writeln!(f, "tasks at {end:.2} s, as the online monitor sees them:")?;
+                for (q, (state, since)) in p.operators.iter().enumerate() {
+                    let task = Task::Handover(q);
+                    let what = match (state, since) {
+                        (TaskState::Served, Some(t)) => format!("served by {t:.2} s"),
+                        (TaskState::Served, None) => "served".to_string(),
+                        (TaskState::InProgress, _) => "in its handover box".to_string(),
+                        (TaskState::Pending, _) => "pending".to_string(),
+                    };
+                    writeln!(f, "  {:<8} {:<10} {what}", task.kind(), task.name(m))?;
+                }
+                writeln!(f, "  tools on board: {}", p.tools_left)?;
+                writeln!(f, "flown energy E = {:.2} over 0–{end:.2} s", p.energy)?;
+                let (lo, hi) = p.interval;
+                write!(
+                    f,
+                    "robust satisfaction interval of the mission over the flown part: whatever follows, rho lies in it"
+                )?;
+                if lo == f64::NEG_INFINITY {
+                    writeln!(f, " (no lower end: what was not flown could still fail)")?;
+                } else {
+                    writeln!(f)?;
+                }
+                write!(
+                    f,
+                    "rho in [{lo:.4}, {hi:.4}] (flown 0–{end:.2} s of {horizon:.2} s)"
+                )
+            }
         }
     }
 }
@@ -331,5 +609,48 @@ mod tests {
         assert!((j.median_ms - 1.0).abs() < 1e-9);
         assert!((j.max_ms - 10.0).abs() < 1e-9);
         assert!(Jitter::of(&[], 0, 50.0).is_none());
+    }
+
+    #[test]
+    fn flown_samples_after_a_gap_the_damage_left_are_not_scored() {
+        use super::super::read::Corruption;
+        use super::super::records::FlownSample;
+        let sample = |i: u32| FlownSample {
+            t: f64::from(i) * 0.02,
+            p: [0.0; 3],
+            v: [0.0; 3],
+            error: 0.0,
+        };
+        // Samples 0..100, then the damage, then 150..200: 1.02 s missing.
+        let mut log = LogContents {
+            flown: (0..100).chain(150..200).map(sample).collect(),
+            ..LogContents::default()
+        };
+        let damage = |flown_before| Corruption {
+            at: Some(1000),
+            resumed: Some(2000),
+            why: "a chunk that does not read".into(),
+            flown_before,
+            setpoints_before: 0,
+        };
+        log.corrupted = vec![damage(100)];
+        let (n, u) = scorable(&log, 0.05);
+        assert_eq!(n, 100);
+        let u = u.unwrap();
+        assert_eq!(u.samples, 50);
+        assert!((u.from - 1.98).abs() < 1e-12 && (u.to - 3.0).abs() < 1e-12);
+        // Damage where no flown sample was lost cuts nothing: before the first one (which is
+        // at mission time 0), after the last one, or between two a sample period apart.
+        log.flown = (0..200).map(sample).collect();
+        for before in [0, 120, 200] {
+            log.corrupted = vec![damage(before)];
+            assert_eq!(scorable(&log, 0.05), (200, None), "{before}");
+        }
+        // The start lost: nothing to score from mission time 0.
+        log.flown = (40..200).map(sample).collect();
+        log.corrupted = vec![damage(0)];
+        let (n, u) = scorable(&log, 0.05);
+        assert_eq!(n, 0);
+        assert_eq!(u.unwrap().samples, 160);
     }
 }

@@ -318,11 +318,12 @@ impl std::fmt::Display for LogStats {
             self.bytes as f64 / (1u64 << 20) as f64
         )?;
         if self.dropped > 0 {
-            write!(
-                f,
-                ", {} records dropped: the writer fell behind",
-                self.dropped
-            )?;
+            let why = if self.error.is_some() {
+                "not written after the failure below"
+            } else {
+                "the writer fell behind"
+            };
+            write!(f, ", {} records dropped: {why}", self.dropped)?;
         }
         write!(f, ")")?;
         if let Some(e) = &self.error {

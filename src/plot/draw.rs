@@ -23,12 +23,14 @@ const AXES: [RGBColor; 3] = [
     RGBColor(40, 70, 200),
 ];
 
-/// One curve: name (empty: no legend entry), points, colour, width.
+/// One curve: name (empty: no legend entry), points, colour, width, and whether it is drawn
+/// from the flight.
 pub struct Line {
-    name: String,
-    pts: Vec<(f64, f64)>,
+    pub(super) name: String,
+    pub(super) pts: Vec<(f64, f64)>,
     color: RGBColor,
     width: u32,
+    pub(super) flight: bool,
 }
 
 fn line(name: &str, pts: Vec<(f64, f64)>, color: RGBColor, width: u32) -> Line {
@@ -37,7 +39,22 @@ fn line(name: &str, pts: Vec<(f64, f64)>, color: RGBColor, width: u32) -> Line {
         pts,
         color,
         width,
+        flight: false,
     }
+}
+
+/// The same curve, drawn from the flight.
+fn flight(l: Line) -> Line {
+    Line { flight: true, ..l }
+}
+
+/// A time plot of the figure: title, curves, horizontal limit lines, and whether it shades
+/// the task windows and marks where the flight ends.
+pub struct TimePanel {
+    pub(super) title: String,
+    pub(super) lines: Vec<Line>,
+    limits: Vec<f64>,
+    tasks: bool,
 }
 
 /// Registers the embedded font once (plotters looks fonts up by family name).
@@ -181,8 +198,8 @@ fn view<DB: DrawingBackend>(
             )
         })
         .collect();
-    if let Some((tr, _)) = &f.flown {
-        paths.push(("flown", tr, FLOWN, 2));
+    if let Some(fl) = &f.flown {
+        paths.push(("flown", &fl.traj, FLOWN, 2));
     }
     for (name, tr, c, w) in paths {
         chart
@@ -217,6 +234,7 @@ fn series<DB: DrawingBackend>(
     lines: &[Line],
     limits: &[f64],
     windows: &[(f64, f64, RGBColor)],
+    cut: Option<f64>,
 ) -> R<()> {
     let all = lines
         .iter()
@@ -255,7 +273,18 @@ fn series<DB: DrawingBackend>(
             .draw_series(LineSeries::new([(t0, *v), (t1, *v)], LIMIT.stroke_width(1)))
             .map_err(s)?;
     }
-    let mut legend = false;
+    if let Some(c) = cut {
+        // Where the flown part ends.
+        chart
+            .draw_series(LineSeries::new(
+                [(c, lo - pad), (c, hi + pad)],
+                BLACK.stroke_width(1),
+            ))
+            .map_err(s)?
+            .label(format!("the flown part ends ({c:.2} s)"))
+            .legend(|(x, y)| PathElement::new([(x, y), (x + 15, y)], BLACK.stroke_width(1)));
+    }
+    let mut legend = cut.is_some();
     for l in lines {
         let c = l.color;
         let w = l.width;
@@ -296,7 +325,7 @@ fn axis(v: Enu, i: usize) -> f64 {
 fn per_axis(f: &Figure, pick: fn(&Trajectory) -> &Vec<Enu>) -> Vec<Line> {
     let mut out = Vec::new();
     let names = ["x", "y", "z"];
-    let flown = f.flown.as_ref().map(|(tr, _)| tr);
+    let flown = f.flown.as_ref().map(|fl| &fl.traj);
     for (j, p) in f.plans.iter().enumerate() {
         for (i, c) in AXES.iter().enumerate() {
             let name = if flown.is_none() && j == 0 {
@@ -323,31 +352,27 @@ fn per_axis(f: &Figure, pick: fn(&Trajectory) -> &Vec<Enu>) -> Vec<Line> {
     if let Some(tr) = flown {
         let v = pick(tr);
         for (i, c) in AXES.iter().enumerate() {
-            out.push(line(
+            out.push(flight(line(
                 &format!("flown {}", names[i]),
                 over(tr, 0.0, |k| axis(v[k], i)),
                 *c,
                 2,
-            ));
+            )));
         }
     }
     out
 }
 
-/// Draws `f` on `root`.
-pub fn figure<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, f: &Figure) -> R<()> {
-    fonts();
-    root.fill(&WHITE).map_err(s)?;
-    let root = root.titled(&f.title, ("sans-serif", 22)).map_err(s)?;
+/// The task windows of the figure's schedule, shaded in the time plots: up to where the
+/// flight ends when it ends early.
+fn windows(f: &Figure) -> Vec<(f64, f64, RGBColor)> {
     let m = &f.mission;
     let dt = m.timing.sample_time;
-    let span = (0.0, m.timing.horizon);
-    // Task windows of the schedule, shaded in the time plots.
-    let windows: Vec<(f64, f64, RGBColor)> = f
-        .score
+    let until = f.cut().unwrap_or(f64::INFINITY);
+    f.score
         .schedule
         .iter()
-        .map(|sch| {
+        .filter_map(|sch| {
             let c = match sch.task {
                 Task::Handover(_) => HANDOVER,
                 _ => STATION,
@@ -357,10 +382,129 @@ pub fn figure<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, f: &Figure) -> R
                 Task::End(_) => m.timing.horizon,
                 _ => a + sch.task.dwell(m) as f64 * dt,
             };
-            (a, b, c)
+            (a < until).then_some((a, b.min(until), c))
         })
-        .collect();
+        .collect()
+}
+
+/// The time plots of `f`, in the figure's order.
+pub fn time_panels(f: &Figure) -> Vec<TimePanel> {
+    let m = &f.mission;
+    let lim = |l: [f64; 3]| l.iter().flat_map(|x| [*x, -*x]).collect::<Vec<f64>>();
+    let panel = |title: &str, lines, limits, tasks| TimePanel {
+        title: title.to_string(),
+        lines,
+        limits,
+        tasks,
+    };
+    let mut out = vec![
+        panel(
+            "velocity [m/s] and limits",
+            per_axis(f, |t| &t.v),
+            lim(m.vehicle.max_velocity),
+            true,
+        ),
+        panel(
+            "acceleration [m/s²] and limits",
+            per_axis(f, |t| &t.a),
+            lim(m.vehicle.max_acceleration),
+            true,
+        ),
+        panel(
+            "robustness of each task's box [m] (clipped at -1)",
+            task_lines(f),
+            vec![0.0],
+            true,
+        ),
+    ];
+    if !f.error.is_empty() {
+        out.push(panel(
+            "position error, flown vs plan [m]",
+            vec![flight(line("error", f.error.clone(), FLOWN, 2))],
+            vec![0.0],
+            true,
+        ));
+    }
+    if !f.monitor.is_empty() {
+        let clip = |v: f64| v.clamp(-1.0, 1.5);
+        let pick = |g: fn(&super::MonitorPoint) -> Option<f64>| {
+            f.monitor
+                .iter()
+                .filter_map(|x| g(x).map(|v| (x.t, clip(v))))
+                .collect::<Vec<_>>()
+        };
+        let mut lines = vec![
+            flight(line(
+                "interval low",
+                pick(|x| x.lo),
+                RGBColor(40, 70, 200),
+                2,
+            )),
+            flight(line(
+                "interval high",
+                pick(|x| x.hi),
+                RGBColor(200, 40, 40),
+                2,
+            )),
+            flight(line("predicted rho", pick(|x| x.predicted), FLOWN, 2)),
+        ];
+        match &f.flown {
+            Some(super::FlownPath { rho: Some(rho), .. }) => lines.push(flight(line(
+                &format!("flown rho {rho:.3}"),
+                vec![(0.0, *rho), (m.timing.horizon, *rho)],
+                BLACK,
+                1,
+            ))),
+            // Ended early: the bound on rho from the flown part, drawn as far as it went.
+            Some(fl) if fl.interval.1.is_finite() => lines.push(flight(line(
+                &format!("flown part: rho <= {:.3}", fl.interval.1),
+                vec![(0.0, clip(fl.interval.1)), (fl.end(), clip(fl.interval.1))],
+                BLACK,
+                1,
+            ))),
+            _ => {}
+        }
+        out.push(panel(
+            "live robust satisfaction interval [m] (clipped)",
+            lines,
+            vec![0.0],
+            true,
+        ));
+    }
+    if let Some(e) = &f.energy {
+        // The seed's figure 2: |a_k|² over time, normalized by the largest of both.
+        let top = e
+            .iter()
+            .flat_map(|(_, tr, _)| tr.a.iter().map(|a| a.norm().powi(2)))
+            .fold(0.0f64, f64::max)
+            .max(1e-12);
+        let colours = [RGBColor(200, 40, 40), RGBColor(40, 70, 200)];
+        let lines: Vec<Line> = e
+            .iter()
+            .zip(colours)
+            .map(|((name, tr, t0), c)| {
+                line(name, over(tr, *t0, |k| tr.a[k].norm().powi(2) / top), c, 2)
+            })
+            .collect();
+        out.push(panel(
+            "energy profile |a|², normalized (the seed's fig. 2)",
+            lines,
+            Vec::new(),
+            false,
+        ));
+    }
+    out
+}
+
+/// Draws `f` on `root`.
+pub fn figure<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, f: &Figure) -> R<()> {
+    fonts();
+    root.fill(&WHITE).map_err(s)?;
+    let root = root.titled(&f.title, ("sans-serif", 22)).map_err(s)?;
+    let span = (0.0, f.mission.timing.horizon);
+    let windows = windows(f);
     let w = &windows;
+    let cut = f.cut();
     let mut panels: Vec<Panel<'_, DB>> = Vec::new();
     panels.push(Box::new(|a| {
         view(a, f, "top view", |p| (p.x, p.y), ("x [m]", "y [m]"))
@@ -371,105 +515,10 @@ pub fn figure<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, f: &Figure) -> R
     panels.push(Box::new(|a| {
         view(a, f, "front view", |p| (p.y, p.z), ("y [m]", "z [m]"))
     }));
-    let lim = |l: [f64; 3]| l.iter().flat_map(|x| [*x, -*x]).collect::<Vec<f64>>();
-    panels.push(Box::new(move |a| {
-        series(
-            a,
-            "velocity [m/s] and limits",
-            span,
-            &per_axis(f, |t| &t.v),
-            &lim(m.vehicle.max_velocity),
-            w,
-        )
-    }));
-    panels.push(Box::new(move |a| {
-        series(
-            a,
-            "acceleration [m/s²] and limits",
-            span,
-            &per_axis(f, |t| &t.a),
-            &lim(m.vehicle.max_acceleration),
-            w,
-        )
-    }));
-    panels.push(Box::new(move |a| {
-        series(
-            a,
-            "robustness of each task's box [m] (clipped at -1)",
-            span,
-            &task_lines(f),
-            &[0.0],
-            w,
-        )
-    }));
-    if !f.error.is_empty() {
+    for p in time_panels(f) {
         panels.push(Box::new(move |a| {
-            series(
-                a,
-                "position error, flown vs plan [m]",
-                span,
-                &[line("error", f.error.clone(), FLOWN, 2)],
-                &[0.0],
-                w,
-            )
-        }));
-    }
-    if !f.monitor.is_empty() {
-        panels.push(Box::new(move |a| {
-            let clip = |v: f64| v.clamp(-1.0, 1.5);
-            let pick = |g: fn(&super::MonitorPoint) -> Option<f64>| {
-                f.monitor
-                    .iter()
-                    .filter_map(|x| g(x).map(|v| (x.t, clip(v))))
-                    .collect::<Vec<_>>()
-            };
-            let mut lines = vec![
-                line("interval low", pick(|x| x.lo), RGBColor(40, 70, 200), 2),
-                line("interval high", pick(|x| x.hi), RGBColor(200, 40, 40), 2),
-                line("predicted rho", pick(|x| x.predicted), FLOWN, 2),
-            ];
-            if let Some((_, sc)) = &f.flown {
-                lines.push(line(
-                    &format!("flown rho {:.3}", sc.rho),
-                    vec![(span.0, sc.rho), (span.1, sc.rho)],
-                    BLACK,
-                    1,
-                ));
-            }
-            series(
-                a,
-                "live robust satisfaction interval [m] (clipped)",
-                span,
-                &lines,
-                &[0.0],
-                w,
-            )
-        }));
-    }
-    if let Some(e) = &f.energy {
-        panels.push(Box::new(move |a| {
-            // The seed's figure 2: |a_k|² over time, normalized by the largest of both.
-            let top = e
-                .iter()
-                .flat_map(|(_, tr, _)| tr.a.iter().map(|a| a.norm().powi(2)))
-                .fold(0.0f64, f64::max)
-                .max(1e-12);
-            let colours = [RGBColor(200, 40, 40), RGBColor(40, 70, 200)];
-            let lines: Vec<Line> = e
-                .iter()
-                .zip(colours)
-                .map(|((name, tr, t0), c)| {
-                    line(name, over(tr, *t0, |k| tr.a[k].norm().powi(2) / top), c, 2)
-                })
-                .collect();
-            series(
-                a,
-                "energy profile |a|², normalized (the seed's fig. 2)",
-                span,
-                &lines,
-                &[],
-                &[],
-            )
+            let (shade, mark): (&[_], _) = if p.tasks { (w, cut) } else { (&[], None) };
+            series(a, &p.title, span, &p.lines, &p.limits, shade, mark)
         }));
     }
     let rows = panels.len().div_ceil(3);
@@ -484,9 +533,9 @@ pub fn figure<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, f: &Figure) -> R
 /// Each task's box robustness (and safety) along the flown trajectory, else the first plan.
 fn task_lines(f: &Figure) -> Vec<Line> {
     let m = &f.mission;
-    let (tr, t0) = match (&f.flown, f.plans.first()) {
-        (Some((tr, _)), _) => (tr, 0.0),
-        (None, Some(p)) => (&p.traj, p.t0),
+    let (tr, t0, from_flight) = match (&f.flown, f.plans.first()) {
+        (Some(fl), _) => (&fl.traj, 0.0, true),
+        (None, Some(p)) => (&p.traj, p.t0, false),
         (None, None) => return Vec::new(),
     };
     let palette = [
@@ -507,25 +556,31 @@ fn task_lines(f: &Figure) -> Vec<Line> {
                 Task::Handover(q) => m.operators[q].handover,
                 Task::Refill(r) | Task::End(r) => m.stations[r].region,
             };
-            line(
-                &format!("{} {}", sch.task.kind(), sch.task.name(m)),
-                over(tr, t0, |k| b.robustness(tr.p[k]).max(-1.0)),
-                palette[i % palette.len()],
-                2,
-            )
+            Line {
+                flight: from_flight,
+                ..line(
+                    &format!("{} {}", sch.task.kind(), sch.task.name(m)),
+                    over(tr, t0, |k| b.robustness(tr.p[k]).max(-1.0)),
+                    palette[i % palette.len()],
+                    2,
+                )
+            }
         })
         .collect();
     let keep: Vec<Box3> = m.keep_out().into_iter().map(|(_, b)| b).collect();
-    lines.push(line(
-        "safety",
-        over(tr, t0, |k| {
-            let p = tr.p[k];
-            keep.iter()
-                .fold(m.workspace.robustness(p), |s, b| s.min(-b.robustness(p)))
-                .min(1.5)
-        }),
-        BLACK,
-        2,
-    ));
+    lines.push(Line {
+        flight: from_flight,
+        ..line(
+            "safety",
+            over(tr, t0, |k| {
+                let p = tr.p[k];
+                keep.iter()
+                    .fold(m.workspace.robustness(p), |s, b| s.min(-b.robustness(p)))
+                    .min(1.5)
+            }),
+            BLACK,
+            2,
+        )
+    });
     lines
 }

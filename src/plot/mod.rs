@@ -5,7 +5,10 @@
 //! normalized, for a plan with the energy term and one without.
 //!
 //! A [`Figure`] holds what is drawn; [`plan_figure`] and [`log_figure`] make one, [`write`]
-//! draws it to `STEM.svg` and `STEM.png`.
+//! draws it to `STEM.svg` and `STEM.png`. A flight that stops before the horizon (a log cut
+//! short or damaged) is drawn as far as it went: its path, its curves and the log's error and
+//! monitor end there, a line marks the end in the time plots, and the title gives the span
+//! and the robust satisfaction interval instead of one `rho`.
 
 mod draw;
 
@@ -50,6 +53,38 @@ pub struct MonitorPoint {
     pub predicted: Option<f64>,
 }
 
+/// The flown trajectory of a figure.
+#[derive(Clone, Debug)]
+pub struct FlownPath {
+    /// From mission time 0, as far as it was flown (never padded to the horizon).
+    pub traj: Trajectory,
+    /// Its exact `rho`, when it covers the whole mission.
+    pub rho: Option<f64>,
+    /// The robust satisfaction interval of the mission over it (`[rho, rho]` when complete).
+    pub interval: (f64, f64),
+}
+
+impl FlownPath {
+    /// Mission time of its last sample, s.
+    pub fn end(&self) -> f64 {
+        self.traj.len().saturating_sub(1) as f64 * self.traj.dt
+    }
+}
+
+/// One curve of a figure's time plots.
+#[derive(Clone, Debug)]
+pub struct Curve {
+    /// The plot's title.
+    pub panel: String,
+    /// The curve's legend (empty: none).
+    pub name: String,
+    /// Its points: (mission time, value).
+    pub points: Vec<(f64, f64)>,
+    /// Whether it is drawn from the flight (the flown trajectory, the logged error and
+    /// monitor) rather than from a plan.
+    pub flight: bool,
+}
+
 /// Everything a picture shows.
 #[derive(Clone, Debug)]
 pub struct Figure {
@@ -59,10 +94,11 @@ pub struct Figure {
     pub title: String,
     /// The plans, the first one first.
     pub plans: Vec<PlannedPath>,
-    /// The flown trajectory (from mission time 0) and its exact score.
-    pub flown: Option<(Trajectory, Score)>,
-    /// The schedule shaded in the time plots and the tasks plotted: the flown one, else the
-    /// first plan's.
+    /// The flown trajectory (from mission time 0).
+    pub flown: Option<FlownPath>,
+    /// The schedule shaded in the time plots and the tasks plotted: the flown one when the
+    /// flight covers the mission, else the first plan's (shaded only up to where the flight
+    /// ends, when it ends early).
     pub score: Score,
     /// Tracking error over mission time: (t, m).
     pub error: Vec<(f64, f64)>,
@@ -70,6 +106,32 @@ pub struct Figure {
     pub monitor: Vec<MonitorPoint>,
     /// The energy profiles compared: (legend, trajectory, mission time of its first sample).
     pub energy: Option<[(String, Trajectory, f64); 2]>,
+}
+
+impl Figure {
+    /// Where the flown part ends, when the flight stops before the horizon (mission time, s).
+    pub fn cut(&self) -> Option<f64> {
+        self.flown
+            .as_ref()
+            .filter(|f| f.rho.is_none())
+            .map(FlownPath::end)
+    }
+
+    /// Every curve of the time plots, as drawn.
+    pub fn curves(&self) -> Vec<Curve> {
+        draw::time_panels(self)
+            .into_iter()
+            .flat_map(|p| {
+                let title = p.title;
+                p.lines.into_iter().map(move |l| Curve {
+                    panel: title.clone(),
+                    name: l.name,
+                    points: l.pts,
+                    flight: l.flight,
+                })
+            })
+            .collect()
+    }
 }
 
 fn t0_of(m: &Mission, tr: &Trajectory) -> f64 {
@@ -208,13 +270,22 @@ pub fn log_figure(s: &LogSummary, compare: Option<&Path>) -> Result<Figure, Stri
         });
         first.get_or_insert(f);
     }
-    let flown = s
-        .flown
-        .as_ref()
-        .map(|f| (f.trajectory.clone(), f.score.clone()));
-    let score = match (&flown, plans.first()) {
-        (Some((_, sc)), _) => sc.clone(),
+    let flown = s.flown.as_ref().map(|f| FlownPath {
+        traj: f.trajectory().clone(),
+        rho: f.rho(),
+        interval: f.interval(),
+    });
+    let score = match (s.flown.as_ref().and_then(|f| f.score()), plans.first()) {
+        (Some(sc), _) => sc.clone(),
         (None, Some(p)) => crate::spec::score(m, &p.traj.p).map_err(|e| e.to_string())?,
+        // A flight cut short whose plans are in a damaged part of the log: no task windows.
+        (None, None) if flown.is_some() => Score {
+            rho: f64::NAN,
+            safety: f64::NAN,
+            safety_at: 0,
+            tasks: f64::NAN,
+            schedule: Vec::new(),
+        },
         (None, None) => return Err("the log holds no plan and no flight to draw".into()),
     };
     let energy = match &first {
@@ -229,29 +300,48 @@ pub fn log_figure(s: &LogSummary, compare: Option<&Path>) -> Result<Figure, Stri
         }
         None => None,
     };
-    let title = match &flown {
-        Some((_, sc)) => format!(
-            "flight of mission \"{}\": flown rho = {:.3} m{}",
-            m.name,
-            sc.rho,
-            if l.truncated.is_some() {
-                " (log truncated)"
-            } else {
-                ""
-            }
-        ),
-        None => format!("mission \"{}\": nothing flown", m.name),
+    let state = match (!l.corrupted.is_empty(), l.truncated.is_some()) {
+        (true, true) => " (log corrupted and truncated)",
+        (true, false) => " (log corrupted)",
+        (false, true) => " (log truncated)",
+        (false, false) => "",
     };
+    let title = match &flown {
+        Some(FlownPath { rho: Some(rho), .. }) => format!(
+            "flight of mission \"{}\": flown rho = {rho:.3} m{state}",
+            m.name
+        ),
+        Some(fp) => format!(
+            "flight of mission \"{}\": flown 0–{:.2} s of {:.2} s, rho in [{:.3}, {:.3}] m{state}",
+            m.name,
+            fp.end(),
+            m.timing.horizon,
+            fp.interval.0,
+            fp.interval.1
+        ),
+        None => format!("mission \"{}\": nothing flown{state}", m.name),
+    };
+    // A flight that ends early: nothing of it after its end.
+    let until = flown
+        .as_ref()
+        .filter(|f| f.rho.is_none())
+        .map_or(f64::INFINITY, |f| f.end() + 1e-9);
     Ok(Figure {
         title,
         mission: m.clone(),
         plans,
         flown,
         score,
-        error: l.flown.iter().map(|x| (x.t, x.error)).collect(),
+        error: l
+            .flown
+            .iter()
+            .filter(|x| x.t <= until)
+            .map(|x| (x.t, x.error))
+            .collect(),
         monitor: l
             .monitor
             .iter()
+            .filter(|x| x.t <= until)
             .map(|x| MonitorPoint {
                 t: x.t,
                 lo: x.rho_lo,
