@@ -412,7 +412,7 @@ struct VehicleArgs {
     #[arg(long, value_name = "SECONDS")]
     ready_after: Option<f64>,
     /// Sim seconds from an accepted takeoff until the climb begins, the motors' spool-up
-    /// (default: PX4 0, ArduPilot 2.65, which puts the first 5 cm of climb 2.9 s after the
+    /// (default: PX4 0, ArduPilot 2.85, which puts the first 5 cm of climb 3.1 s after the
     /// takeoff, as ArduCopter SITL does).
     #[arg(long, value_name = "SECONDS")]
     takeoff_delay: Option<f64>,

@@ -3,25 +3,16 @@
 //! `tcpin` nobody connects to, and numbers on the command line that make no sense.
 
 mod common;
-use common::{arg, assert_contains, handover, root, Run};
+use common::{arg, assert_contains, handover, handover_with_env, root, Run};
 use proptest::prelude::*;
 use std::io::{BufRead, Read};
 use std::process::{Command, Stdio};
 
 /// `handover demo ARGS` with `HANDOVER_INJECT_PANIC` set to `inject`.
 fn demo_with_panic(inject: &str, args: &[&str]) -> Run {
-    let out = Command::new(env!("CARGO_BIN_EXE_handover"))
-        .args(["demo", "--speed", "10", "--no-log"])
-        .args(args)
-        .env("HANDOVER_INJECT_PANIC", inject)
-        .current_dir(root())
-        .output()
-        .expect("the handover binary runs");
-    Run {
-        code: out.status.code().unwrap_or(-1),
-        stdout: String::from_utf8_lossy(&out.stdout).into_owned(),
-        stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
-    }
+    let mut a = vec!["demo", "--speed", "10", "--no-log"];
+    a.extend_from_slice(args);
+    handover_with_env(&a, &[("HANDOVER_INJECT_PANIC", inject)])
 }
 
 /// The sim's final line about the vehicle.
@@ -129,19 +120,13 @@ fn a_panic_in_the_stream_or_the_monitor_ends_holding() {
 fn a_panic_in_the_log_writer_loses_the_log_not_the_flight() {
     let dir = tempfile::tempdir().unwrap();
     let log = dir.path().join("p.mcap");
-    let out = Command::new(env!("CARGO_BIN_EXE_handover"))
-        .args(["demo", "--speed", "10", "--log", &arg(&log)])
-        .env("HANDOVER_INJECT_PANIC", "log@5")
-        .current_dir(root())
-        .output()
-        .unwrap();
-    let (stdout, stderr) = (
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr),
+    let r = handover_with_env(
+        &["demo", "--speed", "10", "--log", &arg(&log)],
+        &[("HANDOVER_INJECT_PANIC", "log@5")],
     );
-    assert_eq!(out.status.code(), Some(0), "{stdout}\n{stderr}");
-    assert_contains(&stdout, "outcome: completed");
-    assert_contains(&stderr, "the log writer stopped (it panicked");
+    assert_eq!(r.code, 0, "{}\n{}", r.stdout, r.stderr);
+    assert_contains(&r.stdout, "outcome: completed");
+    assert_contains(&r.stderr, "the log writer stopped (it panicked");
     // What was flushed before the panic is still a readable log.
     assert!(handover::flightlog::read(&log).is_ok());
 }
@@ -200,6 +185,31 @@ fn tcpin_with_no_client_ends_on_ctrl_c() {
         &String::from_utf8_lossy(&out.stdout),
         "interrupted (Ctrl-C) while waiting for a connection",
     );
+}
+
+#[test]
+fn flags_are_checked_before_anything_flies() {
+    // An operator the mission does not have: refused before the sim even starts.
+    let r = handover(&["demo", "--move-operator", "ho9,3,1,1,0", "--no-log"]);
+    assert_eq!(r.code, 2, "{}", r.stderr);
+    assert_contains(&r.stderr, "ho9");
+    assert!(!r.stderr.contains("demo: the built-in"), "{}", r.stderr);
+    assert!(!r.stdout.contains("flight:"), "{}", r.stdout);
+    // Conflicting planner flags.
+    let r = handover(&[
+        "plan",
+        "missions/mockup.toml",
+        "--min-rho",
+        "0.1",
+        "--energy-weight",
+        "0.5",
+    ]);
+    assert_eq!(r.code, 2);
+    assert_contains(&r.stderr, "cannot be used with");
+    // A live view of a log that is not written.
+    let r = handover(&["demo", "--live", "--no-log"]);
+    assert_eq!(r.code, 2);
+    assert_contains(&r.stderr, "--no-log");
 }
 
 #[test]

@@ -114,3 +114,37 @@ fn px4_refusals_and_failsafe_timing_match_px4() {
         assert!(out.contains(check), "missing {check}:\n{out}");
     }
 }
+
+/// The real stacks' own pymavlink check scripts (`tests/peer/verify_offboard.py` for PX4 SIH,
+/// `verify_guided.py` for ArduCopter; both pass on the real SITL builds) pass on the built-in
+/// sim too, in real time: refusals, take-off, hold, stream loss, landing.
+#[test]
+fn the_real_stacks_check_scripts_pass_on_the_sim() {
+    if !pymavlink() {
+        return;
+    }
+    let port = free_port();
+    let px4 = std::thread::spawn(move || {
+        let _sim = sim(&[], port);
+        script(
+            "verify_offboard.py",
+            &["--url".into(), format!("udpin:127.0.0.1:{port}")],
+        )
+    });
+    let tcp = {
+        let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+        l.local_addr().unwrap().port()
+    };
+    let _ap = sim(
+        &["--autopilot", "ardupilot", "--tcp-listen", &tcp.to_string()],
+        free_port(),
+    );
+    std::thread::sleep(std::time::Duration::from_millis(500));
+    let (ok, out) = script(
+        "verify_guided.py",
+        &["--url".into(), format!("tcp:127.0.0.1:{tcp}")],
+    );
+    assert!(ok, "verify_guided.py on the ArduPilot sim:\n{out}");
+    let (ok, out) = px4.join().unwrap();
+    assert!(ok, "verify_offboard.py on the PX4 sim:\n{out}");
+}

@@ -27,7 +27,7 @@ use std::time::{Duration, Instant};
 use tokio::sync::{mpsc, watch};
 
 /// The longest a healthy vehicle takes from an accepted takeoff to 0.1 m up, autopilot
-/// seconds: ArduCopter's spool-up takes 2.8–3.0 s (4.7 SITL), PX4 SIH none; 15 s is past
+/// seconds: ArduCopter's spool-up takes 2.8–3.4 s (4.7 SITL), PX4 SIH none; 15 s is past
 /// anything healthy, and a stall (no climb for 5 s once it started) ends the wait sooner.
 const TAKEOFF_BOUND: f64 = 15.0;
 
@@ -784,7 +784,7 @@ impl Flight {
                         Err(e) => return Err(e),
                     }
                     // Shown by the climb: 0.1 m up (or PX4's takeoff mode). ArduCopter
-                    // spools its motors up first: its first 5 cm of climb come 2.8–3.0 s
+                    // spools its motors up first: its first 5 cm of climb come 2.8–3.4 s
                     // after the takeoff is accepted (4.7 SITL); PX4 SIH climbs at once.
                     let a = self.anchor.clone().expect("anchored before takeoff");
                     let up = move |s: &super::state::VehicleState| {

@@ -8,6 +8,7 @@
 
 use super::exec::Flight;
 use super::report::Safety;
+use super::session::Progress;
 use super::state::{mode_name, VehicleState};
 use super::stream::Reference;
 use super::{FlightError, Interrupt, SafeAction};
@@ -119,11 +120,30 @@ impl Flight {
                 })
             }
             SafeAction::Land | SafeAction::Rtl => {
+                // Both stacks descend at 0.3–1 m/s; ArduCopter disarms 6.6–7 s after it
+                // touches down (4.7 SITL), PX4 about 2 s after. No 5 cm of height change for
+                // 20 s before the disarm is a stall.
                 let z = self.here().map_or(5.0, |(p, _)| p.z.abs());
                 let secs = z / 0.3 + if a == SafeAction::Rtl { 60.0 } else { 15.0 };
+                let anchor = self.anchor.clone();
+                let alt = move |s: &super::state::VehicleState| {
+                    let (a, p) = (anchor.as_ref()?, s.position?);
+                    Some(a.to_mission(p.p).z)
+                };
+                let progress = Progress {
+                    min: 0.05,
+                    stall: 20.0,
+                    from_start: true,
+                    every: 5.0,
+                    label: "altitude",
+                    unit: "m",
+                    armed: false,
+                };
                 match self
                     .sess
-                    .wait("the landing to end (disarmed)", secs, |s| !s.armed)
+                    .wait_progress("the landing to end (disarmed)", secs, progress, alt, |s| {
+                        !s.armed
+                    })
                     .await
                 {
                     Ok(()) => Safety::Confirmed(format!("{a}: landed and disarmed")),

@@ -325,6 +325,8 @@ impl Session {
         pred: impl Fn(&VehicleState) -> bool,
     ) -> Result<(), FlightError> {
         let deadline = Instant::now() + self.wall(seconds);
+        let start = self.now();
+        let mut told = false;
         loop {
             if pred(&self.state) {
                 return Ok(());
@@ -334,6 +336,12 @@ impl Session {
                     what: what.to_string(),
                     seconds,
                 });
+            }
+            // Most waits end within a heartbeat; say what a longer one waits for.
+            if !told && self.now() - start > 1.5 {
+                told = true;
+                self.console
+                    .event(&format!("waiting for {what} (up to {seconds} s)"));
             }
             self.step().await?;
         }

@@ -43,9 +43,9 @@ pub struct AutopilotConfig {
     /// ~20 s for its EKF origin).
     pub ready_after: f64,
     /// Sim seconds from an accepted NAV_TAKEOFF until the motors have spooled up and the
-    /// climb begins. ArduCopter 4.7 SITL shows its first 5 cm of climb 2.8–3.0 s after the
-    /// takeoff is accepted, so the ArduPilot default is 2.65 s (plus the first 5 cm of the
-    /// climb itself); PX4 SIH climbs at once (0).
+    /// climb begins. ArduCopter 4.7 SITL shows its first 5 cm of climb 2.8–3.4 s after the
+    /// takeoff is accepted, so the ArduPilot default is 2.85 s (plus the first 5 cm of the
+    /// climb itself: 3.1 s in all); PX4 SIH climbs at once (0).
     pub takeoff_delay: f64,
     /// Local `z` (NED, m) of the estimator's frame on the ground. Default 0.15.
     pub ground_z: f64,
@@ -71,7 +71,7 @@ impl AutopilotConfig {
             },
             takeoff_delay: match personality {
                 Personality::Px4 => 0.0,
-                Personality::ArduPilot => 2.65,
+                Personality::ArduPilot => 2.85,
             },
             ground_z: 0.15,
             origin: (47.397742, 8.545594, 488.0),
@@ -139,6 +139,8 @@ pub struct Autopilot {
     rc_present: bool,
     faults_done: [bool; 3],
     rng: rand::rngs::StdRng,
+    /// The estimate's wander now, NED m (`position_wander`).
+    wander: [f64; 3],
     fence: Fence,
     /// Heading, NED yaw, radians.
     pub yaw: f64,
@@ -246,6 +248,7 @@ impl Autopilot {
             rc_present: false,
             faults_done: [false; 3],
             rng,
+            wander: [0.0; 3],
             fence: Fence::default(),
             yaw: 0.0,
             outbox: Vec::new(),
@@ -269,13 +272,38 @@ impl Autopilot {
                 .is_none_or(|t| self.now < t)
     }
 
-    /// The estimate's error now (drift since boot), NED.
+    /// The estimate's error now (drift since boot, plus the wander), NED.
     fn estimate_error(&self) -> Ned {
         let d = self.config.scenario.position_drift;
+        let w = self.wander;
         Ned {
-            north: d[0] * self.now,
-            east: d[1] * self.now,
-            down: d[2] * self.now,
+            north: d[0] * self.now + w[0],
+            east: d[1] * self.now + w[1],
+            down: d[2] * self.now + w[2],
+        }
+    }
+
+    /// A standard normal draw (Box–Muller).
+    fn gauss(&mut self) -> f64 {
+        use rand::RngExt;
+        let (u1, u2): (f64, f64) = (
+            self.rng.random::<f64>().max(1e-12),
+            self.rng.random::<f64>(),
+        );
+        (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+    }
+
+    /// Advances the wander by `dt`: `w += -w dt / tau + sigma sqrt(2 dt / tau) N(0, 1)`, whose
+    /// stationary standard deviation is `sigma`.
+    fn wander_step(&mut self, dt: f64) {
+        let sigma = self.config.scenario.position_wander;
+        if sigma <= 0.0 {
+            return;
+        }
+        let tau = super::scenario::WANDER_TIME;
+        for j in 0..3 {
+            let g = self.gauss();
+            self.wander[j] += -self.wander[j] * dt / tau + sigma * (2.0 * dt / tau).sqrt() * g;
         }
     }
 
@@ -285,14 +313,8 @@ impl Autopilot {
         let s = self.config.scenario.position_noise;
         let mut n = [0.0; 3];
         if s > 0.0 {
-            use rand::RngExt;
             for x in &mut n {
-                // Box-Muller.
-                let (u1, u2): (f64, f64) = (
-                    self.rng.random::<f64>().max(1e-12),
-                    self.rng.random::<f64>(),
-                );
-                *x = s * (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos();
+                *x = s * self.gauss();
             }
         }
         let p = self.vehicle.p;
@@ -910,6 +932,7 @@ impl Autopilot {
     /// due (telemetry, acks, status texts).
     pub fn step(&mut self, dt: f64) -> Vec<Msg> {
         self.now += dt;
+        self.wander_step(dt);
         self.faults();
         let wind = self.config.scenario.wind_at(self.now);
         let px4 = self.config.personality == Personality::Px4;
@@ -1491,10 +1514,11 @@ mod tests {
 
     #[test]
     fn takeoff_timing_matches_the_real_stacks() {
-        // ArduCopter 4.7 SITL: the first 5 cm of climb 2.8–3.0 s after the takeoff is
-        // accepted (the motors spool up first); PX4 SIH climbs at once.
+        // ArduCopter 4.7 SITL: the first 5 cm of climb 2.8–3.4 s after the takeoff is
+        // accepted (the motors spool up first; 3.27 s mean over six flights of this
+        // companion); PX4 SIH climbs at once.
         let ap = first_climb(Personality::ArduPilot);
-        assert!((ap - 2.9).abs() <= 0.5, "ArduPilot: {ap:.2} s");
+        assert!((ap - 3.1).abs() <= 0.2, "ArduPilot: {ap:.2} s");
         let px4 = first_climb(Personality::Px4);
         assert!(px4 < 0.6, "PX4: {px4:.2} s");
         eprintln!("first 5 cm of climb after the takeoff: ArduPilot {ap:.2} s, PX4 {px4:.2} s");

@@ -34,6 +34,11 @@ pub struct Scenario {
     pub position_noise: f64,
     /// Drift of the position estimate, NED m/s (it grows from boot).
     pub position_drift: [f64; 3],
+    /// Wander of the position estimate: on each axis a random walk pulled back to the truth
+    /// (Ornstein–Uhlenbeck, time constant [`WANDER_TIME`]) whose standard deviation is this,
+    /// m. PX4 SIH's estimate wanders 0.3–0.7 m from the truth; `position_wander = 0.3` gives
+    /// about 0.5 m of 3-D error, as SIH does. Default 0.
+    pub position_wander: f64,
     /// Fraction of frames lost, each direction, 0..1.
     pub loss: f64,
     /// Added one-way latency, s.
@@ -49,6 +54,9 @@ pub struct Scenario {
     /// Arming is refused with this reason (a failing pre-arm check).
     pub deny_arming: Option<String>,
 }
+
+/// The time constant of the estimate's wander, s: slow, as an estimator's bias is.
+pub const WANDER_TIME: f64 = 5.0;
 
 impl Scenario {
     /// Reads a scenario file.
@@ -89,6 +97,7 @@ impl Scenario {
         within("loss", self.loss, 1.0, "(a fraction)")?;
         within("latency", self.latency, 10.0, "seconds")?;
         within("position_noise", self.position_noise, 100.0, "metres")?;
+        within("position_wander", self.position_wander, 100.0, "metres")?;
         // Speeds of wind and drift: finite and below what any multirotor flies in.
         let speeds = |name: &str, v: &[f64; 3]| {
             if v.iter().all(|x| x.is_finite() && x.abs() <= 100.0) {

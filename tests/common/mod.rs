@@ -23,8 +23,14 @@ pub fn at(rel: &str) -> PathBuf {
 
 /// Runs `handover ARGS` from the repository root.
 pub fn handover<S: AsRef<std::ffi::OsStr>>(args: &[S]) -> Run {
+    handover_with_env(args, &[])
+}
+
+/// Runs `handover ARGS` from the repository root with environment variables `env` set.
+pub fn handover_with_env<S: AsRef<std::ffi::OsStr>>(args: &[S], env: &[(&str, &str)]) -> Run {
     let out = Command::new(env!("CARGO_BIN_EXE_handover"))
         .args(args)
+        .envs(env.iter().copied())
         .current_dir(root())
         .output()
         .expect("the handover binary runs");

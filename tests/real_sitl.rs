@@ -1,0 +1,268 @@
+//! Flights on the real autopilots, as test peers: ArduCopter SITL flies every mission in
+//! `missions/`, PX4 SIH flies a field-scale mission (`tests/data/field-sih.toml`, boxes of
+//! 2 m and more, since SIH's position estimate wanders 0.3–0.7 m).
+//!
+//! Each flight is `handover fly` against a fresh start of the stack; its flown trajectory is
+//! scored from its log (`handover inspect --json`). Each must be satisfied (`rho > 0`), end
+//! landed and disarmed, with no failsafe (the companion kept the vehicle to the end), and on
+//! ArduCopter track within twice the stack's own hold error (0.06 m mean, measured with
+//! pymavlink: 0.12 m rms).
+//!
+//! The stacks are built by `../shared/sitl/build-real-sitl.sh WORKSHOP MIRRORS` (about half an
+//! hour on 2 cores), which writes `WORKSHOP/px4/start_sitl.sh` and
+//! `WORKSHOP/ardupilot/start_sitl.sh`. The tests run when `HANDOVER_PX4_SITL` and
+//! `HANDOVER_ARDUPILOT_SITL` name those two folders:
+//!
+//! ```sh
+//! HANDOVER_PX4_SITL=$WS/px4 HANDOVER_ARDUPILOT_SITL=$WS/ardupilot \
+//!     cargo test --release --test real_sitl -- --nocapture --test-threads 1
+//! ```
+//!
+//! Without them each test prints that it skipped and why, and passes: CI has no real stack.
+
+mod common;
+use common::{arg, handover};
+use handover::link::{dialect as d, Codec, Message};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// The folder of a stack's start script, from `var`, or why the test skips.
+fn stack(var: &str) -> Option<PathBuf> {
+    let Some(dir) = std::env::var_os(var) else {
+        eprintln!(
+            "skipped: {var} is not set (it names the folder of a real SITL's start_sitl.sh; see tests/real_sitl.rs)"
+        );
+        return None;
+    };
+    let dir = PathBuf::from(dir);
+    if !dir.join("start_sitl.sh").is_file() {
+        panic!("{var}={}: no start_sitl.sh there", dir.display());
+    }
+    Some(dir)
+}
+
+/// A running stack, stopped when dropped.
+struct Sitl(PathBuf);
+
+impl Sitl {
+    /// A fresh start with parameters `params` (NAME=VALUE), waiting for READY.
+    fn start(dir: &Path, params: &[&str]) -> Sitl {
+        let out = Command::new("bash")
+            .arg(dir.join("start_sitl.sh"))
+            .args(params)
+            .output()
+            .expect("start_sitl.sh runs");
+        let text = String::from_utf8_lossy(&out.stdout);
+        assert!(
+            out.status.success() && text.contains("READY"),
+            "{} did not start:\n{text}\n{}",
+            dir.display(),
+            String::from_utf8_lossy(&out.stderr)
+        );
+        Sitl(dir.to_path_buf())
+    }
+}
+
+impl Drop for Sitl {
+    fn drop(&mut self) {
+        let _ = Command::new("bash")
+            .arg(self.0.join("start_sitl.sh"))
+            .arg("stop")
+            .output();
+    }
+}
+
+/// What one flight gave.
+#[derive(Debug)]
+struct Flown {
+    mission: String,
+    rho: f64,
+    tracking_rms: f64,
+    tracking_max: f64,
+    replans: usize,
+    /// Seconds from the takeoff's ACK to the first 5 cm of climb, from the log's frames.
+    first_climb: Option<f64>,
+    /// What was wrong with the flight, if anything (asserted after the table is printed).
+    problem: Option<String>,
+    summary: String,
+}
+
+/// Seconds from the accepted NAV_TAKEOFF to the first LOCAL_POSITION_NED 5 cm above the
+/// first one after it, in log (wall) time: the stack's spool-up as the companion saw it.
+fn first_climb(log: &Path) -> Option<f64> {
+    let c = handover::flightlog::read(log).ok()?;
+    let codec = Codec::new(255, 0, None);
+    let (mut acked, mut z0) = (None, None);
+    for f in c.frames.iter().filter(|f| !f.out) {
+        for (_, m, _) in codec.decode(&f.bytes).into_iter().flatten() {
+            match m {
+                Message::COMMAND_ACK(a)
+                    if a.command == d::MavCmd::MAV_CMD_NAV_TAKEOFF
+                        && a.result == d::MavResult::MAV_RESULT_ACCEPTED
+                        && acked.is_none() =>
+                {
+                    acked = Some(f.ns);
+                }
+                Message::LOCAL_POSITION_NED(p) if acked.is_some() => {
+                    let z = *z0.get_or_insert(p.z);
+                    if p.z < z - 0.05 {
+                        return Some((f.ns - acked?) as f64 / 1e9);
+                    }
+                }
+                _ => {}
+            }
+        }
+    }
+    None
+}
+
+/// Where the real flights' logs are kept, for a look after the test.
+fn log_dir() -> PathBuf {
+    let d = common::at("target/real-sitl-logs");
+    std::fs::create_dir_all(&d).expect("a folder for the logs");
+    d
+}
+
+/// Flies `mission` on `connect` with `args`, then scores the flight from its log.
+fn fly(mission: &Path, connect: &str, args: &[&str]) -> Flown {
+    let stamp = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
+    let log = log_dir().join(format!(
+        "{stamp}-{}.mcap",
+        mission.file_stem().unwrap().to_string_lossy()
+    ));
+    let mut a = vec![
+        "fly".to_string(),
+        arg(mission),
+        "--connect".into(),
+        connect.into(),
+        "--log".into(),
+        arg(&log),
+        "--quiet".into(),
+    ];
+    a.extend(args.iter().map(|s| s.to_string()));
+    let r = handover(&a);
+    let name = mission.file_name().unwrap().to_string_lossy().to_string();
+    let outcome = r
+        .stdout
+        .lines()
+        .find(|l| l.starts_with("outcome:"))
+        .unwrap_or("no outcome")
+        .to_string();
+    // Completed and landed at the end, as the vehicle's heartbeat showed it; no failsafe or
+    // pilot took the vehicle.
+    let problem = if !r.stdout.contains("outcome: completed") {
+        Some(format!("did not complete (exit {}): {outcome}", r.code))
+    } else if !r.stdout.contains("vehicle: land: landed and disarmed") {
+        Some("did not end landed and disarmed".to_string())
+    } else if r.stdout.contains("left OFFBOARD") || r.stdout.contains("left GUIDED") {
+        Some("the autopilot or a failsafe took the vehicle".to_string())
+    } else {
+        None
+    };
+    // Scored from the log, not from the flight's own summary: a flight cut short has an
+    // interval, whose upper end bounds its rho.
+    let i = handover(&["inspect", &arg(&log), "--json"]);
+    assert_eq!(i.code, 0, "{}", i.stderr);
+    let j: serde_json::Value = serde_json::from_str(&i.stdout).expect("inspect --json");
+    let flown = &j["flown"];
+    let rho = flown["rho"]
+        .as_f64()
+        .or_else(|| flown["rho_interval"][1].as_f64())
+        .unwrap_or(f64::NAN);
+    let tracking = |k: &str| j["tracking"][k].as_f64().unwrap_or(f64::NAN);
+    let replans = r
+        .stdout
+        .lines()
+        .filter(|l| l.starts_with("replan: at "))
+        .count();
+    Flown {
+        mission: name,
+        rho,
+        tracking_rms: tracking("rms"),
+        tracking_max: tracking("max"),
+        replans,
+        first_climb: first_climb(&log),
+        problem,
+        summary: r.stdout,
+    }
+}
+
+fn table(stack: &str, rows: &[Flown]) {
+    eprintln!("{stack}: mission, flown rho, tracking rms / max (m), replans, first 5 cm of climb after the takeoff (s)");
+    for f in rows {
+        eprintln!(
+            "  {:<22} {:+.3}  {:.3} / {:.3}  {}  {}",
+            f.mission,
+            f.rho,
+            f.tracking_rms,
+            f.tracking_max,
+            f.replans,
+            f.first_climb.map_or("-".into(), |t| format!("{t:.2}"))
+        );
+    }
+}
+
+/// ArduCopter's own hold error against its position target, mean, measured with pymavlink
+/// (`verify_guided.py`): 0.06 m.
+const ARDUCOPTER_HOLD_ERROR: f64 = 0.06;
+
+#[test]
+fn every_mission_flies_on_real_arducopter() {
+    let Some(dir) = stack("HANDOVER_ARDUPILOT_SITL") else {
+        return;
+    };
+    let mut rows = Vec::new();
+    for m in common::missions() {
+        let _sitl = Sitl::start(&dir, &[]);
+        let f = fly(&m, "tcpout:127.0.0.1:5760", &["--ready-timeout", "120"]);
+        eprintln!("{}\n", f.summary);
+        rows.push(f);
+    }
+    table("ArduCopter SITL", &rows);
+    // The built-in sim's ArduPilot personality spools up as the real stack does: its first
+    // 5 cm come 3.1 s after the takeoff is accepted (the sim's own unit test).
+    let climbs: Vec<f64> = rows.iter().filter_map(|f| f.first_climb).collect();
+    assert!(!climbs.is_empty(), "no takeoff measured");
+    let mean = climbs.iter().sum::<f64>() / climbs.len() as f64;
+    eprintln!("real ArduCopter: first 5 cm of climb {mean:.2} s after the takeoff (mean); the built-in sim: 3.1 s");
+    assert!(
+        (mean - 3.1).abs() <= 0.5,
+        "real ArduCopter climbs {mean:.2} s after the takeoff; the sim 3.1 s"
+    );
+    for f in &rows {
+        assert!(
+            f.problem.is_none(),
+            "{}: {}",
+            f.mission,
+            f.problem.as_deref().unwrap_or("")
+        );
+        assert!(f.rho > 0.0, "{}: rho {}", f.mission, f.rho);
+        assert!(
+            f.tracking_rms <= 2.0 * ARDUCOPTER_HOLD_ERROR,
+            "{}: tracking rms {} m",
+            f.mission,
+            f.tracking_rms
+        );
+    }
+}
+
+#[test]
+fn a_field_mission_flies_on_real_px4_sih() {
+    let Some(dir) = stack("HANDOVER_PX4_SITL") else {
+        return;
+    };
+    // Hold, not POSCTL, if the stream ever stopped: there is no RC to hold the altitude.
+    let _sitl = Sitl::start(&dir, &["COM_OBL_RC_ACT=5"]);
+    let m = common::at("tests/data/field-sih.toml");
+    let f = fly(&m, "udpin:0.0.0.0:14540", &[]);
+    eprintln!("{}\n", f.summary);
+    table("PX4 SIH", std::slice::from_ref(&f));
+    assert!(
+        f.problem.is_none(),
+        "{}",
+        f.problem.as_deref().unwrap_or("")
+    );
+    assert!(f.rho > 0.0, "rho {}", f.rho);
+}
