@@ -29,8 +29,11 @@ use std::process::Command;
 /// The folder of a stack's start script, from `var`, or why the test skips.
 fn stack(var: &str) -> Option<PathBuf> {
     let Some(dir) = std::env::var_os(var) else {
-        eprintln!(
-            "skipped: {var} is not set (it names the folder of a real SITL's start_sitl.sh; see tests/real_sitl.rs)"
+        // Written past the test harness's capture, so a plain `cargo test` shows it.
+        use std::io::Write;
+        let _ = writeln!(
+            std::io::stderr(),
+            "real_sitl: skipped: {var} is not set (it names the folder of a real SITL's start_sitl.sh; README, \"Flying the real autopilots\")"
         );
         return None;
     };
