@@ -93,6 +93,12 @@ fn an_executor_panic_ends_holding_on_both_autopilots_with_exit_4() {
         assert_eq!(r.code, 4, "{ap}: {}\n{}", r.stdout, r.stderr);
         assert_contains(&r.stdout, "injected panic in the Executor");
         assert_contains(&r.stdout, &format!("vehicle: holding in {hold}"));
+        // Only what was flown is scored: no task times after the stop, and an interval,
+        // not a padded rho.
+        assert!(!r.stdout.contains("tasks (from telemetry"), "{}", r.stdout);
+        assert_contains(&r.stdout, "as the online monitor sees them");
+        let last = r.stdout.trim_end().lines().last().unwrap_or("");
+        assert!(last.starts_with("rho in [-inf, "), "{last}");
         // The sim saw it hold in the air, still.
         let end = sim_end(&r);
         assert!(

@@ -69,6 +69,7 @@ pub(crate) async fn fly_with(
         safety: Safety::Untouched,
         plan_rho: None,
         flown: None,
+        partial: None,
         tracking: None,
         jitter: None,
         prestreamed: Vec::new(),
@@ -1448,6 +1449,9 @@ impl Flight {
         }
         if !self.flown.is_empty() {
             report.flown = self.flown.score(&self.m).ok();
+            if !self.flown.covers(&self.m) {
+                report.partial = self.flown.score_prefix(&self.m).ok();
+            }
         }
         if let Some(live) = self.live.as_ref() {
             let (lo, hi) = live.interval();

@@ -3,6 +3,7 @@
 
 use crate::exit::Exit;
 use crate::mission::Mission;
+use crate::monitor::flown::FlownPrefix;
 use crate::monitor::FlownScore;
 use std::fmt;
 
@@ -49,8 +50,12 @@ pub struct FlightReport {
     pub safety: Safety,
     /// The planned `rho`.
     pub plan_rho: Option<f64>,
-    /// The flown trajectory and its score.
+    /// The flown trajectory and its score (padded to the horizon by holding the last
+    /// position; the `--trace` CSV and the exit code use it).
     pub flown: Option<FlownScore>,
+    /// When the flight stopped before the horizon, what the flown part alone says: the
+    /// summary shows this instead of the padded score.
+    pub partial: Option<FlownPrefix>,
     /// Tracking error against the plan: RMS and max, m.
     pub tracking: Option<(f64, f64)>,
     /// Setpoint timing.
@@ -127,7 +132,20 @@ impl fmt::Display for FlightReport {
             Safety::Confirmed(s) => writeln!(f, "vehicle: {s}")?,
             Safety::NotConfirmed(s) => writeln!(f, "vehicle: SAFE STATE NOT CONFIRMED: {s}")?,
         }
-        if let Some(fl) = &self.flown {
+        if let (Some(p), Some(fl)) = (&self.partial, &self.flown) {
+            writeln!(
+                f,
+                "telemetry covers mission time 0–{:.2} s of {:.2} s: scored as far as it goes",
+                fl.covered, m.timing.horizon
+            )?;
+            for l in p.lines(m) {
+                // The last line, the interval, ends the summary.
+                if l.starts_with("rho in ") {
+                    continue;
+                }
+                writeln!(f, "{l}")?;
+            }
+        } else if let Some(fl) = &self.flown {
             writeln!(f, "tasks (from telemetry, mission time):")?;
             for l in fl.task_lines(m) {
                 writeln!(f, "{l}")?;
@@ -185,6 +203,12 @@ impl fmt::Display for FlightReport {
         if let Some(r) = self.plan_rho {
             writeln!(f, "planned rho = {r:.4}")?;
         }
-        write!(f, "rho = {:.4}", self.rho())
+        match &self.partial {
+            Some(p) => {
+                let last = p.lines(&self.mission).pop().unwrap_or_default();
+                write!(f, "{last}")
+            }
+            None => write!(f, "rho = {:.4}", self.rho()),
+        }
     }
 }

@@ -566,35 +566,7 @@ impl fmt::Display for LogSummary {
                 writeln!(f, "flown energy E = {:.2}", fl.energy)?;
                 write!(f, "rho = {:.4}", fl.score.rho)
             }
-            FlownPart::Partial(p) => {
-                writeln!(f, "tasks at {end:.2} s, as the online monitor sees them:")?;
-                for (q, (state, since)) in p.operators.iter().enumerate() {
-                    let task = Task::Handover(q);
-                    let what = match (state, since) {
-                        (TaskState::Served, Some(t)) => format!("served by {t:.2} s"),
-                        (TaskState::Served, None) => "served".to_string(),
-                        (TaskState::InProgress, _) => "in its handover box".to_string(),
-                        (TaskState::Pending, _) => "pending".to_string(),
-                    };
-                    writeln!(f, "  {:<8} {:<10} {what}", task.kind(), task.name(m))?;
-                }
-                writeln!(f, "  tools on board: {}", p.tools_left)?;
-                writeln!(f, "flown energy E = {:.2} over 0–{end:.2} s", p.energy)?;
-                let (lo, hi) = p.interval;
-                write!(
-                    f,
-                    "robust satisfaction interval of the mission over the flown part: whatever follows, rho lies in it"
-                )?;
-                if lo == f64::NEG_INFINITY {
-                    writeln!(f, " (no lower end: what was not flown could still fail)")?;
-                } else {
-                    writeln!(f)?;
-                }
-                write!(
-                    f,
-                    "rho in [{lo:.4}, {hi:.4}] (flown 0–{end:.2} s of {horizon:.2} s)"
-                )
-            }
+            FlownPart::Partial(p) => write!(f, "{}", p.lines(m).join("\n")),
         }
     }
 }

@@ -73,6 +73,46 @@ impl FlownPrefix {
     pub fn end(&self) -> f64 {
         self.trajectory.len().saturating_sub(1) as f64 * self.trajectory.dt
     }
+
+    /// What a summary says of a flight that stopped before the horizon: each operator as the
+    /// online monitor saw them at the end, the tools on board, the energy of the flown part
+    /// and the robust satisfaction interval; the last line is `rho in [lo, hi] (flown ...)`.
+    /// Nothing is said of what was not flown.
+    pub fn lines(&self, m: &Mission) -> Vec<String> {
+        let end = self.end();
+        let mut out = vec![format!(
+            "tasks at {end:.2} s, as the online monitor sees them:"
+        )];
+        for (q, (state, since)) in self.operators.iter().enumerate() {
+            let task = spec::Task::Handover(q);
+            let what = match (state, since) {
+                (TaskState::Served, Some(t)) => format!("served by {t:.2} s"),
+                (TaskState::Served, None) => "served".to_string(),
+                (TaskState::InProgress, _) => "in its handover box".to_string(),
+                (TaskState::Pending, _) => "pending".to_string(),
+            };
+            out.push(format!("  {:<8} {:<10} {what}", task.kind(), task.name(m)));
+        }
+        out.push(format!("  tools on board: {}", self.tools_left));
+        out.push(format!(
+            "flown energy E = {:.2} over 0–{end:.2} s",
+            self.energy
+        ));
+        let (lo, hi) = self.interval;
+        out.push(format!(
+            "robust satisfaction interval of the mission over the flown part: whatever follows, rho lies in it{}",
+            if lo == f64::NEG_INFINITY {
+                " (no lower end: what was not flown could still fail)"
+            } else {
+                ""
+            }
+        ));
+        out.push(format!(
+            "rho in [{lo:.4}, {hi:.4}] (flown 0–{end:.2} s of {:.2} s)",
+            m.timing.horizon
+        ));
+        out
+    }
 }
 
 impl Flown {
