@@ -318,7 +318,10 @@ fn run(attack: Attack, personality: Personality, seed: u64) -> (FlightReport, Se
         .unwrap();
     let (r, seen) = rt.block_on(fly(attack, personality, seed));
     assert!(r.panic.is_none(), "{attack:?}: the companion panicked: {r}");
-    eprintln!(
+    // Written past the test harness's capture: a plain `cargo test` reports every case.
+    use std::io::Write;
+    let _ = writeln!(
+        std::io::stderr(),
         "hostile link, {attack:?} ({personality:?}, seed {seed}): {} frames injected or altered, {} setpoints checked; outcome {:?}",
         seen.injected,
         seen.setpoints.len(),
@@ -410,5 +413,6 @@ fn random_attacks_never_crash_or_leave_the_workspace() {
         };
         run(attack, p, 100 + i);
     }
-    eprintln!("hostile link: {n} random cases ran");
+    use std::io::Write;
+    let _ = writeln!(std::io::stderr(), "hostile link: {n} random cases ran");
 }
