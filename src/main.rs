@@ -645,12 +645,8 @@ impl From<tour::SiteError> for Failure {
 }
 
 fn plan_failure(e: traj::PlanError) -> Failure {
-    if let traj::PlanError::Settings { field, why } = &e {
-        let flag = match *field {
-            "robustness" => "lse-k".to_string(),
-            f => f.replace('_', "-"),
-        };
-        return bad_input(format!("--{flag}: {why}"));
+    if let traj::PlanError::Settings { .. } = &e {
+        return bad_input(e.as_flags());
     }
     let exit = match &e {
         traj::PlanError::Settings { .. } => Exit::BadInput,
@@ -782,11 +778,7 @@ fn run(cli: Cli) -> Result<Exit, Failure> {
                 cost: cost.into(),
                 ..traj::TrajSettings::default()
             };
-            if !(lse_k.is_finite() && lse_k > 0.0 && lse_k <= 1e6) {
-                return Err(bad_input(format!(
-                    "--lse-k must be a positive number, at most 1e6, not {lse_k}"
-                )));
-            }
+            check_lse_k(lse_k)?;
             settings.validate().map_err(plan_failure)?;
             let (m, bytes) = read_mission(&path)?;
             let plan = if guess_only {
@@ -1044,11 +1036,7 @@ fn run(cli: Cli) -> Result<Exit, Failure> {
             trace,
             lse_k,
         } => {
-            if !(lse_k.is_finite() && lse_k > 0.0 && lse_k <= 1e6) {
-                return Err(bad_input(format!(
-                    "--lse-k must be a positive number, at most 1e6, not {lse_k}"
-                )));
-            }
+            check_lse_k(lse_k)?;
             let m = mission::load(&path)?;
             let traj = spec::Trajectory::read_csv(&trajectory)?;
             let settings = spec::EvalSettings { trace, lse_k };
@@ -1065,6 +1053,17 @@ fn run(cli: Cli) -> Result<Exit, Failure> {
                 Exit::Unsatisfied
             })
         }
+    }
+}
+
+/// `--lse-k` (`plan` and `eval`): a positive temperature, at most 1e6.
+fn check_lse_k(lse_k: f64) -> Result<(), Failure> {
+    if lse_k.is_finite() && lse_k > 0.0 && lse_k <= 1e6 {
+        Ok(())
+    } else {
+        Err(bad_input(format!(
+            "--lse-k must be a positive number, at most 1e6, not {lse_k}"
+        )))
     }
 }
 

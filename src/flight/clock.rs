@@ -85,6 +85,12 @@ impl Clock {
     }
 }
 
+/// `x` seconds as a `Duration`, saturating (settings are checked; this is the backstop
+/// that keeps a conversion from panicking).
+pub fn seconds(x: f64) -> Duration {
+    Duration::try_from_secs_f64(x.max(0.0)).unwrap_or(Duration::MAX / 4)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -1,11 +1,12 @@
 //! The flight sequence (see the module docs for the picture).
 
 use super::anchor::{check_start, Anchor};
+use super::clock::seconds;
 use super::clock::Clock;
 use super::console::Console;
 use super::replan::ReplanRecord;
 use super::report::{FlightReport, Jitter, Outcome, Safety};
-use super::session::{link_task, Inbound, Progress, Session};
+use super::session::{altitude, link_task, Inbound, Progress, Session};
 use super::state::{mode_name, Event};
 use super::stream::{self, Reference, StreamConfig, StreamStats};
 use super::supervise::{CatchPanic, InjectPanic, PanicPoint};
@@ -207,11 +208,6 @@ async fn cancelled(cancel: &mut watch::Receiver<bool>) {
             std::future::pending::<()>().await;
         }
     }
-}
-
-/// `x` seconds as a `Duration`, saturating (settings are checked, this is the backstop).
-pub(super) fn seconds(x: f64) -> Duration {
-    Duration::try_from_secs_f64(x.max(0.0)).unwrap_or(Duration::MAX / 4)
 }
 
 /// Waits for the heartbeat of an autopilot; otherwise says what was heard.
@@ -787,14 +783,9 @@ impl Flight {
                     // Shown by the climb: 0.1 m up (or PX4's takeoff mode). ArduCopter
                     // spools its motors up first: its first 5 cm of climb come 2.8–3.4 s
                     // after the takeoff is accepted (4.7 SITL); PX4 SIH climbs at once.
-                    let a = self.anchor.clone().expect("anchored before takeoff");
-                    let up = move |s: &super::state::VehicleState| {
-                        s.mode == Some(Mode::Takeoff)
-                            || s.position.is_some_and(|p| a.to_mission(p.p).z > at.z + 0.1)
-                    };
-                    let a = self.anchor.clone().expect("anchored before takeoff");
-                    let alt = move |s: &super::state::VehicleState| {
-                        s.position.map(|p| a.to_mission(p.p).z)
+                    let alt = altitude(self.anchor.clone());
+                    let up = |s: &super::state::VehicleState| {
+                        s.mode == Some(Mode::Takeoff) || alt(s).is_some_and(|z| z > at.z + 0.1)
                     };
                     self.sess
                         .wait_progress(
@@ -805,20 +796,15 @@ impl Flight {
                                 stall: 5.0,
                                 from_start: false,
                                 every: 2.0,
-                                label: "altitude",
-                                unit: "m",
                                 armed: true,
                             },
-                            alt,
+                            &alt,
                             up,
                         )
                         .await?;
                 }
                 Step::Climb => {
-                    let a = self.anchor.clone().expect("anchored before takeoff");
-                    let alt = move |s: &super::state::VehicleState| {
-                        s.position.map(|p| a.to_mission(p.p).z)
-                    };
+                    let alt = altitude(self.anchor.clone());
                     let secs = climb_to / 0.3 + 15.0;
                     self.sess
                         .wait_progress(
@@ -829,8 +815,6 @@ impl Flight {
                                 stall: CLIMB_STALL,
                                 from_start: true,
                                 every: 2.0,
-                                label: "altitude",
-                                unit: "m",
                                 armed: true,
                             },
                             &alt,

@@ -195,12 +195,7 @@ impl FlySettings {
             return Err("--updates-port 0 is no port; use 1..65535".into());
         }
         self.monitor.validate()?;
-        self.traj.validate().map_err(|e| match e {
-            crate::traj::PlanError::Settings { field, why } => {
-                format!("--{}: {why}", field.replace('_', "-"))
-            }
-            other => other.to_string(),
-        })
+        self.traj.validate().map_err(|e| e.as_flags())
     }
 }
 

@@ -8,7 +8,7 @@
 
 use super::exec::Flight;
 use super::report::Safety;
-use super::session::Progress;
+use super::session::{altitude, Progress};
 use super::state::{mode_name, VehicleState};
 use super::stream::Reference;
 use super::{FlightError, Interrupt, SafeAction};
@@ -125,18 +125,12 @@ impl Flight {
                 // 20 s before the disarm is a stall.
                 let z = self.here().map_or(5.0, |(p, _)| p.z.abs());
                 let secs = z / 0.3 + if a == SafeAction::Rtl { 60.0 } else { 15.0 };
-                let anchor = self.anchor.clone();
-                let alt = move |s: &super::state::VehicleState| {
-                    let (a, p) = (anchor.as_ref()?, s.position?);
-                    Some(a.to_mission(p.p).z)
-                };
+                let alt = altitude(self.anchor.clone());
                 let progress = Progress {
                     min: 0.05,
                     stall: 20.0,
                     from_start: true,
                     every: 5.0,
-                    label: "altitude",
-                    unit: "m",
                     armed: false,
                 };
                 match self

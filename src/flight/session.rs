@@ -7,6 +7,7 @@
 //! for `link_timeout` seconds of autopilot time (and at least half a second of wall time, so
 //! a busy machine is not taken for a lost link).
 
+use super::anchor::Anchor;
 use super::clock::Clock;
 use super::console::Console;
 use super::state::{Event, VehicleState};
@@ -77,7 +78,13 @@ pub async fn link_task(
     }
 }
 
-/// How [`Session::wait_progress`] judges progress.
+/// The vehicle's height in the mission frame, m, as [`Session::wait_progress`] measures it
+/// (`None` before there is a position, or without an anchor).
+pub fn altitude(anchor: Option<Anchor>) -> impl Fn(&VehicleState) -> Option<f64> {
+    move |s| Some(anchor.as_ref()?.to_mission(s.position?.p).z)
+}
+
+/// How [`Session::wait_progress`] judges progress of the altitude.
 #[derive(Clone, Copy, Debug)]
 pub struct Progress {
     /// The smallest change that counts, in the measure's unit.
@@ -89,10 +96,6 @@ pub struct Progress {
     pub from_start: bool,
     /// Report the measure this often, autopilot seconds.
     pub every: f64,
-    /// What the measure is and its unit, for the messages ("altitude", "m").
-    pub label: &'static str,
-    /// See `label`.
-    pub unit: &'static str,
     /// The vehicle must stay armed: a disarm ends the wait at once.
     pub armed: bool,
 }
@@ -170,7 +173,7 @@ impl Session {
         self.clock
             .lock()
             .map(|c| c.wall(seconds))
-            .unwrap_or_else(|_| super::exec::seconds(seconds))
+            .unwrap_or_else(|_| super::clock::seconds(seconds))
     }
 
     /// The link's sender (for the setpoint stream).
@@ -347,8 +350,8 @@ impl Session {
         }
     }
 
-    /// Waits until `done` holds while a measured quantity (`measure`, e.g. the altitude)
-    /// makes progress: at most `bound` seconds of autopilot time in all, a bound no healthy
+    /// Waits until `done` holds while the altitude (`measure`, see [`altitude`]) makes
+    /// progress: at most `bound` seconds of autopilot time in all, a bound no healthy
     /// vehicle reaches, and it gives up sooner on a stall (no change of `progress.min` in
     /// `progress.stall` seconds, counted from the first change, or from the start when
     /// `progress.from_start`). Says what it waits for when it begins, and the quantity every
@@ -397,10 +400,7 @@ impl Session {
                     what: format!(
                         "{what}: no progress for {} s ({})",
                         progress.stall,
-                        m.map_or("no measurement".into(), |x| format!(
-                            "{} {x:.2} {}",
-                            progress.label, progress.unit
-                        ))
+                        m.map_or("no altitude".into(), |x| format!("altitude {x:.2} m"))
                     ),
                     seconds: now - start,
                 });
@@ -416,10 +416,7 @@ impl Session {
                 self.console.event(&format!(
                     "waiting for {what}: {:.1} s of at most {bound:.0} s{}",
                     now - start,
-                    m.map_or(String::new(), |x| format!(
-                        ", {} {x:.2} {}",
-                        progress.label, progress.unit
-                    ))
+                    m.map_or(String::new(), |x| format!(", altitude {x:.2} m"))
                 ));
             }
             self.step().await?;

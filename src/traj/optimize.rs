@@ -147,6 +147,24 @@ pub enum PlanError {
     Score(#[from] spec::ScoreError),
 }
 
+impl PlanError {
+    /// The message for a user who set the settings on the command line: a bad setting is
+    /// named as its flag (`energy_weight` is `--energy-weight`; the LSE temperature of
+    /// `robustness` is `--lse-k`), any other error as it is.
+    pub fn as_flags(&self) -> String {
+        match self {
+            PlanError::Settings { field, why } => {
+                let flag = match *field {
+                    "robustness" => "lse-k".to_string(),
+                    f => f.replace('_', "-"),
+                };
+                format!("--{flag}: {why}")
+            }
+            other => other.to_string(),
+        }
+    }
+}
+
 /// Time spent in each stage.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct StageTimes {
