@@ -364,7 +364,8 @@ struct VehicleArgs {
     /// Steady wind in the local NED frame, m/s: NORTH,EAST,DOWN.
     #[arg(long, value_name = "N,E,D", allow_negative_numbers = true)]
     wind: Option<String>,
-    /// A gust: START,DURATION,NORTH,EAST,DOWN (s of sim time, s, m/s); repeatable.
+    /// A gust: START,DURATION,NORTH,EAST,DOWN (START in sim seconds, or in `demo` m+T,
+    /// mission seconds after the plan starts; s; m/s); repeatable.
     #[arg(long = "gust", value_name = "T,D,N,E,D", allow_negative_numbers = true)]
     gusts: Vec<String>,
     /// Standard deviation of the position estimate's noise, m.
@@ -383,18 +384,20 @@ struct VehicleArgs {
     /// Added one-way latency, seconds.
     #[arg(long, value_name = "SECONDS")]
     latency: Option<f64>,
-    /// No frame gets through between these sim times: START,END seconds.
+    /// No frame gets through between these times: START,END (sim seconds, or in `demo` both
+    /// in mission seconds: m+12,m+15).
     #[arg(long, value_name = "START,END")]
     blackout: Option<String>,
-    /// The estimator fails at this sim time (seconds).
-    #[arg(long, value_name = "SECONDS")]
-    estimator_failure_at: Option<f64>,
-    /// The battery drops to 15% at this sim time (seconds).
-    #[arg(long, value_name = "SECONDS")]
-    low_battery_at: Option<f64>,
-    /// A pilot takes the vehicle out of offboard/guided at this sim time (seconds).
-    #[arg(long, value_name = "SECONDS")]
-    pilot_at: Option<f64>,
+    /// The estimator fails at this time (sim seconds; in `demo` also m+T, mission seconds).
+    #[arg(long, value_name = "TIME")]
+    estimator_failure_at: Option<String>,
+    /// The battery drops to 15% at this time (sim seconds; in `demo` also m+T).
+    #[arg(long, value_name = "TIME")]
+    low_battery_at: Option<String>,
+    /// A pilot takes the vehicle out of offboard/guided at this time (sim seconds; in `demo`
+    /// also m+T, mission seconds).
+    #[arg(long, value_name = "TIME")]
+    pilot_at: Option<String>,
     /// The autopilot refuses to arm, with this reason (a failing pre-arm check).
     #[arg(long, value_name = "REASON")]
     deny_arming: Option<String>,
@@ -438,6 +441,12 @@ struct FlyArgs {
     /// What to do on an abort: Ctrl-C, a refused command, a failed replan.
     #[arg(long, value_enum, default_value_t = SafeArg::Hold)]
     on_abort: SafeArg,
+    /// When the rest of the mission can no longer be satisfied but the vehicle can stay clear
+    /// of people and obstacles: fly the best-effort plan, every remaining worker still served
+    /// as close to their box as time allows (continue), or stop with a safe action. Danger
+    /// (a plan that cannot keep clear, a lost link, a refusal, Ctrl-C) always stops.
+    #[arg(long, value_enum, default_value_t = UnsatArg::Continue, value_name = "WHAT")]
+    if_unsatisfiable: UnsatArg,
     /// Upload the workspace as the autopilot's own geofence before take-off.
     #[arg(long)]
     geofence: bool,
@@ -507,6 +516,30 @@ enum FrameArg {
     Depot,
     /// Mission coordinates are the autopilot's local ENU frame.
     Local,
+}
+
+/// `--if-unsatisfiable`.
+#[derive(Clone, Copy, ValueEnum)]
+enum UnsatArg {
+    /// Keep serving: fly the best-effort plan.
+    Continue,
+    /// Hover in the autopilot's hold mode.
+    Hold,
+    /// Land where the vehicle is.
+    Land,
+    /// Return to launch and land.
+    Rtl,
+}
+
+impl UnsatArg {
+    fn action(self) -> Option<handover::flight::SafeAction> {
+        match self {
+            UnsatArg::Continue => None,
+            UnsatArg::Hold => Some(SafeArg::Hold.into()),
+            UnsatArg::Land => Some(SafeArg::Land.into()),
+            UnsatArg::Rtl => Some(SafeArg::Rtl.into()),
+        }
+    }
 }
 
 /// `--end`, `--on-abort`.
@@ -821,6 +854,11 @@ fn run(cli: Cli) -> Result<Exit, Failure> {
                 vehicle,
             } = *args;
             let mut settings = sim_settings(&vehicle, 1.0)?;
+            if !settings.autopilot.scenario.deferred.is_empty() {
+                return Err(bad_input(
+                    "mission times (m+T) need the companion in the same process to say when the plan starts: use them with `handover demo`, or give sim seconds".to_string(),
+                ));
+            }
             settings.autopilot.system_id = system_id;
             settings.validate().map_err(bad_input)?;
             settings.udp_out = udp_out;
@@ -910,6 +948,8 @@ fn run(cli: Cli) -> Result<Exit, Failure> {
                 .on_loopback()
                 .map_err(|e| failure(format!("no free UDP port on loopback: {e}")))?;
             sim.signing_key = key;
+            // The flight tells the sim when the plan starts (faults given as m+T).
+            settings.mission_start = Some(sim.autopilot.mission_start.0.clone());
             settings.connect = format!("udpin:127.0.0.1:{port}")
                 .parse()
                 .map_err(|e| bad_input(format!("{e}")))?;
@@ -1154,29 +1194,65 @@ fn sim_settings(
         let x = triple("wind", w, 3)?;
         sc.wind = [x[0], x[1], x[2]];
     }
+    use handover::sim::scenario::{Deferred, When};
+    let when =
+        |flag: &str, x: &str| When::parse(x).map_err(|e| bad_input(format!("--{flag} {x}: {e}")));
     for g in &v.gusts {
-        let x = triple("gust", g, 5)?;
-        sc.gusts.push(handover::sim::Gust {
-            start: x[0],
+        let (start, rest) = g.split_once(',').unwrap_or((g.as_str(), ""));
+        let x = triple("gust", &format!("0,{rest}"), 5)?;
+        let gust = |start| handover::sim::Gust {
+            start,
             duration: x[1],
             velocity: [x[2], x[3], x[4]],
-        });
+        };
+        match when("gust", start)? {
+            When::Sim(t) => sc.gusts.push(gust(t)),
+            When::Mission(t) => sc.deferred.push(Deferred::Gust(gust(t))),
+        }
     }
     if let Some(d) = &v.position_drift {
         let x = triple("position-drift", d, 3)?;
         sc.position_drift = [x[0], x[1], x[2]];
     }
     if let Some(b) = &v.blackout {
-        let x = triple("blackout", b, 2)?;
-        sc.blackout = Some([x[0], x[1]]);
+        let (a, e) = b
+            .split_once(',')
+            .ok_or_else(|| bad_input(format!("--blackout {b}: expected START,END")))?;
+        match (when("blackout", a)?, when("blackout", e)?) {
+            (When::Sim(a), When::Sim(e)) => sc.blackout = Some([a, e]),
+            (When::Mission(a), When::Mission(e)) => sc.deferred.push(Deferred::Blackout([a, e])),
+            _ => {
+                return Err(bad_input(format!(
+                "--blackout {b}: both ends in sim seconds or both in mission seconds (m+12,m+15)"
+            )))
+            }
+        }
+    }
+    for (flag, given, field, deferred) in [
+        (
+            "estimator-failure-at",
+            &v.estimator_failure_at,
+            &mut sc.estimator_failure_at,
+            Deferred::EstimatorFailure as fn(f64) -> Deferred,
+        ),
+        (
+            "low-battery-at",
+            &v.low_battery_at,
+            &mut sc.low_battery_at,
+            Deferred::LowBattery,
+        ),
+        ("pilot-at", &v.pilot_at, &mut sc.pilot_at, Deferred::Pilot),
+    ] {
+        match given.as_deref().map(|x| when(flag, x)).transpose()? {
+            Some(When::Sim(t)) => *field = Some(t),
+            Some(When::Mission(t)) => sc.deferred.push(deferred(t)),
+            None => {}
+        }
     }
     sc.position_noise = v.position_noise.unwrap_or(sc.position_noise);
     sc.position_wander = v.position_wander.unwrap_or(sc.position_wander);
     sc.loss = v.loss.unwrap_or(sc.loss);
     sc.latency = v.latency.unwrap_or(sc.latency);
-    sc.estimator_failure_at = v.estimator_failure_at.or(sc.estimator_failure_at);
-    sc.low_battery_at = v.low_battery_at.or(sc.low_battery_at);
-    sc.pilot_at = v.pilot_at.or(sc.pilot_at);
     sc.deny_arming = v.deny_arming.clone().or(sc.deny_arming);
     sc.seed = v.seed.unwrap_or(sc.seed);
     settings.autopilot.scenario = sc;
@@ -1217,6 +1293,7 @@ fn fly_settings(
     s.rate = f.rate;
     s.end = f.end.into();
     s.on_abort = f.on_abort.into();
+    s.if_unsatisfiable = f.if_unsatisfiable.action();
     s.geofence = f.geofence;
     s.min_battery = f.min_battery;
     s.resume = !f.no_resume;

@@ -292,12 +292,37 @@ fn after_a_link_blackout_it_holds_replans_and_finishes() {
 }
 
 #[test]
-fn a_loss_that_leaves_no_time_for_the_rest_ends_safe_with_the_reason() {
+fn a_loss_that_leaves_no_time_for_the_rest_keeps_serving_or_holds_by_choice() {
     // Lost at mission time 18.0 s, in ho2's handover before its dwell is complete: the
     // handover must be done again, and the way to the station no longer fits the horizon.
     let dir = tempfile::tempdir().unwrap();
     let plan = mockup_plan(dir.path());
+    // By default it keeps serving: the resumed plan serves ho2 as well as the time allows,
+    // and a later replan (the vehicle held inside ho2's box through the loss) continues the
+    // dwell already begun; the vehicle lands at the station.
     let r = demo(&["--speed", "5", "--plan", &plan, "--blackout", "24.9,28.4"]);
+    assert!(r.code == 0 || r.code == 3, "{}\n{}", r.stdout, r.stderr);
+    assert_contains(&r.stderr, "serving every worker as well as time allows");
+    assert_contains(&r.stdout, "outcome: completed");
+    assert_contains(&r.stdout, "vehicle: land: landed and disarmed");
+    assert_eq!(
+        tasks(&r).iter().map(|t| t.1.as_str()).collect::<Vec<_>>(),
+        ["ho1", "rs1", "ho2", "rs1"],
+        "{}",
+        r.stdout
+    );
+    assert_contains(sim_end(&r), "on the ground, disarmed");
+    // Stopping instead is a choice.
+    let r = demo(&[
+        "--speed",
+        "5",
+        "--plan",
+        &plan,
+        "--blackout",
+        "24.9,28.4",
+        "--if-unsatisfiable",
+        "hold",
+    ]);
     assert_eq!(r.code, 3, "{}\n{}", r.stdout, r.stderr);
     assert_contains(
         &r.stdout,

@@ -37,9 +37,9 @@ fn join_max(r: &Run) -> Option<(f64, f64)> {
     Some((num("speed up to "), num("acceleration up to ")))
 }
 
-/// An 8 m/s gust from the north for 2 s, from mission time 3.0 s: on the way to ho1 and into
-/// the start of its handover.
-const GUST: &str = "9.84,2,8,0,0";
+/// An 8 m/s gust from the north for 2 s, from mission time 3.0 s (written in mission time):
+/// on the way to ho1 and into the start of its handover.
+const GUST: &str = "m+3.0,2,8,0,0";
 
 #[test]
 fn the_gust_fails_the_unchanged_plan_and_the_monitor_says_so() {
@@ -73,6 +73,19 @@ fn a_replan_after_the_gust_saves_the_mission() {
         .count();
     assert!(taken >= 1, "{}", r.stdout);
     assert_contains(&r.stdout, "predicted rho");
+    // A replan is taken only when it predicts better than flying on, by the same prediction.
+    for l in r.stdout.lines().filter(|l| l.contains("took over")) {
+        let after = |key: &str| -> f64 {
+            l.split(key)
+                .nth(1)
+                .and_then(|x| x.split_whitespace().next())
+                .unwrap()
+                .parse()
+                .unwrap()
+        };
+        let (theirs, ours) = (after("predicted rho "), after(" against "));
+        assert!(theirs > ours, "{l}");
+    }
     // The new setpoints join the old ones within what the vehicle can do: the join adds at
     // most the limits (1.1 m/s, 1.1 m/s²) to the plans' own.
     let (v, a) = join_max(&r).expect("a join was measured");
@@ -104,7 +117,13 @@ fn a_replan_after_the_gust_saves_the_mission() {
         .filter(|l| l.starts_with("replan "))
         .collect();
     assert_eq!(replans.len(), taken, "{}", i.stdout);
-    assert_contains(replans[0], "predicted rho");
+    // Taken for a reason that threatens the mission: the prediction, or a tracking error
+    // that lowered it.
+    assert!(
+        replans[0].contains("predicted rho") || replans[0].contains("tracking error"),
+        "{}",
+        replans[0]
+    );
     assert_contains(&i.stdout, "plan-2.json");
 }
 
@@ -170,10 +189,32 @@ fn an_operator_who_steps_aside_is_served_where_they_stand() {
 }
 
 #[test]
-fn an_update_out_of_reach_ends_safe_and_says_which_task_fails() {
+fn an_update_out_of_reach_keeps_serving_or_ends_safe_by_choice() {
     // ho2 walks to the far side of the site at 16 s, turned around: 7 s left cannot take the
-    // vehicle there, through the handover and back to the station.
-    let r = demo(&["--move-operator", "ho2,16,2.5,-1.8,0.0,3.14159"]);
+    // vehicle there, through the handover and back to the station. By default ho2 still gets
+    // the tool, as close to the box as time allows, and the vehicle lands at the station.
+    let moved = "ho2,16,2.5,-1.8,0.0,3.14159";
+    let r = demo(&["--move-operator", moved]);
+    assert_eq!(r.code, 3, "{}\n{}", r.stdout, r.stderr);
+    assert_contains(&r.stderr, "serving every worker as well as time allows");
+    assert_contains(&r.stdout, "outcome: completed");
+    assert_contains(&r.stdout, "vehicle: land: landed and disarmed");
+    let shortfall = |name: &str, kind: &str| {
+        r.stdout
+            .lines()
+            .find(|l| l.trim_start().starts_with(kind) && l.contains(name))
+            .and_then(|l| l.split_whitespace().last())
+            .and_then(|x| x.parse::<f64>().ok())
+    };
+    let ho2 = shortfall("ho2", "handover").expect("ho2 is reported");
+    assert!(
+        (-1.0..0.0).contains(&ho2),
+        "ho2 served {ho2} m from its box\n{}",
+        r.stdout
+    );
+    assert!(shortfall("rs1", "end").is_some(), "{}", r.stdout);
+    // Stopping instead is a choice.
+    let r = demo(&["--move-operator", moved, "--if-unsatisfiable", "hold"]);
     assert_eq!(r.code, 3, "{}\n{}", r.stdout, r.stderr);
     assert_contains(
         &r.stdout,
@@ -232,4 +273,40 @@ fn bad_updates_are_rejected_with_a_reason_and_the_flight_goes_on() {
     );
     assert_contains(stderr, "the handover box of ho1 would leave the workspace");
     assert_contains(stdout, "outcome: completed");
+}
+
+#[test]
+fn an_estimate_that_wanders_is_no_reason_to_replan() {
+    // The field-scale mission (2 m boxes, 60 s) on a sim whose position estimate is noisy and
+    // drifts as PX4 SIH's does (about 0.4 m of tracking error): the error is noise the
+    // monitor learns, not a reason to replan, and the mission is satisfied.
+    let r = handover(&[
+        "demo",
+        "tests/data/field-sih.toml",
+        "--speed",
+        "10",
+        "--position-noise",
+        "0.25",
+        "--position-drift",
+        "0.004,-0.004,0",
+    ]);
+    assert_eq!(r.code, 0, "{}\n{}", r.stdout, r.stderr);
+    let rms: f64 = r
+        .stdout
+        .lines()
+        .find_map(|l| l.strip_prefix("tracking error: rms "))
+        .and_then(|l| l.split(' ').next())
+        .and_then(|x| x.parse().ok())
+        .unwrap_or_else(|| panic!("{}", r.stdout));
+    assert!(
+        rms > 0.3,
+        "the estimate should be as bad as SIH's: {rms} m rms"
+    );
+    let taken = r
+        .stdout
+        .lines()
+        .filter(|l| l.starts_with("replan: at ") && l.contains("took over"))
+        .count();
+    assert!(taken <= 1, "{taken} replans taken\n{}", r.stdout);
+    assert!(rho(&r) > 0.0, "{}", r.stdout);
 }

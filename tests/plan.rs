@@ -411,3 +411,75 @@ fn plot_draws_a_plan_with_its_energy_profile_against_one_without_the_energy_term
     assert_eq!(r.code, 2);
     assert_contains(&r.stderr, "the plan is for mission \"mockup\"");
 }
+
+/// The mock-up's site with another horizon.
+fn mockup_at(horizon: f64) -> Mission {
+    let text = std::fs::read_to_string(at("missions/mockup.toml")).unwrap();
+    let text = text.replace("horizon = 23.0 ", &format!("horizon = {horizon:.1} "));
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("tight.toml");
+    std::fs::write(&path, text).unwrap();
+    let m = mission::load(&path).unwrap();
+    assert_eq!(m.timing.horizon, horizon);
+    m
+}
+
+#[test]
+fn a_tight_horizon_is_met_by_choosing_the_timing() {
+    // At 17 s the rest-to-rest legs of the guess need 22.6 s: the guess fails by 0.24 m, and
+    // only a schedule that flies through the approach boxes without stopping satisfies it.
+    let m = mockup_at(17.0);
+    let p = plan(&m, &TrajSettings::default());
+    assert!(p.guess.0 < -0.2, "the guess {}", p.guess.0);
+    assert!(p.score.rho > 0.05, "rho {}", p.score.rho);
+    assert_eq!(spec::score(&m, &p.trajectory.p).unwrap().rho, p.score.rho);
+    // The vehicle model, checked again from the trajectory itself.
+    assert!(p.trajectory.violations(&m).is_empty(), "{:?}", p.violations);
+    let (vmax, amax) = (m.vehicle.max_velocity, m.vehicle.max_acceleration);
+    for (v, a) in p.trajectory.v.iter().zip(&p.trajectory.a) {
+        for j in 0..3 {
+            assert!(v.to_array()[j].abs() <= vmax[j] + 1e-4);
+            assert!(a.to_array()[j].abs() <= amax[j] + 1e-9);
+        }
+    }
+    assert!(p.trajectory.v.last().unwrap().norm() < 1e-3);
+}
+
+#[test]
+fn a_best_effort_plan_keeps_its_clearance() {
+    // 13 s is below the lower bound (14.05 s): no plan meets the tasks. The best effort keeps
+    // the safety margin (0.1 m) and fails the tasks by the least it found, which is still
+    // better than the squeezed guess.
+    let m = mockup_at(13.0);
+    let s = TrajSettings::default();
+    let p = plan(&m, &s);
+    assert!(p.score.rho <= 0.0);
+    assert!(
+        p.score.safety >= s.safety_margin - 1e-6,
+        "safety {} below the margin {}",
+        p.score.safety,
+        s.safety_margin
+    );
+    assert!(
+        p.score.tasks >= p.guess.0 - 1e-6,
+        "{} vs the guess {}",
+        p.score.tasks,
+        p.guess.0
+    );
+    assert!(
+        p.weakest
+            .as_deref()
+            .is_some_and(|w| !w.starts_with("safety")),
+        "{:?}",
+        p.weakest
+    );
+    // A bigger margin is kept too, at the tasks' cost.
+    let wide = plan(
+        &m,
+        &TrajSettings {
+            safety_margin: 0.45,
+            ..TrajSettings::default()
+        },
+    );
+    assert!(wide.score.safety >= 0.45 - 1e-6, "{}", wide.score.safety);
+}

@@ -170,9 +170,11 @@ fn tour_reports_a_horizon_it_cannot_fit() {
     assert_eq!(r.code, 3, "{}", r.stdout);
     assert_contains(&r.stdout, "does not fit: needs 22.4 s");
     assert_contains(&r.stdout, "horizon 15 s");
+    // The guess alone is still written, squeezed into the horizon, with the reason.
     let r = handover(&["plan".to_string(), arg(&p), "--guess-only".into()]);
-    assert_eq!(r.code, 3);
-    assert_contains(&r.stderr, "the tour does not fit: it needs");
+    assert_eq!(r.code, 3, "{}\n{}", r.stdout, r.stderr);
+    assert_contains(&r.stdout, "note: the tour does not fit: it needs");
+    assert_contains(&r.stdout, "NOT satisfied");
 }
 
 #[test]

@@ -325,6 +325,10 @@ pub(super) struct Flight {
     pub(super) replan_wall: Duration,
     /// The prediction a replan could not improve on (no new trigger until it drops).
     pub(super) kept_at: f64,
+    /// The first prediction after the current plan took over: what it promised.
+    pub(super) promised: Option<f64>,
+    /// Whether the flight already said it flies a best effort (the rest cannot be met).
+    pub(super) best_effort: bool,
 }
 
 /// A replan running in the background.
@@ -336,6 +340,8 @@ pub(super) struct Pending {
     pub(super) k0: usize,
     pub(super) served: Vec<bool>,
     pub(super) mission: Mission,
+    /// A dwell the replan counts on finishing under the current plan: its box.
+    pub(super) continued: Option<crate::mission::Box3>,
 }
 
 impl Flight {
@@ -368,6 +374,8 @@ impl Flight {
             updates_rx: None,
             replan_wall: Duration::from_millis(60),
             kept_at: f64::INFINITY,
+            promised: None,
+            best_effort: false,
         }
     }
 
@@ -418,7 +426,7 @@ impl Flight {
                 // Hold first (where the plan kept the vehicle clear of people), then the
                 // abort policy.
                 let held = self.make_safe(SafeAction::Hold, &why).await;
-                let a = self.sess.s.on_abort;
+                let a = self.sess.s.if_unsatisfiable.unwrap_or(self.sess.s.on_abort);
                 let safety = match held {
                     Safety::Confirmed(_) if a != SafeAction::Hold => {
                         self.make_safe(a, "after holding").await
@@ -837,7 +845,9 @@ impl Flight {
         Ok(())
     }
 
-    /// Streams a hold where the vehicle is for the pre-stream time.
+    /// Streams a hold where the vehicle is for the pre-stream time, counted from the later of
+    /// the stream's start and this call: after a link loss the autopilot saw none of what was
+    /// sent meanwhile, so the pre-stream starts afresh.
     async fn prestream(&mut self) -> Result<(), FlightError> {
         let (p, _) = self.here().unwrap_or_default();
         self.reference.send_replace(Reference::Hold {
@@ -850,7 +860,7 @@ impl Flight {
             self.sess.step().await?;
             let now = self.sess.now();
             let since = self.stats.lock().ok().and_then(|s| s.since);
-            if since.is_some_and(|t| now - t >= need) {
+            if since.is_some_and(|t| now - t.max(started) >= need) {
                 return Ok(());
             }
             if now - started > need + 5.0 {
@@ -958,6 +968,9 @@ impl Flight {
             return Stop::Abort(self.sess.s.on_abort, "no plan".into());
         };
         self.t0 = self.sess.now();
+        if let Some(cell) = &self.sess.s.mission_start {
+            let _ = cell.set(self.t0);
+        }
         self.live = Live::new(&self.m).ok();
         let mut updates = self.sess.s.updates.clone();
         updates.sort_by(|a, b| a.0.total_cmp(&b.0));
@@ -1300,7 +1313,15 @@ impl Flight {
             Ok(Err(e)) => return Err(format!("the replan after the link loss failed: {e}")),
             Err(e) => return Err(format!("the replan after the link loss failed: {e}")),
         };
-        if plan.score.rho <= 0.0 {
+        let keep_serving = self.sess.s.if_unsatisfiable.is_none() && plan.score.safety > 0.0;
+        if plan.score.rho <= 0.0 && keep_serving && !self.best_effort {
+            self.best_effort = true;
+            self.sess.console.warn(&format!(
+                "the rest of the mission can no longer be satisfied (replanned rho = {:.4}); serving every worker as well as time allows (--if-unsatisfiable continue)",
+                plan.score.rho
+            ));
+        }
+        if plan.score.rho <= 0.0 && !keep_serving {
             return Err(format!(
                 "the rest of the mission cannot be satisfied from ({:.2}, {:.2}, {:.2}) at {t:.2} s: replanned rho = {:.4}{}",
                 p.x, p.y, p.z, plan.score.rho,

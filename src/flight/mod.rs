@@ -66,6 +66,10 @@ pub struct FlySettings {
     pub end: SafeAction,
     /// What to do on an abort (Ctrl-C, refusal, failed replan). Default hold.
     pub on_abort: SafeAction,
+    /// When the rest of the mission can no longer be satisfied but the vehicle can stay
+    /// clear: `None` flies the best-effort plan (every remaining worker still served, as
+    /// close to their box as time allows); `Some(action)` stops with it. Default `None`.
+    pub if_unsatisfiable: Option<SafeAction>,
     /// Upload the workspace as the autopilot's geofence.
     pub geofence: bool,
     /// Refuse to fly below this battery level, percent. Default 30.
@@ -100,6 +104,9 @@ pub struct FlySettings {
     pub log: Recorder,
     /// A panic to inject, for tests of the supervisor (`HANDOVER_INJECT_PANIC`). Default none.
     pub inject_panic: Option<InjectPanic>,
+    /// Told the autopilot time at which the plan starts (mission time 0), once: how the demo's
+    /// sim places faults given in mission time. Default none.
+    pub mission_start: Option<std::sync::Arc<std::sync::OnceLock<f64>>>,
 }
 
 impl FlySettings {
@@ -115,6 +122,7 @@ impl FlySettings {
             prestream: 1.0,
             end: SafeAction::Land,
             on_abort: SafeAction::Hold,
+            if_unsatisfiable: None,
             geofence: false,
             min_battery: 30,
             heartbeat_timeout: 10.0,
@@ -132,6 +140,7 @@ impl FlySettings {
             updates_port: None,
             log: Recorder::off(),
             inject_panic: None,
+            mission_start: None,
         }
     }
 

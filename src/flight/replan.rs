@@ -93,7 +93,11 @@ impl Flight {
         // prediction a replan could not improve on.
         let (_, hi) = live.interval();
         let gated = predicted.filter(|p| *p < hi - 0.01 && *p < self.kept_at - 0.01);
-        let Some(trigger) = live.check(&s, gated, error, next) else {
+        let promised = *self
+            .promised
+            .get_or_insert(predicted.unwrap_or(f64::INFINITY));
+        let threatened = gated.is_some_and(|p| p < promised - 0.01);
+        let Some(trigger) = live.check(&s, gated, threatened, error, next) else {
             return;
         };
         if !s.replan {
@@ -127,7 +131,37 @@ impl Flight {
         let lookahead = s
             .lookahead
             .max(1.5 * self.replan_wall.as_secs_f64() * rate + 2.0 / self.sess.s.rate);
-        let k0 = live.samples() + (lookahead / dt).ceil() as usize;
+        let mut k0 = live.samples() + (lookahead / dt).ceil() as usize;
+        let (mut served, mut tools) = self.progress(k0);
+        // A dwell in progress is continued, not begun again: while the vehicle has been inside
+        // the box since the plan's dwell began, the current plan flies the dwell to its end,
+        // the new plan takes over after it, and the rest counts it done.
+        let now = live.samples().saturating_sub(1);
+        let mut continued = None;
+        if let Some(x) = track.schedule.iter().find(|x| {
+            !matches!(x.task, crate::traj::Task::End(_))
+                && x.start <= now
+                && now < x.start + x.task.dwell(&self.m)
+        }) {
+            let b = match x.task {
+                crate::traj::Task::Handover(q) => self.m.operators[q].handover,
+                crate::traj::Task::Refill(r) | crate::traj::Task::End(r) => {
+                    self.m.stations[r].region
+                }
+            };
+            if live.inside_for(&b) > now - x.start {
+                k0 = k0.max(x.start + x.task.dwell(&self.m) + 1);
+                match x.task {
+                    crate::traj::Task::Handover(q) if !served[q] => {
+                        served[q] = true;
+                        tools = tools.saturating_sub(1);
+                    }
+                    crate::traj::Task::Refill(_) => tools = self.m.vehicle.capacity,
+                    _ => {}
+                }
+                continued = Some(b);
+            }
+        }
         // Too close to the end for a plan to change anything.
         if k0 as f64 * dt + 1.0 > self.m.timing.horizon {
             return;
@@ -137,7 +171,6 @@ impl Flight {
         else {
             return;
         };
-        let (served, tools) = self.progress(k0);
         let from = ReplanFrom {
             sample: k0,
             position,
@@ -149,8 +182,13 @@ impl Flight {
         let replan = self.replanner;
         let handle = tokio::task::spawn_blocking(move || replan(&m, &from, prev.as_ref(), &ts));
         self.sess.console.event(&format!(
-            "at {t:.2} s: {trigger}; replanning, the new plan takes over at {:.2} s",
-            k0 as f64 * dt
+            "at {t:.2} s: {trigger}; replanning, the new plan takes over at {:.2} s{}",
+            k0 as f64 * dt,
+            if continued.is_some() {
+                " (after the dwell in progress)"
+            } else {
+                ""
+            }
         ));
         self.pending = Some(Pending {
             handle,
@@ -160,6 +198,7 @@ impl Flight {
             k0,
             served,
             mission: self.m.clone(),
+            continued,
         });
         self.last_replan = t;
     }
@@ -224,8 +263,34 @@ impl Flight {
             self.replans.push(record);
             return None;
         }
-        let current = self.predicted.unwrap_or(f64::NEG_INFINITY);
-        if plan.score.rho <= 0.0 && current <= 0.0 {
+        if let (Some(b), Some(live)) = (p.continued, self.live.as_ref()) {
+            if live.inside_for(&b) == 0 {
+                record.outcome =
+                    "discarded: the dwell it counted on finishing was broken meanwhile".into();
+                self.sess
+                    .console
+                    .note(&format!("replan {}", record.outcome));
+                self.replans.push(record);
+                return None;
+            }
+        }
+        let old = self.track.clone()?;
+        let mut track = old.clone();
+        track.splice(&self.m, p.k0, &p.served, &plan);
+        // Both judged by the same prediction: the flight so far, then each plan with the
+        // error now decaying (the recovery model).
+        let tau = self.sess.s.monitor.recovery;
+        let (ours, theirs) = match self.live.as_ref() {
+            Some(l) => (
+                l.predict_parts(&old.trajectory, tau),
+                l.predict_parts(&track.trajectory, tau),
+            ),
+            None => (None, None),
+        };
+        let current = ours.unwrap_or((f64::NEG_INFINITY, f64::NEG_INFINITY));
+        let new = theirs.unwrap_or((plan.score.rho, plan.score.safety));
+        let keep_serving = self.sess.s.if_unsatisfiable.is_none();
+        if plan.score.rho <= 0.0 && current.0 <= 0.0 {
             // Every task the best plan of the rest still fails, by name.
             let open: Vec<usize> = (0..self.m.operators.len())
                 .filter(|q| !p.served.get(*q).copied().unwrap_or(false))
@@ -259,18 +324,32 @@ impl Flight {
                     failing.join(", ")
                 )
             };
-            record.outcome = format!("the rest cannot be satisfied: {why}");
-            self.replans.push(record);
-            return Some(Stop::Unsatisfiable(format!(
-                "the mission can no longer be satisfied ({}): {why}",
-                p.trigger
-            )));
+            let safe = plan.score.safety > 0.0;
+            if !(keep_serving && safe) {
+                record.outcome = format!("the rest cannot be satisfied: {why}");
+                self.replans.push(record);
+                return Some(Stop::Unsatisfiable(format!(
+                    "the mission can no longer be satisfied ({}): {why}{}",
+                    p.trigger,
+                    if safe {
+                        ""
+                    } else {
+                        "; and no plan of the rest keeps clear of people and obstacles"
+                    }
+                )));
+            }
+            if !self.best_effort {
+                self.best_effort = true;
+                self.sess.console.warn(&format!(
+                    "the mission can no longer be satisfied ({why}); serving every worker as well as time allows (--if-unsatisfiable continue)"
+                ));
+            }
         }
-        if plan.score.rho <= current {
-            self.kept_at = current;
+        if !prefer(new, current, self.sess.s.traj.safety_margin) {
+            self.kept_at = current.0;
             record.outcome = format!(
-                "kept the current plan (predicted rho {current:.3} >= the replan's {:.3})",
-                plan.score.rho
+                "kept the current plan (predicted rho {:.3} >= the replan's {:.3})",
+                current.0, new.0
             );
             self.sess
                 .console
@@ -278,7 +357,7 @@ impl Flight {
             self.replans.push(record);
             return None;
         }
-        let old = self.track.clone()?;
+        let (current, theirs_rho) = (current.0, new.0);
         let mut track = old.clone();
         track.splice(&self.m, p.k0, &p.served, &plan);
         let (new, was) = (track.sample(takeover), old.sample(takeover));
@@ -304,9 +383,10 @@ impl Flight {
             .collect();
         record.version = Some(self.version);
         record.outcome = format!(
-            "took over at {takeover:.2} s (rest: {}), rest rho {:.3} (was predicted {current:.3}), planned in {ms:.0} ms, joined over {duration:.2} s from a {gap:.2} m gap",
+            "took over at {takeover:.2} s (rest: {}), rest rho {:.3}, predicted rho {:.3} against {current:.3} flying on, planned in {ms:.0} ms, joined over {duration:.2} s from a {gap:.2} m gap",
             order.join(", "),
-            plan.score.rho
+            plan.score.rho,
+            theirs_rho
         );
         self.sess
             .console
@@ -321,6 +401,7 @@ impl Flight {
                 .map_or(String::new(), |r| r.trigger.clone()),
         );
         self.kept_at = f64::INFINITY;
+        self.promised = None;
         None
     }
 
@@ -395,6 +476,25 @@ impl Flight {
     }
 }
 
+/// Whether prediction `a` beats `b`, each `(rho, S)`, by the planner's rule: a satisfied
+/// one beats an unsatisfied one; between satisfied ones the higher `rho`; between unsatisfied
+/// ones safety first, up to the margin (`min(S, margin)`), then `rho`. A replan must win by
+/// more than a millimetre to be worth a join.
+fn prefer(a: (f64, f64), b: (f64, f64), margin: f64) -> bool {
+    const BY: f64 = 1e-3;
+    let (sa, sb) = (a.0 > 0.0, b.0 > 0.0);
+    if sa != sb {
+        return sa;
+    }
+    if !sa {
+        let (fa, fb) = (a.1.min(margin), b.1.min(margin));
+        if (fa - fb).abs() > BY {
+            return fa > fb;
+        }
+    }
+    a.0 > b.0 + BY
+}
+
 fn min3(v: &[f64; 3]) -> f64 {
     v[0].min(v[1]).min(v[2])
 }
@@ -415,6 +515,18 @@ pub(super) fn join_time(gap: f64, dv: f64, vmax: f64, amax: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_replan_wins_only_by_the_planners_rule() {
+        // Satisfied beats unsatisfied; more robust beats less, by more than a millimetre.
+        assert!(prefer((0.01, 0.3), (-0.01, 0.5), 0.1));
+        assert!(prefer((0.12, 0.3), (0.11, 0.3), 0.1));
+        assert!(!prefer((0.1105, 0.3), (0.11, 0.3), 0.1));
+        // Unsatisfied: clearance up to the margin first, whatever the tasks.
+        assert!(prefer((-0.3, 0.2), (-0.05, -0.05), 0.1));
+        assert!(!prefer((-0.3, 0.2), (-0.05, 0.15), 0.1));
+        assert!(prefer((-0.05, 0.15), (-0.3, 0.2), 0.1));
+    }
 
     #[test]
     fn a_join_adds_no_more_than_the_limits() {

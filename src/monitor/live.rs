@@ -138,7 +138,17 @@ pub struct Live {
     over_since: Option<f64>,
     /// The lowest prediction so far.
     pub min_predicted: f64,
+    /// The tracking noise: `(time of the last update, mean square error)`.
+    noise: (Option<f64>, f64),
 }
+
+/// Time constant of the learned tracking noise, s: long beside a gust or a trigger's
+/// `tracking_time`, so that a vehicle pushed off its path for good stands out of it.
+pub const NOISE_TIME: f64 = 10.0;
+
+/// A tracking error counts as the vehicle off its path for good, not noise, when it is more
+/// than this many times the learned noise.
+pub const OFF_PATH: f64 = 3.0;
 
 impl Live {
     /// A monitor for mission `m` before its first sample.
@@ -153,6 +163,7 @@ impl Live {
             last: None,
             over_since: None,
             min_predicted: f64::INFINITY,
+            noise: (None, 0.0),
         })
     }
 
@@ -222,6 +233,13 @@ impl Live {
     /// The predicted `rho` of the flown prefix and the rest of `plan` (the whole mission's
     /// trajectory from sample 0), the vehicle returning to the plan with time constant `tau`.
     pub fn predict(&mut self, plan: &Trajectory, tau: f64) -> Option<f64> {
+        let r = self.predict_parts(plan, tau)?.0;
+        self.min_predicted = self.min_predicted.min(r);
+        Some(r)
+    }
+
+    /// As [`Live::predict`], with the predicted safety margin: `(rho, S)`.
+    pub fn predict_parts(&self, plan: &Trajectory, tau: f64) -> Option<(f64, f64)> {
         let (t, p, _) = self.last?;
         let k0 = self.grid.len();
         let n = self.m.timing.n;
@@ -233,22 +251,50 @@ impl Live {
         let rest: Vec<Enu> = (k0..=n)
             .map(|k| plan.p[k] + e0 * (-((k as f64 * dt - t).max(0.0)) / tau.max(1e-3)).exp())
             .collect();
-        let r = self.monitor.predict(&rest).ok()?;
-        self.min_predicted = self.min_predicted.min(r);
-        Some(r)
+        self.monitor.predict_parts(&rest).ok()
+    }
+
+    /// How many samples, up to now, the flown trajectory has been inside `b` without a break.
+    pub fn inside_for(&self, b: &Box3) -> usize {
+        self.grid
+            .iter()
+            .rev()
+            .take_while(|p| b.robustness(**p) > 0.0)
+            .count()
+    }
+
+    /// The tracking error's learned noise: the root mean square of the error over the last
+    /// [`NOISE_TIME`] seconds or so (an exponential average), m.
+    pub fn noise(&self) -> f64 {
+        self.noise.1.sqrt()
     }
 
     /// The triggers that fire now (tracking error `error` against the plan, `next`: the next
     /// task not started, with its planned start sample).
+    ///
+    /// A tracking error is a reason only when it matters: above the tolerance for
+    /// `tracking_time`, and either the prediction is threatened (`threatened`: it fell below
+    /// what the plan promised) or the error is more than [`OFF_PATH`] times the noise learned
+    /// in this flight (off the path for good, not a wandering estimate).
     pub fn check(
         &mut self,
         s: &MonitorSettings,
         predicted: Option<f64>,
+        threatened: bool,
         error: f64,
         next: Option<(Task, usize)>,
     ) -> Option<Trigger> {
         let (t, p, _) = self.last?;
-        if error > s.tracking_tolerance {
+        // The noise learns from every sample, the error above the tolerance included (it
+        // weighs little against the seconds behind it).
+        let w = match self.noise.0 {
+            Some(t0) => 1.0 - (-(t - t0).max(0.0) / NOISE_TIME).exp(),
+            None => 1.0,
+        };
+        let (learned, noise) = (self.noise.0.is_some(), self.noise());
+        self.noise = (Some(t), self.noise.1 + w * (error * error - self.noise.1));
+        let off_for_good = learned && error > OFF_PATH * noise;
+        if error > s.tracking_tolerance && (threatened || off_for_good) {
             let since = *self.over_since.get_or_insert(t);
             if t - since >= s.tracking_time {
                 return Some(Trigger::Tracking {
@@ -320,7 +366,7 @@ mod tests {
             if i % 10 == 0 {
                 let pred = live.predict(&plan, s.recovery).unwrap();
                 assert!((pred - rho).abs() < 1e-6, "at {t}: {pred} vs {rho}");
-                assert_eq!(live.check(&s, Some(pred), 0.0, None), None);
+                assert_eq!(live.check(&s, Some(pred), false, 0.0, None), None);
             }
         }
         assert_eq!(live.samples(), 201);
@@ -349,7 +395,7 @@ mod tests {
             let pred = live.predict(&plan, s.recovery).unwrap();
             assert!(pred <= rho + 1e-9);
             lowest = lowest.min(pred);
-            if let Some(tr) = live.check(&s, None, off.norm(), None) {
+            if let Some(tr) = live.check(&s, None, false, off.norm(), None) {
                 fired.get_or_insert((t, tr));
             }
         }
@@ -367,6 +413,35 @@ mod tests {
     }
 
     #[test]
+    fn a_wandering_estimate_is_noise_unless_it_threatens_the_mission() {
+        let (m, plan) = setup();
+        let s = MonitorSettings::default();
+        let run = |threatened: bool| {
+            let mut live = Live::new(&m).unwrap();
+            let mut fired = None;
+            for i in 0..=500 {
+                let t = i as f64 * 0.02;
+                let (p, v) = at(&plan, t);
+                live.push(t, p, v);
+                // 0.4-0.6 m of error from the start, slowly wandering (PX4 SIH's estimate).
+                let error = 0.5 + 0.1 * (t * 0.7).sin();
+                if let Some(tr) = live.check(&s, None, threatened, error, None) {
+                    fired.get_or_insert((t, tr));
+                }
+            }
+            (fired, live.noise())
+        };
+        let (quiet, noise) = run(false);
+        assert_eq!(quiet, None, "noise alone is no reason to replan");
+        assert!((0.4..0.6).contains(&noise), "learned noise {noise}");
+        let (fired, _) = run(true);
+        assert!(
+            matches!(fired, Some((_, Trigger::Tracking { .. }))),
+            "{fired:?}"
+        );
+    }
+
+    #[test]
     fn a_box_out_of_reach_by_its_start_triggers() {
         let (m, plan) = setup();
         let mut live = Live::new(&m).unwrap();
@@ -377,6 +452,7 @@ mod tests {
             .check(
                 &MonitorSettings::default(),
                 None,
+                false,
                 0.0,
                 Some((Task::Handover(1), 20)),
             )
@@ -391,6 +467,7 @@ mod tests {
             live.check(
                 &MonitorSettings::default(),
                 None,
+                false,
                 0.0,
                 Some((Task::Handover(1), 200))
             ),

@@ -57,6 +57,8 @@ pub struct AutopilotConfig {
     pub params: Vec<(String, f32)>,
     /// Disturbances and faults.
     pub scenario: super::scenario::Scenario,
+    /// When the mission started (for the faults given in mission time).
+    pub mission_start: super::scenario::MissionStart,
 }
 
 impl AutopilotConfig {
@@ -78,6 +80,7 @@ impl AutopilotConfig {
             vehicle: VehicleParams::default(),
             params: Vec::new(),
             scenario: super::scenario::Scenario::default(),
+            mission_start: super::scenario::MissionStart::default(),
         }
     }
 }
@@ -933,6 +936,11 @@ impl Autopilot {
     pub fn step(&mut self, dt: f64) -> Vec<Msg> {
         self.now += dt;
         self.wander_step(dt);
+        if !self.config.scenario.deferred.is_empty() {
+            if let Some(t0) = self.config.mission_start.0.get().copied() {
+                self.config.scenario.resolve(t0);
+            }
+        }
         self.faults();
         let wind = self.config.scenario.wind_at(self.now);
         let px4 = self.config.personality == Personality::Px4;

@@ -1,8 +1,9 @@
 //! Disturbances and faults: wind and gusts, estimate noise and drift, a lossy, late or dead
 //! link, an estimator failure, a low battery and a pilot who takes over — from flags or a
-//! TOML file (`sitl/*.toml`, documented in `sitl/README.md`). All times are sim seconds
-//! since boot; everything random draws from one generator seeded by `seed`, so a scenario
-//! replays exactly.
+//! TOML file (`sitl/*.toml`, documented in `sitl/README.md`). Times are sim seconds since
+//! boot, or on the flags of `handover demo` mission seconds, `m+T`: `T` seconds after the
+//! companion's plan starts (the demo's flight tells the sim when that is). Everything random
+//! draws from one generator seeded by `seed`, so a scenario replays exactly.
 
 use crate::mission::Ned;
 use serde::Deserialize;
@@ -53,6 +54,70 @@ pub struct Scenario {
     pub pilot_at: Option<f64>,
     /// Arming is refused with this reason (a failing pre-arm check).
     pub deny_arming: Option<String>,
+    /// Faults given in mission time, waiting for the mission's start (flags only).
+    #[serde(skip)]
+    pub deferred: Vec<Deferred>,
+}
+
+/// A time as a flag writes it: sim seconds since boot (`12.5`) or mission seconds (`m+3.0`,
+/// after the companion's plan starts).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum When {
+    /// Sim seconds since boot.
+    Sim(f64),
+    /// Mission seconds.
+    Mission(f64),
+}
+
+impl When {
+    /// Parses `12.5` or `m+3.0`.
+    ///
+    /// # Errors
+    /// Not a number, or a negative or non-finite one.
+    pub fn parse(text: &str) -> Result<When, String> {
+        let t = text.trim();
+        let (mission, num) = match t.strip_prefix("m+") {
+            Some(rest) => (true, rest),
+            None => (false, t),
+        };
+        let x: f64 = num.trim().parse().map_err(|_| {
+            format!("\"{t}\" is not a time: write sim seconds (12.5) or mission seconds (m+3.0)")
+        })?;
+        if !(x.is_finite() && x >= 0.0) {
+            return Err(format!("\"{t}\" must be a time >= 0 seconds"));
+        }
+        Ok(if mission {
+            When::Mission(x)
+        } else {
+            When::Sim(x)
+        })
+    }
+}
+
+/// When the mission started, in sim seconds: set once by the demo's flight, read by the sim
+/// to place the faults given in mission time. Equal when shared.
+#[derive(Clone, Debug, Default)]
+pub struct MissionStart(pub std::sync::Arc<std::sync::OnceLock<f64>>);
+
+impl PartialEq for MissionStart {
+    fn eq(&self, other: &Self) -> bool {
+        std::sync::Arc::ptr_eq(&self.0, &other.0)
+    }
+}
+
+/// A fault given in mission time: its times are mission seconds until [`Scenario::resolve`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Deferred {
+    /// A gust.
+    Gust(Gust),
+    /// A blackout `[start, end)`.
+    Blackout([f64; 2]),
+    /// An estimator failure.
+    EstimatorFailure(f64),
+    /// A low battery.
+    LowBattery(f64),
+    /// A pilot taking over.
+    Pilot(f64),
 }
 
 /// The time constant of the estimate's wander, s: slow, as an estimator's bias is.
@@ -85,6 +150,12 @@ impl Scenario {
     /// # Errors
     /// The first field out of range.
     pub fn validate(&self) -> Result<(), String> {
+        if !self.deferred.is_empty() {
+            // Mission times are checked as the sim times they would be at a start of 0.
+            let mut at_zero = self.clone();
+            at_zero.resolve(0.0);
+            return at_zero.validate();
+        }
         // Each message names the file's key and the flag that sets it.
         let key = |name: &str| format!("{name} (--{})", name.replace('_', "-"));
         let within = |name: &str, v: f64, hi: f64, unit: &str| {
@@ -151,6 +222,23 @@ impl Scenario {
             speeds("gust", &g.velocity)?;
         }
         Ok(())
+    }
+
+    /// The faults given in mission time, placed now that the mission started at sim time
+    /// `t0`.
+    pub fn resolve(&mut self, t0: f64) {
+        for d in std::mem::take(&mut self.deferred) {
+            match d {
+                Deferred::Gust(g) => self.gusts.push(Gust {
+                    start: g.start + t0,
+                    ..g
+                }),
+                Deferred::Blackout([a, b]) => self.blackout = Some([a + t0, b + t0]),
+                Deferred::EstimatorFailure(t) => self.estimator_failure_at = Some(t + t0),
+                Deferred::LowBattery(t) => self.low_battery_at = Some(t + t0),
+                Deferred::Pilot(t) => self.pilot_at = Some(t + t0),
+            }
+        }
     }
 
     /// The wind at sim time `t`: steady plus every gust in progress.

@@ -403,6 +403,25 @@ impl Monitor {
         Ok(m.best().0)
     }
 
+    /// As [`Monitor::predict`], with the safety margin `S` of the completed trajectory:
+    /// `(rho, S)`.
+    ///
+    /// # Errors
+    /// As [`Monitor::predict`].
+    pub fn predict_parts(&self, rest: &[Enu]) -> Result<(f64, f64), ScoreError> {
+        if self.len + rest.len() != self.n + 1 {
+            return Err(ScoreError::Length {
+                got: self.len + rest.len(),
+                want: self.n + 1,
+            });
+        }
+        let mut m = self.clone();
+        for p in rest {
+            m.push(*p);
+        }
+        Ok((m.best().0, m.safety))
+    }
+
     /// The progress seen so far; `plan` (a sequence) lets it name the next task.
     pub fn status(&self, plan: Option<&[Task]>) -> Status {
         let ops = self.han.len();

@@ -8,6 +8,7 @@ pub mod optimize;
 pub mod planfile;
 pub mod problem;
 mod report;
+mod timing;
 
 pub use guess::{initial, GuessError, GuessSettings, Slack};
 pub use optimize::{

@@ -28,6 +28,7 @@
 use super::guess::{initial, GuessError, GuessSettings, Slack};
 use super::problem::{Goal, Margin, Qp};
 use super::tasks_of;
+use super::timing;
 use crate::mission::{Box3, Enu, Mission};
 use crate::spec::{self, Scheduled, Score, SmoothMission, Task, Trajectory};
 use crate::stl::Smooth;
@@ -67,6 +68,17 @@ pub struct TrajSettings {
     /// The most branch updates of a replan, which starts from the previous plan's branches
     /// and must be quick. Default 1.
     pub replan_iterations: usize,
+    /// The clearance a best-effort plan keeps, metres: when the tasks cannot all be met, safety
+    /// stays at least `min(safety_margin, the best safety achievable)` while the tasks come as
+    /// close as they can. Default 0.1.
+    pub safety_margin: f64,
+    /// The most QP solves of the schedule search (`docs/planner.md`, "Timing"); 0 keeps the
+    /// guess's schedule. Default 120 for a plan (and 16 more on the mission's own grid); a replan uses `replan_retime`.
+    pub retime_budget: usize,
+    /// The schedule search's budget in a replan, which must be quick (the search costs about
+    /// a second on a tight mock-up). Default 0: a replan keeps the schedule it inherits from
+    /// the previous plan and the guess.
+    pub replan_retime: usize,
 }
 
 impl Default for TrajSettings {
@@ -79,6 +91,9 @@ impl Default for TrajSettings {
             cost: Cost::Time,
             trust_radius: 0.3,
             replan_iterations: 1,
+            safety_margin: 0.1,
+            retime_budget: 120,
+            replan_retime: 0,
         }
     }
 }
@@ -120,6 +135,12 @@ impl TrajSettings {
         }
         if self.max_iterations == 0 {
             return bad("max_iterations", "must be at least 1".to_string());
+        }
+        if !(self.safety_margin.is_finite() && (0.0..=10.0).contains(&self.safety_margin)) {
+            return bad(
+                "safety_margin",
+                format!("must be between 0 and 10 m, not {}", self.safety_margin),
+            );
         }
         Ok(())
     }
@@ -211,11 +232,11 @@ pub struct Plan {
 }
 
 /// A scored candidate.
-struct Candidate {
-    traj: Trajectory,
-    score: Score,
-    energy: f64,
-    optimized: bool,
+pub(super) struct Candidate {
+    pub(super) traj: Trajectory,
+    pub(super) score: Score,
+    pub(super) energy: f64,
+    pub(super) optimized: bool,
 }
 
 /// Higher is better: `rho - W E`, or for `min_rho` the least energy among those meeting it
@@ -228,10 +249,31 @@ fn merit(s: &TrajSettings, c: &Candidate) -> (bool, f64) {
     }
 }
 
-/// Whether `a` beats `b`; merits within 1e-6 (a micrometre of robustness) tie, and the
-/// tie goes to less energy.
-fn better(s: &TrajSettings, a: &Candidate, b: &Candidate) -> bool {
-    let (ma, mb) = (merit(s, a), merit(s, b));
+/// Whether `a` beats `b`. A satisfied candidate beats an unsatisfied one. Between satisfied
+/// ones the merit decides; between unsatisfied ones (best effort) safety comes first, up to
+/// the safety margin (`min(S, margin)`), then the tasks (`tasks - W E`): the tasks never buy
+/// their robustness with clearance. Values within 1e-6 (a micrometre of robustness) tie, and
+/// the tie goes to less energy.
+pub(super) fn better(s: &TrajSettings, a: &Candidate, b: &Candidate) -> bool {
+    let (sa, sb) = (a.score.rho > 0.0, b.score.rho > 0.0);
+    if sa != sb {
+        return sa;
+    }
+    let (ma, mb) = if sa {
+        (merit(s, a), merit(s, b))
+    } else {
+        let floor = |c: &Candidate| c.score.safety.min(s.safety_margin);
+        if (floor(a) - floor(b)).abs() > 1e-6 {
+            return floor(a) > floor(b);
+        }
+        let w = if s.min_rho.is_some() {
+            0.0
+        } else {
+            s.energy_weight
+        };
+        let tasks = |c: &Candidate| c.score.tasks - w * c.energy;
+        ((true, tasks(a)), (true, tasks(b)))
+    };
     if ma.0 != mb.0 {
         return ma.0;
     }
@@ -241,7 +283,7 @@ fn better(s: &TrajSettings, a: &Candidate, b: &Candidate) -> bool {
     a.energy < b.energy
 }
 
-fn candidate(
+pub(super) fn candidate(
     m: &Mission,
     traj: Trajectory,
     optimized: bool,
@@ -257,10 +299,10 @@ fn candidate(
 }
 
 /// The fixed branches of the exact robustness on an iterate.
-struct Branches {
-    schedule: Vec<Scheduled>,
+pub(super) struct Branches {
+    pub(super) schedule: Vec<Scheduled>,
     /// Per handover of the schedule: `(sample, approach box)`.
-    approach: Vec<Option<(usize, usize)>>,
+    pub(super) approach: Vec<Option<(usize, usize)>>,
 }
 
 fn branches(m: &Mission, traj: &Trajectory, seq: &[Task]) -> Branches {
@@ -272,15 +314,40 @@ fn branches(m: &Mission, traj: &Trajectory, seq: &[Task]) -> Branches {
         Some(sc) if sc.schedule.iter().map(|t| t.task).eq(seq.iter().copied()) => sc.schedule,
         _ => schedule_along(m, traj, seq),
     };
-    let approach = schedule
+    let leads = default_leads(m, &schedule);
+    branches_at(m, &traj.p, schedule, &leads)
+}
+
+/// The default lead of every task's approach ([`crossing`]; 0 for tasks without one).
+pub(super) fn default_leads(m: &Mission, schedule: &[Scheduled]) -> Vec<usize> {
+    schedule
         .iter()
         .map(|t| match t.task {
+            Task::Handover(q) if !m.operators[q].approach.is_empty() => crossing(m, q),
+            _ => 0,
+        })
+        .collect()
+}
+
+/// The branches of a given schedule: the approach sample and box of every handover with the
+/// largest robustness on the iterate `p`, at least `leads[i]` samples before its start.
+pub(super) fn branches_at(
+    m: &Mission,
+    p: &[Enu],
+    schedule: Vec<Scheduled>,
+    leads: &[usize],
+) -> Branches {
+    let approach = schedule
+        .iter()
+        .zip(leads)
+        .map(|(t, lead)| match t.task {
             Task::Handover(q) if !m.operators[q].approach.is_empty() => {
                 let lo = t.start.saturating_sub(m.timing.n_app);
-                let mut best = (f64::NEG_INFINITY, 0, 0);
-                for k in lo..=t.start {
+                let hi = t.start.saturating_sub(*lead).max(lo);
+                let mut best = (f64::NEG_INFINITY, hi, 0);
+                for (k, x) in p.iter().enumerate().take(hi + 1).skip(lo) {
                     for (d, a) in m.operators[q].approach.iter().enumerate() {
-                        let r = a.region.robustness(traj.p[k]);
+                        let r = a.region.robustness(*x);
                         if r > best.0 {
                             best = (r, k, d);
                         }
@@ -292,6 +359,37 @@ fn branches(m: &Mission, traj: &Trajectory, seq: &[Task]) -> Branches {
         })
         .collect();
     Branches { schedule, approach }
+}
+
+/// Samples an approach sample is kept ahead of its handover's start by default (the schedule
+/// search moves it): half the rest-to-rest
+/// time from the nearest approach box's centre to the handover box's, at most the window.
+/// An approach box touches its handover box, so an approach at the start sample itself pins
+/// both boxes to their shared face (robustness 0 at best).
+fn crossing(m: &Mission, q: usize) -> usize {
+    let o = &m.operators[q];
+    let h = o.handover.center();
+    let d = o
+        .approach
+        .iter()
+        .map(|a| a.region.center() - h)
+        .map(|d| d.to_array())
+        .fold(None::<[f64; 3]>, |best, d| {
+            let n = |x: &[f64; 3]| x.iter().map(|v| v * v).sum::<f64>();
+            match best {
+                Some(b) if n(&b) <= n(&d) => Some(b),
+                _ => Some(d),
+            }
+        })
+        .unwrap_or_default();
+    let (vmax, amax) = (m.vehicle.max_velocity, m.vehicle.max_acceleration);
+    let t = (0..3)
+        .map(|j| crate::mission::rest_to_rest_time(d[j], vmax[j], amax[j]))
+        .fold(0.0, f64::max);
+    // Rounded down: the window on a grid `c` times finer then contains this one's (the
+    // schedule search's coarse grid hands its approach samples on).
+    let k = (0.5 * t / m.timing.sample_time + 1e-9).floor() as usize;
+    k.clamp(1, m.timing.n_app.max(1))
 }
 
 /// Start samples for a fixed sequence, greedily: each task at the first start after the
@@ -338,9 +436,10 @@ fn task_box(m: &Mission, t: Task) -> Box3 {
     }
 }
 
-/// Every margin row of the fixed branches on `traj`; also returns the face choices (to see
-/// when they stop changing).
-fn margins(m: &Mission, traj: &Trajectory, br: &Branches) -> (Vec<Margin>, Vec<u8>) {
+/// Every margin row of the fixed branches on the iterate `p`: the safety rows first (their
+/// count is returned), then the tasks'; also the face choices (to see when they stop
+/// changing).
+pub(super) fn margins(m: &Mission, p: &[Enu], br: &Branches) -> (Vec<Margin>, usize, Vec<u8>) {
     let n = m.timing.n;
     let mut rows = Vec::new();
     let push = |k: usize, b: &Box3, rows: &mut Vec<Margin>| {
@@ -353,7 +452,7 @@ fn margins(m: &Mission, traj: &Trajectory, br: &Branches) -> (Vec<Margin>, Vec<u
     }
     let keep_out: Vec<Box3> = m.keep_out().into_iter().map(|(_, b)| b).collect();
     let mut faces = Vec::with_capacity((n + 1) * keep_out.len());
-    for (k, p) in traj.p.iter().enumerate() {
+    for (k, p) in p.iter().enumerate() {
         for b in &keep_out {
             let f = b.faces();
             let (i, _) = f
@@ -369,6 +468,7 @@ fn margins(m: &Mission, traj: &Trajectory, br: &Branches) -> (Vec<Margin>, Vec<u
             });
         }
     }
+    let safety = rows.len();
     for (t, app) in br.schedule.iter().zip(&br.approach) {
         let b = task_box(m, t.task);
         let until = match t.task {
@@ -387,10 +487,16 @@ fn margins(m: &Mission, traj: &Trajectory, br: &Branches) -> (Vec<Margin>, Vec<u
             push(*k, &m.operators[q].approach[*d].region, &mut rows);
         }
     }
-    (rows, faces)
+    (rows, safety, faces)
 }
 
-fn qp_for(m: &Mission, goal: Goal, rows: Vec<Margin>, trust: Option<(Vec<Enu>, f64)>) -> Qp {
+pub(super) fn qp_for(
+    m: &Mission,
+    goal: Goal,
+    rows: Vec<Margin>,
+    floors: Vec<Margin>,
+    trust: Option<(Vec<Enu>, f64)>,
+) -> Qp {
     Qp {
         dt: m.timing.sample_time,
         steps: m.timing.n,
@@ -399,12 +505,13 @@ fn qp_for(m: &Mission, goal: Goal, rows: Vec<Margin>, trust: Option<(Vec<Enu>, f
         vmax: m.vehicle.max_velocity,
         amax: m.vehicle.max_acceleration,
         margins: rows,
+        floors,
         goal,
         trust,
     }
 }
 
-fn integrate(m: &Mission, accel: &[Enu]) -> Trajectory {
+pub(super) fn integrate(m: &Mission, accel: &[Enu]) -> Trajectory {
     Trajectory::integrate_from(
         m.vehicle.start,
         m.vehicle.start_velocity,
@@ -420,14 +527,9 @@ const PRUNE_DISTANCE: f64 = 0.8;
 /// What `--min-rho R` asks the QP for above `R`, metres.
 const MIN_RHO_HEADROOM: f64 = 1e-5;
 
-/// Exact SCP from `start`; returns the candidates and the QP count.
-fn exact_scp(
-    m: &Mission,
-    s: &TrajSettings,
-    seq: &[Task],
-    start: &Trajectory,
-) -> (Vec<Candidate>, usize) {
-    let goal = match s.min_rho {
+/// The QP's goal for the settings.
+pub(super) fn goal_of(s: &TrajSettings) -> Goal {
+    match s.min_rho {
         // A hair above R, so that the solver's tolerance cannot leave rho just below it.
         Some(r) => Goal::MinEnergy {
             margin: r + MIN_RHO_HEADROOM,
@@ -435,60 +537,144 @@ fn exact_scp(
         None => Goal::MaxMargin {
             energy_weight: s.energy_weight,
         },
+    }
+}
+
+/// Solves the QP of the rows `rows` (at `r`) and `floors` (at 0) near the iterate `p`: rows
+/// farther than [`PRUNE_DISTANCE`] from binding at the iterate are left out, and any the
+/// solution then violates are added back and the QP solved again (constraint generation).
+/// Returns the trajectory and the margin reached; counts the solves.
+pub(super) fn solve_rows(
+    m: &Mission,
+    goal: &Goal,
+    rows: &[Margin],
+    floors: &[Margin],
+    p: &[Enu],
+    solves: &mut usize,
+) -> Option<(Trajectory, f64)> {
+    let value = |mg: &Margin, p: &[Enu]| {
+        let x = p[mg.k];
+        mg.c.x * x.x + mg.c.y * x.y + mg.c.z * x.z + mg.d
     };
+    let mut active: Vec<bool> = rows
+        .iter()
+        .chain(floors)
+        .map(|mg| value(mg, p) < PRUNE_DISTANCE)
+        .collect();
+    let mut next = None;
+    for _ in 0..4 {
+        *solves += 1;
+        let pick = |from: &[Margin], skip: usize, active: &[bool]| -> Vec<Margin> {
+            from.iter()
+                .zip(&active[skip..])
+                .filter(|(_, a)| **a)
+                .map(|(r, _)| *r)
+                .collect()
+        };
+        let kept = pick(rows, 0, &active);
+        let held = pick(floors, rows.len(), &active);
+        let sol = qp_for(m, goal.clone(), kept, held, None).solve().ok()?;
+        let traj = integrate(m, &sol.accel);
+        let floor = sol.margin - 1e-6;
+        let mut added = false;
+        for (i, (mg, a)) in rows.iter().chain(floors).zip(active.iter_mut()).enumerate() {
+            let need = if i < rows.len() { floor } else { -1e-6 };
+            if !*a && value(mg, &traj.p) < need {
+                *a = true;
+                added = true;
+            }
+        }
+        next = Some((traj, sol.margin));
+        if !added {
+            break;
+        }
+    }
+    next
+}
+
+/// One QP of fixed branches, safety first: the common margin of every row; and when that
+/// leaves the tasks failing (`r <= 0`, maximizing), a second QP that holds the safety rows at
+/// `min(safety_margin, the best safety achievable)` and maximizes the tasks' margin alone, so
+/// that a best-effort plan never lets its clearance sink to the tasks' shortfall. Returns the
+/// trajectories, best effort last.
+pub(super) fn solve_branches(
+    m: &Mission,
+    s: &TrajSettings,
+    rows: &[Margin],
+    safety: usize,
+    p: &[Enu],
+    solves: &mut usize,
+) -> Vec<Trajectory> {
+    let goal = goal_of(s);
+    let Some((traj, r)) = solve_rows(m, &goal, rows, &[], p, solves) else {
+        return Vec::new();
+    };
+    let mut out = vec![traj];
+    if r > 0.0 || !matches!(goal, Goal::MaxMargin { .. }) || safety == rows.len() {
+        return out;
+    }
+    let (safe, tasks) = rows.split_at(safety);
+    let best = match solve_rows(m, &goal, safe, &[], p, solves) {
+        Some((_, b)) => b,
+        None => return out,
+    };
+    let f = s.safety_margin.min(best);
+    if f <= r + 1e-6 {
+        return out;
+    }
+    let held: Vec<Margin> = safe
+        .iter()
+        .map(|mg| Margin { d: mg.d - f, ..*mg })
+        .collect();
+    if let Some((t, _)) = solve_rows(m, &goal, tasks, &held, &out[0].p, solves) {
+        out.push(t);
+    }
+    out
+}
+
+/// Exact SCP from `start`; returns the candidates and the QP count.
+fn exact_scp(
+    m: &Mission,
+    s: &TrajSettings,
+    seq: &[Task],
+    start: &Trajectory,
+) -> (Vec<Candidate>, usize) {
+    scp_at(m, s, &branches(m, start, seq), start, s.max_iterations)
+}
+
+/// SCP with the schedule and approach branches fixed, from `start`: the faces re-read from
+/// every solution until they stop changing, at most `iterations` times; the candidates and
+/// the QP count.
+pub(super) fn scp_at(
+    m: &Mission,
+    s: &TrajSettings,
+    br: &Branches,
+    start: &Trajectory,
+    iterations: usize,
+) -> (Vec<Candidate>, usize) {
     let mut out = Vec::new();
     let mut iterate = start.clone();
-    let br = branches(m, start, seq);
     let mut last_faces: Option<Vec<u8>> = None;
     let mut solves = 0;
-    for _ in 0..s.max_iterations {
-        let (rows, faces) = margins(m, &iterate, &br);
+    for _ in 0..iterations {
+        let (rows, safety, faces) = margins(m, &iterate.p, br);
         if last_faces.as_ref() == Some(&faces) {
             break;
         }
         last_faces = Some(faces);
-        // Rows far from binding at the iterate are left out; any the solution then violates
-        // are added back and the QP solved again (constraint generation).
-        let value = |mg: &Margin, p: &[Enu]| {
-            let x = p[mg.k];
-            mg.c.x * x.x + mg.c.y * x.y + mg.c.z * x.z + mg.d
-        };
-        let mut active: Vec<bool> = rows
-            .iter()
-            .map(|mg| value(mg, &iterate.p) < PRUNE_DISTANCE)
-            .collect();
-        let mut next = None;
-        for _ in 0..4 {
-            solves += 1;
-            let kept: Vec<Margin> = rows
-                .iter()
-                .zip(&active)
-                .filter(|(_, a)| **a)
-                .map(|(r, _)| *r)
-                .collect();
-            let Ok(sol) = qp_for(m, goal.clone(), kept, None).solve() else {
-                break;
+        let trajs = solve_branches(m, s, &rows, safety, &iterate.p, &mut solves);
+        let mut next: Option<Candidate> = None;
+        for t in trajs {
+            let Ok(c) = candidate(m, t, true) else {
+                continue;
             };
-            let traj = integrate(m, &sol.accel);
-            let floor = sol.margin - 1e-6;
-            let mut added = false;
-            for (mg, a) in rows.iter().zip(active.iter_mut()) {
-                if !*a && value(mg, &traj.p) < floor {
-                    *a = true;
-                    added = true;
-                }
-            }
-            next = Some(traj);
-            if !added {
-                break;
+            if next.as_ref().is_none_or(|n| better(s, &c, n)) {
+                next = Some(c);
             }
         }
-        let Some(traj) = next else { break };
-        iterate = traj;
-        match candidate(m, iterate.clone(), true) {
-            Ok(c) => out.push(c),
-            Err(_) => break,
-        }
+        let Some(c) = next else { break };
+        iterate = c.traj.clone();
+        out.push(c);
     }
     (out, solves)
 }
@@ -520,10 +706,16 @@ fn smooth_scp(
             energy_weight: s.energy_weight,
         };
         solves += 1;
-        let trial = qp_for(m, goal, Vec::new(), Some((current.traj.p.clone(), radius)))
-            .solve()
-            .ok()
-            .and_then(|sol| candidate(m, integrate(m, &sol.accel), true).ok());
+        let trial = qp_for(
+            m,
+            goal,
+            Vec::new(),
+            Vec::new(),
+            Some((current.traj.p.clone(), radius)),
+        )
+        .solve()
+        .ok()
+        .and_then(|sol| candidate(m, integrate(m, &sol.accel), true).ok());
         match trial {
             Some(c) if better(s, &c, &current) => {
                 out.push(Candidate {
@@ -562,7 +754,7 @@ pub fn plan(m: &Mission, s: &TrajSettings) -> Result<Plan, PlanError> {
     let moves = initial(m, &tour, &effort(Slack::Moves))?;
     let t2 = Instant::now();
     let seq = tasks_of(&tour.tour.stops);
-    let plan = optimize(m, s, &seq, vec![guess, moves], tour)?;
+    let plan = optimize(m, s, &seq, vec![guess, moves], tour, s.retime_budget)?;
     let t3 = Instant::now();
     Ok(Plan {
         times: StageTimes {
@@ -605,14 +797,26 @@ pub fn plan_guess(m: &Mission, s: &TrajSettings) -> Result<Plan, PlanError> {
     let t0 = Instant::now();
     let tour = tour::plan(m, s.cost, &TourSettings::default())?;
     let t1 = Instant::now();
-    let c = candidate(m, initial(m, &tour, &GuessSettings::default())?, false)?;
+    // A tour that does not fit still gets its guess, squeezed (as the optimizer's start is),
+    // with the reason beside it.
+    let note = initial(m, &tour, &GuessSettings::default())
+        .err()
+        .map(|e| e.to_string());
+    let squeezed = GuessSettings {
+        best_effort: true,
+        ..GuessSettings::default()
+    };
+    let c = candidate(m, initial(m, &tour, &squeezed)?, false)?;
     let t2 = Instant::now();
     let times = StageTimes {
         tour: t1 - t0,
         guess: t2 - t1,
         optimize: std::time::Duration::ZERO,
     };
-    Ok(unoptimized(m, c, tour, "initial guess", times))
+    Ok(Plan {
+        note,
+        ..unoptimized(m, c, tour, "initial guess", times)
+    })
 }
 
 /// A candidate as a plan with no optimizer run: it is its own guess.
@@ -755,7 +959,11 @@ pub fn replan(
         },
         None => s.clone(),
     };
-    let plan = optimize(&rest, &quick, &seq, starts, tour)?;
+    let budget = match previous {
+        Some(_) => s.replan_retime,
+        None => s.retime_budget,
+    };
+    let plan = optimize(&rest, &quick, &seq, starts, tour, budget)?;
     let t3 = Instant::now();
     Ok(Plan {
         times: StageTimes {
@@ -768,13 +976,43 @@ pub fn replan(
     })
 }
 
-/// Optimizes from every starting trajectory; the first one is the "guess" reported.
+/// The most robustness the sequence's boxes allow: every task's value is at most its box's
+/// inradius (a handover's also its best approach box's).
+fn task_bound(m: &Mission, seq: &[Task]) -> f64 {
+    let inradius = |b: &Box3| {
+        let h = b.half_extent();
+        h.x.min(h.y).min(h.z)
+    };
+    seq.iter()
+        .map(|t| match *t {
+            Task::Handover(q) => {
+                let o = &m.operators[q];
+                let app = o
+                    .approach
+                    .iter()
+                    .map(|a| inradius(&a.region))
+                    .fold(f64::NEG_INFINITY, f64::max);
+                let h = inradius(&o.handover);
+                if o.approach.is_empty() {
+                    h
+                } else {
+                    h.min(app)
+                }
+            }
+            Task::Refill(r) | Task::End(r) => inradius(&m.stations[r].region),
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// Optimizes from every starting trajectory; the first one is the "guess" reported. With a
+/// `retime` budget of QP solves, the schedule is searched too when it limits the plan.
 fn optimize(
     m: &Mission,
     s: &TrajSettings,
     seq: &[Task],
     starts: Vec<Trajectory>,
     tour: SiteTour,
+    retime: usize,
 ) -> Result<Plan, PlanError> {
     let mut cands: Vec<Candidate> = Vec::new();
     for t in &starts {
@@ -784,11 +1022,32 @@ fn optimize(
     // The optimizer starts from the last trajectory (slack in the moves, or the warm start);
     // the others stay as fallbacks.
     let from = starts.last().expect("at least one start").clone();
-    let (more, solves) = match s.robustness {
+    let (more, mut solves) = match s.robustness {
         Robustness::Exact => exact_scp(m, s, seq, &from),
         _ => smooth_scp(m, s, seq, candidate(m, from, false)?),
     };
     cands.extend(more);
+    // When the best so far is short of what the boxes allow, the schedule is what limits it:
+    // search the timing, then let the SCP polish the winner.
+    let top = cands
+        .iter()
+        .filter(|c| c.traj.violations(m).is_empty())
+        .map(|c| c.score.rho)
+        .fold(f64::NEG_INFINITY, f64::max);
+    if s.robustness == Robustness::Exact && retime > 0 && top < task_bound(m, seq) - 1e-4 {
+        let (found, used) = timing::search(m, s, seq, &tour, retime);
+        solves += used;
+        // And the SCP from the search's best with the schedule the DP reads on it.
+        let top = found
+            .iter()
+            .reduce(|a, b| if better(s, b, a) { b } else { a });
+        if let Some(t) = top.map(|c| c.traj.clone()) {
+            let (more, used) = exact_scp(m, s, seq, &t);
+            solves += used;
+            cands.extend(more);
+        }
+        cands.extend(found);
+    }
     // The best feasible candidate; every candidate is built by integrating accelerations
     // within the limits, so only the end at rest and velocity limits can fail by tolerance.
     let mut best: Option<Candidate> = None;

@@ -8,6 +8,7 @@
 //! p_{k+1} = p_k + T_s v_k + (T_s²/2) a_k,  v_{k+1} = v_k + T_s a_k   (semantics page model)
 //! |v_k^j| <= vmax^j,  |a_k^j| <= amax^j
 //! c_i · p_{k_i} + d_i >= r                                      (every margin row)
+//! c_i · p_{k_i} + d_i >= 0                                      (every floor row)
 //! |p_k^j - c_k^j| <= Δ                                          (trust region, when given)
 //! ```
 //!
@@ -67,8 +68,11 @@ pub struct Qp {
     pub vmax: [f64; 3],
     /// Per-axis limits.
     pub amax: [f64; 3],
-    /// Margin rows.
+    /// Margin rows (`>= r`).
     pub margins: Vec<Margin>,
+    /// Floor rows (`>= 0`): a margin that is held, not maximized (the safety floor of a
+    /// best-effort plan, its offset already in `d`).
+    pub floors: Vec<Margin>,
     /// The objective.
     pub goal: Goal,
     /// Trust region: centres per step and half-width, metres.
@@ -148,6 +152,7 @@ impl Qp {
         if self
             .margins
             .iter()
+            .chain(&self.floors)
             .any(|m| !finite(&m.c) || !m.d.is_finite() || m.k > self.steps)
         {
             return Err(QpError::NotFinite("margin rows"));
@@ -239,6 +244,17 @@ impl Qp {
                     mg.d,
                 );
             }
+        }
+        for mg in &self.floors {
+            let c = mg.c.to_array();
+            bd.row(
+                &[
+                    (self.p(mg.k, 0), -c[0]),
+                    (self.p(mg.k, 1), -c[1]),
+                    (self.p(mg.k, 2), -c[2]),
+                ],
+                mg.d,
+            );
         }
         if let Some((centres, radius)) = &self.trust {
             for (k, c) in centres.iter().enumerate().take(m + 1) {

@@ -1,0 +1,151 @@
+#!/usr/bin/env python3
+"""Gust sweep: does replanning ever do worse than flying on?
+
+Usage:
+    python3 benches/gust_sweep.py [--bin PATH] [--mission FILE] [--speed K]
+        [--autopilot px4 ardupilot] [--times T ...] [--gust N,E,D ...]
+        [--duration S] [--json]
+
+Every case is one gust, aimed in mission time (`--gust m+T,DURATION,N,E,D`: T seconds after
+the plan starts, so it hits the same part of the plan on either autopilot), flown twice in
+the built-in sim (`handover demo`): with replanning and with `--no-replan`. Both fly the same
+plan file (planned once, so that planning time cannot shift anything). Each flown trajectory
+is scored from its own flight log (`handover inspect LOG`, the exact mission robustness of the
+telemetry), and the replans' planning times are read from the flight's summary.
+
+Defaults: 6 mission times (3, 6, 9, 12, 15, 18 s) x 2 directions (6 m/s north or east, for
+2 s) = 12 cases per autopilot, on the mock-up, at 2x real time.
+
+Targets (docs/performance.md, "Gust sweep"):
+- in every case, rho with replanning >= rho without, minus 0.02;
+- strictly more cases satisfied with replanning;
+- no case ends with an operator unserved while the vehicle was safe to continue;
+- replan planning time: median under 50 ms, max under 150 ms.
+The script prints every case and the verdict on each target; it exits 1 if one is missed.
+"""
+
+import argparse
+import json
+import os
+import re
+import statistics
+import subprocess
+import sys
+import tempfile
+
+
+def run(cmd):
+    return subprocess.run(cmd, capture_output=True, text=True)
+
+
+def rho_of(text):
+    for line in reversed(text.strip().splitlines()):
+        m = re.match(r"rho (?:= |in \[)(-?[0-9.inf]+)", line.strip())
+        if m:
+            try:
+                return float(m.group(1))
+            except ValueError:
+                return float("-inf")
+    return None
+
+
+def fly(bin_, mission, plan, ap, speed, gust, log, replan):
+    cmd = [bin_, "demo", mission, "--autopilot", ap, "--speed", str(speed),
+           "--plan", plan, "--gust", gust, "--log", log, "--quiet"]
+    if not replan:
+        cmd.append("--no-replan")
+    r = run(cmd)
+    i = run([bin_, "inspect", log])
+    out = r.stdout
+    taken = sum(1 for l in out.splitlines() if l.startswith("replan: at ") and "took over" in l)
+    ms = [float(x) for x in re.findall(r"planned in ([0-9.]+) ms", out)]
+    outcome = next((l[len("outcome: "):] for l in out.splitlines() if l.startswith("outcome: ")), "?")
+    served = [l.split()[1] for l in out.splitlines()
+              if l.startswith("  handover ")]
+    return {
+        "code": r.returncode,
+        "rho": rho_of(i.stdout) if i.returncode == 0 else None,
+        "taken": taken,
+        "planned_ms": ms,
+        "outcome": outcome,
+        "served": served,
+        "stderr": r.stderr[-400:] if r.returncode not in (0, 3) else "",
+    }
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--bin", default=os.path.join("target", "release", "handover"))
+    ap.add_argument("--mission", default="missions/mockup.toml")
+    ap.add_argument("--speed", type=float, default=2.0)
+    ap.add_argument("--autopilot", nargs="+", default=["px4", "ardupilot"])
+    ap.add_argument("--times", nargs="+", type=float, default=[3, 6, 9, 12, 15, 18])
+    ap.add_argument("--gust", nargs="+", default=["6,0,0", "0,6,0"],
+                    help="gust velocities N,E,D (m/s)")
+    ap.add_argument("--duration", type=float, default=2.0)
+    ap.add_argument("--json", action="store_true")
+    a = ap.parse_args()
+
+    tmp = tempfile.mkdtemp(prefix="gust-sweep-")
+    plan = os.path.join(tmp, "plan.json")
+    p = run([a.bin, "plan", a.mission, "--out", plan])
+    if p.returncode != 0:
+        sys.exit(f"FAIL: `handover plan {a.mission}` exit {p.returncode}: {p.stderr}")
+    operators = len(re.findall(r"^\[\[operators\]\]", open(a.mission).read(), re.M))
+
+    cases = []
+    for autopilot in a.autopilot:
+        for t in a.times:
+            for g in a.gust:
+                gust = f"m+{t},{a.duration},{g}"
+                row = {"autopilot": autopilot, "gust": gust}
+                for replan in (True, False):
+                    log = os.path.join(tmp, f"{autopilot}-{t}-{g.replace(',', '_')}-{replan}.mcap")
+                    row["replan" if replan else "watch"] = fly(
+                        a.bin, a.mission, plan, autopilot, a.speed, gust, log, replan)
+                cases.append(row)
+                if not a.json:
+                    r, w = row["replan"], row["watch"]
+                    print(f"{autopilot:9} {gust:22} replan rho {r['rho']:+.3f} ({r['taken']} taken, "
+                          f"{len(r['served'])}/{operators} served)  watch rho {w['rho']:+.3f} "
+                          f"({len(w['served'])}/{operators} served)  {r['outcome'][:60]}", flush=True)
+
+    def val(x):
+        return x if x is not None else float("-inf")
+
+    worse = [c for c in cases if val(c["replan"]["rho"]) < val(c["watch"]["rho"]) - 0.02]
+    sat_r = sum(1 for c in cases if val(c["replan"]["rho"]) > 0)
+    sat_w = sum(1 for c in cases if val(c["watch"]["rho"]) > 0)
+    unserved = [c for c in cases
+                if len(c["replan"]["served"]) < operators
+                and "SAFE STATE NOT CONFIRMED" not in c["replan"]["outcome"]]
+    ms = [x for c in cases for x in c["replan"]["planned_ms"]]
+    med = statistics.median(ms) if ms else 0.0
+    mx = max(ms) if ms else 0.0
+    verdict = {
+        "never_worse": not worse,
+        "more_satisfied": sat_r > sat_w,
+        "nobody_left_unserved": not unserved,
+        "latency": med < 50 and mx < 150,
+    }
+    summary = {
+        "cases": len(cases), "satisfied_with_replanning": sat_r, "satisfied_watching": sat_w,
+        "worse_by_more_than_0.02": [c["gust"] + " " + c["autopilot"] for c in worse],
+        "unserved": [c["gust"] + " " + c["autopilot"] for c in unserved],
+        "replans": len(ms), "planned_ms_median": med, "planned_ms_max": mx,
+        "verdict": verdict,
+    }
+    if a.json:
+        print(json.dumps({"cases": cases, "summary": summary}, indent=1))
+    else:
+        print(f"\n{len(cases)} cases: satisfied {sat_r} with replanning, {sat_w} watching only")
+        print(f"worse with replanning by more than 0.02: {len(worse)} {summary['worse_by_more_than_0.02']}")
+        print(f"an operator unserved while safe: {len(unserved)} {summary['unserved']}")
+        print(f"replans planned: {len(ms)}, median {med:.0f} ms, max {mx:.0f} ms")
+        for k, v in verdict.items():
+            print(f"  {k}: {'met' if v else 'NOT met'}")
+    sys.exit(0 if all(verdict.values()) else 1)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,455 @@
+//! Timing as a decision variable: the start samples of the tour's tasks, searched around the
+//! exact SCP.
+//!
+//! With the sequence fixed, the exact robustness is a max over start samples of a min of
+//! affine terms. The schedule is written as leg lengths `L_1..L_{K+1}` (the samples flown
+//! before each task; the last leg ends at `N`), with the dwells `n_i` kept whole:
+//!
+//! ```text
+//! s_i = sum_{j <= i} L_j + sum_{j < i} n_j,        sum_j L_j + sum_i n_i = N
+//! ```
+//!
+//! 1. **A guess that fits.** Each leg's time is estimated as the per-axis rest-to-rest time
+//!    of its path, axes apart (`max_j t_j(sum |Δ_j|)`, the vehicle passing the approach
+//!    point without stopping), and the legs share `N - sum n_i` in proportion to it — a
+//!    uniform time scaling, which squeezes or stretches every leg alike.
+//! 2. **The value of a schedule.** The branches at that schedule (approach sample and box,
+//!    keep-out faces) are read from an iterate flown on the same schedule: the legs' paths
+//!    at first, then the best solution so far with its legs re-timed. The QP of those
+//!    branches (with constraint generation) gives a trajectory, scored exactly.
+//! 3. **Pattern search.** Move `δ` samples from one leg to another, or an approach's lead
+//!    (how long before the handover the approach box is passed) by `δ`; keep the best move
+//!    that improves the exact merit, repeat it while it pays, and halve `δ` when none does,
+//!    within a budget of QP solves, from two starts (the approaches at their default leads,
+//!    and all passed as late as possible). The search runs on a grid up to 4 times coarser
+//!    (the dwells permitting): a schedule there is one on the mission's grid too.
+//!
+//! The winner goes back to the SCP on the mission's grid, its schedule and leads fixed and its
+//! faces re-read. Every candidate is scored exactly and the
+//! optimizer keeps the best of all, so the search can never return a worse plan.
+
+use super::optimize::{
+    better, branches_at, candidate, default_leads, goal_of, margins, scp_at, solve_rows, Candidate,
+};
+use super::TrajSettings;
+use crate::mission::{rest_to_rest_time, Enu, Mission};
+use crate::spec::{Scheduled, Task, Trajectory};
+use crate::tour::SiteTour;
+
+/// A schedule: the leg lengths, and per task the lead of its approach (the approach sample
+/// at least this many samples before the start; 0 for tasks without one).
+#[derive(Clone, Debug, PartialEq)]
+struct Timing {
+    legs: Vec<usize>,
+    leads: Vec<usize>,
+}
+
+/// The candidates the schedule search found (the fine SCP of the best schedule), with the QP
+/// solves it used.
+pub(super) fn search(
+    m: &Mission,
+    s: &TrajSettings,
+    seq: &[Task],
+    tour: &SiteTour,
+    budget: usize,
+) -> (Vec<Candidate>, usize) {
+    let n = m.timing.n;
+    let dwells: Vec<usize> = seq.iter().map(|t| dwell(m, *t)).collect();
+    let free = n.saturating_sub(dwells.iter().sum());
+    if budget == 0 || seq.len() != tour.legs.len() || free < seq.len() {
+        return (Vec::new(), 0);
+    }
+    let paths: Vec<Vec<Enu>> = tour.legs.iter().map(|l| l.points.clone()).collect();
+    let est = estimates(m, &paths);
+    let mut solves = 0;
+    // The search runs on a coarser grid when the dwells allow it: its QPs are `c` times
+    // smaller, and a schedule found there is one on the mission's own grid too.
+    let c = [4usize, 3, 2]
+        .into_iter()
+        .find(|c| dwells.iter().all(|d| d % c == 0) && n / c >= 8 * seq.len())
+        .unwrap_or(1);
+    let mc = coarse(m, c);
+    let cdwells: Vec<usize> = dwells.iter().map(|d| d / c).collect();
+    let cfree = mc.timing.n.saturating_sub(cdwells.iter().sum());
+    let found = if cfree >= seq.len() {
+        let legs = fit(&est, cfree);
+        let leads = default_leads(&mc, &schedule(&mc, seq, &legs, &cdwells));
+        let p = flown(&mc, &paths, &legs, &cdwells);
+        let delta = (cfree / 8).max(1);
+        let start = Timing { legs, leads };
+        pattern_search(&mc, s, seq, &cdwells, start, &p, delta, budget, &mut solves)
+    } else {
+        None
+    };
+    // Back on the mission's grid: the coarse legs and leads times `c`, what is left to the
+    // last leg, the branches read on the coarse answer (interpolated).
+    let (at, first) = match found {
+        Some((t, found)) => {
+            let cp = found.traj.p;
+            let mut legs: Vec<usize> = t.legs.iter().map(|x| x * c).collect();
+            let used: usize = legs.iter().sum();
+            if let Some(last) = legs.last_mut() {
+                *last += free.saturating_sub(used);
+            }
+            let p: Vec<Enu> = (0..=n)
+                .map(|k| {
+                    let i = (k / c).min(cp.len() - 1);
+                    let j = (i + 1).min(cp.len() - 1);
+                    let f = (k % c) as f64 / c as f64;
+                    cp[i] + (cp[j] - cp[i]) * f
+                })
+                .collect();
+            let leads = t.leads.iter().map(|l| l * c).collect();
+            (Timing { legs, leads }, p)
+        }
+        None => {
+            let legs = fit(&est, free);
+            let p = flown(m, &paths, &legs, &dwells);
+            let leads = default_leads(m, &schedule(m, seq, &legs, &dwells));
+            (Timing { legs, leads }, p)
+        }
+    };
+    // A last search on the mission's own grid, in steps below the coarse one.
+    let (at, first) = if c > 1 {
+        let fine = solves + FINE_BUDGET.min(budget / 4);
+        match pattern_search(
+            m,
+            s,
+            seq,
+            &dwells,
+            at.clone(),
+            &first,
+            c / 2,
+            fine,
+            &mut solves,
+        ) {
+            Some((t, b)) => (t, b.traj.p),
+            None => (at, first),
+        }
+    } else {
+        (at, first)
+    };
+    let br = branches_at(m, &first, schedule(m, seq, &at.legs, &dwells), &at.leads);
+    let start = Trajectory {
+        dt: m.timing.sample_time,
+        p: first,
+        v: Vec::new(),
+        a: Vec::new(),
+    };
+    let (cands, used) = scp_at(m, s, &br, &start, s.max_iterations.min(3));
+    (cands, solves + used)
+}
+
+/// The pattern search over schedules on mission `m` from `start` (its branches read on `p`),
+/// with steps from `delta`: move `δ` samples from one leg to another, or an approach's lead by
+/// `δ`; keep the best move that improves the exact merit and repeat it while it pays; halve
+/// `δ` when none does; until the solves reach `budget`. Returns the best schedule and its
+/// candidate.
+#[allow(clippy::too_many_arguments)]
+fn pattern_search(
+    m: &Mission,
+    s: &TrajSettings,
+    seq: &[Task],
+    dwells: &[usize],
+    start: Timing,
+    p: &[Enu],
+    delta: usize,
+    budget: usize,
+    solves: &mut usize,
+) -> Option<(Timing, Candidate)> {
+    let mut at = start;
+    let mut best = value(m, s, seq, &at, dwells, p, solves)?;
+    let mut delta = delta.max(1);
+    let n_app = m.timing.n_app.max(1);
+    let try_move = |from: &Timing, to: &Timing, best: &Candidate, solves: &mut usize| {
+        let p = retimed(&best.traj.p, &from.legs, &to.legs, dwells);
+        value(m, s, seq, to, dwells, &p, solves)
+    };
+    while *solves < budget {
+        let mut moves: Vec<Timing> = Vec::new();
+        for from in 0..at.legs.len() {
+            for to in 0..at.legs.len() {
+                if from != to && at.legs[from] > delta {
+                    let mut t = at.clone();
+                    t.legs[from] -= delta;
+                    t.legs[to] += delta;
+                    moves.push(t);
+                }
+            }
+        }
+        for (i, lead) in at.leads.iter().enumerate() {
+            if *lead == 0 {
+                continue;
+            }
+            for l in [lead.saturating_sub(delta).max(1), (lead + delta).min(n_app)] {
+                if l != *lead {
+                    let mut t = at.clone();
+                    t.leads[i] = l;
+                    moves.push(t);
+                }
+            }
+        }
+        let mut found: Option<(Timing, Candidate)> = None;
+        for t in moves {
+            if *solves >= budget {
+                break;
+            }
+            if let Some(c) = try_move(&at, &t, &best, solves) {
+                let bar = found.as_ref().map_or(&best, |f| &f.1);
+                if better(s, &c, bar) {
+                    found = Some((t, c));
+                }
+            }
+        }
+        match found {
+            Some((t, c)) => {
+                // The same move again while it pays (one QP each).
+                let step = |a: &[usize], b: &[usize]| -> Vec<isize> {
+                    a.iter()
+                        .zip(b)
+                        .map(|(x, y)| *x as isize - *y as isize)
+                        .collect()
+                };
+                let (dl, dd) = (step(&t.legs, &at.legs), step(&t.leads, &at.leads));
+                at = t;
+                best = c;
+                while *solves < budget {
+                    let add = |a: &[usize], d: &[isize]| -> Option<Vec<usize>> {
+                        a.iter()
+                            .zip(d)
+                            .map(|(x, d)| usize::try_from(*x as isize + d).ok())
+                            .collect()
+                    };
+                    let (Some(legs), Some(leads)) = (add(&at.legs, &dl), add(&at.leads, &dd))
+                    else {
+                        break;
+                    };
+                    let t = Timing { legs, leads };
+                    let ok = t.legs.iter().all(|l| *l >= 1)
+                        && t.leads
+                            .iter()
+                            .zip(&at.leads)
+                            .all(|(l, o)| *o == 0 || (1..=n_app).contains(l));
+                    if !ok {
+                        break;
+                    }
+                    match try_move(&at, &t, &best, solves) {
+                        Some(c) if better(s, &c, &best) => {
+                            at = t;
+                            best = c;
+                        }
+                        _ => break,
+                    }
+                }
+            }
+            None if delta > 1 => delta /= 2,
+            None => break,
+        }
+    }
+    Some((at, best))
+}
+
+/// The QP solves of the last search, on the mission's own grid (each costs about `c` times
+/// a coarse one).
+const FINE_BUDGET: usize = 16;
+
+/// Mission `m` on a grid `c` times coarser: every sample count divided by `c` (the horizon
+/// rounded down), the sample time multiplied by it.
+fn coarse(m: &Mission, c: usize) -> Mission {
+    let mut mc = m.clone();
+    let t = &mut mc.timing;
+    t.sample_time *= c as f64;
+    t.n /= c;
+    t.horizon = t.n as f64 * t.sample_time;
+    t.n_han /= c;
+    t.n_rs /= c;
+    t.n_app /= c;
+    t.handover_time = t.n_han as f64 * t.sample_time;
+    t.refill_time = t.n_rs as f64 * t.sample_time;
+    t.approach_window = t.n_app as f64 * t.sample_time;
+    mc
+}
+
+/// The schedule of leg lengths `legs`: every task's start (the end task at `N`).
+fn schedule(m: &Mission, seq: &[Task], legs: &[usize], dwells: &[usize]) -> Vec<Scheduled> {
+    seq.iter()
+        .zip(starts(legs, dwells))
+        .map(|(t, st)| Scheduled {
+            task: *t,
+            start: if let Task::End(_) = t { m.timing.n } else { st },
+            value: 0.0,
+        })
+        .collect()
+}
+
+/// Dwell samples of a task in the schedule (the end's stay is part of the last leg).
+fn dwell(m: &Mission, t: Task) -> usize {
+    match t {
+        Task::End(_) => 0,
+        t => t.dwell(m),
+    }
+}
+
+/// The time of each leg, axes apart: `max_j t_j(sum_pieces |Δ_j|)`, seconds.
+fn estimates(m: &Mission, paths: &[Vec<Enu>]) -> Vec<f64> {
+    let (vmax, amax) = (m.vehicle.max_velocity, m.vehicle.max_acceleration);
+    paths
+        .iter()
+        .map(|pts| {
+            let mut var = [0.0f64; 3];
+            for w in pts.windows(2) {
+                let d = (w[1] - w[0]).to_array();
+                for j in 0..3 {
+                    var[j] += d[j].abs();
+                }
+            }
+            (0..3)
+                .map(|j| rest_to_rest_time(var[j], vmax[j], amax[j]))
+                .fold(0.0, f64::max)
+        })
+        .collect()
+}
+
+/// `free` samples shared in proportion to the estimates, every leg at least one sample.
+fn fit(est: &[f64], free: usize) -> Vec<usize> {
+    let total: f64 = est.iter().map(|e| e.max(1e-3)).sum();
+    let spare = free - est.len();
+    let mut legs: Vec<usize> = est
+        .iter()
+        .map(|e| 1 + (spare as f64 * e.max(1e-3) / total).floor() as usize)
+        .collect();
+    let used: usize = legs.iter().sum();
+    if let Some(last) = legs.last_mut() {
+        *last += free - used;
+    }
+    legs
+}
+
+/// The start samples of a schedule of leg lengths (the end task at `N`).
+fn starts(legs: &[usize], dwells: &[usize]) -> Vec<usize> {
+    let mut at = 0;
+    legs.iter()
+        .zip(dwells)
+        .map(|(l, d)| {
+            at += l;
+            let s = at;
+            at += d;
+            s
+        })
+        .collect()
+}
+
+/// The legs' paths flown on a schedule: each leg from its first point to its last in `L_i`
+/// samples (smoothstep in arc length), then the dwell at its last point. Only a source of
+/// branches, not a trajectory of the vehicle model.
+fn flown(m: &Mission, paths: &[Vec<Enu>], legs: &[usize], dwells: &[usize]) -> Vec<Enu> {
+    let mut p = Vec::with_capacity(m.timing.n + 1);
+    p.push(
+        paths
+            .first()
+            .and_then(|l| l.first())
+            .copied()
+            .unwrap_or(m.vehicle.start),
+    );
+    for ((pts, &l), &d) in paths.iter().zip(legs).zip(dwells) {
+        let lengths: Vec<f64> = pts.windows(2).map(|w| (w[1] - w[0]).norm()).collect();
+        let total: f64 = lengths.iter().sum();
+        for k in 1..=l {
+            let u = k as f64 / l as f64;
+            let mut along = total * u * u * (3.0 - 2.0 * u);
+            let mut x = *pts.last().unwrap_or(&m.vehicle.start);
+            for (w, len) in pts.windows(2).zip(&lengths) {
+                if along <= *len && *len > 0.0 {
+                    x = w[0] + (w[1] - w[0]) * (along / len);
+                    break;
+                }
+                along -= len;
+            }
+            p.push(x);
+        }
+        let end = *p.last().expect("at least the start");
+        p.extend(std::iter::repeat_n(end, d));
+    }
+    p.resize(m.timing.n + 1, *p.last().expect("at least the start"));
+    p
+}
+
+/// A trajectory flown on schedule `from` moved onto schedule `to`: each leg and dwell
+/// stretched linearly in time (positions interpolated between samples).
+fn retimed(p: &[Enu], from: &[usize], to: &[usize], dwells: &[usize]) -> Vec<Enu> {
+    // Piece boundaries (leg, dwell, leg, ...) on both schedules.
+    let bounds = |legs: &[usize]| {
+        let mut b = vec![0usize];
+        for (l, d) in legs.iter().zip(dwells) {
+            let last = *b.last().expect("non-empty");
+            b.push(last + l);
+            b.push(last + l + d);
+        }
+        b
+    };
+    let (bf, bt) = (bounds(from), bounds(to));
+    let at = |t: f64| {
+        let i = (t.floor() as usize).min(p.len() - 1);
+        let j = (i + 1).min(p.len() - 1);
+        let f = t - i as f64;
+        p[i] + (p[j] - p[i]) * f
+    };
+    (0..p.len())
+        .map(|k| {
+            let piece = bt.windows(2).position(|w| k >= w[0] && k <= w[1]);
+            match piece {
+                Some(i) if bt[i + 1] > bt[i] => {
+                    let u = (k - bt[i]) as f64 / (bt[i + 1] - bt[i]) as f64;
+                    at(bf[i] as f64 + u * (bf[i + 1] - bf[i]) as f64)
+                }
+                Some(i) => at(bf[i] as f64),
+                None => p[k.min(p.len() - 1)],
+            }
+        })
+        .collect()
+}
+
+/// The QP of the branches of schedule `t` read on the iterate `p` (rows far from binding
+/// there left out until the solution comes near them), scored exactly.
+fn value(
+    m: &Mission,
+    s: &TrajSettings,
+    seq: &[Task],
+    t: &Timing,
+    dwells: &[usize],
+    p: &[Enu],
+    solves: &mut usize,
+) -> Option<Candidate> {
+    let br = branches_at(m, p, schedule(m, seq, &t.legs, dwells), &t.leads);
+    let (rows, _, _) = margins(m, p, &br);
+    let (traj, _) = solve_rows(m, &goal_of(s), &rows, &[], p, solves)?;
+    candidate(m, traj, true).ok()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_schedule_shares_the_free_time_and_keeps_the_dwells() {
+        let legs = fit(&[2.0, 1.0, 1.0], 40);
+        assert_eq!(legs.iter().sum::<usize>(), 40);
+        assert!(legs[0] > legs[1], "{legs:?}");
+        let s = starts(&legs, &[10, 5, 0]);
+        assert_eq!(s[0], legs[0]);
+        assert_eq!(s[1], legs[0] + 10 + legs[1]);
+        assert_eq!(s[2], 40 + 15, "the last leg ends at N");
+    }
+
+    #[test]
+    fn retiming_onto_the_same_schedule_changes_nothing() {
+        let p: Vec<Enu> = (0..=20).map(|k| Enu::new(k as f64, 0.0, 0.0)).collect();
+        let legs = [5, 7, 3];
+        let d = [2, 3, 0];
+        assert_eq!(retimed(&p, &legs, &legs, &d), p);
+        // A longer first leg reaches the first dwell later.
+        let q = retimed(&p, &legs, &[7, 5, 3], &d);
+        assert_eq!(q[7], p[5]);
+        assert_eq!(q[20], p[20]);
+    }
+}
