@@ -197,6 +197,11 @@ fn an_update_out_of_reach_keeps_serving_or_ends_safe_by_choice() {
     let r = demo(&["--move-operator", moved]);
     assert_eq!(r.code, 3, "{}\n{}", r.stdout, r.stderr);
     assert_contains(&r.stderr, "serving every worker as well as time allows");
+    // The predicted shortfall is in the replan's line, the final one in the task lines.
+    assert_contains(
+        &r.stdout,
+        "best effort, the best plan of the rest still fails handover ho2 at",
+    );
     assert_contains(&r.stdout, "outcome: completed");
     assert_contains(&r.stdout, "vehicle: land: landed and disarmed");
     let shortfall = |name: &str, kind: &str| {

@@ -290,6 +290,9 @@ impl Flight {
         let current = ours.unwrap_or((f64::NEG_INFINITY, f64::NEG_INFINITY));
         let new = theirs.unwrap_or((plan.score.rho, plan.score.safety));
         let keep_serving = self.sess.s.if_unsatisfiable.is_none();
+        // When the rest cannot be met: the predicted shortfall of each failing task, for the
+        // summary's replan line (the task lines give the final ones).
+        let mut best_effort = String::new();
         if plan.score.rho <= 0.0 && current.0 <= 0.0 {
             // Every task the best plan of the rest still fails, by name.
             let open: Vec<usize> = (0..self.m.operators.len())
@@ -338,6 +341,7 @@ impl Flight {
                     }
                 )));
             }
+            best_effort = format!("best effort, {why}: ");
             if !self.best_effort {
                 self.best_effort = true;
                 self.sess.console.warn(&format!(
@@ -348,7 +352,7 @@ impl Flight {
         if !prefer(new, current, self.sess.s.traj.safety_margin) {
             self.kept_at = current.0;
             record.outcome = format!(
-                "kept the current plan (predicted rho {:.3} >= the replan's {:.3})",
+                "{best_effort}kept the current plan (predicted rho {:.3} >= the replan's {:.3})",
                 current.0, new.0
             );
             self.sess
@@ -383,7 +387,7 @@ impl Flight {
             .collect();
         record.version = Some(self.version);
         record.outcome = format!(
-            "took over at {takeover:.2} s (rest: {}), rest rho {:.3}, predicted rho {:.3} against {current:.3} flying on, planned in {ms:.0} ms, joined over {duration:.2} s from a {gap:.2} m gap",
+            "{best_effort}took over at {takeover:.2} s (rest: {}), rest rho {:.3}, predicted rho {:.3} against {current:.3} flying on, planned in {ms:.0} ms, joined over {duration:.2} s from a {gap:.2} m gap",
             order.join(", "),
             plan.score.rho,
             theirs_rho

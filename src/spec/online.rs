@@ -390,17 +390,7 @@ impl Monitor {
     /// # Errors
     /// [`ScoreError::Length`] when the samples do not add up to `N + 1`.
     pub fn predict(&self, rest: &[Enu]) -> Result<f64, ScoreError> {
-        if self.len + rest.len() != self.n + 1 {
-            return Err(ScoreError::Length {
-                got: self.len + rest.len(),
-                want: self.n + 1,
-            });
-        }
-        let mut m = self.clone();
-        for p in rest {
-            m.push(*p);
-        }
-        Ok(m.best().0)
+        Ok(self.predict_parts(rest)?.0)
     }
 
     /// As [`Monitor::predict`], with the safety margin `S` of the completed trajectory:

@@ -976,6 +976,10 @@ pub fn replan(
     })
 }
 
+/// The longest mission (in samples) whose schedule is searched: the search costs about 150
+/// QPs, each growing with the samples, and a long site's plan must stay a matter of seconds.
+const RETIME_MAX_SAMPLES: usize = 2400;
+
 /// The most robustness the sequence's boxes allow: every task's value is at most its box's
 /// inradius (a handover's also its best approach box's).
 fn task_bound(m: &Mission, seq: &[Task]) -> f64 {
@@ -1034,7 +1038,11 @@ fn optimize(
         .filter(|c| c.traj.violations(m).is_empty())
         .map(|c| c.score.rho)
         .fold(f64::NEG_INFINITY, f64::max);
-    if s.robustness == Robustness::Exact && retime > 0 && top < task_bound(m, seq) - 1e-4 {
+    if s.robustness == Robustness::Exact
+        && retime > 0
+        && m.timing.n <= RETIME_MAX_SAMPLES
+        && top < task_bound(m, seq) - 1e-4
+    {
         let (found, used) = timing::search(m, s, seq, &tour, retime);
         solves += used;
         // And the SCP from the search's best with the schedule the DP reads on it.
