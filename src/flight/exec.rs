@@ -1314,10 +1314,9 @@ impl Flight {
             Err(e) => return Err(format!("the replan after the link loss failed: {e}")),
         };
         let keep_serving = self.sess.s.if_unsatisfiable.is_none() && plan.score.safety > 0.0;
-        if plan.score.rho <= 0.0 && keep_serving && !self.best_effort {
-            self.best_effort = true;
-            self.sess.console.warn(&format!(
-                "the rest of the mission can no longer be satisfied (replanned rho = {:.4}); serving every worker as well as time allows (--if-unsatisfiable continue)",
+        if plan.score.rho <= 0.0 && keep_serving {
+            self.keep_serving(&format!(
+                "the replan after the link loss has rho = {:.4}",
                 plan.score.rho
             ));
         }

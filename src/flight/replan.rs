@@ -143,12 +143,7 @@ impl Flight {
                 && x.start <= now
                 && now < x.start + x.task.dwell(&self.m)
         }) {
-            let b = match x.task {
-                crate::traj::Task::Handover(q) => self.m.operators[q].handover,
-                crate::traj::Task::Refill(r) | crate::traj::Task::End(r) => {
-                    self.m.stations[r].region
-                }
-            };
+            let b = x.task.region(&self.m);
             if live.inside_for(&b) > now - x.start {
                 k0 = k0.max(x.start + x.task.dwell(&self.m) + 1);
                 match x.task {
@@ -342,12 +337,7 @@ impl Flight {
                 )));
             }
             best_effort = format!("best effort, {why}: ");
-            if !self.best_effort {
-                self.best_effort = true;
-                self.sess.console.warn(&format!(
-                    "the mission can no longer be satisfied ({why}); serving every worker as well as time allows (--if-unsatisfiable continue)"
-                ));
-            }
+            self.keep_serving(&why);
         }
         if !prefer(new, current, self.sess.s.traj.safety_margin) {
             self.kept_at = current.0;
@@ -407,6 +397,17 @@ impl Flight {
         self.kept_at = f64::INFINITY;
         self.promised = None;
         None
+    }
+
+    /// The rest can no longer be satisfied, but the vehicle keeps clear: it flies on with the
+    /// best effort (`--if-unsatisfiable continue`), and says so once.
+    pub(super) fn keep_serving(&mut self, why: &str) {
+        if !self.best_effort {
+            self.best_effort = true;
+            self.sess.console.warn(&format!(
+                "the mission can no longer be satisfied ({why}); serving every worker as well as time allows (--if-unsatisfiable continue)"
+            ));
+        }
     }
 
     /// Site updates due at mission time `t` (timed, and from the updates port).

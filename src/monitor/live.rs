@@ -315,10 +315,7 @@ impl Live {
         }
         if let Some((task, start)) = next {
             let left = start as f64 * self.m.timing.sample_time - t;
-            let target: Box3 = match task {
-                Task::Handover(q) => self.m.operators[q].handover,
-                Task::Refill(r) | Task::End(r) => self.m.stations[r].region,
-            };
+            let target = task.region(&self.m);
             let d = target.nearest_point(p) - p;
             let v = &self.m.vehicle.max_velocity;
             let needs = (d.x.abs() / v[0])

@@ -552,10 +552,7 @@ fn task_lines(f: &Figure) -> Vec<Line> {
         .iter()
         .enumerate()
         .map(|(i, sch)| {
-            let b = match sch.task {
-                Task::Handover(q) => m.operators[q].handover,
-                Task::Refill(r) | Task::End(r) => m.stations[r].region,
-            };
+            let b = sch.task.region(m);
             Line {
                 flight: from_flight,
                 ..line(

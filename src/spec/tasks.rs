@@ -44,6 +44,14 @@ impl Task {
         }
     }
 
+    /// The box the task is flown in: the operator's handover box or the station.
+    pub fn region(self, m: &Mission) -> crate::mission::Box3 {
+        match self {
+            Task::Handover(q) => m.operators[q].handover,
+            Task::Refill(s) | Task::End(s) => m.stations[s].region,
+        }
+    }
+
     /// The dwell, in samples (0 for the end, which lasts to `T_N`).
     pub fn dwell(self, m: &Mission) -> usize {
         match self {

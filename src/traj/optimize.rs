@@ -373,14 +373,8 @@ fn crossing(m: &Mission, q: usize) -> usize {
         .approach
         .iter()
         .map(|a| a.region.center() - h)
+        .min_by(|a, b| a.norm().total_cmp(&b.norm()))
         .map(|d| d.to_array())
-        .fold(None::<[f64; 3]>, |best, d| {
-            let n = |x: &[f64; 3]| x.iter().map(|v| v * v).sum::<f64>();
-            match best {
-                Some(b) if n(&b) <= n(&d) => Some(b),
-                _ => Some(d),
-            }
-        })
         .unwrap_or_default();
     let (vmax, amax) = (m.vehicle.max_velocity, m.vehicle.max_acceleration);
     let t = (0..3)
@@ -402,7 +396,7 @@ fn schedule_along(m: &Mission, traj: &Trajectory, seq: &[Task]) -> Vec<Scheduled
         let rest: usize = seq[i + 1..].iter().map(|t| t.dwell(m)).sum();
         let dwell = t.dwell(m);
         let last = n.saturating_sub(rest + dwell).max(at);
-        let boxed = task_box(m, *t);
+        let boxed = t.region(m);
         let value = |s: usize| {
             (s..=(s + dwell).min(n))
                 .map(|k| boxed.robustness(traj.p[k]))
@@ -427,13 +421,6 @@ fn schedule_along(m: &Mission, traj: &Trajectory, seq: &[Task]) -> Vec<Scheduled
         at = start + dwell;
     }
     out
-}
-
-fn task_box(m: &Mission, t: Task) -> Box3 {
-    match t {
-        Task::Handover(q) => m.operators[q].handover,
-        Task::Refill(s) | Task::End(s) => m.stations[s].region,
-    }
 }
 
 /// Every margin row of the fixed branches on the iterate `p`: the safety rows first (their
@@ -470,7 +457,7 @@ pub(super) fn margins(m: &Mission, p: &[Enu], br: &Branches) -> (Vec<Margin>, us
     }
     let safety = rows.len();
     for (t, app) in br.schedule.iter().zip(&br.approach) {
-        let b = task_box(m, t.task);
+        let b = t.task.region(m);
         let until = match t.task {
             Task::End(_) => n,
             _ => (t.start + t.task.dwell(m)).min(n),
@@ -639,30 +626,31 @@ fn exact_scp(
     seq: &[Task],
     start: &Trajectory,
 ) -> (Vec<Candidate>, usize) {
-    scp_at(m, s, &branches(m, start, seq), start, s.max_iterations)
+    scp_at(m, s, &branches(m, start, seq), &start.p, s.max_iterations)
 }
 
-/// SCP with the schedule and approach branches fixed, from `start`: the faces re-read from
+/// SCP with the schedule and approach branches fixed, from the positions `start` (only a
+/// source of faces, not necessarily a trajectory of the vehicle model): the faces re-read from
 /// every solution until they stop changing, at most `iterations` times; the candidates and
 /// the QP count.
 pub(super) fn scp_at(
     m: &Mission,
     s: &TrajSettings,
     br: &Branches,
-    start: &Trajectory,
+    start: &[Enu],
     iterations: usize,
 ) -> (Vec<Candidate>, usize) {
     let mut out = Vec::new();
-    let mut iterate = start.clone();
+    let mut iterate = start.to_vec();
     let mut last_faces: Option<Vec<u8>> = None;
     let mut solves = 0;
     for _ in 0..iterations {
-        let (rows, safety, faces) = margins(m, &iterate.p, br);
+        let (rows, safety, faces) = margins(m, &iterate, br);
         if last_faces.as_ref() == Some(&faces) {
             break;
         }
         last_faces = Some(faces);
-        let trajs = solve_branches(m, s, &rows, safety, &iterate.p, &mut solves);
+        let trajs = solve_branches(m, s, &rows, safety, &iterate, &mut solves);
         let mut next: Option<Candidate> = None;
         for t in trajs {
             let Ok(c) = candidate(m, t, true) else {
@@ -673,7 +661,7 @@ pub(super) fn scp_at(
             }
         }
         let Some(c) = next else { break };
-        iterate = c.traj.clone();
+        iterate.clone_from(&c.traj.p);
         out.push(c);
     }
     (out, solves)
@@ -996,14 +984,14 @@ fn task_bound(m: &Mission, seq: &[Task]) -> f64 {
                     .iter()
                     .map(|a| inradius(&a.region))
                     .fold(f64::NEG_INFINITY, f64::max);
-                let h = inradius(&o.handover);
+                let h = inradius(&t.region(m));
                 if o.approach.is_empty() {
                     h
                 } else {
                     h.min(app)
                 }
             }
-            Task::Refill(r) | Task::End(r) => inradius(&m.stations[r].region),
+            _ => inradius(&t.region(m)),
         })
         .fold(f64::INFINITY, f64::min)
 }

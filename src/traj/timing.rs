@@ -33,7 +33,7 @@ use super::optimize::{
 };
 use super::TrajSettings;
 use crate::mission::{rest_to_rest_time, Enu, Mission};
-use crate::spec::{Scheduled, Task, Trajectory};
+use crate::spec::{Scheduled, Task};
 use crate::tour::SiteTour;
 
 /// A schedule: the leg lengths, and per task the lead of its approach (the approach sample
@@ -54,7 +54,7 @@ pub(super) fn search(
     budget: usize,
 ) -> (Vec<Candidate>, usize) {
     let n = m.timing.n;
-    let dwells: Vec<usize> = seq.iter().map(|t| dwell(m, *t)).collect();
+    let dwells: Vec<usize> = seq.iter().map(|t| t.dwell(m)).collect();
     let free = n.saturating_sub(dwells.iter().sum());
     if budget == 0 || seq.len() != tour.legs.len() || free < seq.len() {
         return (Vec::new(), 0);
@@ -72,11 +72,8 @@ pub(super) fn search(
     let cdwells: Vec<usize> = dwells.iter().map(|d| d / c).collect();
     let cfree = mc.timing.n.saturating_sub(cdwells.iter().sum());
     let found = if cfree >= seq.len() {
-        let legs = fit(&est, cfree);
-        let leads = default_leads(&mc, &schedule(&mc, seq, &legs, &cdwells));
-        let p = flown(&mc, &paths, &legs, &cdwells);
+        let (start, p) = first_timing(&mc, seq, &paths, &est, &cdwells);
         let delta = (cfree / 8).max(1);
-        let start = Timing { legs, leads };
         pattern_search(&mc, s, seq, &cdwells, start, &p, delta, budget, &mut solves)
     } else {
         None
@@ -92,22 +89,12 @@ pub(super) fn search(
                 *last += free.saturating_sub(used);
             }
             let p: Vec<Enu> = (0..=n)
-                .map(|k| {
-                    let i = (k / c).min(cp.len() - 1);
-                    let j = (i + 1).min(cp.len() - 1);
-                    let f = (k % c) as f64 / c as f64;
-                    cp[i] + (cp[j] - cp[i]) * f
-                })
+                .map(|k| sample_at(&cp, k as f64 / c as f64))
                 .collect();
             let leads = t.leads.iter().map(|l| l * c).collect();
             (Timing { legs, leads }, p)
         }
-        None => {
-            let legs = fit(&est, free);
-            let p = flown(m, &paths, &legs, &dwells);
-            let leads = default_leads(m, &schedule(m, seq, &legs, &dwells));
-            (Timing { legs, leads }, p)
-        }
+        None => first_timing(m, seq, &paths, &est, &dwells),
     };
     // A last search on the mission's own grid, in steps below the coarse one.
     let (at, first) = if c > 1 {
@@ -130,13 +117,7 @@ pub(super) fn search(
         (at, first)
     };
     let br = branches_at(m, &first, schedule(m, seq, &at.legs, &dwells), &at.leads);
-    let start = Trajectory {
-        dt: m.timing.sample_time,
-        p: first,
-        v: Vec::new(),
-        a: Vec::new(),
-    };
-    let (cands, used) = scp_at(m, s, &br, &start, s.max_iterations.min(3));
+    let (cands, used) = scp_at(m, s, &br, &first, s.max_iterations.min(3));
     (cands, solves + used)
 }
 
@@ -253,6 +234,22 @@ fn pattern_search(
 /// a coarse one).
 const FINE_BUDGET: usize = 16;
 
+/// The first schedule on mission `m`: the free samples shared in proportion to the legs'
+/// estimated times, the approaches at their default leads; with the legs' paths flown on it.
+fn first_timing(
+    m: &Mission,
+    seq: &[Task],
+    paths: &[Vec<Enu>],
+    est: &[f64],
+    dwells: &[usize],
+) -> (Timing, Vec<Enu>) {
+    let free = m.timing.n.saturating_sub(dwells.iter().sum());
+    let legs = fit(est, free);
+    let leads = default_leads(m, &schedule(m, seq, &legs, dwells));
+    let p = flown(m, paths, &legs, dwells);
+    (Timing { legs, leads }, p)
+}
+
 /// Mission `m` on a grid `c` times coarser: every sample count divided by `c` (the horizon
 /// rounded down), the sample time multiplied by it.
 fn coarse(m: &Mission, c: usize) -> Mission {
@@ -280,14 +277,6 @@ fn schedule(m: &Mission, seq: &[Task], legs: &[usize], dwells: &[usize]) -> Vec<
             value: 0.0,
         })
         .collect()
-}
-
-/// Dwell samples of a task in the schedule (the end's stay is part of the last leg).
-fn dwell(m: &Mission, t: Task) -> usize {
-    match t {
-        Task::End(_) => 0,
-        t => t.dwell(m),
-    }
 }
 
 /// The time of each leg, axes apart: `max_j t_j(sum_pieces |Δ_j|)`, seconds.
@@ -388,12 +377,7 @@ fn retimed(p: &[Enu], from: &[usize], to: &[usize], dwells: &[usize]) -> Vec<Enu
         b
     };
     let (bf, bt) = (bounds(from), bounds(to));
-    let at = |t: f64| {
-        let i = (t.floor() as usize).min(p.len() - 1);
-        let j = (i + 1).min(p.len() - 1);
-        let f = t - i as f64;
-        p[i] + (p[j] - p[i]) * f
-    };
+    let at = |t: f64| sample_at(p, t);
     (0..p.len())
         .map(|k| {
             let piece = bt.windows(2).position(|w| k >= w[0] && k <= w[1]);
@@ -407,6 +391,13 @@ fn retimed(p: &[Enu], from: &[usize], to: &[usize], dwells: &[usize]) -> Vec<Enu
             }
         })
         .collect()
+}
+
+/// The positions `p` at fractional sample `t` (linear between samples, held past the end).
+fn sample_at(p: &[Enu], t: f64) -> Enu {
+    let i = (t.max(0.0).floor() as usize).min(p.len() - 1);
+    let j = (i + 1).min(p.len() - 1);
+    p[i] + (p[j] - p[i]) * (t - i as f64).clamp(0.0, 1.0)
 }
 
 /// The QP of the branches of schedule `t` read on the iterate `p` (rows far from binding
