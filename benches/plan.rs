@@ -1,5 +1,5 @@
 //! Planning speed (criterion): the whole plan of the mock-up (tour, guess, optimizer), the
-//! same site at a tight horizon of 17 s (where the schedule search runs), and a replan from
+//! same site at tight horizons of 17 and 16 s (where the schedule search runs), and a replan from
 //! mid-mission (t0 = 8 s) warm-started from the first plan. Numbers:
 //! docs/performance.md; `benches/casadi_plan.py` runs the seed's toolchain beside ours.
 
@@ -19,14 +19,20 @@ fn bench(c: &mut Criterion) {
     });
     let text =
         std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("missions/mockup.toml"))
-            .unwrap()
-            .replace("horizon = 23.0 ", "horizon = 17.0 ");
-    let dir = std::env::temp_dir().join("handover-bench-tight.toml");
-    std::fs::write(&dir, text).unwrap();
-    let tight = mission::load(&dir).unwrap();
-    g.bench_function("mockup_site_17s", |b| {
-        b.iter(|| traj::plan(&tight, &s).unwrap().score.rho)
-    });
+            .unwrap();
+    // The same site at tight horizons, where the schedule search runs.
+    for h in [17, 16] {
+        let path = std::env::temp_dir().join(format!("handover-bench-tight-{h}.toml"));
+        std::fs::write(
+            &path,
+            text.replace("horizon = 23.0 ", &format!("horizon = {h}.0 ")),
+        )
+        .unwrap();
+        let tight = mission::load(&path).unwrap();
+        g.bench_function(format!("mockup_site_{h}s"), |b| {
+            b.iter(|| traj::plan(&tight, &s).unwrap().score.rho)
+        });
+    }
     let first = traj::plan(&m, &s).unwrap();
     let k0 = (8.0 / m.timing.sample_time).round() as usize;
     let from = ReplanFrom::along(&m, &first, k0).unwrap();

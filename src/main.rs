@@ -724,8 +724,8 @@ fn run(cli: Cli) -> Result<Exit, Failure> {
             mission: path,
             explain,
         } => {
-            let (m, unsatisfiable) = mission::check(&path)?;
-            write!(out, "{}", mission::summary(&m))?;
+            let (m, bound, unsatisfiable) = mission::check(&path, tour::time_lower_bound)?;
+            write!(out, "{}", mission::summary(&m, bound))?;
             if explain {
                 writeln!(out)?;
                 write!(out, "{}", mission::explain(&m))?;

@@ -268,12 +268,12 @@ fn a_horizon_below_the_lower_bound_exits_3_at_its_line() {
     assert_eq!(
         r.stderr,
         format!(
-            "{f}:8:11: timing.horizon: the horizon 12 s is below the lower bound on the mission time, 14.05 s: the mission cannot be satisfied\n  \
-             fix: lengthen the horizon to at least 14.05 s, or shorten the dwells, raise the vehicle's limits or bring the boxes closer to the start\n"
+            "{f}:8:11: timing.horizon: the horizon 12 s is below the lower bound on the mission time, 15.91 s: the mission cannot be satisfied\n  \
+             fix: lengthen the horizon to at least 15.95 s, or shorten the dwells, raise the vehicle's limits or bring the boxes closer to the start\n"
         )
     );
     // The summary is still printed, with its bound, but not "ok".
-    assert_contains(&r.stdout, "mission time >= 14.05 s");
+    assert_contains(&r.stdout, "mission time >= 15.91 s");
     assert!(!r.stdout.contains(": ok"), "{}", r.stdout);
     // Not a parse error: other commands load the mission.
     let r = handover(&["spec".to_string(), arg(&p)]);
@@ -281,7 +281,7 @@ fn a_horizon_below_the_lower_bound_exits_3_at_its_line() {
     // At the horizon the fix suggests, check passes.
     let (_d, p) = temp_file(
         "m.toml",
-        &text.replacen("horizon = 23.0", "horizon = 14.05", 1),
+        &text.replacen("horizon = 23.0", "horizon = 15.95", 1),
     );
     let r = handover(&["check".to_string(), arg(&p)]);
     assert_eq!(r.code, 0, "{}", r.stderr);

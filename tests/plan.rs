@@ -447,7 +447,7 @@ fn a_tight_horizon_is_met_by_choosing_the_timing() {
 
 #[test]
 fn a_best_effort_plan_keeps_its_clearance() {
-    // 13 s is below the lower bound (14.05 s): no plan meets the tasks. The best effort keeps
+    // 13 s is below the lower bound (15.91 s): no plan meets the tasks. The best effort keeps
     // the safety margin (0.1 m) and fails the tasks by the least it found, which is still
     // better than the squeezed guess.
     let m = mockup_at(13.0);
@@ -482,4 +482,103 @@ fn a_best_effort_plan_keeps_its_clearance() {
         },
     );
     assert!(wide.score.safety >= 0.45 - 1e-6, "{}", wide.score.safety);
+}
+
+/// The mock-up with a cage of walls around ho1's handover box (front, sides, top and bottom)
+/// that reaches back to ho1's body: the only way into the box passes through the body.
+fn caged_mockup() -> Mission {
+    let text = std::fs::read_to_string(at("missions/mockup.toml")).unwrap();
+    let mut cage = String::new();
+    for (name, min, max) in [
+        ("cage-front", [0.9, -0.3, 1.0], [1.0, 0.3, 1.6]),
+        ("cage-left", [0.9, 0.2, 1.0], [1.8, 0.3, 1.6]),
+        ("cage-right", [0.9, -0.3, 1.0], [1.8, -0.2, 1.6]),
+        ("cage-top", [0.9, -0.3, 1.5], [1.8, 0.3, 1.6]),
+        ("cage-bottom", [0.9, -0.3, 1.0], [1.8, 0.3, 1.1]),
+    ] {
+        cage.push_str(&format!(
+            "[[obstacles]]\nname = \"{name}\"\nmin = {min:?}\nmax = {max:?}\n\n"
+        ));
+    }
+    let front = "approach = [{ min = [0.5, -0.3, 1.0], max = [1.0, 0.3, 1.6] }]\n";
+    assert!(text.contains(front));
+    let text = text
+        .replacen("[[stations]]", &format!("{cage}[[stations]]"), 1)
+        .replacen(front, "", 1);
+    mission::parse(&text, "caged.toml").unwrap()
+}
+
+#[test]
+fn a_handover_box_reached_only_through_a_body_gets_a_plan_that_keeps_clear() {
+    let m = caged_mockup();
+    let s = TrajSettings::default();
+    let p = plan(&m, &s);
+    // Safety is a floor: the vehicle never enters the body or the cage to reach the box.
+    assert!(
+        p.score.safety >= s.safety_margin - 1e-6,
+        "safety {}",
+        p.score.safety
+    );
+    assert_eq!(spec::score(&m, &p.trajectory.p).unwrap(), p.score);
+    assert!(p.trajectory.violations(&m).is_empty(), "{:?}", p.violations);
+    // ho1 is served from just outside the cage: the wall (0.1 m) and the margin (0.1 m).
+    let value = |name: &str| {
+        p.score
+            .schedule
+            .iter()
+            .find(|t| t.task.name(&m) == name && t.task.kind() != "end")
+            .unwrap()
+            .value
+    };
+    assert!(p.score.rho < 0.0);
+    assert!(
+        (value("ho1") - -0.2).abs() < 0.01,
+        "ho1 at {}",
+        value("ho1")
+    );
+    // Every other worker is still served: ho1's shortfall does not drag them down.
+    assert!(value("ho2") > 0.1, "ho2 at {}", value("ho2"));
+    assert!(value("rs1") > 0.1, "the refill at {}", value("rs1"));
+    assert!(
+        p.note.as_deref().is_some_and(
+            |n| n.contains("no path from the start enters the handover box of \"ho1\"")
+        ),
+        "{:?}",
+        p.note
+    );
+    assert!(
+        p.weakest.as_deref().is_some_and(|w| w.contains("ho1")),
+        "{:?}",
+        p.weakest
+    );
+}
+
+#[test]
+fn the_bound_check_prints_is_below_every_horizon_a_plan_meets() {
+    // The shipped missions and the tightest mock-up the planner meets.
+    let mut cases: Vec<Mission> = missions()
+        .iter()
+        .map(|p| mission::load(p).unwrap())
+        .collect();
+    cases.push(mockup_at(16.5));
+    for m in cases {
+        let p = plan(&m, &TrajSettings::default());
+        let bound = handover::tour::time_lower_bound(&m);
+        assert!(p.score.rho > 0.0, "{}: rho {}", m.name, p.score.rho);
+        assert!(
+            bound <= m.timing.horizon,
+            "{}: the bound {bound} exceeds a horizon that is met, {}",
+            m.name,
+            m.timing.horizon
+        );
+        // And it counts the legs, not only the dwells.
+        let t = &m.timing;
+        let dwells: f64 = p
+            .score
+            .schedule
+            .iter()
+            .map(|s| s.task.dwell(&m) as f64 * t.sample_time)
+            .sum();
+        assert!(bound > dwells, "{}: {bound} vs dwells {dwells}", m.name);
+    }
 }

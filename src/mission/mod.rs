@@ -240,17 +240,22 @@ pub fn load(path: &Path) -> Result<Mission, LoadError> {
 }
 
 /// Reads and checks a mission file like [`load`], then looks for what makes the valid
-/// mission impossible to satisfy ([`feasibility`]), located in the file.
+/// mission impossible to satisfy ([`feasibility`] against the lower bound on the mission time
+/// that `time_bound` gives, `tour::time_lower_bound`), located in the file.
 ///
 /// # Errors
 /// As [`load`].
-pub fn check(path: &Path) -> Result<(Mission, Option<Unsatisfiable>), LoadError> {
+pub fn check(
+    path: &Path,
+    time_bound: impl Fn(&Mission) -> f64,
+) -> Result<(Mission, f64, Option<Unsatisfiable>), LoadError> {
     let text = read(path)?;
     let file = path.display().to_string();
     let m = parse(&text, &file)?;
-    let mut problems = feasibility(&m);
+    let bound = time_bound(&m);
+    let mut problems = feasibility(&m, bound);
     if problems.is_empty() {
-        return Ok((m, None));
+        return Ok((m, bound, None));
     }
     // The text parsed as a mission, so it parses as TOML: the lines are found.
     if let Ok(source) = source::Source::parse(&text) {
@@ -259,7 +264,7 @@ pub fn check(path: &Path) -> Result<(Mission, Option<Unsatisfiable>), LoadError>
         }
     }
     problems.sort_by_key(|d| d.at);
-    Ok((m, Some(Unsatisfiable { file, problems })))
+    Ok((m, bound, Some(Unsatisfiable { file, problems })))
 }
 
 fn read(path: &Path) -> Result<String, LoadError> {

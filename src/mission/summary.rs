@@ -16,92 +16,37 @@ pub fn rest_to_rest_time(d: f64, vmax: f64, amax: f64) -> f64 {
     }
 }
 
-/// Per-axis gap between two axis-aligned intervals (0 when they overlap).
-fn gap(lo1: f64, hi1: f64, lo2: f64, hi2: f64) -> f64 {
-    (lo2 - hi1).max(lo1 - hi2).max(0.0)
-}
-
-/// The axis-aligned bounds of a (possibly turned) box.
-fn bounds(b: &Box3) -> (Enu, Enu) {
-    let c = b.corners();
-    let lo = c.iter().fold(
-        Enu::new(f64::INFINITY, f64::INFINITY, f64::INFINITY),
-        |m, p| Enu::new(m.x.min(p.x), m.y.min(p.y), m.z.min(p.z)),
-    );
-    let hi = c.iter().fold(
-        Enu::new(f64::NEG_INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY),
-        |m, p| Enu::new(m.x.max(p.x), m.y.max(p.y), m.z.max(p.z)),
-    );
-    (lo, hi)
-}
-
-/// Shortest rest-to-rest time between any point of `a` and any point of `b` along a straight
-/// line (the slowest axis decides).
-fn box_to_box_time(m: &Mission, a: (Enu, Enu), b: (Enu, Enu)) -> f64 {
-    let (alo, ahi) = (a.0.to_array(), a.1.to_array());
-    let (blo, bhi) = (b.0.to_array(), b.1.to_array());
-    (0..3)
-        .map(|j| {
-            rest_to_rest_time(
-                gap(alo[j], ahi[j], blo[j], bhi[j]),
-                m.vehicle.max_velocity[j],
-                m.vehicle.max_acceleration[j],
-            )
-        })
-        .fold(0.0, f64::max)
-}
-
 /// The figures `handover check` reports.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Summary<'m> {
     /// The mission.
     pub mission: &'m Mission,
-    /// A lower bound on the mission time, seconds: the dwells of the shortest valid sequence
-    /// plus, for the farthest operator, the straight-line rest-to-rest time from the start to
-    /// its handover box and on to the nearest station. Obstacles, other operators and the
-    /// order can only add to it.
+    /// A lower bound on the mission time, seconds (`tour::time_lower_bound`): no trajectory
+    /// with a shorter horizon satisfies the mission.
     pub time_lower_bound: f64,
     /// Refills the shortest valid sequence needs: `ceil(operators / capacity) - 1`.
     pub min_refills: usize,
 }
 
-/// Builds the summary of a checked mission.
-pub fn summary(m: &Mission) -> Summary<'_> {
-    let t = &m.timing;
+/// Builds the summary of a checked mission, with its lower bound on the mission time
+/// (`tour::time_lower_bound`, which knows the valid sequences).
+pub fn summary(m: &Mission, time_lower_bound: f64) -> Summary<'_> {
     let ops = m.operators.len();
     let min_refills = ops.div_ceil(m.vehicle.capacity).saturating_sub(1);
-    let dwell = ops as f64 * t.handover_time + min_refills as f64 * t.refill_time;
-    let start = (m.vehicle.start, m.vehicle.start);
-    let travel = m
-        .operators
-        .iter()
-        .map(|op| {
-            let h = bounds(&op.handover);
-            let out = box_to_box_time(m, start, h);
-            let back = m
-                .stations
-                .iter()
-                .map(|s| box_to_box_time(m, h, bounds(&s.region)))
-                .fold(f64::INFINITY, f64::min);
-            out + back
-        })
-        .fold(0.0, f64::max);
     Summary {
         mission: m,
-        time_lower_bound: dwell + travel,
+        time_lower_bound,
         min_refills,
     }
 }
 
 /// Why no trajectory can satisfy a checked mission, found without planning: the horizon is
-/// below [`Summary::time_lower_bound`]. Empty when the bound leaves room. The diagnostics
+/// below `bound`, the mission's [`Summary::time_lower_bound`]. Empty when the bound leaves room. The diagnostics
 /// name their field (`timing.horizon`) but carry no line: [`super::check`] locates them.
 ///
 /// This is not a reason to refuse the file: every command still loads such a mission.
-pub fn feasibility(m: &Mission) -> Vec<Diagnostic> {
-    let s = summary(m);
+pub fn feasibility(m: &Mission, bound: f64) -> Vec<Diagnostic> {
     let t = &m.timing;
-    let bound = s.time_lower_bound;
     if bound <= t.horizon + 1e-9 {
         return Vec::new();
     }
@@ -223,7 +168,7 @@ impl fmt::Display for Summary<'_> {
         let slack = t.horizon - self.time_lower_bound;
         writeln!(
             f,
-            "  mission time >= {:.2} s (dwells with {} refill(s), straight-line rest-to-rest legs); horizon {} s, slack <= {:.2} s",
+            "  mission time >= {:.2} s (the best sequence's dwells, at least {} refill(s), and its legs straight at the vehicle's limits); horizon {} s, slack <= {:.2} s",
             self.time_lower_bound, self.min_refills, t.horizon, slack
         )
     }
@@ -281,31 +226,23 @@ mod tests {
     #[test]
     fn a_horizon_below_the_bound_cannot_be_satisfied() {
         let m = crate::mission::parse(MOCKUP, "mockup.toml").unwrap();
-        assert!(feasibility(&m).is_empty());
-        let short = MOCKUP.replacen("horizon = 23.0", "horizon = 12.0", 1);
-        let m = crate::mission::parse(&short, "short.toml").unwrap();
-        let bound = summary(&m).time_lower_bound;
-        assert!(bound > 12.0 && bound < 14.05, "{bound}");
-        let p = feasibility(&m);
+        assert!(feasibility(&m, 15.9).is_empty());
+        let p = feasibility(&m, 23.04);
         assert_eq!(p.len(), 1, "{p:#?}");
         assert_eq!(p[0].path.to_string(), "timing.horizon");
         assert_eq!(
             p[0].message,
-            "the horizon 12 s is below the lower bound on the mission time, 14.05 s: the mission cannot be satisfied"
+            "the horizon 23 s is below the lower bound on the mission time, 23.04 s: the mission cannot be satisfied"
         );
         // The horizon suggested is the bound rounded up to a whole number of samples.
         assert!(
             p[0].fix
                 .as_deref()
                 .unwrap()
-                .starts_with("lengthen the horizon to at least 14.05 s"),
+                .starts_with("lengthen the horizon to at least 23.05 s"),
             "{:?}",
             p[0].fix
         );
-        // At the suggested horizon the bound leaves room.
-        let enough = MOCKUP.replacen("horizon = 23.0", "horizon = 14.05", 1);
-        let m = crate::mission::parse(&enough, "enough.toml").unwrap();
-        assert!(feasibility(&m).is_empty());
     }
 
     #[test]

@@ -17,7 +17,7 @@ pub mod trajectory;
 
 pub use evaluate::{evaluate, spec_text, EvalSettings, Evaluation};
 pub use online::{Monitor, Status, TaskState};
-pub use score::{score, Scheduled, Score, ScoreError};
+pub use score::{score, score_earliest, Scheduled, Score, ScoreError};
 pub use tasks::{Graph, Task};
 pub use trajectory::{CsvError, Trajectory, CSV_HEADER};
 

@@ -348,7 +348,14 @@ impl Monitor {
         let mut u = n;
         while let Some(task) = self.states[i].task {
             let st = &self.states[i];
-            let s = st.p_arg[u] as usize;
+            let last = u.saturating_sub(st.dwell);
+            let s = super::score::served_start(
+                st.p_arg[u] as usize,
+                last,
+                tasks,
+                |c| self.task_value(task, c, st.dwell),
+                |c| st.pred[c],
+            );
             schedule.push(Scheduled {
                 task,
                 start: s,

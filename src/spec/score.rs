@@ -39,7 +39,10 @@ pub struct Score {
     pub safety_at: usize,
     /// `max_sigma rho_sigma`, the tasks' part.
     pub tasks: f64,
-    /// The sequence attaining `max_sigma rho_sigma`, with its start samples.
+    /// The sequence attaining `max_sigma rho_sigma`, with its start samples: the earliest
+    /// that attain it when the tasks are met; when they are not (`tasks <= 0`), each task,
+    /// from the last back, at the start that serves it best while keeping the value, so that
+    /// the tasks that could be met show by how much.
     pub schedule: Vec<Scheduled>,
 }
 
@@ -134,6 +137,19 @@ impl TaskValues {
 /// # Errors
 /// A trajectory of the wrong length, or too many operators.
 pub fn score(m: &Mission, p: &[Enu]) -> Result<Score, ScoreError> {
+    score_as(m, p, true)
+}
+
+/// [`score`], every task reported at the earliest start that attains the value, met or not:
+/// the schedule an optimizer reads its branches from, which moves only when the value does.
+///
+/// # Errors
+/// As [`score`].
+pub fn score_earliest(m: &Mission, p: &[Enu]) -> Result<Score, ScoreError> {
+    score_as(m, p, false)
+}
+
+fn score_as(m: &Mission, p: &[Enu], served: bool) -> Result<Score, ScoreError> {
     if m.operators.len() > MAX_OPERATORS {
         return Err(ScoreError::TooManyOperators(m.operators.len()));
     }
@@ -201,7 +217,18 @@ pub fn score(m: &Mission, p: &[Enu]) -> Result<Score, ScoreError> {
     let mut schedule = Vec::new();
     let mut u = n;
     while let Some(task) = g.states[i].last {
-        let s = best_at[i][u] as usize;
+        let mut s = best_at[i][u] as usize;
+        if served {
+            let v = tv.value(task);
+            let preds = &g.preds[i];
+            let chain = |c: usize| {
+                preds
+                    .iter()
+                    .map(|&j| best[j][c])
+                    .fold(f64::NEG_INFINITY, f64::max)
+            };
+            s = served_start(s, u.saturating_sub(task.dwell(m)), tasks, |c| v[c], chain);
+        }
         schedule.push(Scheduled {
             task,
             start: s,
@@ -226,6 +253,32 @@ pub fn score(m: &Mission, p: &[Enu]) -> Result<Score, ScoreError> {
         tasks,
         schedule,
     })
+}
+
+/// The start reported for a task whose latest start is `last`, walking a schedule back:
+/// `earliest` (the first that attains the value) when the mission's tasks are met; when they
+/// are not (`tasks <= 0`), of the starts `c` that keep the value (`min(value(c), chain(c)) >=
+/// tasks`, `chain` the best of the tasks before), the one that serves this task best.
+pub(crate) fn served_start(
+    earliest: usize,
+    last: usize,
+    tasks: f64,
+    value: impl Fn(usize) -> f64,
+    chain: impl Fn(usize) -> f64,
+) -> usize {
+    if tasks > 0.0 {
+        return earliest;
+    }
+    let mut s = earliest;
+    let mut best = value(s);
+    for c in 0..=last {
+        let v = value(c);
+        if v > best && v.min(chain(c)) >= tasks {
+            s = c;
+            best = v;
+        }
+    }
+    s
 }
 
 /// The start reported for the end task: the earliest `s >= finish` whose stay

@@ -10,11 +10,13 @@
 //! the handover point through an approach box; leaving starts from the handover point),
 //! `n+1..=n+m` the stations.
 
+mod bound;
 mod dp;
 mod heuristic;
 pub mod paths;
 mod site;
 
+pub use bound::{dwell_speed, fastest, time_lower_bound};
 pub use site::{plan, problem_for, Cost, Leg, SiteError, SiteTour};
 
 use crate::mission::Enu;

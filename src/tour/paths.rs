@@ -245,6 +245,44 @@ impl Planner {
         })
     }
 
+    /// The point the vehicle can reach from `a` that comes closest to box `target` (greatest
+    /// robustness `r_target`): `target`'s own centre when a path reaches it, else the best of
+    /// the waypoints that paths from `a` reach, and `a` itself. `None` only when `a` itself
+    /// keeps no clearance and sees no waypoint.
+    pub fn nearest_reachable(&self, a: Enu, target: &Box3) -> Option<Enu> {
+        let c = target.center();
+        if self.path(a, c).is_some() {
+            return Some(c);
+        }
+        let relax: Vec<bool> = self
+            .inflated
+            .iter()
+            .map(|bx| bx.robustness(a) >= 0.0)
+            .collect();
+        let w = self.waypoints.len();
+        let mut seen: Vec<bool> = self
+            .waypoints
+            .iter()
+            .map(|&p| self.free(a, p, &relax))
+            .collect();
+        let mut stack: Vec<usize> = (0..w).filter(|i| seen[*i]).collect();
+        while let Some(u) = stack.pop() {
+            for (v, s) in seen.iter_mut().enumerate() {
+                if !*s && self.visible[u * w + v] {
+                    *s = true;
+                    stack.push(v);
+                }
+            }
+        }
+        self.waypoints
+            .iter()
+            .zip(&seen)
+            .filter(|(_, s)| **s)
+            .map(|(p, _)| *p)
+            .chain(self.clear(a).then_some(a))
+            .max_by(|p, q| target.robustness(*p).total_cmp(&target.robustness(*q)))
+    }
+
     /// Whether `p` keeps the clearance (inside the shrunk workspace, outside every inflated
     /// box).
     pub fn clear(&self, p: Enu) -> bool {

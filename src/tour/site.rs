@@ -65,6 +65,9 @@ pub struct SiteTour {
     pub horizon: f64,
     /// Names of the stops.
     names: Vec<(String, String)>,
+    /// The boxes no path from the start enters, each a sentence: the tour flies to the
+    /// nearest point that one reaches instead.
+    pub unreachable: Vec<String>,
 }
 
 /// Why a site has no tour.
@@ -128,25 +131,69 @@ impl SiteTour {
 }
 
 /// The points of the site: the depot, each operator's handover point and approach points,
-/// each station's point (box centres).
+/// each station's point (box centres). A box that no path from the depot enters is stood in for
+/// by the reachable point nearest to it ([`Planner::nearest_reachable`]), and said so.
 struct Points {
     depot: Enu,
     handover: Vec<Enu>,
     approach: Vec<Vec<Enu>>,
     station: Vec<Enu>,
+    /// One line per box stood in for.
+    unreachable: Vec<String>,
 }
 
 impl Points {
-    fn of(m: &Mission) -> Self {
+    fn of(m: &Mission, planner: &Planner, clearance: f64) -> Self {
+        let depot = m.vehicle.start;
+        let mut unreachable = Vec::new();
+        let mut point = |b: &crate::mission::Box3, what: String| {
+            let c = b.center();
+            match planner.nearest_reachable(depot, b) {
+                Some(p) if p != c => {
+                    unreachable.push(format!(
+                        "no path from the start enters {what} with {clearance} m of clearance \
+                         from every keep-out region: the tour flies to the nearest point one \
+                         reaches, {:.2} m from it, and the plan comes as close as its safety \
+                         margin allows",
+                        -b.robustness(p)
+                    ));
+                    p
+                }
+                _ => c,
+            }
+        };
+        let handover = m
+            .operators
+            .iter()
+            .map(|o| point(&o.handover, format!("the handover box of \"{}\"", o.name)))
+            .collect();
+        let approach = m
+            .operators
+            .iter()
+            .map(|o| {
+                o.approach
+                    .iter()
+                    .enumerate()
+                    .map(|(d, a)| {
+                        point(
+                            &a.region,
+                            format!("approach box {} of \"{}\"", d + 1, o.name),
+                        )
+                    })
+                    .collect()
+            })
+            .collect();
+        let station = m
+            .stations
+            .iter()
+            .map(|st| point(&st.region, format!("station \"{}\"", st.name)))
+            .collect();
         Points {
-            depot: m.vehicle.start,
-            handover: m.operators.iter().map(|o| o.handover.center()).collect(),
-            approach: m
-                .operators
-                .iter()
-                .map(|o| o.approach.iter().map(|a| a.region.center()).collect())
-                .collect(),
-            station: m.stations.iter().map(|s| s.region.center()).collect(),
+            depot,
+            handover,
+            approach,
+            station,
+            unreachable,
         }
     }
 }
@@ -254,7 +301,7 @@ pub fn problem_for(m: &Mission, cost: Cost) -> Result<Problem, SiteError> {
 
 fn build(m: &Mission, cost: Cost, clearance: f64) -> Result<(Problem, Moves, Points), SiteError> {
     let planner = Planner::new(m, clearance);
-    let pts = Points::of(m);
+    let pts = Points::of(m, &planner, clearance);
     let mv = moves(m, &planner, &pts);
     let n = m.operators.len();
     let nodes = mv.nodes;
@@ -299,7 +346,7 @@ fn build(m: &Mission, cost: Cost, clearance: f64) -> Result<(Problem, Moves, Poi
 /// # Errors
 /// Unreachable task points, or a malformed problem.
 pub fn plan(m: &Mission, cost: Cost, settings: &TourSettings) -> Result<SiteTour, SiteError> {
-    let (p, mv, _) = build(m, cost, DEFAULT_CLEARANCE)?;
+    let (p, mv, pts) = build(m, cost, DEFAULT_CLEARANCE)?;
     let tour = solve(&p, settings)?;
     let mut legs = Vec::new();
     let mut dwells = Vec::new();
@@ -324,7 +371,7 @@ pub fn plan(m: &Mission, cost: Cost, settings: &TourSettings) -> Result<SiteTour
         let leg = if to == at {
             Leg {
                 to: *s,
-                points: vec![node_point(&Points::of(m), m.operators.len(), at)],
+                points: vec![node_point(&pts, m.operators.len(), at)],
                 approach: None,
                 approach_at: None,
                 length: 0.0,
@@ -357,6 +404,7 @@ pub fn plan(m: &Mission, cost: Cost, settings: &TourSettings) -> Result<SiteTour
         total_time,
         horizon: m.timing.horizon,
         names,
+        unreachable: pts.unreachable,
     })
 }
 

@@ -79,6 +79,9 @@ pub struct TrajSettings {
     /// a second on a tight mock-up). Default 0: a replan keeps the schedule it inherits from
     /// the previous plan and the guess.
     pub replan_retime: usize,
+    /// The threads the schedule search solves its candidate moves on; 0 means one per core.
+    /// The plan does not depend on it. Default 0.
+    pub threads: usize,
 }
 
 impl Default for TrajSettings {
@@ -94,6 +97,7 @@ impl Default for TrajSettings {
             safety_margin: 0.1,
             retime_budget: 120,
             replan_retime: 0,
+            threads: 0,
         }
     }
 }
@@ -232,6 +236,7 @@ pub struct Plan {
 }
 
 /// A scored candidate.
+#[derive(Clone)]
 pub(super) struct Candidate {
     pub(super) traj: Trajectory,
     pub(super) score: Score,
@@ -283,6 +288,30 @@ pub(super) fn better(s: &TrajSettings, a: &Candidate, b: &Candidate) -> bool {
     a.energy < b.energy
 }
 
+/// The rounds of [`serve_the_rest`] a best-effort plan gets.
+const SERVE_ROUNDS: usize = 3;
+
+/// Whether best-effort candidate `a` serves the workers better than `b` at no cost to what
+/// [`better`] weighs first: safety up to the margin and the tasks' shortfall both at least
+/// `b`'s (to 1e-5, the QPs' tolerance), and the tasks' values, sorted from the worst up,
+/// higher by more than that at the first that differs.
+fn serves_more(s: &TrajSettings, a: &Candidate, b: &Candidate) -> bool {
+    let floor = |c: &Candidate| c.score.safety.min(s.safety_margin);
+    if a.score.rho > 0.0 || floor(a) < floor(b) - 1e-5 || a.score.tasks < b.score.tasks - 1e-5 {
+        return false;
+    }
+    let sorted = |c: &Candidate| {
+        let mut v: Vec<f64> = c.score.schedule.iter().map(|t| t.value).collect();
+        v.sort_by(f64::total_cmp);
+        v
+    };
+    let (va, vb) = (sorted(a), sorted(b));
+    va.iter()
+        .zip(&vb)
+        .find(|(x, y)| (*x - *y).abs() > 1e-5)
+        .is_some_and(|(x, y)| x > y)
+}
+
 pub(super) fn candidate(
     m: &Mission,
     traj: Trajectory,
@@ -309,7 +338,7 @@ fn branches(m: &Mission, traj: &Trajectory, seq: &[Task]) -> Branches {
     // The DP on the iterate, restricted to the tour's sequence: the schedule of the formula
     // of that sequence. The mission DP maximizes over sequences; the tour's is the one the
     // iterate was built for.
-    let score = spec::score(m, &traj.p).ok();
+    let score = spec::score_earliest(m, &traj.p).ok();
     let schedule = match score {
         Some(sc) if sc.schedule.iter().map(|t| t.task).eq(seq.iter().copied()) => sc.schedule,
         _ => schedule_along(m, traj, seq),
@@ -426,7 +455,7 @@ fn schedule_along(m: &Mission, traj: &Trajectory, seq: &[Task]) -> Vec<Scheduled
 /// Every margin row of the fixed branches on the iterate `p`: the safety rows first (their
 /// count is returned), then the tasks'; also the face choices (to see when they stop
 /// changing).
-pub(super) fn margins(m: &Mission, p: &[Enu], br: &Branches) -> (Vec<Margin>, usize, Vec<u8>) {
+pub(super) fn margins(m: &Mission, p: &[Enu], br: &Branches) -> Rows {
     let n = m.timing.n;
     let mut rows = Vec::new();
     let push = |k: usize, b: &Box3, rows: &mut Vec<Margin>| {
@@ -456,7 +485,9 @@ pub(super) fn margins(m: &Mission, p: &[Enu], br: &Branches) -> (Vec<Margin>, us
         }
     }
     let safety = rows.len();
+    let mut tasks = Vec::with_capacity(br.schedule.len());
     for (t, app) in br.schedule.iter().zip(&br.approach) {
+        let first = rows.len();
         let b = t.task.region(m);
         let until = match t.task {
             Task::End(_) => n,
@@ -473,8 +504,26 @@ pub(super) fn margins(m: &Mission, p: &[Enu], br: &Branches) -> (Vec<Margin>, us
         if let (Some((k, d)), Task::Handover(q)) = (app, t.task) {
             push(*k, &m.operators[q].approach[*d].region, &mut rows);
         }
+        tasks.push(first..rows.len());
     }
-    (rows, safety, faces)
+    Rows {
+        rows,
+        safety,
+        tasks,
+        faces,
+    }
+}
+
+/// The rows of one QP of fixed branches ([`margins`]).
+pub(super) struct Rows {
+    /// Every margin row: safety first, then the tasks'.
+    pub rows: Vec<Margin>,
+    /// The safety rows are `rows[..safety]`.
+    pub safety: usize,
+    /// Each task's rows, in the sequence's order.
+    pub tasks: Vec<std::ops::Range<usize>>,
+    /// The keep-out face chosen at every sample, per keep-out box (the branches' signature).
+    pub faces: Vec<u8>,
 }
 
 pub(super) fn qp_for(
@@ -587,34 +636,106 @@ pub(super) fn solve_rows(
 pub(super) fn solve_branches(
     m: &Mission,
     s: &TrajSettings,
-    rows: &[Margin],
-    safety: usize,
+    rows: &Rows,
     p: &[Enu],
     solves: &mut usize,
 ) -> Vec<Trajectory> {
     let goal = goal_of(s);
-    let Some((traj, r)) = solve_rows(m, &goal, rows, &[], p, solves) else {
+    let Some((traj, r)) = solve_rows(m, &goal, &rows.rows, &[], p, solves) else {
         return Vec::new();
     };
     let mut out = vec![traj];
-    if r > 0.0 || !matches!(goal, Goal::MaxMargin { .. }) || safety == rows.len() {
+    if r > 0.0 || !matches!(goal, Goal::MaxMargin { .. }) || rows.safety == rows.rows.len() {
         return out;
     }
-    let (safe, tasks) = rows.split_at(safety);
-    let best = match solve_rows(m, &goal, safe, &[], p, solves) {
-        Some((_, b)) => b,
-        None => return out,
+    let f = match held_safety(m, s, rows, p, solves) {
+        Some(f) if f > r + 1e-6 => f,
+        _ => return out,
     };
-    let f = s.safety_margin.min(best);
-    if f <= r + 1e-6 {
-        return out;
-    }
-    let held: Vec<Margin> = safe
-        .iter()
-        .map(|mg| Margin { d: mg.d - f, ..*mg })
-        .collect();
-    if let Some((t, _)) = solve_rows(m, &goal, tasks, &held, &out[0].p, solves) {
+    let (safe, tasks) = rows.rows.split_at(rows.safety);
+    if let Some((t, _)) = solve_rows(m, &goal, tasks, &at_least(safe, f), &out[0].p, solves) {
         out.push(t);
+    }
+    out
+}
+
+/// The safety a best-effort plan holds on fixed branches: `min(safety_margin, the best
+/// safety achievable)`, the latter from a QP of the safety rows alone.
+fn held_safety(
+    m: &Mission,
+    s: &TrajSettings,
+    rows: &Rows,
+    p: &[Enu],
+    solves: &mut usize,
+) -> Option<f64> {
+    let (_, best) = solve_rows(m, &goal_of(s), &rows.rows[..rows.safety], &[], p, solves)?;
+    Some(s.safety_margin.min(best))
+}
+
+/// Rows held at `r` or more: `c·p + d >= r` as the floor `c·p + (d - r) >= 0`.
+fn at_least(rows: &[Margin], r: f64) -> Vec<Margin> {
+    rows.iter()
+        .map(|mg| Margin { d: mg.d - r, ..*mg })
+        .collect()
+}
+
+/// Every worker served as well as the time allows, from the best-effort trajectory `from` on
+/// its branches: the tasks that bind at the tasks' margin are held there (and safety at its
+/// floor) while the others' margin is raised, pass after pass (a lexicographic max-min), so
+/// that one task that cannot be met does not drag the rest down to its shortfall. Returns
+/// the trajectories of the passes that raised something.
+fn serve_the_rest(
+    m: &Mission,
+    s: &TrajSettings,
+    rows: &Rows,
+    from: &[Enu],
+    solves: &mut usize,
+) -> Vec<Trajectory> {
+    let goal = goal_of(s);
+    let mut out = Vec::new();
+    let Some(f) = held_safety(m, s, rows, from, solves) else {
+        return out;
+    };
+    let all = &rows.rows;
+    let value = |mg: &Margin, p: &[Enu]| {
+        let x = p[mg.k];
+        mg.c.x * x.x + mg.c.y * x.y + mg.c.z * x.z + mg.d
+    };
+    let task_value = |i: usize, p: &[Enu]| {
+        all[rows.tasks[i].clone()]
+            .iter()
+            .map(|mg| value(mg, p))
+            .fold(f64::INFINITY, f64::min)
+    };
+    let mut held = at_least(&all[..rows.safety], f);
+    let mut open: Vec<usize> = (0..rows.tasks.len()).collect();
+    let mut last = from.to_vec();
+    for _ in 0..rows.tasks.len() {
+        let r = open
+            .iter()
+            .map(|&i| task_value(i, &last))
+            .fold(f64::INFINITY, f64::min);
+        let (binding, rest): (Vec<usize>, Vec<usize>) = open
+            .iter()
+            .partition(|&&i| task_value(i, &last) <= r + 1e-4);
+        if rest.is_empty() {
+            break;
+        }
+        for &i in &binding {
+            held.extend(at_least(&all[rows.tasks[i].clone()], r - 1e-6));
+        }
+        open = rest;
+        let raised: Vec<Margin> = open
+            .iter()
+            .flat_map(|&i| all[rows.tasks[i].clone()].iter().copied())
+            .collect();
+        match solve_rows(m, &goal, &raised, &held, &last, solves) {
+            Some((t, rn)) if rn > r + 1e-6 => {
+                last.clone_from(&t.p);
+                out.push(t);
+            }
+            _ => break,
+        }
     }
     out
 }
@@ -645,12 +766,12 @@ pub(super) fn scp_at(
     let mut last_faces: Option<Vec<u8>> = None;
     let mut solves = 0;
     for _ in 0..iterations {
-        let (rows, safety, faces) = margins(m, &iterate, br);
-        if last_faces.as_ref() == Some(&faces) {
+        let rows = margins(m, &iterate, br);
+        if last_faces.as_ref() == Some(&rows.faces) {
             break;
         }
-        last_faces = Some(faces);
-        let trajs = solve_branches(m, s, &rows, safety, &iterate, &mut solves);
+        last_faces = Some(rows.faces.clone());
+        let trajs = solve_branches(m, s, &rows, &iterate, &mut solves);
         let mut next: Option<Candidate> = None;
         for t in trajs {
             let Ok(c) = candidate(m, t, true) else {
@@ -720,6 +841,17 @@ fn smooth_scp(
     (out, solves)
 }
 
+/// What a plan of `tour` should say beside its numbers: the boxes the tour cannot reach, and
+/// why its guess could not fly it as planned (it does not fit the horizon); `None` when
+/// nothing is amiss.
+fn note_of(m: &Mission, tour: &SiteTour) -> Option<String> {
+    let fits = initial(m, tour, &GuessSettings::default())
+        .err()
+        .map(|e| e.to_string());
+    let all: Vec<String> = tour.unreachable.iter().cloned().chain(fits).collect();
+    (!all.is_empty()).then(|| all.join("; "))
+}
+
 /// Plans mission `m`: the tour, the initial trajectory, then the optimizer.
 ///
 /// # Errors
@@ -731,9 +863,7 @@ pub fn plan(m: &Mission, s: &TrajSettings) -> Result<Plan, PlanError> {
     let t1 = Instant::now();
     // A tour that does not fit still gets a plan, the best the optimizer finds, with the
     // reason beside it.
-    let note = initial(m, &tour, &GuessSettings::default())
-        .err()
-        .map(|e| e.to_string());
+    let note = note_of(m, &tour);
     let effort = |slack| GuessSettings {
         slack,
         best_effort: true,
@@ -787,9 +917,7 @@ pub fn plan_guess(m: &Mission, s: &TrajSettings) -> Result<Plan, PlanError> {
     let t1 = Instant::now();
     // A tour that does not fit still gets its guess, squeezed (as the optimizer's start is),
     // with the reason beside it.
-    let note = initial(m, &tour, &GuessSettings::default())
-        .err()
-        .map(|e| e.to_string());
+    let note = note_of(m, &tour);
     let squeezed = GuessSettings {
         best_effort: true,
         ..GuessSettings::default()
@@ -909,9 +1037,7 @@ pub fn replan(
     // Warm start: the previous plan from this sample on, shifted to start where the vehicle
     // is; the optimizer starts from the last of the starts, so it goes last.
     let mut starts = Vec::new();
-    let note = initial(&rest, &tour, &GuessSettings::default())
-        .err()
-        .map(|e| e.to_string());
+    let note = note_of(&rest, &tour);
     starts.push(initial(
         &rest,
         &tour,
@@ -1014,9 +1140,29 @@ fn optimize(
     // The optimizer starts from the last trajectory (slack in the moves, or the warm start);
     // the others stay as fallbacks.
     let from = starts.last().expect("at least one start").clone();
-    let (more, mut solves) = match s.robustness {
-        Robustness::Exact => exact_scp(m, s, seq, &from),
-        _ => smooth_scp(m, s, seq, candidate(m, from, false)?),
+    let searchable =
+        s.robustness == Robustness::Exact && retime > 0 && m.timing.n <= RETIME_MAX_SAMPLES;
+    let first = || -> Result<(Vec<Candidate>, usize), PlanError> {
+        match s.robustness {
+            Robustness::Exact => Ok(exact_scp(m, s, seq, &from)),
+            _ => Ok(smooth_scp(m, s, seq, candidate(m, from.clone(), false)?)),
+        }
+    };
+    let search = || timing::search(m, s, seq, &tour, retime);
+    // A tour that does not fit the horizon leaves the guess's schedule no chance, so the
+    // schedule is searched whatever the first SCP finds, and (with threads to spare) beside it.
+    let early = searchable && !tour.fits();
+    let ((more, mut solves), early) = if early && s.threads != 1 {
+        std::thread::scope(|scope| {
+            let beside = scope.spawn(search);
+            let more = first();
+            let found = beside
+                .join()
+                .unwrap_or_else(|e| std::panic::resume_unwind(e));
+            more.map(|more| (more, Some(found)))
+        })?
+    } else {
+        (first()?, early.then(search))
     };
     cands.extend(more);
     // When the best so far is short of what the boxes allow, the schedule is what limits it:
@@ -1026,19 +1172,20 @@ fn optimize(
         .filter(|c| c.traj.violations(m).is_empty())
         .map(|c| c.score.rho)
         .fold(f64::NEG_INFINITY, f64::max);
-    if s.robustness == Robustness::Exact
-        && retime > 0
-        && m.timing.n <= RETIME_MAX_SAMPLES
-        && top < task_bound(m, seq) - 1e-4
-    {
-        let (found, used) = timing::search(m, s, seq, &tour, retime);
+    let searched = match early {
+        Some(found) => Some(found),
+        None if searchable && top < task_bound(m, seq) - 1e-4 => Some(search()),
+        None => None,
+    };
+    if let Some((found, used)) = searched {
         solves += used;
-        // And the SCP from the search's best with the schedule the DP reads on it.
+        // And one QP from the search's best with the schedule the DP reads on it (the
+        // search's own polish already iterated the faces).
         let top = found
             .iter()
             .reduce(|a, b| if better(s, b, a) { b } else { a });
         if let Some(t) = top.map(|c| c.traj.clone()) {
-            let (more, used) = exact_scp(m, s, seq, &t);
+            let (more, used) = scp_at(m, s, &branches(m, &t, seq), &t.p, 1);
             solves += used;
             cands.extend(more);
         }
@@ -1055,10 +1202,44 @@ fn optimize(
             best = Some(c);
         }
     }
-    let best = best.ok_or_else(|| PlanError::Settings {
+    let mut best = best.ok_or_else(|| PlanError::Settings {
         field: "trajectory",
         why: "no candidate satisfies the vehicle model".into(),
     })?;
+    // A plan that cannot meet every task still serves every worker as well as it can: rounds
+    // of raising the tasks that do not bind, each on the schedule that serves them best on
+    // the round before (`spec::score`'s report of a mission not met).
+    if best.score.rho <= 0.0 && s.robustness == Robustness::Exact && s.min_rho.is_none() {
+        let mut from = best.clone();
+        for _ in 0..SERVE_ROUNDS {
+            if from
+                .score
+                .schedule
+                .iter()
+                .map(|t| t.task)
+                .ne(seq.iter().copied())
+            {
+                break;
+            }
+            let leads = default_leads(m, &from.score.schedule);
+            let br = branches_at(m, &from.traj.p, from.score.schedule.clone(), &leads);
+            let rows = margins(m, &from.traj.p, &br);
+            let Some(c) = serve_the_rest(m, s, &rows, &from.traj.p, &mut solves)
+                .pop()
+                .and_then(|t| candidate(m, t, true).ok())
+                .filter(|c| c.traj.violations(m).is_empty())
+            else {
+                break;
+            };
+            if !serves_more(s, &c, &from) {
+                break;
+            }
+            from = c;
+        }
+        if serves_more(s, &from, &best) {
+            best = from;
+        }
+    }
     let violations = best.traj.violations(m);
     let weakest = weakest(m, &best.score);
     Ok(Plan {

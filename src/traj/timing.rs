@@ -78,16 +78,14 @@ pub(super) fn search(
     } else {
         None
     };
-    // Back on the mission's grid: the coarse legs and leads times `c`, what is left to the
-    // last leg, the branches read on the coarse answer (interpolated).
+    // Back on the mission's grid: the coarse legs and leads times `c`, what is left spread
+    // over the legs, the branches read on the coarse answer (interpolated).
     let (at, first) = match found {
         Some((t, found)) => {
             let cp = found.traj.p;
             let mut legs: Vec<usize> = t.legs.iter().map(|x| x * c).collect();
             let used: usize = legs.iter().sum();
-            if let Some(last) = legs.last_mut() {
-                *last += free.saturating_sub(used);
-            }
+            spread(&mut legs, free.saturating_sub(used));
             let p: Vec<Enu> = (0..=n)
                 .map(|k| sample_at(&cp, k as f64 / c as f64))
                 .collect();
@@ -170,12 +168,17 @@ fn pattern_search(
                 }
             }
         }
+        // Every move is its own QP: they are solved side by side, then compared in order, so
+        // the winner does not depend on the threads.
+        moves.truncate(budget.saturating_sub(*solves));
+        let tried = in_parallel(&moves, s.threads, |t| {
+            let mut used = 0;
+            (try_move(&at, t, &best, &mut used), used)
+        });
         let mut found: Option<(Timing, Candidate)> = None;
-        for t in moves {
-            if *solves >= budget {
-                break;
-            }
-            if let Some(c) = try_move(&at, &t, &best, solves) {
+        for (t, (c, used)) in moves.into_iter().zip(tried) {
+            *solves += used;
+            if let Some(c) = c {
                 let bar = found.as_ref().map_or(&best, |f| &f.1);
                 if better(s, &c, bar) {
                     found = Some((t, c));
@@ -228,6 +231,40 @@ fn pattern_search(
         }
     }
     Some((at, best))
+}
+
+/// `f` of every job, on up to `threads` threads (0: one per core), the results in the jobs'
+/// order.
+fn in_parallel<T: Sync, R: Send>(jobs: &[T], threads: usize, f: impl Fn(&T) -> R + Sync) -> Vec<R> {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let threads = if threads == 0 { cores } else { threads }.clamp(1, jobs.len().max(1));
+    if threads == 1 {
+        return jobs.iter().map(&f).collect();
+    }
+    let f = &f;
+    let mut out: Vec<Option<R>> = std::iter::repeat_with(|| None).take(jobs.len()).collect();
+    std::thread::scope(|scope| {
+        let workers: Vec<_> = (0..threads)
+            .map(|w| {
+                scope.spawn(move || {
+                    jobs.iter()
+                        .enumerate()
+                        .skip(w)
+                        .step_by(threads)
+                        .map(|(i, j)| (i, f(j)))
+                        .collect::<Vec<_>>()
+                })
+            })
+            .collect();
+        for w in workers {
+            // A panic in a worker is the planner's own, as it would be on one thread.
+            let done = w.join().unwrap_or_else(|e| std::panic::resume_unwind(e));
+            for (i, r) in done {
+                out[i] = Some(r);
+            }
+        }
+    });
+    out.into_iter().map(|r| r.expect("every job ran")).collect()
 }
 
 /// The QP solves of the last search, on the mission's own grid (each costs about `c` times
@@ -312,6 +349,35 @@ fn fit(est: &[f64], free: usize) -> Vec<usize> {
         *last += free - used;
     }
     legs
+}
+
+/// `extra` samples added to the legs in proportion to their lengths (largest remainders
+/// first, the earlier leg on a tie).
+fn spread(legs: &mut [usize], extra: usize) {
+    let total: usize = legs.iter().sum();
+    if legs.is_empty() || extra == 0 {
+        return;
+    }
+    if total == 0 {
+        legs[legs.len() - 1] += extra;
+        return;
+    }
+    let share: Vec<f64> = legs
+        .iter()
+        .map(|l| extra as f64 * *l as f64 / total as f64)
+        .collect();
+    let mut given = 0;
+    for (l, s) in legs.iter_mut().zip(&share) {
+        *l += s.floor() as usize;
+        given += s.floor() as usize;
+    }
+    let mut order: Vec<usize> = (0..legs.len()).collect();
+    order.sort_by(|a, b| {
+        (share[*b] - share[*b].floor()).total_cmp(&(share[*a] - share[*a].floor()))
+    });
+    for i in order.into_iter().cycle().take(extra - given) {
+        legs[i] += 1;
+    }
 }
 
 /// The start samples of a schedule of leg lengths (the end task at `N`).
@@ -412,7 +478,7 @@ fn value(
     solves: &mut usize,
 ) -> Option<Candidate> {
     let br = branches_at(m, p, schedule(m, seq, &t.legs, dwells), &t.leads);
-    let (rows, _, _) = margins(m, p, &br);
+    let rows = margins(m, p, &br).rows;
     let (traj, _) = solve_rows(m, &goal_of(s), &rows, &[], p, solves)?;
     candidate(m, traj, true).ok()
 }

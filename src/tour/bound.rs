@@ -1,0 +1,243 @@
+//! A lower bound on the mission time: no trajectory of the vehicle model that satisfies the
+//! mission (`rho > 0`) has a shorter horizon. `handover check` prints it and refuses a horizon
+//! below it.
+//!
+//! The tasks of a valid sequence dwell in disjoint time windows, so the horizon is at least
+//! the dwells plus the legs between them. Each leg is bounded axis by axis, ignoring every
+//! obstacle (they can only lengthen it):
+//!
+//! - it must cover the gap `d_j` between the two boxes' axis-aligned bounds;
+//! - at the end of a dwell of `D` seconds in a box `w_j` wide the vehicle's speed is at most
+//!   `u(w, D) = sqrt(2 a w)` when `sqrt(2 a w) <= a D`, else `w / D + a D / 2` (it spent the
+//!   dwell inside, and no faster than that could it have covered less than `w`; `w` grows by
+//!   `a T_s² / 2` because only the samples are held inside), and the same at the start of a
+//!   dwell; at the mission's start the vehicle is at rest;
+//! - the fastest 1-D move over `d` from speed `u0` to speed `u1` under `|v| <= V`,
+//!   `|a| <= A` follows `v(x) = min(V, sqrt(u0² + 2 A x), sqrt(u1² + 2 A (d - x)))`
+//!   ([`fastest`]);
+//! - the last leg ends at rest (`v_N = 0`) in its station: it takes at least the fastest move
+//!   ending at rest at the station's near face.
+//!
+//! The legs' minimum over every valid sequence (refills where they serve best) is a tour
+//! problem ([`super::solve`], its lower bound when the tour is heuristic), with each arrival
+//! carrying its dwell.
+
+use super::{solve, Problem, TourSettings};
+use crate::mission::{Box3, Enu, Mission};
+
+/// The fastest time to move `d >= 0` along one axis starting at a speed of at most `u0` and
+/// ending at a speed of at most `u1` (both towards the target), under `|v| <= vmax` and
+/// `|a| <= amax`: the integral of `dx / v(x)` with
+/// `v(x) = min(vmax, sqrt(u0² + 2 amax x), sqrt(u1² + 2 amax (d - x)))`.
+pub fn fastest(d: f64, u0: f64, u1: f64, vmax: f64, amax: f64) -> f64 {
+    let d = d.max(0.0);
+    if d == 0.0 {
+        return 0.0;
+    }
+    let (u0, u1) = (u0.clamp(0.0, vmax), u1.clamp(0.0, vmax));
+    let a = amax;
+    let up = |x: f64| (u0 * u0 + 2.0 * a * x).sqrt();
+    let down = |x: f64| (u1 * u1 + 2.0 * a * (d - x)).sqrt();
+    // Where the two parabolas meet, and where each reaches vmax.
+    let meet = (u1 * u1 - u0 * u0 + 2.0 * a * d) / (4.0 * a);
+    let full_up = (vmax * vmax - u0 * u0) / (2.0 * a);
+    let full_down = d - (vmax * vmax - u1 * u1) / (2.0 * a);
+    let accel_end = meet.min(full_up).clamp(0.0, d);
+    let decel_start = meet.max(full_down).clamp(0.0, d);
+    (up(accel_end) - up(0.0)) / a
+        + (decel_start - accel_end).max(0.0) / vmax
+        + (down(decel_start) - down(d)) / a
+}
+
+/// The greatest speed along one axis at the end (or the start) of a dwell of `dwell`
+/// seconds inside an interval `width` wide: `sqrt(2 a w)` when that is reached within the
+/// dwell, `w / D + a D / 2` otherwise; at most `vmax`.
+pub fn dwell_speed(width: f64, dwell: f64, vmax: f64, amax: f64) -> f64 {
+    if dwell <= 0.0 {
+        return vmax;
+    }
+    let u = (2.0 * amax * width.max(0.0)).sqrt();
+    let u = if u <= amax * dwell {
+        u
+    } else {
+        width / dwell + amax * dwell / 2.0
+    };
+    u.min(vmax)
+}
+
+/// One end of a leg: where the vehicle is (its axis-aligned bounds) and how fast it can move
+/// there, per axis.
+#[derive(Clone, Copy, Debug)]
+struct End {
+    lo: [f64; 3],
+    hi: [f64; 3],
+    speed: [f64; 3],
+}
+
+impl End {
+    fn at_rest(p: Enu) -> End {
+        End {
+            lo: p.to_array(),
+            hi: p.to_array(),
+            speed: [0.0; 3],
+        }
+    }
+
+    fn dwell(m: &Mission, b: &Box3, dwell: f64) -> End {
+        let (lo, hi) = bounds(b);
+        let mut speed = [0.0; 3];
+        for j in 0..3 {
+            // Only the samples are held inside: the argument's window is a whole number of
+            // samples, which costs at most `a T_s² / 2` of width.
+            let a = m.vehicle.max_acceleration[j];
+            let slack = a * m.timing.sample_time.powi(2) / 2.0;
+            speed[j] = dwell_speed(
+                hi[j] - lo[j] + slack,
+                dwell,
+                m.vehicle.max_velocity[j],
+                m.vehicle.max_acceleration[j],
+            );
+        }
+        End { lo, hi, speed }
+    }
+}
+
+/// The axis-aligned bounds of a (possibly turned) box.
+fn bounds(b: &Box3) -> ([f64; 3], [f64; 3]) {
+    let mut lo = [f64::INFINITY; 3];
+    let mut hi = [f64::NEG_INFINITY; 3];
+    for c in b.corners() {
+        for (j, x) in c.to_array().into_iter().enumerate() {
+            lo[j] = lo[j].min(x);
+            hi[j] = hi[j].max(x);
+        }
+    }
+    (lo, hi)
+}
+
+/// The least time of a leg from `a` to `b`, the slowest axis deciding; `rest` when it must
+/// end at rest.
+fn leg(m: &Mission, a: &End, b: &End, rest: bool) -> f64 {
+    (0..3)
+        .map(|j| {
+            let d = (b.lo[j] - a.hi[j]).max(a.lo[j] - b.hi[j]).max(0.0);
+            let u1 = if rest { 0.0 } else { b.speed[j] };
+            fastest(
+                d,
+                a.speed[j],
+                u1,
+                m.vehicle.max_velocity[j],
+                m.vehicle.max_acceleration[j],
+            )
+        })
+        .fold(0.0, f64::max)
+}
+
+/// The lower bound on the mission time of `m`, seconds (module docs).
+pub fn time_lower_bound(m: &Mission) -> f64 {
+    let t = &m.timing;
+    let n = m.operators.len();
+    // Nodes as in the tour: the start, the operators' handover boxes, the stations.
+    let mut ends = vec![End::at_rest(m.vehicle.start)];
+    ends.extend(
+        m.operators
+            .iter()
+            .map(|o| End::dwell(m, &o.handover, t.handover_time)),
+    );
+    ends.extend(
+        m.stations
+            .iter()
+            .map(|s| End::dwell(m, &s.region, t.refill_time)),
+    );
+    let nodes = ends.len();
+    // Each arrival carries its dwell: a refill's at every station, taken back once for the end.
+    let dwell = |j: usize| {
+        if j <= n {
+            t.handover_time
+        } else {
+            t.refill_time
+        }
+    };
+    let mut cost = vec![0.0; nodes * nodes];
+    for i in 0..nodes {
+        for j in 1..nodes {
+            if i != j {
+                cost[i * nodes + j] = leg(m, &ends[i], &ends[j], false) + dwell(j);
+            }
+        }
+    }
+    // The end comes from a handover and stops at rest: at least this much longer than a
+    // refill's arrival.
+    let mut end_extra = f64::INFINITY;
+    for q in 1..=n {
+        for r in n + 1..nodes {
+            let extra = leg(m, &ends[q], &ends[r], true) - leg(m, &ends[q], &ends[r], false);
+            end_extra = end_extra.min(extra);
+        }
+    }
+    if n == 0 || !end_extra.is_finite() {
+        end_extra = 0.0;
+    }
+    let p = Problem {
+        operators: n,
+        stations: m.stations.len(),
+        capacity: m.vehicle.capacity,
+        tools_at_start: m.vehicle.tools_at_start,
+        cost,
+    };
+    match solve(&p, &TourSettings::default()) {
+        Ok(tour) => (tour.lower_bound - t.refill_time + end_extra).max(0.0),
+        // A valid mission always has a station and a capacity; without them nothing is known.
+        Err(_) => 0.0,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mission::rest_to_rest_time;
+
+    #[test]
+    fn the_fastest_move_from_and_to_rest_is_the_rest_to_rest_time() {
+        for d in [0.05, 0.5, 1.1, 1.5, 4.0] {
+            let t = fastest(d, 0.0, 0.0, 1.1, 1.1);
+            assert!(
+                (t - rest_to_rest_time(d, 1.1, 1.1)).abs() < 1e-12,
+                "{d}: {t}"
+            );
+        }
+        // At full speed at both ends it is a cruise.
+        assert!((fastest(2.2, 1.1, 1.1, 1.1, 1.1) - 2.0).abs() < 1e-12);
+        // A moving start saves time; an end at rest costs it.
+        let free = fastest(1.5, 0.9, 0.9, 1.1, 1.1);
+        assert!(free < fastest(1.5, 0.0, 0.9, 1.1, 1.1));
+        assert!(fastest(1.5, 0.9, 0.0, 1.1, 1.1) > free);
+        // A short move between fast ends: no time to speed up, v(x) is the ends' parabolas.
+        let t = fastest(0.01, 1.0, 1.0, 1.1, 1.1);
+        assert!(t > 0.01 / 1.1 && t < 0.01 / 1.0 + 1e-12, "{t}");
+    }
+
+    #[test]
+    fn a_dwell_caps_the_speed_by_the_box_width() {
+        // 0.4 m at 1.1 m/s² over 3 s: sqrt(0.88).
+        assert!((dwell_speed(0.4, 3.0, 1.1, 1.1) - 0.88f64.sqrt()).abs() < 1e-12);
+        // A wide box leaves the speed limit.
+        assert_eq!(dwell_speed(5.0, 3.0, 1.1, 1.1), 1.1);
+        // A short dwell: at speed u for D seconds, no less than u D - a D² / 2 is covered.
+        let u = dwell_speed(0.4, 0.2, 5.0, 1.1);
+        assert!((u * 0.2 - 1.1 * 0.04 / 2.0 - 0.4).abs() < 1e-12, "{u}");
+        assert_eq!(dwell_speed(0.4, 0.0, 1.1, 1.1), 1.1);
+    }
+
+    #[test]
+    fn the_mockup_bound_counts_every_leg_of_its_best_sequence() {
+        let m = crate::mission::parse(include_str!("../../missions/mockup.toml"), "mockup.toml")
+            .unwrap();
+        let b = time_lower_bound(&m);
+        // Four legs, each at least its y gap at full speed, and three dwells of 3 s.
+        let cruise = (1.8 + 1.55 * 3.0) / 1.1;
+        assert!(b > 9.0 + cruise, "{b}");
+        // A satisfying plan exists at 17 s (tests/plan.rs); the bound is below it.
+        assert!(b < 17.0, "{b}");
+    }
+}
