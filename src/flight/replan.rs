@@ -248,10 +248,19 @@ impl Flight {
             return None;
         }
         if now > takeover - 1.0 / self.sess.s.rate {
-            record.outcome = format!(
-                "discarded: ready {:.0} ms after its takeover at {takeover:.2} s",
-                (now - takeover) * 1000.0
-            );
+            // The join needs one setpoint period before the takeover.
+            record.outcome = if now > takeover {
+                format!(
+                    "discarded: ready {:.0} ms after its takeover at {takeover:.2} s",
+                    (now - takeover) * 1000.0
+                )
+            } else {
+                format!(
+                    "discarded: ready only {:.0} ms before its takeover at {takeover:.2} s, \
+                     less than one setpoint period",
+                    (takeover - now) * 1000.0
+                )
+            };
             self.sess
                 .console
                 .warn(&format!("replan {}", record.outcome));

@@ -288,6 +288,10 @@ pub(super) fn better(s: &TrajSettings, a: &Candidate, b: &Candidate) -> bool {
     a.energy < b.energy
 }
 
+/// The SCP iterations from the guess when the schedule search runs anyway (the tour does
+/// not fit the horizon): a fallback, not the plan.
+const FALLBACK_ITERATIONS: usize = 2;
+
 /// The rounds of [`serve_the_rest`] a best-effort plan gets.
 const SERVE_ROUNDS: usize = 3;
 
@@ -588,14 +592,10 @@ pub(super) fn solve_rows(
     p: &[Enu],
     solves: &mut usize,
 ) -> Option<(Trajectory, f64)> {
-    let value = |mg: &Margin, p: &[Enu]| {
-        let x = p[mg.k];
-        mg.c.x * x.x + mg.c.y * x.y + mg.c.z * x.z + mg.d
-    };
     let mut active: Vec<bool> = rows
         .iter()
         .chain(floors)
-        .map(|mg| value(mg, p) < PRUNE_DISTANCE)
+        .map(|mg| mg.at(p) < PRUNE_DISTANCE)
         .collect();
     let mut next = None;
     for _ in 0..4 {
@@ -615,7 +615,7 @@ pub(super) fn solve_rows(
         let mut added = false;
         for (i, (mg, a)) in rows.iter().chain(floors).zip(active.iter_mut()).enumerate() {
             let need = if i < rows.len() { floor } else { -1e-6 };
-            if !*a && value(mg, &traj.p) < need {
+            if !*a && mg.at(&traj.p) < need {
                 *a = true;
                 added = true;
             }
@@ -693,21 +693,14 @@ fn serve_the_rest(
 ) -> Vec<Trajectory> {
     let goal = goal_of(s);
     let mut out = Vec::new();
-    let Some(f) = held_safety(m, s, rows, from, solves) else {
-        return out;
-    };
     let all = &rows.rows;
-    let value = |mg: &Margin, p: &[Enu]| {
-        let x = p[mg.k];
-        mg.c.x * x.x + mg.c.y * x.y + mg.c.z * x.z + mg.d
-    };
     let task_value = |i: usize, p: &[Enu]| {
         all[rows.tasks[i].clone()]
             .iter()
-            .map(|mg| value(mg, p))
+            .map(|mg| mg.at(p))
             .fold(f64::INFINITY, f64::min)
     };
-    let mut held = at_least(&all[..rows.safety], f);
+    let mut held: Option<Vec<Margin>> = None;
     let mut open: Vec<usize> = (0..rows.tasks.len()).collect();
     let mut last = from.to_vec();
     for _ in 0..rows.tasks.len() {
@@ -721,6 +714,15 @@ fn serve_the_rest(
         if rest.is_empty() {
             break;
         }
+        // Safety at its floor, once some task can be raised at all.
+        if held.is_none() {
+            let f = match held_safety(m, s, rows, from, solves) {
+                Some(f) => f,
+                None => break,
+            };
+            held = Some(at_least(&all[..rows.safety], f));
+        }
+        let held = held.as_mut().expect("set above");
         for &i in &binding {
             held.extend(at_least(&all[rows.tasks[i].clone()], r - 1e-6));
         }
@@ -729,7 +731,7 @@ fn serve_the_rest(
             .iter()
             .flat_map(|&i| all[rows.tasks[i].clone()].iter().copied())
             .collect();
-        match solve_rows(m, &goal, &raised, &held, &last, solves) {
+        match solve_rows(m, &goal, &raised, held, &last, solves) {
             Some((t, rn)) if rn > r + 1e-6 => {
                 last.clone_from(&t.p);
                 out.push(t);
@@ -1142,16 +1144,27 @@ fn optimize(
     let from = starts.last().expect("at least one start").clone();
     let searchable =
         s.robustness == Robustness::Exact && retime > 0 && m.timing.n <= RETIME_MAX_SAMPLES;
+    // A tour that does not fit the horizon leaves the guess's schedule no chance, so the
+    // schedule is searched whatever the first SCP finds, and (with threads to spare) beside it;
+    // that SCP is then only a fallback, and gets `FALLBACK_ITERATIONS`.
+    let early = searchable && !tour.fits();
     let first = || -> Result<(Vec<Candidate>, usize), PlanError> {
         match s.robustness {
+            Robustness::Exact if early => {
+                let br = branches(m, &from, seq);
+                Ok(scp_at(
+                    m,
+                    s,
+                    &br,
+                    &from.p,
+                    FALLBACK_ITERATIONS.min(s.max_iterations),
+                ))
+            }
             Robustness::Exact => Ok(exact_scp(m, s, seq, &from)),
             _ => Ok(smooth_scp(m, s, seq, candidate(m, from.clone(), false)?)),
         }
     };
     let search = || timing::search(m, s, seq, &tour, retime);
-    // A tour that does not fit the horizon leaves the guess's schedule no chance, so the
-    // schedule is searched whatever the first SCP finds, and (with threads to spare) beside it.
-    let early = searchable && !tour.fits();
     let ((more, mut solves), early) = if early && s.threads != 1 {
         std::thread::scope(|scope| {
             let beside = scope.spawn(search);

@@ -31,6 +31,14 @@ pub struct Margin {
     pub d: f64,
 }
 
+impl Margin {
+    /// The row's value on positions `p`: `c · p_k + d`.
+    pub fn at(&self, p: &[Enu]) -> f64 {
+        let x = p[self.k];
+        self.c.x * x.x + self.c.y * x.y + self.c.z * x.z + self.d
+    }
+}
+
 /// What the QP optimizes.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Goal {
