@@ -730,8 +730,11 @@ fn run(cli: Cli) -> Result<Exit, Failure> {
                 writeln!(out)?;
                 write!(out, "{}", mission::explain(&m))?;
             }
+            out.flush()?;
+            for u in tour::unreachable(&m) {
+                say(format_args!("{}: warning: {u}\n", path.display()));
+            }
             if let Some(why) = unsatisfiable {
-                out.flush()?;
                 say(format_args!("{why}\n"));
                 return Ok(Exit::Unsatisfied);
             }

@@ -286,3 +286,23 @@ fn a_horizon_below_the_lower_bound_exits_3_at_its_line() {
     let r = handover(&["check".to_string(), arg(&p)]);
     assert_eq!(r.code, 0, "{}", r.stderr);
 }
+
+#[test]
+fn a_box_no_path_enters_is_valid_but_warned_of() {
+    // ho1's box caged by walls that reach back to ho1's body: the file is valid and may still
+    // be planned (best effort), but check says which box the vehicle cannot reach.
+    let (_d, p) = temp_file("caged.toml", &caged_mockup());
+    let r = handover(&["check".to_string(), arg(&p)]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    assert_contains(
+        &r.stderr,
+        &format!(
+            "{}: warning: no path from the start enters the handover box of \"ho1\"",
+            arg(&p)
+        ),
+    );
+    assert!(r.stdout.ends_with(": ok\n"), "{}", r.stdout);
+    // The shipped missions have no such warning.
+    let r = handover(&["check".to_string(), arg(&at("missions/mockup.toml"))]);
+    assert!(!r.stderr.contains("warning"), "{}", r.stderr);
+}

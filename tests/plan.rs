@@ -484,33 +484,9 @@ fn a_best_effort_plan_keeps_its_clearance() {
     assert!(wide.score.safety >= 0.45 - 1e-6, "{}", wide.score.safety);
 }
 
-/// The mock-up with a cage of walls around ho1's handover box (front, sides, top and bottom)
-/// that reaches back to ho1's body: the only way into the box passes through the body.
-fn caged_mockup() -> Mission {
-    let text = std::fs::read_to_string(at("missions/mockup.toml")).unwrap();
-    let mut cage = String::new();
-    for (name, min, max) in [
-        ("cage-front", [0.9, -0.3, 1.0], [1.0, 0.3, 1.6]),
-        ("cage-left", [0.9, 0.2, 1.0], [1.8, 0.3, 1.6]),
-        ("cage-right", [0.9, -0.3, 1.0], [1.8, -0.2, 1.6]),
-        ("cage-top", [0.9, -0.3, 1.5], [1.8, 0.3, 1.6]),
-        ("cage-bottom", [0.9, -0.3, 1.0], [1.8, 0.3, 1.1]),
-    ] {
-        cage.push_str(&format!(
-            "[[obstacles]]\nname = \"{name}\"\nmin = {min:?}\nmax = {max:?}\n\n"
-        ));
-    }
-    let front = "approach = [{ min = [0.5, -0.3, 1.0], max = [1.0, 0.3, 1.6] }]\n";
-    assert!(text.contains(front));
-    let text = text
-        .replacen("[[stations]]", &format!("{cage}[[stations]]"), 1)
-        .replacen(front, "", 1);
-    mission::parse(&text, "caged.toml").unwrap()
-}
-
 #[test]
 fn a_handover_box_reached_only_through_a_body_gets_a_plan_that_keeps_clear() {
-    let m = caged_mockup();
+    let m = mission::parse(&caged_mockup(), "caged.toml").unwrap();
     let s = TrajSettings::default();
     let p = plan(&m, &s);
     // Safety is a floor: the vehicle never enters the body or the cage to reach the box.

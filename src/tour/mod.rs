@@ -17,7 +17,7 @@ pub mod paths;
 mod site;
 
 pub use bound::{dwell_speed, fastest, time_lower_bound};
-pub use site::{plan, problem_for, Cost, Leg, SiteError, SiteTour};
+pub use site::{plan, problem_for, unreachable, Cost, Leg, SiteError, SiteTour};
 
 use crate::mission::Enu;
 use serde::Serialize;

@@ -299,6 +299,14 @@ pub fn problem_for(m: &Mission, cost: Cost) -> Result<Problem, SiteError> {
     Ok(build(m, cost, DEFAULT_CLEARANCE)?.0)
 }
 
+/// The task boxes of mission `m` that no path from the start enters with the tour's clearance,
+/// each a sentence (what `plan` notes, and `check` warns of): the tour flies to the nearest
+/// reachable point instead, and the plan cannot meet that task.
+pub fn unreachable(m: &Mission) -> Vec<String> {
+    let planner = Planner::new(m, DEFAULT_CLEARANCE);
+    Points::of(m, &planner, DEFAULT_CLEARANCE).unreachable
+}
+
 fn build(m: &Mission, cost: Cost, clearance: f64) -> Result<(Problem, Moves, Points), SiteError> {
     let planner = Planner::new(m, clearance);
     let pts = Points::of(m, &planner, clearance);

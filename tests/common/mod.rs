@@ -148,3 +148,25 @@ pub fn run_peer(script: &str, args: &[&str], out: &Path) -> bool {
     eprintln!("skipping the peer check {script} (install tests/peer/requirements.txt): {why}");
     false
 }
+
+/// The mock-up with a cage of walls around ho1's handover box (front, sides, top and bottom)
+/// that reaches back to ho1's body: the only way into the box passes through the body.
+pub fn caged_mockup() -> String {
+    let text = std::fs::read_to_string(at("missions/mockup.toml")).unwrap();
+    let mut cage = String::new();
+    for (name, min, max) in [
+        ("cage-front", [0.9, -0.3, 1.0], [1.0, 0.3, 1.6]),
+        ("cage-left", [0.9, 0.2, 1.0], [1.8, 0.3, 1.6]),
+        ("cage-right", [0.9, -0.3, 1.0], [1.8, -0.2, 1.6]),
+        ("cage-top", [0.9, -0.3, 1.5], [1.8, 0.3, 1.6]),
+        ("cage-bottom", [0.9, -0.3, 1.0], [1.8, 0.3, 1.1]),
+    ] {
+        cage.push_str(&format!(
+            "[[obstacles]]\nname = \"{name}\"\nmin = {min:?}\nmax = {max:?}\n\n"
+        ));
+    }
+    let front = "approach = [{ min = [0.5, -0.3, 1.0], max = [1.0, 0.3, 1.6] }]\n";
+    assert!(text.contains(front));
+    text.replacen("[[stations]]", &format!("{cage}[[stations]]"), 1)
+        .replacen(front, "", 1)
+}
