@@ -3,7 +3,7 @@
 //! `websockets` client speaking the Foxglove WebSocket protocol).
 
 mod common;
-use common::{arg, assert_contains, demo_while_flying, handover, run_peer, Run};
+use common::{arg, assert_contains, demo_while_flying, handover, line_after, run_peer, Run};
 use std::collections::BTreeMap;
 
 fn last_line(r: &Run) -> &str {
@@ -436,11 +436,9 @@ fn a_log_cut_short_is_scored_only_as_far_as_it_goes_and_damage_is_not_truncation
     std::fs::write(&damaged, &bad).unwrap();
     let i = handover(&["inspect", &arg(&damaged)]);
     assert_eq!(i.code, 0, "{}\n{}", i.stdout, i.stderr);
-    let n: usize = i
-        .stdout
-        .lines()
-        .find_map(|l| l.strip_prefix("CORRUPTED at byte "))
-        .and_then(|l| l.split(':').next())
+    let n: usize = line_after(&i.stdout, "CORRUPTED at byte ")
+        .split(':')
+        .next()
         .unwrap_or_else(|| panic!("{}", i.stdout))
         .parse()
         .unwrap();

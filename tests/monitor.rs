@@ -6,7 +6,7 @@
 //! `t` is sim time `t + 6.84`.
 
 mod common;
-use common::{arg, assert_contains, handover, temp_file, Run};
+use common::{arg, assert_contains, handover, line_after, temp_file, Run};
 
 fn demo(args: &[&str]) -> Run {
     let mut a = vec!["demo", "--speed", "2"];
@@ -48,11 +48,7 @@ fn the_gust_fails_the_unchanged_plan_and_the_monitor_says_so() {
     assert!(rho(&r) < -0.05, "{}", r.stdout);
     // The monitor predicted the failure while it could still be avoided (before ho1's
     // handover ends at 7.05 s).
-    let t = r
-        .stdout
-        .lines()
-        .find_map(|l| l.strip_prefix("trigger (replanning off): at "))
-        .unwrap_or_else(|| panic!("no trigger in\n{}", r.stdout));
+    let t = line_after(&r.stdout, "trigger (replanning off): at ");
     assert_contains(t, "predicted rho");
     let at: f64 = t.split(' ').next().unwrap().parse().unwrap();
     assert!((3.0..7.05).contains(&at), "{t}");
@@ -296,11 +292,9 @@ fn an_estimate_that_wanders_is_no_reason_to_replan() {
         "0.004,-0.004,0",
     ]);
     assert_eq!(r.code, 0, "{}\n{}", r.stdout, r.stderr);
-    let rms: f64 = r
-        .stdout
-        .lines()
-        .find_map(|l| l.strip_prefix("tracking error: rms "))
-        .and_then(|l| l.split(' ').next())
+    let rms: f64 = line_after(&r.stdout, "tracking error: rms ")
+        .split(' ')
+        .next()
         .and_then(|x| x.parse().ok())
         .unwrap_or_else(|| panic!("{}", r.stdout));
     assert!(

@@ -148,6 +148,15 @@ impl Planner {
         }
     }
 
+    /// Per box, whether one of the end points `ends` lies in its margin (so the box is tested
+    /// uninflated for segments from or to them).
+    fn relaxed(&self, ends: &[Enu]) -> Vec<bool> {
+        self.inflated
+            .iter()
+            .map(|bx| ends.iter().any(|&p| bx.robustness(p) >= 0.0))
+            .collect()
+    }
+
     /// Whether the segment `a -> b` is free; `relax[i]` tests box `i` uninflated (an end point
     /// lies in its margin).
     fn free(&self, a: Enu, b: Enu, relax: &[bool]) -> bool {
@@ -160,11 +169,7 @@ impl Planner {
 
     /// The quickest path from `a` to `b`, or `None` when the site separates them.
     pub fn path(&self, a: Enu, b: Enu) -> Option<Path> {
-        let relax: Vec<bool> = self
-            .inflated
-            .iter()
-            .map(|bx| bx.robustness(a) >= 0.0 || bx.robustness(b) >= 0.0)
-            .collect();
+        let relax = self.relaxed(&[a, b]);
         let time = |p: Enu, q: Enu| leg_time((q - p).to_array(), self.vmax, self.amax);
         if self.free(a, b, &relax) {
             return Some(Path {
@@ -254,11 +259,7 @@ impl Planner {
         if self.path(a, c).is_some() {
             return Some(c);
         }
-        let relax: Vec<bool> = self
-            .inflated
-            .iter()
-            .map(|bx| bx.robustness(a) >= 0.0)
-            .collect();
+        let relax = self.relaxed(&[a]);
         let w = self.waypoints.len();
         let mut seen: Vec<bool> = self
             .waypoints

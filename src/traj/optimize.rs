@@ -704,14 +704,15 @@ fn serve_the_rest(
     let mut open: Vec<usize> = (0..rows.tasks.len()).collect();
     let mut last = from.to_vec();
     for _ in 0..rows.tasks.len() {
-        let r = open
+        let values: Vec<f64> = open.iter().map(|&i| task_value(i, &last)).collect();
+        let r = values.iter().copied().fold(f64::INFINITY, f64::min);
+        let binding: Vec<usize> = open
             .iter()
-            .map(|&i| task_value(i, &last))
-            .fold(f64::INFINITY, f64::min);
-        let (binding, rest): (Vec<usize>, Vec<usize>) = open
-            .iter()
-            .partition(|&&i| task_value(i, &last) <= r + 1e-4);
-        if rest.is_empty() {
+            .zip(&values)
+            .filter(|(_, v)| **v <= r + 1e-4)
+            .map(|(i, _)| *i)
+            .collect();
+        if binding.len() == open.len() {
             break;
         }
         // Safety at its floor, once some task can be raised at all.
@@ -726,7 +727,7 @@ fn serve_the_rest(
         for &i in &binding {
             held.extend(at_least(&all[rows.tasks[i].clone()], r - 1e-6));
         }
-        open = rest;
+        open.retain(|i| !binding.contains(i));
         let raised: Vec<Margin> = open
             .iter()
             .flat_map(|&i| all[rows.tasks[i].clone()].iter().copied())
@@ -742,14 +743,16 @@ fn serve_the_rest(
     out
 }
 
-/// Exact SCP from `start`; returns the candidates and the QP count.
+/// Exact SCP from `start`, its branches read by the DP on it, at most `iterations` QP rounds;
+/// returns the candidates and the QP count.
 fn exact_scp(
     m: &Mission,
     s: &TrajSettings,
     seq: &[Task],
     start: &Trajectory,
+    iterations: usize,
 ) -> (Vec<Candidate>, usize) {
-    scp_at(m, s, &branches(m, start, seq), &start.p, s.max_iterations)
+    scp_at(m, s, &branches(m, start, seq), &start.p, iterations)
 }
 
 /// SCP with the schedule and approach branches fixed, from the positions `start` (only a
@@ -768,11 +771,11 @@ pub(super) fn scp_at(
     let mut last_faces: Option<Vec<u8>> = None;
     let mut solves = 0;
     for _ in 0..iterations {
-        let rows = margins(m, &iterate, br);
+        let mut rows = margins(m, &iterate, br);
         if last_faces.as_ref() == Some(&rows.faces) {
             break;
         }
-        last_faces = Some(rows.faces.clone());
+        last_faces = Some(std::mem::take(&mut rows.faces));
         let trajs = solve_branches(m, s, &rows, &iterate, &mut solves);
         let mut next: Option<Candidate> = None;
         for t in trajs {
@@ -1150,17 +1153,14 @@ fn optimize(
     let early = searchable && !tour.fits();
     let first = || -> Result<(Vec<Candidate>, usize), PlanError> {
         match s.robustness {
-            Robustness::Exact if early => {
-                let br = branches(m, &from, seq);
-                Ok(scp_at(
-                    m,
-                    s,
-                    &br,
-                    &from.p,
-                    FALLBACK_ITERATIONS.min(s.max_iterations),
-                ))
-            }
-            Robustness::Exact => Ok(exact_scp(m, s, seq, &from)),
+            Robustness::Exact if early => Ok(exact_scp(
+                m,
+                s,
+                seq,
+                &from,
+                FALLBACK_ITERATIONS.min(s.max_iterations),
+            )),
+            Robustness::Exact => Ok(exact_scp(m, s, seq, &from, s.max_iterations)),
             _ => Ok(smooth_scp(m, s, seq, candidate(m, from.clone(), false)?)),
         }
     };
@@ -1198,7 +1198,7 @@ fn optimize(
             .iter()
             .reduce(|a, b| if better(s, b, a) { b } else { a });
         if let Some(t) = top.map(|c| c.traj.clone()) {
-            let (more, used) = scp_at(m, s, &branches(m, &t, seq), &t.p, 1);
+            let (more, used) = exact_scp(m, s, seq, &t, 1);
             solves += used;
             cands.extend(more);
         }

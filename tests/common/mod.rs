@@ -114,6 +114,14 @@ pub fn missions() -> Vec<PathBuf> {
 }
 
 /// Asserts that `haystack` contains `needle`, printing both when it does not.
+/// The rest of the first line of `text` that starts with `prefix`; panics with the text when
+/// no line does.
+pub fn line_after<'a>(text: &'a str, prefix: &str) -> &'a str {
+    text.lines()
+        .find_map(|l| l.strip_prefix(prefix))
+        .unwrap_or_else(|| panic!("no line starts with {prefix:?} in\n{text}"))
+}
+
 pub fn assert_contains(haystack: &str, needle: &str) {
     assert!(
         haystack.contains(needle),
