@@ -56,7 +56,7 @@ fn bench(c: &mut Criterion) {
     g.sample_size(10);
     g.bench_function("monitor_100k_samples", |b| {
         b.iter_batched(
-            || Monitor::new(&long).unwrap(),
+            || Monitor::new(&long, &[]).unwrap(),
             |mut mon| {
                 for x in &stream {
                     mon.push(*x);
@@ -66,6 +66,51 @@ fn bench(c: &mut Criterion) {
             BatchSize::LargeInput,
         )
     });
+    g.finish();
+
+    // The live monitor at 20 operators (missions/yard-20.toml, 12,001 samples): the plan's
+    // handover order, per sample; and one prediction from mid-flight (the flight spaces them
+    // `prediction_stride` samples apart).
+    let yard = mission::load(&data("missions/yard-20.toml")).unwrap();
+    let guess = handover::traj::plan_guess(&yard, &handover::traj::TrajSettings::default())
+        .unwrap()
+        .trajectory;
+    let order = spec::handover_order(
+        spec::score(&yard, &guess.p)
+            .unwrap()
+            .schedule
+            .iter()
+            .map(|t| t.task),
+    );
+    let orders = [order];
+    let mut g = c.benchmark_group("online_yard_20");
+    g.sample_size(10);
+    g.throughput(Throughput::Elements(guess.p.len() as u64));
+    g.bench_function("monitor_per_sample", |b| {
+        b.iter_batched(
+            || Monitor::new(&yard, &orders).unwrap(),
+            |mut mon| {
+                for x in &guess.p {
+                    mon.push(*x);
+                }
+                mon.interval()
+            },
+            BatchSize::LargeInput,
+        )
+    });
+    let half = guess.p.len() / 2;
+    let mut mid = Monitor::new(&yard, &orders).unwrap();
+    for x in &guess.p[..half] {
+        mid.push(*x);
+    }
+    g.throughput(Throughput::Elements(1));
+    g.bench_function("prediction_from_mid_flight", |b| {
+        b.iter(|| mid.predict(std::hint::black_box(&guess.p[half..])).unwrap())
+    });
+    eprintln!(
+        "yard-20 from mid-flight: one prediction every {} samples",
+        mid.prediction_stride()
+    );
     g.finish();
 }
 

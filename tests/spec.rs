@@ -199,7 +199,7 @@ fn monitor_interval_contains_the_final_rho_and_collapses() {
             let m = &missions[which];
             let p = wander(m, seed);
             let rho = spec::score(m, &p).unwrap().rho;
-            let mut mon = Monitor::new(m).unwrap();
+            let mut mon = Monitor::new(m, &[]).unwrap();
             let mut last_hi = f64::INFINITY;
             for (k, x) in p.iter().enumerate() {
                 mon.push(*x);
@@ -223,7 +223,7 @@ fn prediction_of_the_rest_equals_the_offline_score() {
     let m = load("mockup.toml");
     let p = wander(&m, 3);
     let rho = spec::score(&m, &p).unwrap().rho;
-    let mut mon = Monitor::new(&m).unwrap();
+    let mut mon = Monitor::new(&m, &[]).unwrap();
     for (k, x) in p.iter().enumerate() {
         if k % 97 == 0 {
             assert_eq!(mon.predict(&p[k..]).unwrap(), rho);
@@ -241,7 +241,7 @@ fn the_online_monitor_ends_with_the_batch_score() {
     ] {
         for seed in 0..15 {
             let p = wander(&m, seed);
-            let mut mon = Monitor::new(&m).unwrap();
+            let mut mon = Monitor::new(&m, &[]).unwrap();
             for x in &p {
                 mon.push(*x);
             }
@@ -266,7 +266,7 @@ fn monitor_status_follows_the_flight() {
         Task::Handover(1),
         Task::End(0),
     ];
-    let mut mon = Monitor::new(&m).unwrap();
+    let mut mon = Monitor::new(&m, &[]).unwrap();
     let at = |s: f64| (s / m.timing.sample_time).round() as usize;
     for (k, p) in flight.p.iter().enumerate() {
         mon.push(*p);
@@ -296,4 +296,58 @@ fn monitor_status_follows_the_flight() {
     }
     let (lo, hi) = mon.interval();
     assert!((lo - 0.2).abs() < 1e-9 && lo == hi);
+}
+
+/// Every permutation of `0..n`.
+fn permutations(n: usize) -> Vec<Vec<usize>> {
+    if n == 0 {
+        return vec![Vec::new()];
+    }
+    let mut out = Vec::new();
+    for p in permutations(n - 1) {
+        for i in 0..=p.len() {
+            let mut q = p.clone();
+            q.insert(i, n - 1);
+            out.push(q);
+        }
+    }
+    out
+}
+
+#[test]
+fn the_sequence_bound_is_never_above_the_exact_score_and_is_it_over_every_order() {
+    for m in [
+        three_operators(),
+        load("substation.toml"),
+        load("mockup.toml"),
+    ] {
+        let n = m.operators.len();
+        let all = permutations(n);
+        for seed in 0..15 {
+            let p = wander(&m, seed);
+            let exact = spec::score(&m, &p).unwrap();
+            assert!(
+                exact.method.is_exact(),
+                "{}: a small site is scored exactly",
+                m.name
+            );
+            for o in &all {
+                let b = spec::score_over(&m, &p, std::slice::from_ref(o)).unwrap();
+                assert!(!b.method.is_exact());
+                assert!(
+                    b.rho <= exact.rho,
+                    "{} seed {seed}: order {o:?} gives {} above the exact {}",
+                    m.name,
+                    b.rho,
+                    exact.rho
+                );
+            }
+            // The orders the trajectory flies, alone, and every order: the exact value.
+            let flown = spec::orders_flown(&m, &p);
+            assert!(spec::score_over(&m, &p, &flown).unwrap().rho <= exact.rho);
+            let every = spec::score_over(&m, &p, &all).unwrap();
+            assert_eq!(every.rho, exact.rho, "{} seed {seed}", m.name);
+            assert_eq!(every.tasks, exact.tasks, "{} seed {seed}", m.name);
+        }
+    }
 }

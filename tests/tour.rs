@@ -249,53 +249,12 @@ fn large_sites_fall_back_to_a_bounded_heuristic() {
     assert!(h.cost >= exact.cost - 1e-9 && h.lower_bound <= exact.cost + 1e-9);
 }
 
-/// A generated yard of `n` operators on a 4 m grid, written in the shorthand (facing east or
-/// west by `seed`, approached from the front), two stations at opposite corners, capacity 3.
-fn yard(n: usize, seed: u64) -> Mission {
-    let cols = (n as f64).sqrt().ceil() as usize;
-    let rows = n.div_ceil(cols);
-    let (w, h) = (4.0 * cols as f64 + 4.0, 4.0 * rows as f64 + 4.0);
-    let mut text = format!(
-        "name = \"yard-{n}\"\n\n[timing]\nhorizon = {}.0\nsample_time = 0.05\nhandover_time = 3.0\n\
-         refill_time = 3.0\napproach_window = 2.0\n\n[vehicle]\nstart = [1.0, 1.0, 1.0]\n\
-         max_velocity = 1.5\nmax_acceleration = 1.2\ncapacity = 3\n\n[workspace]\n\
-         min = [0.0, 0.0, 0.3]\nmax = [{w}, {h}, 5.0]\n\n\
-         [[stations]]\nname = \"south\"\nmin = [0.7, 0.2, 0.7]\nmax = [1.3, 0.8, 1.3]\n\n\
-         [[stations]]\nname = \"north\"\nmin = [{}, {}, 0.7]\nmax = [{}, {}, 1.3]\n",
-        20 * n + 60,
-        w - 1.3,
-        h - 0.8,
-        w - 0.7,
-        h - 0.2
-    );
-    let mut x = seed
-        .wrapping_mul(6364136223846793005)
-        .wrapping_add(1442695040888963407);
-    for i in 0..n {
-        x = x
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        let heading = if (x >> 33).is_multiple_of(2) {
-            0.0
-        } else {
-            std::f64::consts::PI
-        };
-        text.push_str(&format!(
-            "\n[[operators]]\nname = \"w{i}\"\nposition = [{}, {}, 0.0]\nheading = {heading}\n\
-             approach = [\"front\"]\n",
-            4.0 + 4.0 * (i % cols) as f64,
-            4.0 + 4.0 * (i / cols) as f64
-        ));
-    }
-    mission::parse(&text, &format!("yard-{n}.toml")).unwrap()
-}
-
 #[test]
 fn the_heuristic_tour_is_within_5_percent_of_the_exact_one_on_yards() {
     // Above 12 operators the tour is a heuristic with a lower bound; where the exact DP still
     // runs (up to 16) it is compared with it.
     for (n, seed) in [(13, 1), (14, 2), (15, 3), (16, 4)] {
-        let m = yard(n, seed);
+        let m = yard(n, 20 * n + 60, seed);
         let p = tour::problem_for(&m, Cost::Time).unwrap();
         let h = tour::solve(&p, &TourSettings::default()).unwrap();
         let exact = tour::solve(

@@ -690,9 +690,9 @@ impl Flight {
                 match tokio::task::spawn_blocking(move || traj::plan(&m, &ts)).await {
                     Ok(Ok(p)) => {
                         self.sess.console.event(&format!(
-                            "planned in {:.0} ms: rho = {:.4}, E = {:.2}",
+                            "planned in {:.0} ms: {}, E = {:.2}",
                             t.elapsed().as_secs_f64() * 1000.0,
-                            p.score.rho,
+                            p.score.rho_line(4),
                             p.energy
                         ));
                         p
@@ -971,7 +971,8 @@ impl Flight {
         if let Some(cell) = &self.sess.s.mission_start {
             let _ = cell.set(self.t0);
         }
-        self.live = Live::new(&self.m).ok();
+        let order = crate::spec::handover_order(track.schedule.iter().map(|s| s.task));
+        self.live = Live::new(&self.m, order).ok();
         let mut updates = self.sess.s.updates.clone();
         updates.sort_by(|a, b| a.0.total_cmp(&b.0));
         self.updates = updates.into();

@@ -53,7 +53,7 @@ impl Flight {
             return;
         };
         let s = self.sess.s.monitor.clone();
-        let predicted = live.predict(&track.trajectory, s.recovery);
+        let predicted = live.predict(&track.trajectory, self.version, s.recovery);
         self.predicted = predicted;
         if self.sess.s.log.is_on() {
             let (lo, hi) = live.interval();
@@ -479,7 +479,11 @@ impl Flight {
         // The prediction now is that of the current plan on the changed site.
         if let (Some(live), Some(track)) = (self.live.as_mut(), self.track.as_ref()) {
             let _ = live.rebuild(&self.m);
-            self.predicted = live.predict(&track.trajectory, self.sess.s.monitor.recovery);
+            self.predicted = live.predict(
+                &track.trajectory,
+                self.version,
+                self.sess.s.monitor.recovery,
+            );
         }
         let trigger = Trigger::Update(what);
         if self.pending.is_some() {

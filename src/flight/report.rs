@@ -208,7 +208,10 @@ impl fmt::Display for FlightReport {
                 let last = p.lines(&self.mission).pop().unwrap_or_default();
                 write!(f, "{last}")
             }
-            None => write!(f, "rho = {:.4}", self.rho()),
+            None => match &self.flown {
+                Some(fl) => write!(f, "{}", fl.score.rho_line(4)),
+                None => write!(f, "rho = {:.4}", self.rho()),
+            },
         }
     }
 }

@@ -121,6 +121,10 @@ pub struct Setpoint {
     pub joining: bool,
 }
 
+fn exact() -> bool {
+    true
+}
+
 /// A plan the flight took (version 1 is the first; each replan adds one).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
@@ -131,8 +135,11 @@ pub struct PlanMsg {
     pub reason: String,
     /// Mission time it starts at, s.
     pub t0: f64,
-    /// Its exact mission robustness, m.
+    /// Its exact mission robustness, m (a lower bound when `rho_exact` is false).
     pub rho: f64,
+    /// Whether `rho` is exact or a sequence bound (`docs/planner.md`, "Scale").
+    #[serde(default = "exact")]
+    pub rho_exact: bool,
     /// Its energy `E`.
     pub energy: f64,
     /// The attachment holding it as a plan file.

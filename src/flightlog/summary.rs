@@ -409,6 +409,7 @@ impl LogSummary {
             "horizon": m.timing.horizon,
             "span": self.flown.as_ref().map(|f| [0.0, f.end()]),
             "rho": self.flown.as_ref().and_then(FlownPart::rho),
+            "rho_exact": self.flown.as_ref().and_then(FlownPart::score).map(|s| s.method.is_exact()),
             "rho_interval": self.flown.as_ref().map(|f| {
                 let (lo, hi) = f.interval();
                 [number(lo), number(hi)]
@@ -564,7 +565,7 @@ impl fmt::Display for LogSummary {
                     writeln!(f, "{l}")?;
                 }
                 writeln!(f, "flown energy E = {:.2}", fl.energy)?;
-                write!(f, "rho = {:.4}", fl.score.rho)
+                write!(f, "{}", fl.score.rho_line(4))
             }
             FlownPart::Partial(p) => write!(f, "{}", p.lines(m).join("\n")),
         }

@@ -532,6 +532,7 @@ impl Writer {
                     reason,
                     t0: file.trajectory.t0,
                     rho: file.rho,
+                    rho_exact: file.rho_exact,
                     energy: file.energy,
                     attachment: name,
                     tasks: file.sequence.clone(),

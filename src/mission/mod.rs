@@ -25,6 +25,10 @@ pub use source::{Diagnostic, FieldPath};
 pub use summary::{explain, feasibility, rest_to_rest_time, summary, Summary};
 pub use update::Update;
 
+/// The most operators a mission may have: a partial sequence's set of served operators is a
+/// 64-bit mask.
+pub const MAX_OPERATORS: usize = 64;
+
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 

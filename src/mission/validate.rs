@@ -148,6 +148,19 @@ impl Checker {
                     .fix("add an [[operators]] table for each person to serve"),
             );
         }
+        let most = super::MAX_OPERATORS;
+        if raw.operators.len() > most {
+            self.report(
+                Diagnostic::new(
+                    FieldPath::root("operators").index(most),
+                    format!(
+                        "the mission has {} operators; at most {most} can be served in one flight",
+                        raw.operators.len()
+                    ),
+                )
+                .fix("split the site into missions of fewer operators"),
+            );
+        }
         self.unique_names(raw);
 
         // Placement needs only the geometry: check it with every part that is well formed,

@@ -216,7 +216,7 @@ impl Flown {
     pub fn score_prefix(&self, m: &Mission) -> Result<FlownPrefix, spec::ScoreError> {
         let dt = m.timing.sample_time;
         let trajectory = self.prefix(dt, m.timing.n);
-        let mut monitor = spec::Monitor::new(m)?;
+        let mut monitor = spec::Monitor::new(m, &spec::orders_flown(m, &trajectory.p))?;
         let mut since: Vec<Option<f64>> = vec![None; m.operators.len()];
         let mut status = monitor.status(None);
         for (k, p) in trajectory.p.iter().enumerate() {

@@ -132,6 +132,11 @@ impl fmt::Display for Trigger {
 pub struct Live {
     m: Mission,
     monitor: Monitor,
+    /// The plan's handover order, what the monitor scores on a site too large for the whole
+    /// graph.
+    orders: Vec<Vec<usize>>,
+    /// The last prediction: the plan version it was of, samples since, and its value.
+    last_prediction: Option<(u64, usize, Option<f64>)>,
     /// Grid samples pushed so far.
     grid: Vec<Enu>,
     last: Option<(f64, Enu, Enu)>,
@@ -151,14 +156,18 @@ pub const NOISE_TIME: f64 = 10.0;
 pub const OFF_PATH: f64 = 3.0;
 
 impl Live {
-    /// A monitor for mission `m` before its first sample.
+    /// A monitor for mission `m` before its first sample, flying a plan of handover order
+    /// `order` (what it scores on a site too large for the whole graph, [`Monitor::new`]).
     ///
     /// # Errors
-    /// Too many operators for the DP.
-    pub fn new(m: &Mission) -> Result<Self, ScoreError> {
+    /// A site too large even for the plan's order.
+    pub fn new(m: &Mission, order: Vec<usize>) -> Result<Self, ScoreError> {
+        let orders = vec![order];
         Ok(Live {
             m: m.clone(),
-            monitor: Monitor::new(m)?,
+            monitor: Monitor::new(m, &orders)?,
+            orders,
+            last_prediction: None,
             grid: Vec::new(),
             last: None,
             over_since: None,
@@ -172,7 +181,8 @@ impl Live {
     /// # Errors
     /// Too many operators.
     pub fn rebuild(&mut self, m: &Mission) -> Result<(), ScoreError> {
-        let mut monitor = Monitor::new(m)?;
+        self.last_prediction = None;
+        let mut monitor = Monitor::new(m, &self.orders)?;
         for p in &self.grid {
             monitor.push(*p);
         }
@@ -232,10 +242,29 @@ impl Live {
 
     /// The predicted `rho` of the flown prefix and the rest of `plan` (the whole mission's
     /// trajectory from sample 0), the vehicle returning to the plan with time constant `tau`.
-    pub fn predict(&mut self, plan: &Trajectory, tau: f64) -> Option<f64> {
-        let r = self.predict_parts(plan, tau)?.0;
-        self.min_predicted = self.min_predicted.min(r);
-        Some(r)
+    ///
+    /// On a large site a prediction is made every [`Monitor::prediction_stride`] samples of
+    /// the same plan `version`, and the last one is returned in between; a new version is
+    /// always predicted.
+    pub fn predict(&mut self, plan: &Trajectory, version: u64, tau: f64) -> Option<f64> {
+        let stride = self.monitor.prediction_stride();
+        if let Some((v, age, last)) = &mut self.last_prediction {
+            if *v == version && *age + 1 < stride {
+                *age += 1;
+                return *last;
+            }
+        }
+        let r = self.predict_parts(plan, tau).map(|x| x.0);
+        self.last_prediction = Some((version, 0, r));
+        if let Some(r) = r {
+            self.min_predicted = self.min_predicted.min(r);
+        }
+        r
+    }
+
+    /// How the monitor scores: exact, or a bound over the plan's handover order.
+    pub fn method(&self) -> crate::spec::Method {
+        self.monitor.method()
     }
 
     /// As [`Live::predict`], with the predicted safety margin: `(rho, S)`.
@@ -353,7 +382,7 @@ mod tests {
     fn on_plan_the_prediction_is_the_plans_rho_and_nothing_triggers() {
         let (m, plan) = setup();
         let rho = crate::spec::score(&m, &plan.p).unwrap().rho;
-        let mut live = Live::new(&m).unwrap();
+        let mut live = Live::new(&m, vec![0, 1]).unwrap();
         let s = MonitorSettings::default();
         // Telemetry at 50 Hz along the plan for 10 s.
         for i in 0..=500 {
@@ -361,7 +390,7 @@ mod tests {
             let (p, v) = at(&plan, t);
             live.push(t, p, v);
             if i % 10 == 0 {
-                let pred = live.predict(&plan, s.recovery).unwrap();
+                let pred = live.predict(&plan, 0, s.recovery).unwrap();
                 assert!((pred - rho).abs() < 1e-6, "at {t}: {pred} vs {rho}");
                 assert_eq!(live.check(&s, Some(pred), false, 0.0, None), None);
             }
@@ -374,7 +403,7 @@ mod tests {
     #[test]
     fn an_offset_lowers_the_prediction_and_a_lasting_error_triggers() {
         let (m, plan) = setup();
-        let mut live = Live::new(&m).unwrap();
+        let mut live = Live::new(&m, vec![0, 1]).unwrap();
         let s = MonitorSettings::default();
         let rho = crate::spec::score(&m, &plan.p).unwrap().rho;
         let mut fired = None;
@@ -389,7 +418,7 @@ mod tests {
                 Enu::default()
             };
             live.push(t, p + off, v);
-            let pred = live.predict(&plan, s.recovery).unwrap();
+            let pred = live.predict(&plan, 0, s.recovery).unwrap();
             assert!(pred <= rho + 1e-9);
             lowest = lowest.min(pred);
             if let Some(tr) = live.check(&s, None, false, off.norm(), None) {
@@ -414,7 +443,7 @@ mod tests {
         let (m, plan) = setup();
         let s = MonitorSettings::default();
         let run = |threatened: bool| {
-            let mut live = Live::new(&m).unwrap();
+            let mut live = Live::new(&m, vec![0, 1]).unwrap();
             let mut fired = None;
             for i in 0..=500 {
                 let t = i as f64 * 0.02;
@@ -441,7 +470,7 @@ mod tests {
     #[test]
     fn a_box_out_of_reach_by_its_start_triggers() {
         let (m, plan) = setup();
-        let mut live = Live::new(&m).unwrap();
+        let mut live = Live::new(&m, vec![0, 1]).unwrap();
         let (p, v) = at(&plan, 0.0);
         live.push(0.0, p, v);
         // ho2's handover box is ~2 m from the start; due in 1 s at 1.1 m/s: out of reach.

@@ -285,6 +285,7 @@ pub fn log_figure(s: &LogSummary, compare: Option<&Path>) -> Result<Figure, Stri
             safety_at: 0,
             tasks: f64::NAN,
             schedule: Vec::new(),
+            method: crate::spec::Method::Exact,
         },
         (None, None) => return Err("the log holds no plan and no flight to draw".into()),
     };

@@ -40,8 +40,9 @@ pub struct Evaluation {
     pub energy: f64,
     /// AGM robustness of `safety and` the attaining sequence.
     pub agm: f64,
-    /// LSE robustness of the same formula.
-    pub lse: f64,
+    /// LSE robustness of the same formula; `None` when its cost, which grows as the square
+    /// of the samples (its windows reach to `T_N`), is over [`LSE_WORK`].
+    pub lse: Option<f64>,
     /// The LSE temperature used.
     pub lse_k: f64,
     /// Vehicle-model violations (not checked for a measured trace).
@@ -69,12 +70,13 @@ impl Evaluation {
         json!({
             "mission": self.mission,
             "rho": finite(self.score.rho),
+            "rho_exact": self.score.method.is_exact(),
             "satisfied": self.satisfied(),
             "safety": finite(self.score.safety),
             "safety_time": self.score.safety_at as f64 * self.dt,
             "energy": self.energy,
             "agm": finite(self.agm),
-            "lse": finite(self.lse),
+            "lse": self.lse.map(finite),
             "lse_k": self.lse_k,
             "feasible": self.violations.is_empty(),
             "model_checked": self.checked_model,
@@ -92,6 +94,10 @@ fn finite(x: f64) -> serde_json::Value {
         json!(if x > 0.0 { "inf" } else { "-inf" })
     }
 }
+
+/// The most `samples² × tasks` the reported LSE value may cost (about half a second); longer
+/// missions report AGM alone.
+pub const LSE_WORK: f64 = 5.0e7;
 
 /// Scores `traj` against `m`.
 ///
@@ -111,7 +117,9 @@ pub fn evaluate(
     let sc = score(m, &traj.p)?;
     let seq: Vec<Task> = sc.schedule.iter().map(|t| t.task).collect();
     let agm = super::smooth(m, &seq, &traj.p, Smooth::Agm).value;
-    let lse = super::smooth(m, &seq, &traj.p, Smooth::Lse { k: s.lse_k }).value;
+    let work = (traj.len() as f64).powi(2) * seq.len() as f64;
+    let lse = (work <= LSE_WORK)
+        .then(|| super::smooth(m, &seq, &traj.p, Smooth::Lse { k: s.lse_k }).value);
     let violations = if s.trace {
         Vec::new()
     } else {
@@ -168,11 +176,18 @@ impl fmt::Display for Evaluation {
             )?;
         }
         writeln!(f, "  energy E   {:.4}", self.energy)?;
-        writeln!(
-            f,
-            "  smooth     AGM {:.4}, LSE (k = {}) {:.4}",
-            self.agm, self.lse_k, self.lse
-        )?;
+        match self.lse {
+            Some(lse) => writeln!(
+                f,
+                "  smooth     AGM {:.4}, LSE (k = {}) {lse:.4}",
+                self.agm, self.lse_k
+            )?,
+            None => writeln!(
+                f,
+                "  smooth     AGM {:.4}, LSE not computed (its cost grows as the samples squared)",
+                self.agm
+            )?,
+        }
         if !self.checked_model {
             writeln!(f, "  vehicle    not checked (a measured trace)")?;
         } else if self.violations.is_empty() {
@@ -187,7 +202,7 @@ impl fmt::Display for Evaluation {
             }
         }
         writeln!(f, "  verdict    {verdict}")?;
-        write!(f, "rho = {:.6}", sc.rho)
+        write!(f, "{}", sc.rho_line(6))
     }
 }
 

@@ -17,8 +17,11 @@ pub mod trajectory;
 
 pub use evaluate::{evaluate, spec_text, EvalSettings, Evaluation};
 pub use online::{Monitor, Status, TaskState};
-pub use score::{score, score_earliest, Scheduled, Score, ScoreError};
-pub use tasks::{Graph, Task};
+pub use score::{
+    method_for, orders_flown, rho_line, score, score_earliest, score_over, score_with, Method,
+    Scheduled, Score, ScoreError,
+};
+pub use tasks::{handover_order, Graph, Task};
 pub use trajectory::{CsvError, Trajectory, CSV_HEADER};
 
 use crate::mission::{Enu, Mission};

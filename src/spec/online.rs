@@ -24,12 +24,19 @@
 //! with room for the rest (`u + 1 + rest(σ) <= N`), or a task still dwelling, whose value so
 //! far `min(Pred_σ(s), app_τ(s), min_{k=s..u} r_τ(p_k))` a second monotone structure keeps
 //! (older candidates that a newer one matches are dropped; a new sample caps them all).
+//!
+//! **At scale.** The monitor runs the whole graph when it is small enough to be cheap per
+//! sample ([`MONITOR_EDGES`], [`MONITOR_BYTES`]); otherwise the graph of the plan's handover
+//! orders ([`Graph::along`]), as [`super::score`] does beyond its limits. Its `rho` is then
+//! a lower bound, and the interval stays correct by being wider: its top is `S_seen` until the
+//! end, and at the end `[bound, min(S, min_q max_s v_q(s), max_m r_{R_m}(p_N))]` (every
+//! sequence serves every operator and ends in a station).
 
 use super::regions::{Regions, Values};
-use super::score::{Scheduled, Score, ScoreError};
+use super::score::{method_for, Method, Scheduled, Score, ScoreError};
 use super::tasks::{Graph, Task};
 use crate::mission::{Enu, Mission};
-use crate::stl::{Extreme, MonoDeque};
+use crate::stl::{window_ahead, window_behind, Convention, Extreme, MonoDeque};
 use std::collections::VecDeque;
 
 /// What the monitor knows of each operator.
@@ -69,11 +76,27 @@ struct StateData {
     open: VecDeque<(usize, f64)>,
 }
 
+/// The most edges of the whole graph the monitor runs per sample; beyond, the plan's orders.
+pub const MONITOR_EDGES: f64 = 10_000.0;
+
+/// The most bytes the monitor's history of the whole graph may take (24 bytes per state and
+/// sample); beyond, the plan's orders.
+pub const MONITOR_BYTES: f64 = 64.0 * 1024.0 * 1024.0;
+
+/// A prediction pushes `states × samples left` updates (about 20 ns each, with the box
+/// values of the samples left); up to this many, every sample is predicted.
+pub const PREDICTION_WORK: f64 = 2.0e5;
+
+/// Above [`PREDICTION_WORK`], predictions are spaced out so that they cost about this many
+/// updates per sample on average ([`Monitor::prediction_stride`]).
+pub const PREDICTION_SHARE: f64 = 2.0e4;
+
 /// The mission DP, fed one position per sample. At the end its score equals
 /// [`super::score`]'s (a test checks it).
 #[derive(Clone, Debug)]
 pub struct Monitor {
     graph: Graph,
+    method: Method,
     regions: Regions,
     states: Vec<StateData>,
     n: usize,
@@ -95,17 +118,49 @@ pub struct Monitor {
 }
 
 impl Monitor {
-    /// A monitor for mission `m`, before its first sample.
+    /// A monitor for mission `m`, before its first sample. `orders` (handover orders, the
+    /// plan's) are what it scores when the whole graph is too large; none given, the
+    /// operators' order in the file.
     ///
     /// # Errors
-    /// More operators than [`super::tasks::MAX_OPERATORS`].
-    pub fn new(m: &Mission) -> Result<Self, ScoreError> {
-        if m.operators.len() > super::tasks::MAX_OPERATORS {
-            return Err(ScoreError::TooManyOperators(m.operators.len()));
-        }
-        let graph = Graph::of(m);
+    /// Even the orders' graph would not fit [`super::score::BOUND_BYTES`].
+    pub fn new(m: &Mission, orders: &[Vec<usize>]) -> Result<Self, ScoreError> {
         let t = &m.timing;
         let cap = t.n + 1;
+        let (states, edges) =
+            super::tasks::graph_size(m.operators.len(), m.stations.len(), m.vehicle.capacity);
+        let whole = method_for(m).is_exact()
+            && edges <= MONITOR_EDGES
+            && states * cap as f64 * 24.0 <= MONITOR_BYTES;
+        let (graph, method) = if whole {
+            (Graph::of(m), Method::Exact)
+        } else {
+            let mut orders = orders.to_vec();
+            if orders.is_empty() {
+                orders.push((0..m.operators.len()).collect());
+            }
+            let g = Graph::along(
+                m.operators.len(),
+                m.stations.len(),
+                m.vehicle.capacity,
+                m.vehicle.tools_at_start,
+                &orders,
+            );
+            let method = Method::Bound {
+                orders: orders.len(),
+                states: states.min(u64::MAX as f64) as u64,
+            };
+            (g, method)
+        };
+        let needed = graph.states.len() as f64 * cap as f64 * 24.0;
+        if needed > super::score::BOUND_BYTES {
+            return Err(ScoreError::TooLarge {
+                states: graph.states.len(),
+                samples: cap,
+                needed: needed / (1024.0 * 1024.0),
+                budget: super::score::BOUND_BYTES / (1024.0 * 1024.0),
+            });
+        }
         let states = (0..graph.states.len())
             .map(|i| {
                 let task = graph.states[i].last;
@@ -125,6 +180,7 @@ impl Monitor {
         let sts = m.stations.len();
         Ok(Monitor {
             graph,
+            method,
             regions: Regions::new(m),
             states,
             n: t.n,
@@ -292,10 +348,16 @@ impl Monitor {
     pub fn interval(&self) -> (f64, f64) {
         if self.complete() {
             let r = self.best().0;
-            return (r, r);
+            if self.method.is_exact() {
+                return (r, r);
+            }
+            return (r, self.safety.min(self.upper()));
         }
         if self.len == 0 {
             return (f64::NEG_INFINITY, f64::INFINITY);
+        }
+        if !self.method.is_exact() {
+            return (f64::NEG_INFINITY, self.safety);
         }
         let k = self.len - 1;
         let mut u = f64::NEG_INFINITY;
@@ -308,6 +370,44 @@ impl Monitor {
             }
         }
         (f64::NEG_INFINITY, self.safety.min(u))
+    }
+
+    /// How the monitor scores: the whole graph, or the plan's orders (a lower bound).
+    pub fn method(&self) -> Method {
+        self.method
+    }
+
+    /// An upper bound on the tasks' part of `rho` over every sequence, once complete: each
+    /// operator at its best start, and the best end station.
+    fn upper(&self) -> f64 {
+        let n = self.n;
+        let mut u = self
+            .rs
+            .iter()
+            .map(|r| r[n])
+            .fold(f64::NEG_INFINITY, f64::max);
+        for (q, h) in self.han.iter().enumerate() {
+            let dwell = window_ahead(h, 0, self.n_han, Extreme::Min, Convention::Strict);
+            let best = dwell
+                .iter()
+                .zip(&self.app_win[q])
+                .map(|(d, a)| d.min(*a))
+                .fold(f64::NEG_INFINITY, f64::max);
+            u = u.min(best);
+        }
+        u
+    }
+
+    /// How many samples apart predictions should be for this monitor's size: 1 while a
+    /// prediction (`states × samples left` updates) costs at most [`PREDICTION_WORK`]; on
+    /// larger sites, `work / PREDICTION_SHARE`, so that watching them stays cheap per sample.
+    pub fn prediction_stride(&self) -> usize {
+        let work = self.states.len() as f64 * (self.n + 1 - self.len.min(self.n)) as f64;
+        if work <= PREDICTION_WORK {
+            1
+        } else {
+            (work / PREDICTION_SHARE).ceil() as usize
+        }
     }
 
     /// `(rho, best complete state, end station)` once complete.
@@ -381,6 +481,7 @@ impl Monitor {
             safety_at: self.safety_at,
             tasks,
             schedule,
+            method: self.method,
         })
     }
 
@@ -412,11 +513,103 @@ impl Monitor {
                 want: self.n + 1,
             });
         }
-        let mut m = self.clone();
-        for p in rest {
-            m.push(*p);
+        if rest.is_empty() {
+            return Ok((self.best().0, self.safety));
         }
-        Ok((m.best().0, m.safety))
+        Ok(self.tail(rest))
+    }
+
+    /// The DP of the samples seen followed by `rest`, forward only: what a prediction needs
+    /// (`P_σ(N)` and `S`) without copying the history. Box values are kept from the oldest
+    /// sample a window still open at the current one reaches, `Pred_σ` in a ring of its dwell.
+    fn tail(&self, rest: &[Enu]) -> (f64, f64) {
+        let k0 = self.len;
+        let n = self.n;
+        let reach = self.n_han.max(self.n_rs) + self.n_app + 1;
+        let lo = k0.saturating_sub(reach);
+        let mut han: Vec<Vec<f64>> = self.han.iter().map(|h| h[lo..].to_vec()).collect();
+        let mut app: Vec<Vec<f64>> = self.app.iter().map(|a| a[lo..].to_vec()).collect();
+        let mut rs: Vec<Vec<f64>> = self.rs.iter().map(|r| r[lo..].to_vec()).collect();
+        let mut safety = self.safety;
+        let mut v = Values::default();
+        for p in rest {
+            self.regions.eval(*p, &mut v);
+            safety = safety.min(v.safety);
+            for q in 0..han.len() {
+                han[q].push(v.handover[q]);
+                app[q].push(v.approach[q]);
+            }
+            for (r, x) in rs.iter_mut().zip(&v.station) {
+                r.push(*x);
+            }
+        }
+        // v_τ(s) for s >= lo, local index s - lo (complete windows from k0 - dwell on).
+        let vh: Vec<Vec<f64>> = han
+            .iter()
+            .zip(&app)
+            .map(|(h, a)| {
+                let dwell = window_ahead(h, 0, self.n_han, Extreme::Min, Convention::Strict);
+                let passed = window_behind(a, 0, self.n_app, Extreme::Max, Convention::Truncate);
+                dwell.iter().zip(passed).map(|(d, a)| d.min(a)).collect()
+            })
+            .collect();
+        let vr: Vec<Vec<f64>> = rs
+            .iter()
+            .map(|r| window_ahead(r, 0, self.n_rs, Extreme::Min, Convention::Strict))
+            .collect();
+        let value = |task: Task, s: usize| match task {
+            Task::Handover(q) => vh[q][s - lo],
+            Task::Refill(m) | Task::End(m) => vr[m][s - lo],
+        };
+        // P_σ now, and Pred_σ(s) for the last dwell + 1 starts, in a ring indexed s mod (dwell + 1).
+        let mut p_now: Vec<f64> = self
+            .states
+            .iter()
+            .map(|st| match st.task {
+                None => f64::INFINITY,
+                Some(_) => k0.checked_sub(1).map_or(f64::NEG_INFINITY, |k| st.p[k]),
+            })
+            .collect();
+        let mut ring: Vec<Vec<f64>> = self
+            .states
+            .iter()
+            .map(|st| {
+                let d = st.dwell + 1;
+                let mut r = vec![f64::NEG_INFINITY; d];
+                for s in k0.saturating_sub(st.dwell)..k0 {
+                    if let Some(x) = st.pred.get(s) {
+                        r[s % d] = *x;
+                    }
+                }
+                r
+            })
+            .collect();
+        for k in k0..=n {
+            for (i, st) in self.states.iter().enumerate() {
+                let Some(task) = st.task else { continue };
+                if k >= st.dwell {
+                    let s = k - st.dwell;
+                    let b = value(task, s).min(ring[i][s % (st.dwell + 1)]);
+                    p_now[i] = p_now[i].max(b);
+                }
+            }
+            for (i, (r, st)) in ring.iter_mut().zip(&self.states).enumerate().skip(1) {
+                let best = self.graph.preds[i]
+                    .iter()
+                    .map(|&j| p_now[j])
+                    .fold(f64::NEG_INFINITY, f64::max);
+                r[k % (st.dwell + 1)] = best;
+            }
+        }
+        let mut best = f64::NEG_INFINITY;
+        for (i, p) in p_now.iter().enumerate() {
+            if self.graph.complete(i) {
+                for r in &rs {
+                    best = best.max(r[n - lo].min(*p));
+                }
+            }
+        }
+        (safety.min(best), safety)
     }
 
     /// The progress seen so far; `plan` (a sequence) lets it name the next task.

@@ -10,10 +10,20 @@
 //! rho       = min( S, max_{σ complete, m} min( r_{R_m}(p_N), P_σ(N) ) )
 //! ```
 //!
-//! O(states · N) after the box values; `v_τ` uses O(N) sliding-window extremes.
+//! O(edges · N) after the box values; `v_τ` uses O(N) sliding-window extremes. Only the
+//! values `P_σ` are kept (8 bytes per state and sample); the schedule is recovered from them,
+//! walking back.
+//!
+//! **Exact where it is affordable, a bound where it is not.** The graph has about
+//! `2^n · n · C` states ([`graph_size`]). Before anything is allocated, [`method_for`] weighs
+//! the DP against [`EXACT_BYTES`] and [`EXACT_WORK`]. Beyond them the same DP runs on the
+//! sequences of a few handover orders ([`Graph::along`]: the orders the trajectory flies,
+//! by when each operator is served best, and any the caller knows, such as the plan's),
+//! with every refill choice. That is the exact robustness of those sequences and a lower
+//! bound on the mission's `rho` ([`Method::Bound`]), said wherever it is shown.
 
 use super::regions::Regions;
-use super::tasks::{Graph, Task, MAX_OPERATORS};
+use super::tasks::{graph_size, Graph, Task};
 use crate::mission::{Enu, Mission};
 use crate::stl::{window_ahead, window_behind, Convention, Extreme};
 
@@ -28,10 +38,59 @@ pub struct Scheduled {
     pub value: f64,
 }
 
+/// How a score was computed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Method {
+    /// The DP over every valid sequence: the mission's `rho`.
+    Exact,
+    /// The DP over the sequences of `orders` handover orders, every refill choice included:
+    /// exact for those sequences, a lower bound on the mission's `rho`. The exact DP of this
+    /// site would hold about `states` states.
+    Bound {
+        /// Handover orders scored.
+        orders: usize,
+        /// States of the whole graph ([`graph_size`]).
+        states: u64,
+    },
+}
+
+impl Method {
+    /// Whether `rho` is the mission's own.
+    pub fn is_exact(self) -> bool {
+        self == Method::Exact
+    }
+}
+
+/// The most bytes the exact DP's values may take (`states × samples × 8`), beyond which the
+/// score is a sequence bound.
+pub const EXACT_BYTES: f64 = 256.0 * 1024.0 * 1024.0;
+
+/// The most `edges × samples` the exact DP may cost (a few tenths of a second on one core),
+/// beyond which the score is a sequence bound.
+pub const EXACT_WORK: f64 = 1.0e8;
+
+/// The most bytes even the sequence bound may take; beyond it the score is refused.
+pub const BOUND_BYTES: f64 = 1024.0 * 1024.0 * 1024.0;
+
+/// Whether the exact DP of mission `m` fits [`EXACT_BYTES`] and [`EXACT_WORK`] (decided in
+/// closed form, before anything is allocated), or the score is a sequence bound.
+pub fn method_for(m: &Mission) -> Method {
+    let (states, edges) = graph_size(m.operators.len(), m.stations.len(), m.vehicle.capacity);
+    let len = (m.timing.n + 1) as f64;
+    if states * len * 8.0 <= EXACT_BYTES && edges * len <= EXACT_WORK {
+        Method::Exact
+    } else {
+        Method::Bound {
+            orders: 0,
+            states: states.min(u64::MAX as f64) as u64,
+        }
+    }
+}
+
 /// The exact mission robustness and what attains it.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Score {
-    /// `rho = min(S, max_sigma rho_sigma)`.
+    /// `rho = min(S, max_sigma rho_sigma)`; with [`Method::Bound`], a lower bound on it.
     pub rho: f64,
     /// The safety margin `S`.
     pub safety: f64,
@@ -44,14 +103,47 @@ pub struct Score {
     /// from the last back, at the start that serves it best while keeping the value, so that
     /// the tasks that could be met show by how much.
     pub schedule: Vec<Scheduled>,
+    /// Exact, or a sequence bound.
+    pub method: Method,
+}
+
+impl Score {
+    /// `rho = 0.2000`, or `rho >= 0.1840 (sequence bound: ...)` when the score is a bound, to
+    /// `digits` decimals.
+    pub fn rho_line(&self, digits: usize) -> String {
+        rho_line(self.rho, self.method, digits)
+    }
+}
+
+/// [`Score::rho_line`] of a value and its method.
+pub fn rho_line(rho: f64, method: Method, digits: usize) -> String {
+    match method {
+        Method::Exact => format!("rho = {rho:.digits$}"),
+        Method::Bound { orders, states } => format!(
+            "rho >= {rho:.digits$} (sequence bound: the best of {orders} handover order(s) with every refill; \
+             the exact score over all sequences, about {states:.1e} DP states, is not computed)",
+            states = states as f64
+        ),
+    }
 }
 
 /// Why a mission cannot be scored.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum ScoreError {
-    /// Too many operators for the exact DP.
-    #[error("the mission has {0} operators; exact scoring handles at most {MAX_OPERATORS}")]
-    TooManyOperators(usize),
+    /// Even the sequence bound would not fit its memory budget.
+    #[error(
+        "scoring this mission would take {needed:.0} MiB even as a sequence bound ({states} states × {samples} samples), over the {budget:.0} MiB budget; shorten the horizon, coarsen sample_time or split the site"
+    )]
+    TooLarge {
+        /// States of the bound's graph.
+        states: usize,
+        /// Samples.
+        samples: usize,
+        /// MiB needed.
+        needed: f64,
+        /// MiB allowed.
+        budget: f64,
+    },
     /// A trajectory of the wrong length.
     #[error("the trajectory has {got} samples; the mission has N + 1 = {want}")]
     Length {
@@ -123,6 +215,33 @@ impl TaskValues {
         }
     }
 
+    /// The handover orders the trajectory flies: the operators sorted by the start where
+    /// each is served best, and by the first start where each is served at all (its best
+    /// where it never is); earlier first, ties by index.
+    pub fn orders_flown(&self) -> Vec<Vec<usize>> {
+        let first_max = |v: &[f64]| {
+            let best = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            v.iter().position(|&x| x >= best).unwrap_or(0)
+        };
+        let first_met = |v: &[f64]| {
+            v.iter()
+                .position(|&x| x > 0.0)
+                .unwrap_or_else(|| first_max(v))
+        };
+        let by = |key: &dyn Fn(&[f64]) -> usize| {
+            let mut o: Vec<usize> = (0..self.handover.len()).collect();
+            o.sort_by_key(|&q| (key(&self.handover[q]), q));
+            o
+        };
+        let a = by(&first_max);
+        let b = by(&first_met);
+        if a == b {
+            vec![a]
+        } else {
+            vec![a, b]
+        }
+    }
+
     fn value(&self, t: Task) -> &[f64] {
         match t {
             Task::Handover(q) => &self.handover[q],
@@ -132,27 +251,115 @@ impl TaskValues {
     }
 }
 
-/// The exact mission score of a whole trajectory (positions `p_0..p_N`).
+/// The mission score of a whole trajectory (positions `p_0..p_N`): exact where
+/// [`method_for`] allows, else the sequence bound over the orders the trajectory flies.
 ///
 /// # Errors
-/// A trajectory of the wrong length, or too many operators.
+/// A trajectory of the wrong length, or a site too large even for the bound.
 pub fn score(m: &Mission, p: &[Enu]) -> Result<Score, ScoreError> {
-    score_as(m, p, true)
+    score_with(m, p, &[])
 }
 
-/// [`score`], every task reported at the earliest start that attains the value, met or not:
-/// the schedule an optimizer reads its branches from, which moves only when the value does.
+/// [`score`], with handover orders the caller knows (the plan's, say) added to the bound's
+/// candidates; they do not change an exact score.
 ///
 /// # Errors
 /// As [`score`].
-pub fn score_earliest(m: &Mission, p: &[Enu]) -> Result<Score, ScoreError> {
-    score_as(m, p, false)
+pub fn score_with(m: &Mission, p: &[Enu], orders: &[Vec<usize>]) -> Result<Score, ScoreError> {
+    score_as(m, p, orders, Graphs::Afforded, true)
 }
 
-fn score_as(m: &Mission, p: &[Enu], served: bool) -> Result<Score, ScoreError> {
-    if m.operators.len() > MAX_OPERATORS {
-        return Err(ScoreError::TooManyOperators(m.operators.len()));
+/// The DP over the sequences of `orders` alone (every refill choice included), whatever the
+/// site's size: their exact robustness, a lower bound on the mission's `rho`
+/// ([`Method::Bound`]). What [`score`] does beyond its limits, with the trajectory's orders.
+///
+/// # Errors
+/// As [`score`].
+pub fn score_over(m: &Mission, p: &[Enu], orders: &[Vec<usize>]) -> Result<Score, ScoreError> {
+    score_as(m, p, orders, Graphs::Orders, true)
+}
+
+/// Which graph a score runs on.
+#[derive(Clone, Copy, PartialEq)]
+enum Graphs {
+    /// The whole graph where [`method_for`] allows, else the orders given and flown.
+    Afforded,
+    /// The orders given, alone.
+    Orders,
+}
+
+/// [`score_with`], every task reported at the earliest start that attains the value, met or
+/// not: the schedule an optimizer reads its branches from, which moves only when the value
+/// does.
+///
+/// # Errors
+/// As [`score`].
+pub fn score_earliest(m: &Mission, p: &[Enu], orders: &[Vec<usize>]) -> Result<Score, ScoreError> {
+    score_as(m, p, orders, Graphs::Afforded, false)
+}
+
+/// The handover orders trajectory `p` flies ([`TaskValues::orders_flown`]): the candidates
+/// of a sequence bound.
+pub fn orders_flown(m: &Mission, p: &[Enu]) -> Vec<Vec<usize>> {
+    TaskValues::new(m, &Regions::new(m), p).orders_flown()
+}
+
+/// The graph a score runs on: the whole one when [`method_for`] allows, else the graph of
+/// `orders` plus the orders `tv` shows (each operator where it is served best, and where it is
+/// first served); with its method.
+fn graph_for(
+    m: &Mission,
+    tv: &TaskValues,
+    orders: &[Vec<usize>],
+    which: Graphs,
+) -> (Graph, Method) {
+    let method = method_for(m);
+    let states = match method {
+        Method::Exact if which == Graphs::Afforded => return (Graph::of(m), method),
+        Method::Exact => {
+            graph_size(m.operators.len(), m.stations.len(), m.vehicle.capacity).0 as u64
+        }
+        Method::Bound { states, .. } => states,
+    };
+    let mut all: Vec<Vec<usize>> = orders.to_vec();
+    if which == Graphs::Afforded {
+        for o in tv.orders_flown() {
+            if !all.contains(&o) {
+                all.push(o);
+            }
+        }
     }
+    let g = Graph::along(
+        m.operators.len(),
+        m.stations.len(),
+        m.vehicle.capacity,
+        m.vehicle.tools_at_start,
+        &all,
+    );
+    let valid = all
+        .iter()
+        .filter(|o| {
+            let mut s = o.to_vec();
+            s.sort_unstable();
+            s.into_iter().eq(0..m.operators.len())
+        })
+        .count();
+    (
+        g,
+        Method::Bound {
+            orders: valid,
+            states,
+        },
+    )
+}
+
+fn score_as(
+    m: &Mission,
+    p: &[Enu],
+    orders: &[Vec<usize>],
+    which: Graphs,
+    served: bool,
+) -> Result<Score, ScoreError> {
     let n = m.timing.n;
     if p.len() != n + 1 {
         return Err(ScoreError::Length {
@@ -160,47 +367,41 @@ fn score_as(m: &Mission, p: &[Enu], served: bool) -> Result<Score, ScoreError> {
             want: n + 1,
         });
     }
-    let g = Graph::of(m);
     let tv = TaskValues::new(m, &Regions::new(m), p);
+    let (g, method) = graph_for(m, &tv, orders, which);
     let len = n + 1;
-    // P_σ(u) with the start attaining it, Pred_σ(s) with the predecessor attaining it.
+    let needed = g.states.len() as f64 * len as f64 * 8.0;
+    if needed > BOUND_BYTES.max(EXACT_BYTES) {
+        return Err(ScoreError::TooLarge {
+            states: g.states.len(),
+            samples: len,
+            needed: needed / (1024.0 * 1024.0),
+            budget: BOUND_BYTES / (1024.0 * 1024.0),
+        });
+    }
+    // P_σ(u) only: 8 bytes per state and sample. The start and predecessor attaining each
+    // value are found again when the schedule is walked back.
     let mut best: Vec<Vec<f64>> = Vec::with_capacity(g.states.len());
-    let mut best_at: Vec<Vec<u32>> = Vec::with_capacity(g.states.len());
-    let mut pred_at: Vec<Vec<u32>> = Vec::with_capacity(g.states.len());
     best.push(vec![f64::INFINITY; len]);
-    best_at.push(vec![0; len]);
-    pred_at.push(Vec::new());
     let mut pred = vec![0.0; len];
     for i in 1..g.states.len() {
         let task = g.states[i].last.expect("non-start states have a last task");
         let dwell = task.dwell(m);
-        let mut arg = vec![0u32; len];
         pred.fill(f64::NEG_INFINITY);
         for &j in &g.preds[i] {
-            for ((pr, a), pj) in pred.iter_mut().zip(arg.iter_mut()).zip(&best[j]) {
-                if *pj > *pr {
-                    *pr = *pj;
-                    *a = j as u32;
-                }
+            for (pr, pj) in pred.iter_mut().zip(&best[j]) {
+                *pr = pr.max(*pj);
             }
         }
         let v = tv.value(task);
         let mut pbest = vec![f64::NEG_INFINITY; len];
-        let mut pat = vec![0u32; len];
-        let (mut run, mut run_at) = (f64::NEG_INFINITY, 0u32);
-        for u in dwell..len {
-            let s = u - dwell;
-            let b = v[s].min(pred[s]);
-            if b > run {
-                run = b;
-                run_at = s as u32;
-            }
-            pbest[u] = run;
-            pat[u] = run_at;
+        let mut run = f64::NEG_INFINITY;
+        // P_σ(u) for u = s + dwell.
+        for (s, out) in pbest.iter_mut().skip(dwell).enumerate() {
+            run = run.max(v[s].min(pred[s]));
+            *out = run;
         }
         best.push(pbest);
-        best_at.push(pat);
-        pred_at.push(arg);
     }
     // The end: stay in a station to T_N.
     let (mut tasks, mut at) = (f64::NEG_INFINITY, (0, 0));
@@ -216,25 +417,41 @@ fn score_as(m: &Mission, p: &[Enu], served: bool) -> Result<Score, ScoreError> {
     let (mut i, station) = at;
     let mut schedule = Vec::new();
     let mut u = n;
+    // Pred_σ(c) and the first predecessor attaining it.
+    let chain = |i: usize, c: usize| {
+        g.preds[i]
+            .iter()
+            .fold((f64::NEG_INFINITY, 0), |(b, a), &j| {
+                if best[j][c] > b {
+                    (best[j][c], j)
+                } else {
+                    (b, a)
+                }
+            })
+    };
     while let Some(task) = g.states[i].last {
-        let mut s = best_at[i][u] as usize;
-        if served {
-            let v = tv.value(task);
-            let preds = &g.preds[i];
-            let chain = |c: usize| {
-                preds
-                    .iter()
-                    .map(|&j| best[j][c])
-                    .fold(f64::NEG_INFINITY, f64::max)
-            };
-            s = served_start(s, u.saturating_sub(task.dwell(m)), tasks, |c| v[c], chain);
-        }
+        let v = tv.value(task);
+        let last = u.saturating_sub(task.dwell(m));
+        // The earliest start attaining P_σ(u) (`0` when nothing does, as the DP's argmax).
+        let target = best[i][u];
+        let earliest = if u < task.dwell(m) {
+            0
+        } else {
+            (0..=last)
+                .find(|&c| v[c].min(chain(i, c).0) >= target)
+                .unwrap_or(0)
+        };
+        let s = if served {
+            served_start(earliest, last, tasks, |c| v[c], |c| chain(i, c).0)
+        } else {
+            earliest
+        };
         schedule.push(Scheduled {
             task,
             start: s,
-            value: tv.value(task)[s],
+            value: v[s],
         });
-        i = pred_at[i][s] as usize;
+        i = chain(i, s).1;
         u = s;
     }
     schedule.reverse();
@@ -252,6 +469,7 @@ fn score_as(m: &Mission, p: &[Enu], served: bool) -> Result<Score, ScoreError> {
         safety_at: tv.safety.1,
         tasks,
         schedule,
+        method,
     })
 }
 

@@ -12,7 +12,7 @@
 //! and more time). So the maximum over the graph's sequences equals the maximum over every
 //! valid sequence of the semantics page.
 
-use crate::mission::Mission;
+use crate::mission::{Mission, MAX_OPERATORS};
 use std::collections::HashMap;
 
 /// A task of a mission sequence.
@@ -73,9 +73,6 @@ pub struct State {
     pub last: Option<Task>,
 }
 
-/// The most operators the exact mission DP handles (its state count grows as `2^n`).
-pub const MAX_OPERATORS: usize = 16;
-
 /// Every reachable state (the start first, then in an order where predecessors come first),
 /// with the predecessors of each.
 #[derive(Clone, Debug)]
@@ -92,21 +89,136 @@ pub struct Graph {
     pub capacity: usize,
     /// Tools on board at the start.
     pub tools_at_start: usize,
+    /// For a graph of given handover orders ([`Graph::along`]): the operators that may be
+    /// served next after each set served. `None`: every order (the whole graph).
+    orders: Option<HashMap<u64, Vec<usize>>>,
+}
+
+/// The size of a mission's whole graph, counted in closed form without building it: every
+/// `(mask, last, tools)` a sequence can reach, at most
+///
+/// ```text
+/// states <= 1 + sum_{k=1..n} C(n,k) k C  +  sum_{k=0..n-1} C(n,k) m        (handovers, refills)
+/// edges  <= sum_{k=1..n} C(n,k) k C ((k-1) + m + 1)  +  sum_{k=0..n-1} C(n,k) m k C
+/// ```
+///
+/// (`n` operators, `m` stations, capacity `C`): what [`super::score`] weighs before it
+/// allocates `states × samples` values.
+pub fn graph_size(operators: usize, stations: usize, capacity: usize) -> (f64, f64) {
+    let (n, m, c) = (operators as f64, stations as f64, capacity.max(1) as f64);
+    let (mut states, mut edges) = (1.0, 0.0);
+    let mut choose = 1.0; // C(n, k)
+    for k in 0..=operators {
+        let kf = k as f64;
+        if k >= 1 {
+            states += choose * kf * c;
+            edges += choose * kf * c * ((kf - 1.0) + m + 1.0);
+        }
+        if k < operators {
+            states += choose * m;
+            edges += choose * m * kf.max(1.0) * c;
+        }
+        choose = choose * (n - kf) / (kf + 1.0);
+    }
+    (states, edges)
+}
+
+/// How many sequences the whole graph holds (saturating), counted over `(served, tools,
+/// last was a refill)`: the count depends on how many operators are left, not which.
+pub fn count_sequences(operators: usize, stations: usize, capacity: usize, tools: usize) -> u128 {
+    let cap = capacity;
+    // ways[k][t][r]: partial sequences with k served, t tools, last task a refill (r = 1).
+    let mut ways = vec![vec![[0u128; 2]; cap + 1]; operators + 1];
+    ways[0][tools.min(cap)][0] = 1;
+    for k in 0..=operators {
+        // Refills first (same k), then handovers (k + 1).
+        for t in 0..cap {
+            let w = ways[k][t][0];
+            if w > 0 && k < operators {
+                let add = w.saturating_mul(stations as u128);
+                ways[k][cap][1] = ways[k][cap][1].saturating_add(add);
+            }
+        }
+        if k == operators {
+            break;
+        }
+        for t in 1..=cap {
+            for r in 0..2 {
+                let w = ways[k][t][r];
+                if w > 0 {
+                    let add = w.saturating_mul((operators - k) as u128);
+                    ways[k + 1][t - 1][0] = ways[k + 1][t - 1][0].saturating_add(add);
+                }
+            }
+        }
+    }
+    let done: u128 = ways[operators]
+        .iter()
+        .flat_map(|w| w.iter())
+        .fold(0u128, |a, &w| a.saturating_add(w));
+    done.saturating_mul(stations as u128)
 }
 
 impl Graph {
-    /// The graph of a mission with `operators <= MAX_OPERATORS`, starting full.
+    /// The graph of a mission with `operators`, starting full.
     pub fn new(operators: usize, stations: usize, capacity: usize) -> Self {
         Graph::starting_with(operators, stations, capacity, capacity)
     }
 
     /// The graph starting with `tools` on board (the rest of a mission in flight).
     pub fn starting_with(operators: usize, stations: usize, capacity: usize, tools: usize) -> Self {
-        assert!(operators <= MAX_OPERATORS, "checked by the caller");
+        Graph::build(operators, stations, capacity, tools, None)
+    }
+
+    /// The graph of the sequences that serve the operators in one of `orders` (each a
+    /// permutation of `0..operators`), with every refill choice: a subgraph of the whole one,
+    /// so its best sequence is a valid one and its value a lower bound on the mission's.
+    /// Orders that are not permutations are skipped.
+    pub fn along(
+        operators: usize,
+        stations: usize,
+        capacity: usize,
+        tools: usize,
+        orders: &[Vec<usize>],
+    ) -> Self {
+        let mut next: HashMap<u64, Vec<usize>> = HashMap::new();
+        for o in orders.iter().filter(|o| is_permutation(o, operators)) {
+            let mut mask = 0u64;
+            for &q in o {
+                let e = next.entry(mask).or_default();
+                if !e.contains(&q) {
+                    e.push(q);
+                }
+                mask |= 1 << q;
+            }
+        }
+        for v in next.values_mut() {
+            v.sort_unstable();
+        }
+        Graph::build(operators, stations, capacity, tools, Some(next))
+    }
+
+    fn build(
+        operators: usize,
+        stations: usize,
+        capacity: usize,
+        tools: usize,
+        orders: Option<HashMap<u64, Vec<usize>>>,
+    ) -> Self {
+        assert!(operators <= MAX_OPERATORS, "checked by validation");
         let start = State {
             mask: 0,
             tools: tools.min(capacity),
             last: None,
+        };
+        let mut g = Graph {
+            states: Vec::new(),
+            preds: Vec::new(),
+            operators,
+            stations,
+            capacity,
+            tools_at_start: start.tools,
+            orders,
         };
         let mut index: HashMap<State, usize> = HashMap::from([(start, 0)]);
         let mut states = vec![start];
@@ -114,7 +226,7 @@ impl Graph {
         let mut i = 0;
         while i < states.len() {
             let s = states[i];
-            for t in next_tasks(s, operators, stations, capacity) {
+            for t in g.next_tasks(s) {
                 if let Task::End(_) = t {
                     continue;
                 }
@@ -150,7 +262,7 @@ impl Graph {
         for (r, &k) in order.iter().enumerate() {
             rank[k] = r;
         }
-        let sorted: Vec<State> = order.iter().map(|&k| states[k]).collect();
+        g.states = order.iter().map(|&k| states[k]).collect();
         let mut preds = vec![Vec::new(); states.len()];
         for (a, b) in edges {
             preds[rank[b]].push(rank[a]);
@@ -159,14 +271,26 @@ impl Graph {
             p.sort_unstable();
             p.dedup();
         }
-        Graph {
-            states: sorted,
-            preds,
-            operators,
-            stations,
-            capacity,
-            tools_at_start: start.tools,
+        g.preds = preds;
+        g
+    }
+
+    /// Whether this is the whole graph (every valid sequence), not [`Graph::along`] orders.
+    pub fn is_whole(&self) -> bool {
+        self.orders.is_none()
+    }
+
+    /// The tasks that may follow state `s` in this graph (see the module docs).
+    pub fn next_tasks(&self, s: State) -> Vec<Task> {
+        let mut v = next_tasks(s, self.operators, self.stations, self.capacity);
+        if let Some(next) = &self.orders {
+            let allowed = next.get(&s.mask);
+            v.retain(|t| match t {
+                Task::Handover(q) => allowed.is_some_and(|a| a.contains(q)),
+                _ => true,
+            });
         }
+        v
     }
 
     /// The graph of a mission.
@@ -219,7 +343,7 @@ impl Graph {
 }
 
 fn walk(s: State, g: &Graph, path: &mut Vec<Task>, out: &mut Vec<Vec<Task>>) {
-    for t in next_tasks(s, g.operators, g.stations, g.capacity) {
+    for t in g.next_tasks(s) {
         path.push(t);
         match t {
             Task::End(_) => out.push(path.clone()),
@@ -229,7 +353,26 @@ fn walk(s: State, g: &Graph, path: &mut Vec<Task>, out: &mut Vec<Vec<Task>>) {
     }
 }
 
-/// The tasks that may follow state `s` (see the module docs).
+/// The operators a sequence serves, in its order: its handover order, as [`Graph::along`]
+/// takes it.
+pub fn handover_order(seq: impl IntoIterator<Item = Task>) -> Vec<usize> {
+    seq.into_iter()
+        .filter_map(|t| match t {
+            Task::Handover(q) => Some(q),
+            _ => None,
+        })
+        .collect()
+}
+
+/// Whether `o` is a permutation of `0..n`.
+fn is_permutation(o: &[usize], n: usize) -> bool {
+    let mut seen = vec![false; n];
+    o.len() == n
+        && o.iter()
+            .all(|&q| q < n && !std::mem::replace(&mut seen[q], true))
+}
+
+/// The tasks that may follow state `s` in the whole graph (see the module docs).
 pub fn next_tasks(s: State, operators: usize, stations: usize, capacity: usize) -> Vec<Task> {
     let mut v = Vec::new();
     if s.mask.count_ones() as usize == operators {
@@ -322,6 +465,59 @@ mod tests {
                 s.iter().filter(|t| matches!(t, Task::Handover(_))).count(),
                 4
             );
+        }
+    }
+
+    #[test]
+    fn the_closed_forms_match_the_built_graph() {
+        for (n, st, cap) in [
+            (1, 1, 1),
+            (2, 1, 1),
+            (3, 2, 2),
+            (4, 2, 3),
+            (5, 1, 2),
+            (6, 2, 3),
+        ] {
+            for tools in 0..=cap {
+                let g = Graph::starting_with(n, st, cap, tools);
+                assert_eq!(count_sequences(n, st, cap, tools), g.count_sequences());
+            }
+            let g = Graph::new(n, st, cap);
+            let (states, edges) = graph_size(n, st, cap);
+            let built_edges: usize = g.preds.iter().map(Vec::len).sum();
+            assert!(
+                g.states.len() as f64 <= states,
+                "{n} {st} {cap}: {} states",
+                g.states.len()
+            );
+            assert!(
+                built_edges as f64 <= edges,
+                "{n} {st} {cap}: {built_edges} edges"
+            );
+            // An estimate, not a wild one.
+            assert!(states <= 2.0 * g.states.len() as f64 + 4.0);
+        }
+    }
+
+    #[test]
+    fn a_graph_along_orders_holds_exactly_their_sequences() {
+        let whole = Graph::new(4, 2, 2);
+        let orders = vec![vec![2, 0, 3, 1], vec![0, 1, 2, 3], vec![9, 9, 9, 9]];
+        let g = Graph::along(4, 2, 2, 2, &orders);
+        assert!(!g.is_whole() && whole.is_whole());
+        let all = whole.sequences();
+        let some = g.sequences();
+        assert_eq!(g.count_sequences(), some.len() as u128);
+        assert!(some.iter().all(|s| all.contains(s)));
+        for s in &all {
+            let served: Vec<usize> = s
+                .iter()
+                .filter_map(|t| match t {
+                    Task::Handover(q) => Some(*q),
+                    _ => None,
+                })
+                .collect();
+            assert_eq!(some.contains(s), orders[..2].contains(&served), "{s:?}");
         }
     }
 

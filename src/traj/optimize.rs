@@ -342,7 +342,7 @@ fn branches(m: &Mission, traj: &Trajectory, seq: &[Task]) -> Branches {
     // The DP on the iterate, restricted to the tour's sequence: the schedule of the formula
     // of that sequence. The mission DP maximizes over sequences; the tour's is the one the
     // iterate was built for.
-    let score = spec::score_earliest(m, &traj.p).ok();
+    let score = spec::score_earliest(m, &traj.p, &[spec::handover_order(seq.iter().copied())]).ok();
     let schedule = match score {
         Some(sc) if sc.schedule.iter().map(|t| t.task).eq(seq.iter().copied()) => sc.schedule,
         _ => schedule_along(m, traj, seq),

@@ -6,7 +6,7 @@
 //! { "format": "handover-plan", "version": 1,
 //!   "mission": { "name": "mockup", "hash": "fnv1a64:..." },
 //!   "settings": { "energy_weight": 0.0, "min_rho": null, "robustness": "exact", "cost": "time" },
-//!   "rho": 0.2, "safety": 0.28, "energy": 6.76, "feasible": true,
+//!   "rho": 0.2, "rho_exact": true, "safety": 0.28, "energy": 6.76, "feasible": true,
 //!   "sequence": [ { "kind": "handover", "name": "ho1", "start": 4.15, "robustness": 0.2 }, ... ],
 //!   "trajectory": { "t0": 0.0, "dt": 0.05, "columns": ["t","x","y","z","vx","vy","vz","ax","ay","az"],
 //!                   "samples": [[0.0, 0.5, 2.0, 1.0, 0, 0, 0, 0.1, 0, 0], ...] } }
@@ -25,6 +25,10 @@ pub const FORMAT: &str = "handover-plan";
 /// The `version` this build writes and reads.
 pub const VERSION: u32 = 1;
 
+fn exact() -> bool {
+    true
+}
+
 /// A plan file.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -37,8 +41,12 @@ pub struct PlanFile {
     pub mission: MissionRef,
     /// How it was planned.
     pub settings: SettingsRecord,
-    /// Exact mission robustness.
+    /// Exact mission robustness; a lower bound on it when `rho_exact` is false.
     pub rho: f64,
+    /// Whether `rho` is the exact score (false: a sequence bound, on a site too large for the
+    /// exact DP). Absent in older files, which were always exact.
+    #[serde(default = "exact")]
+    pub rho_exact: bool,
     /// Safety margin `S`.
     pub safety: f64,
     /// Energy `E`.
@@ -178,6 +186,7 @@ impl PlanFile {
             },
             settings,
             rho: plan.score.rho,
+            rho_exact: plan.score.method.is_exact(),
             safety: plan.score.safety,
             energy: plan.energy,
             feasible: plan.violations.is_empty(),

@@ -178,3 +178,49 @@ pub fn caged_mockup() -> String {
     text.replacen("[[stations]]", &format!("{cage}[[stations]]"), 1)
         .replacen(front, "", 1)
 }
+
+/// A generated yard of `n` operators on a 4 m grid, written in the shorthand (facing east or
+/// west by `seed`, approached from the front), two stations at opposite corners, capacity 3.
+pub fn yard(n: usize, horizon: usize, seed: u64) -> handover::mission::Mission {
+    handover::mission::parse(&yard_text(n, horizon, seed), &format!("yard-{n}.toml")).unwrap()
+}
+
+/// The mission file of [`yard`].
+pub fn yard_text(n: usize, horizon: usize, seed: u64) -> String {
+    let cols = (n as f64).sqrt().ceil() as usize;
+    let rows = n.div_ceil(cols);
+    let (w, h) = (4.0 * cols as f64 + 4.0, 4.0 * rows as f64 + 4.0);
+    let mut text = format!(
+        "name = \"yard-{n}\"\n\n[timing]\nhorizon = {}.0\nsample_time = 0.05\nhandover_time = 3.0\n\
+         refill_time = 3.0\napproach_window = 2.0\n\n[vehicle]\nstart = [1.0, 1.0, 1.0]\n\
+         max_velocity = 1.5\nmax_acceleration = 1.2\ncapacity = 3\n\n[workspace]\n\
+         min = [0.0, 0.0, 0.3]\nmax = [{w}, {h}, 5.0]\n\n\
+         [[stations]]\nname = \"south\"\nmin = [0.7, 0.2, 0.7]\nmax = [1.3, 0.8, 1.3]\n\n\
+         [[stations]]\nname = \"north\"\nmin = [{}, {}, 0.7]\nmax = [{}, {}, 1.3]\n",
+        horizon,
+        w - 1.3,
+        h - 0.8,
+        w - 0.7,
+        h - 0.2
+    );
+    let mut x = seed
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407);
+    for i in 0..n {
+        x = x
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        let heading = if (x >> 33).is_multiple_of(2) {
+            0.0
+        } else {
+            std::f64::consts::PI
+        };
+        text.push_str(&format!(
+            "\n[[operators]]\nname = \"w{i}\"\nposition = [{}, {}, 0.0]\nheading = {heading}\n\
+             approach = [\"front\"]\n",
+            4.0 + 4.0 * (i % cols) as f64,
+            4.0 + 4.0 * (i / cols) as f64
+        ));
+    }
+    text
+}

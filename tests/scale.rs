@@ -1,0 +1,95 @@
+//! Large sites: exact scores where the DP can hold them, sequence bounds beyond, in bounded
+//! memory; a 12-operator yard plans.
+
+mod common;
+use common::*;
+use handover::mission;
+use handover::spec::{self, Method};
+use handover::traj::{self, TrajSettings};
+
+/// The process's peak resident set so far, MiB (`getrusage`).
+fn peak_mib() -> f64 {
+    // SAFETY: getrusage writes into the struct it is given and nothing else.
+    let mut u: libc::rusage = unsafe { std::mem::zeroed() };
+    let rc = unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut u) };
+    assert_eq!(rc, 0, "getrusage");
+    u.ru_maxrss as f64 / 1024.0
+}
+
+#[test]
+fn a_site_far_too_large_for_the_exact_score_is_bounded_in_memory() {
+    // yard-20: the exact DP would hold about 3.4e7 states × 12,001 samples (3 TB).
+    let m = mission::load(&at("missions/yard-20.toml")).unwrap();
+    let Method::Bound { states, .. } = spec::method_for(&m) else {
+        panic!("yard-20 is beyond the exact score");
+    };
+    assert!(states > 10_000_000, "{states}");
+    let guess = traj::plan_guess(&m, &TrajSettings::default()).unwrap();
+    let s = spec::score(&m, &guess.trajectory.p).unwrap();
+    assert!(matches!(s.method, Method::Bound { orders, .. } if orders >= 1));
+    assert!(
+        s.rho > 0.0,
+        "the guess of a roomy yard satisfies its sequence: {}",
+        s.rho
+    );
+    assert!(s.rho_line(4).starts_with("rho >= "), "{}", s.rho_line(4));
+    // The online monitor of the same site: the plan's order, in bounded memory too.
+    let order = spec::handover_order(s.schedule.iter().map(|t| t.task));
+    let mut mon = spec::Monitor::new(&m, &[order]).unwrap();
+    for p in &guess.trajectory.p {
+        mon.push(*p);
+    }
+    let (lo, hi) = mon.interval();
+    assert!(!mon.method().is_exact());
+    assert!(
+        lo <= s.rho + 1e-12 && s.rho <= hi,
+        "[{lo}, {hi}] and {}",
+        s.rho
+    );
+    let peak = peak_mib();
+    assert!(peak < 768.0, "peak resident set {peak:.0} MiB");
+    eprintln!(
+        "yard-20 scored as a bound, rho >= {:.4}, peak {peak:.0} MiB",
+        s.rho
+    );
+}
+
+#[test]
+fn a_twelve_operator_yard_plans_and_says_its_score_is_a_bound() {
+    // The bench's yard-12 (benches/yards.py): 3,401 samples, beyond the exact score.
+    let dir = tempfile::tempdir().unwrap();
+    let (file, out) = (
+        dir.path().join("yard-12.toml"),
+        dir.path().join("plan.json"),
+    );
+    std::fs::write(&file, yard_text(12, 170, 3)).unwrap();
+    let r = handover(&["plan".into(), arg(&file), "--out".into(), arg(&out)]);
+    assert_eq!(r.code, 0, "{}\n{}", r.stdout, r.stderr);
+    let last = r.stdout.lines().last().unwrap_or_default();
+    assert!(
+        last.starts_with("rho >= ") && last.contains("sequence bound"),
+        "{last}"
+    );
+    let plan: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    assert_eq!(plan["rho_exact"], false);
+    assert_eq!(plan["feasible"], true);
+    assert!(plan["rho"].as_f64().unwrap() > 0.0, "{}", plan["rho"]);
+    let handovers = plan["sequence"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|t| t["kind"] == "handover")
+        .count();
+    assert_eq!(handovers, 12);
+}
+
+#[test]
+fn a_site_the_exact_score_holds_is_scored_exactly() {
+    let m = yard(6, 90, 6);
+    assert_eq!(spec::method_for(&m), Method::Exact);
+    let guess = traj::plan_guess(&m, &TrajSettings::default()).unwrap();
+    let s = spec::score(&m, &guess.trajectory.p).unwrap();
+    assert!(s.method.is_exact());
+    assert!(s.rho_line(4).starts_with("rho = "));
+}
