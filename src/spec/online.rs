@@ -139,13 +139,7 @@ impl Monitor {
             if orders.is_empty() {
                 orders.push((0..m.operators.len()).collect());
             }
-            let g = Graph::along(
-                m.operators.len(),
-                m.stations.len(),
-                m.vehicle.capacity,
-                m.vehicle.tools_at_start,
-                &orders,
-            );
+            let g = Graph::along_of(m, &orders);
             let method = Method::Bound {
                 orders: orders.len(),
                 states: states.min(u64::MAX as f64) as u64,

@@ -329,13 +329,7 @@ fn graph_for(
             }
         }
     }
-    let g = Graph::along(
-        m.operators.len(),
-        m.stations.len(),
-        m.vehicle.capacity,
-        m.vehicle.tools_at_start,
-        &all,
-    );
+    let g = Graph::along_of(m, &all);
     let valid = all
         .iter()
         .filter(|o| {

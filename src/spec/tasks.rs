@@ -275,6 +275,17 @@ impl Graph {
         g
     }
 
+    /// [`Graph::along`] for mission `m`, starting with its tools.
+    pub fn along_of(m: &Mission, orders: &[Vec<usize>]) -> Self {
+        Graph::along(
+            m.operators.len(),
+            m.stations.len(),
+            m.vehicle.capacity,
+            m.vehicle.tools_at_start,
+            orders,
+        )
+    }
+
     /// Whether this is the whole graph (every valid sequence), not [`Graph::along`] orders.
     pub fn is_whole(&self) -> bool {
         self.orders.is_none()
