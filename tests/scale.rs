@@ -93,3 +93,42 @@ fn a_site_the_exact_score_holds_is_scored_exactly() {
     assert!(s.method.is_exact());
     assert!(s.rho_line(4).starts_with("rho = "));
 }
+
+#[test]
+fn the_demo_flies_the_twenty_operator_yard_and_says_its_rho_is_a_bound() {
+    // 600 s of mission at 5x: two minutes. The plan and the flown score are bounds; the flight
+    // keeps to its plan (the built-in sim holds within centimetres).
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("yard-20.mcap");
+    let r = handover(&[
+        "demo".into(),
+        arg(&at("missions/yard-20.toml")),
+        "--speed".into(),
+        "5".into(),
+        "--log".into(),
+        arg(&log),
+    ]);
+    assert_eq!(r.code, 0, "{}\n{}", r.stdout, r.stderr);
+    assert_contains(&r.stderr, "planned in");
+    assert_contains(&r.stderr, "sequence bound");
+    let last = r.stdout.lines().last().unwrap_or_default();
+    assert!(
+        last.starts_with("rho >= ") && last.contains("sequence bound"),
+        "{last}"
+    );
+    let rho: f64 = last["rho >= ".len()..]
+        .split_whitespace()
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!(rho > 0.1, "flown rho >= {rho}");
+    // inspect recomputes the same bound from the log.
+    let i = handover(&["inspect".into(), arg(&log)]);
+    assert_eq!(i.code, 0, "{}", i.stderr);
+    let again = i.stdout.lines().last().unwrap_or_default();
+    assert!(
+        again.starts_with("rho >= ") && again.contains("sequence bound"),
+        "{again}"
+    );
+}

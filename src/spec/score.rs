@@ -284,18 +284,21 @@ pub fn score_over(m: &Mission, p: &[Enu], orders: &[Vec<usize>]) -> Result<Score
 enum Graphs {
     /// The whole graph where [`method_for`] allows, else the orders given and flown.
     Afforded,
+    /// The whole graph where [`method_for`] allows, else the orders given.
+    Given,
     /// The orders given, alone.
     Orders,
 }
 
 /// [`score_with`], every task reported at the earliest start that attains the value, met or
 /// not: the schedule an optimizer reads its branches from, which moves only when the value
-/// does.
+/// does. Beyond the exact DP's limits it scores `orders` alone (the sequence the optimizer
+/// follows), not the orders the trajectory flies.
 ///
 /// # Errors
 /// As [`score`].
 pub fn score_earliest(m: &Mission, p: &[Enu], orders: &[Vec<usize>]) -> Result<Score, ScoreError> {
-    score_as(m, p, orders, Graphs::Afforded, false)
+    score_as(m, p, orders, Graphs::Given, false)
 }
 
 /// The handover orders trajectory `p` flies ([`TaskValues::orders_flown`]): the candidates
@@ -315,7 +318,7 @@ fn graph_for(
 ) -> (Graph, Method) {
     let method = method_for(m);
     let states = match method {
-        Method::Exact if which == Graphs::Afforded => return (Graph::of(m), method),
+        Method::Exact if which != Graphs::Orders => return (Graph::of(m), method),
         Method::Exact => {
             graph_size(m.operators.len(), m.stations.len(), m.vehicle.capacity).0 as u64
         }

@@ -375,8 +375,9 @@ pub(super) fn branches_at(
         .zip(leads)
         .map(|(t, lead)| match t.task {
             Task::Handover(q) if !m.operators[q].approach.is_empty() => {
-                let lo = t.start.saturating_sub(m.timing.n_app);
-                let hi = t.start.saturating_sub(*lead).max(lo);
+                let last = p.len().saturating_sub(1);
+                let lo = t.start.saturating_sub(m.timing.n_app).min(last);
+                let hi = t.start.saturating_sub(*lead).max(lo).min(last);
                 let mut best = (f64::NEG_INFINITY, hi, 0);
                 for (k, x) in p.iter().enumerate().take(hi + 1).skip(lo) {
                     for (d, a) in m.operators[q].approach.iter().enumerate() {
@@ -446,12 +447,14 @@ fn schedule_along(m: &Mission, traj: &Trajectory, seq: &[Task]) -> Vec<Scheduled
         if let Task::End(_) = t {
             start = n;
         }
+        // A sequence longer than the samples left (a best effort) ends its starts at `T_N`.
+        let start = start.min(n);
         out.push(Scheduled {
             task: *t,
             start,
             value: best,
         });
-        at = start + dwell;
+        at = (start + dwell).min(n);
     }
     out
 }
@@ -1302,4 +1305,43 @@ fn weakest(m: &Mission, sc: &Score) -> Option<String> {
         worst.start as f64 * m.timing.sample_time,
         worst.value
     ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn branches_of_a_sequence_longer_than_the_samples_left_stay_in_the_horizon() {
+        // The mock-up's last 3 s with nothing served (a best-effort replan's rest): two 3 s
+        // handovers and a refill cannot fit. The schedule read along the sequence ends at
+        // T_N, and every margin row is on a sample of the trajectory.
+        let full = crate::mission::parse(include_str!("../../missions/mockup.toml"), "mockup.toml")
+            .unwrap();
+        let k0 = full.timing.n - 60;
+        let m = full.remaining(k0, full.vehicle.start, Enu::default(), &[false, false], 1);
+        let n = m.timing.n;
+        let p: Vec<Enu> = vec![m.vehicle.start; n + 1];
+        let traj = Trajectory {
+            dt: m.timing.sample_time,
+            p: p.clone(),
+            v: vec![Enu::default(); n + 1],
+            a: vec![Enu::default(); n],
+        };
+        let seq = [
+            Task::Handover(0),
+            Task::Refill(0),
+            Task::Handover(1),
+            Task::End(0),
+        ];
+        let schedule = schedule_along(&m, &traj, &seq);
+        assert!(schedule.iter().all(|t| t.start <= n), "{schedule:?}");
+        let leads = default_leads(&m, &schedule);
+        let br = branches_at(&m, &p, schedule, &leads);
+        let rows = margins(&m, &p, &br);
+        assert!(rows.rows.iter().all(|r| r.k <= n));
+        for r in &rows.rows {
+            assert!(r.at(&p).is_finite());
+        }
+    }
 }
