@@ -19,11 +19,12 @@ fn rgba(r: u8, g: u8, b: u8, a: f64) -> Color {
 
 /// A rotation about the vertical by `yaw` (ENU, counter-clockwise).
 fn about_z(yaw: f64) -> Quaternion {
+    let q = nalgebra::UnitQuaternion::from_axis_angle(&nalgebra::Vector3::z_axis(), yaw);
     Quaternion {
-        x: 0.0,
-        y: 0.0,
-        z: (yaw / 2.0).sin(),
-        w: (yaw / 2.0).cos(),
+        x: q.i,
+        y: q.j,
+        z: q.k,
+        w: q.w,
     }
 }
 

@@ -11,6 +11,7 @@
 //! where the two frames' origins differ (the anchoring rule of the flight executor), the
 //! offset is applied in one frame before or after the swap, never mixed into it.
 
+use nalgebra::{Unit, UnitQuaternion, Vector3};
 use serde::Serialize;
 use std::f64::consts::{FRAC_PI_2, PI};
 use std::ops::{Add, Mul, Sub};
@@ -122,18 +123,6 @@ pub fn yaw_ned_to_enu(yaw_ned: f64) -> f64 {
     wrap_angle(FRAC_PI_2 - yaw_ned)
 }
 
-/// Hamilton product of quaternions `[x, y, z, w]`.
-fn qmul(a: [f64; 4], b: [f64; 4]) -> [f64; 4] {
-    let [ax, ay, az, aw] = a;
-    let [bx, by, bz, bw] = b;
-    [
-        aw * bx + ax * bw + ay * bz - az * by,
-        aw * by - ax * bz + ay * bw + az * bx,
-        aw * bz + ax * by - ay * bx + az * bw,
-        aw * bw - ax * bx - ay * by - az * bz,
-    ]
-}
-
 /// The vehicle's attitude as a quaternion `[x, y, z, w]` of its body (x forward, y left,
 /// z up) in the mission frame (ENU), from MAVLink's roll, pitch and yaw (body x forward,
 /// y right, z down, in NED; ZYX order):
@@ -141,16 +130,13 @@ fn qmul(a: [f64; 4], b: [f64; 4]) -> [f64; 4] {
 /// `q = q_T ⊗ q_z(yaw) ⊗ q_y(pitch) ⊗ q_x(roll) ⊗ q_F`, where `q_T` (a half turn about
 /// `(1, 1, 0)/√2`) takes NED to ENU and `q_F` (a half turn about x) takes FLU to FRD.
 pub fn attitude_ned_to_enu(roll: f64, pitch: f64, yaw: f64) -> [f64; 4] {
-    let half = |a: f64| (a / 2.0).sin_cos();
-    let (sr, cr) = half(roll);
-    let (sp, cp) = half(pitch);
-    let (sy, cy) = half(yaw);
-    let q_ned = qmul(
-        qmul([0.0, 0.0, sy, cy], [0.0, sp, 0.0, cp]),
-        [sr, 0.0, 0.0, cr],
-    );
-    let r = std::f64::consts::FRAC_1_SQRT_2;
-    qmul(qmul([r, r, 0.0, 0.0], q_ned), [1.0, 0.0, 0.0, 0.0])
+    // nalgebra's Euler angles are applied roll, then pitch, then yaw: R = Rz Ry Rx (ZYX).
+    let body_in_ned = UnitQuaternion::from_euler_angles(roll, pitch, yaw);
+    let ned_to_enu =
+        UnitQuaternion::from_axis_angle(&Unit::new_normalize(Vector3::new(1.0, 1.0, 0.0)), PI);
+    let flu_to_frd = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), PI);
+    let q = ned_to_enu * body_in_ned * flu_to_frd;
+    [q.i, q.j, q.k, q.w]
 }
 
 /// A geodetic position: latitude and longitude in degrees (WGS 84), altitude in m AMSL.
@@ -193,13 +179,11 @@ impl Geodetic {
 mod tests {
     use super::*;
 
-    /// `v` turned by the unit quaternion `q`.
+    /// `v` turned by the unit quaternion `q` (`[x, y, z, w]`).
     fn turn(q: [f64; 4], v: [f64; 3]) -> [f64; 3] {
-        let p = qmul(
-            qmul(q, [v[0], v[1], v[2], 0.0]),
-            [-q[0], -q[1], -q[2], q[3]],
-        );
-        [p[0], p[1], p[2]]
+        let q = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q[3], q[0], q[1], q[2]));
+        let p = q * Vector3::from(v);
+        [p.x, p.y, p.z]
     }
 
     #[test]

@@ -3,6 +3,7 @@
 //! Everything here satisfies the vehicle model of the semantics page exactly (see
 //! [`crate::spec::Trajectory`]); the exact mission robustness is the score.
 
+mod branches;
 pub mod guess;
 pub mod optimize;
 pub mod planfile;

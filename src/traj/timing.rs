@@ -28,9 +28,8 @@
 //! faces re-read. Every candidate is scored exactly and the
 //! optimizer keeps the best of all, so the search can never return a worse plan.
 
-use super::optimize::{
-    better, branches_at, candidate, default_leads, goal_of, margins, scp_at, solve_rows, Candidate,
-};
+use super::branches::{branches_at, default_leads, margins};
+use super::optimize::{better, candidate, goal_of, scp_at, solve_rows, Candidate};
 use super::TrajSettings;
 use crate::mission::{rest_to_rest_time, Enu, Mission};
 use crate::spec::{Scheduled, Task};
