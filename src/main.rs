@@ -164,7 +164,7 @@ handover sim --udp-out 127.0.0.1:14550 --param COM_OBL_RC_ACT=0 --wind 0,2,0")]
     /// Exit 0: flown and satisfied; 1: did not fly (link, preflight, the log cannot be
     /// written); 3: flown or aborted with the vehicle safe, but not satisfied; 4: the safe
     /// state was not confirmed. See docs/flying.md and docs/logs.md.
-    #[command(after_help = FLY_HELP)]
+    #[command(after_help = fly_help())]
     Fly(Box<FlyCommand>),
     /// Fly a mission against the built-in sim, in-process on loopback: no other program, no
     /// fixed port. The mock-up by default.
@@ -313,9 +313,16 @@ struct DemoCommand {
 /// The mock-up mission, for `demo` with no mission file.
 const MOCKUP: &str = include_str!("../missions/mockup.toml");
 
-const FLY_HELP: &str = "Connection URLs: udpin:HOST:PORT, udpout:HOST:PORT, tcpout:HOST:PORT, \
-tcpin:HOST:PORT, serial:DEVICE:BAUD, or MAVSDK-style udp://[HOST]:PORT, udpout://HOST:PORT, \
-tcp://HOST:PORT, serial:///DEVICE:BAUD.\n\nExamples:\n  \
+/// `fly --help`'s end: the connection grammar (`link::GRAMMAR`, the one definition), then
+/// examples.
+fn fly_help() -> String {
+    format!(
+        "Connection URLs: {}.\n\n{FLY_EXAMPLES}",
+        handover::link::GRAMMAR
+    )
+}
+
+const FLY_EXAMPLES: &str = "Examples:\n  \
 handover fly missions/mockup.toml --connect udpin:0.0.0.0:14540        # PX4 SITL\n  \
 handover fly missions/mockup.toml --connect tcpout:127.0.0.1:5760      # ArduPilot SITL\n  \
 handover fly missions/mockup.toml --connect serial:/dev/ttyACM0:921600 --geofence\n  \

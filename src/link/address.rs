@@ -1,4 +1,4 @@
-//! Connection addresses, parsed once.
+//! Connection addresses, parsed once: the one grammar of every `--connect`.
 //!
 //! | form | meaning |
 //! |------|---------|
@@ -7,22 +7,34 @@
 //! | `tcpout:HOST:PORT` | connect over TCP (ArduPilot SITL: `tcpout:127.0.0.1:5760`) |
 //! | `tcpin:HOST:PORT` | accept one TCP connection |
 //! | `serial:DEVICE:BAUD` | a serial port, e.g. `serial:/dev/ttyACM0:921600` |
-//! | `udp://[HOST]:PORT` | MAVSDK's form of `udpin:` (`udp://:14540` listens on every interface) |
-//! | `udpout://HOST:PORT` | MAVSDK's form of `udpout:` |
-//! | `tcp://HOST:PORT` | MAVSDK's form of `tcpout:` |
-//! | `serial:///dev/ttyUSB0:57600` | MAVSDK's form of `serial:` |
+//! | `udpin://HOST:PORT`, `udpout://HOST:PORT`, `tcpin://HOST:PORT`, `tcpout://HOST:PORT` | MAVSDK v2's forms of the above |
+//! | `udp://[HOST]:PORT`, `tcp://HOST:PORT`, `serial://DEVICE:BAUD` | MAVSDK v1's: `udp://` listens (`udp://:14540` on every interface), `tcp://` connects |
+//! | `udp:HOST:PORT`, `tcp:HOST:PORT` | pymavlink's and MAVProxy's: `udp:` listens, `tcp:` connects |
+//! | `/dev/ttyACM0,57600`, `/dev/ttyACM0` | a serial device with its baud after a comma (pymavlink, MAVProxy), or alone at [`DEFAULT_BAUD`] |
+//! | `HOST:PORT` | listen on UDP there (pymavlink's reading of a bare address) |
 //!
-//! The `--help` of every command that takes `--connect` prints [`GRAMMAR`], and a test parses
-//! every form it lists.
+//! The `--help` of every command that takes `--connect` prints [`GRAMMAR`]; a test parses
+//! every form it lists and every example of `docs/flying.md`. A wrong string gets the closest
+//! accepted form ("did you mean").
 
 use std::fmt;
 use std::net::{SocketAddr, ToSocketAddrs};
 
+/// The baud rate of a serial device given without one: MAVProxy's default, and the SiK
+/// telemetry radios'.
+pub const DEFAULT_BAUD: u32 = 57600;
+
 /// The grammar shown in `--help`.
-pub const GRAMMAR: &str = "udpin:HOST:PORT, udpout:HOST:PORT, tcpout:HOST:PORT, tcpin:HOST:PORT, \
-serial:DEVICE:BAUD, or MAVSDK-style udp://[HOST]:PORT, udpout://HOST:PORT, tcp://HOST:PORT, \
-serial:///DEVICE:BAUD (for example udpin:0.0.0.0:14540, tcpout:127.0.0.1:5760, \
-serial:/dev/ttyACM0:921600, udp://:14540)";
+pub const GRAMMAR: &str = "udpin:HOST:PORT (listen), udpout:HOST:PORT (send), \
+tcpout:HOST:PORT (connect), tcpin:HOST:PORT (accept), serial:DEVICE:BAUD; MAVSDK's \
+udpin://, udpout://, tcpin://, tcpout://, udp:// (listen), tcp:// (connect) and \
+serial://DEVICE:BAUD; pymavlink's and MAVProxy's udp:HOST:PORT (listen), tcp:HOST:PORT \
+(connect), DEVICE,BAUD and DEVICE alone (57600 baud); or HOST:PORT (listen on UDP) \
+(for example udpin:0.0.0.0:14540, tcpout:127.0.0.1:5760, serial:/dev/ttyACM0:921600, \
+udp://:14540, udpin://0.0.0.0:14540, tcp:127.0.0.1:5760, /dev/ttyACM0,57600, 127.0.0.1:14550)";
+
+/// The schemes, each with what it means (for the closest-form hint).
+const SCHEMES: [&str; 7] = ["udpin", "udpout", "tcpin", "tcpout", "udp", "tcp", "serial"];
 
 /// Where a MAVLink connection goes.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -77,20 +89,29 @@ fn socket(text: &str, hostport: &str, default_host: &str) -> Result<SocketAddr, 
         .ok_or_else(|| err(format!("host \"{host}\" has no address")))
 }
 
+/// A serial device and its baud: `DEVICE:BAUD`, `DEVICE,BAUD` or `DEVICE` alone
+/// ([`DEFAULT_BAUD`]).
 fn serial(text: &str, rest: &str) -> Result<Address, AddressError> {
     let err = |why: String| AddressError {
         text: text.to_string(),
         why,
     };
-    let (device, baud) = rest
-        .rsplit_once(':')
-        .ok_or_else(|| err("missing :BAUD after the device".into()))?;
+    let split = rest.rsplit_once(',').or_else(|| {
+        rest.rsplit_once(':')
+            .filter(|(_, b)| !b.is_empty() && b.chars().all(|c| c.is_ascii_alphanumeric()))
+    });
+    let (device, baud) = match split {
+        Some((device, baud)) => {
+            let baud: u32 = baud
+                .parse()
+                .map_err(|_| err(format!("baud rate \"{baud}\" is not a number")))?;
+            (device, baud)
+        }
+        None => (rest, DEFAULT_BAUD),
+    };
     if device.is_empty() {
         return Err(err("missing the serial device".into()));
     }
-    let baud: u32 = baud
-        .parse()
-        .map_err(|_| err(format!("baud rate \"{baud}\" is not a number")))?;
     if baud == 0 {
         return Err(err("the baud rate must be positive".into()));
     }
@@ -100,42 +121,64 @@ fn serial(text: &str, rest: &str) -> Result<Address, AddressError> {
     })
 }
 
+/// The address of `scheme` and the rest after it.
+fn of_scheme(text: &str, scheme: &str, rest: &str) -> Option<Result<Address, AddressError>> {
+    Some(match scheme {
+        "udpin" | "udp" => socket(text, rest, "0.0.0.0").map(Address::UdpIn),
+        "udpout" => socket(text, rest, "127.0.0.1").map(Address::UdpOut),
+        "tcpout" | "tcp" => {
+            socket(text, rest, "127.0.0.1").map(|_| Address::TcpOut(rest.to_string()))
+        }
+        "tcpin" => socket(text, rest, "0.0.0.0").map(Address::TcpIn),
+        "serial" => serial(text, rest),
+        _ => return None,
+    })
+}
+
+/// Whether `t` is a bare `HOST:PORT` (one colon, a port after it, no scheme).
+fn bare(t: &str) -> bool {
+    t.matches(':').count() == 1
+        && t.rsplit_once(':').is_some_and(|(h, p)| {
+            !h.is_empty() && !p.is_empty() && p.chars().all(|c| c.is_ascii_digit())
+        })
+        && !SCHEMES.iter().any(|s| t.starts_with(&format!("{s}:")))
+}
+
 impl std::str::FromStr for Address {
     type Err = AddressError;
 
     fn from_str(text: &str) -> Result<Self, AddressError> {
         let t = text.trim();
-        let err = |why: &str| AddressError {
+        let err = |why: String| AddressError {
             text: text.to_string(),
-            why: why.to_string(),
+            why,
         };
-        if let Some(rest) = t.strip_prefix("udp://") {
-            return Ok(Address::UdpIn(socket(text, rest, "0.0.0.0")?));
+        // A device path: /dev/ttyACM0,57600 or /dev/ttyACM0 (pymavlink, MAVProxy).
+        if t.starts_with('/') {
+            return serial(text, t);
         }
-        if let Some(rest) = t.strip_prefix("udpout://") {
-            return Ok(Address::UdpOut(socket(text, rest, "127.0.0.1")?));
+        if bare(t) {
+            return socket(text, t, "0.0.0.0").map(Address::UdpIn);
         }
-        if let Some(rest) = t.strip_prefix("tcp://") {
-            socket(text, rest, "127.0.0.1")?;
-            return Ok(Address::TcpOut(rest.to_string()));
+        let (scheme, rest) = match t.split_once("://") {
+            Some((s, r)) => (s, r),
+            None => t.split_once(':').ok_or_else(|| {
+                err("missing the scheme (udpin:, udpout:, tcpout:, tcpin:, serial:, ...)".into())
+            })?,
+        };
+        if let Some(a) = of_scheme(text, scheme, rest) {
+            return a;
         }
-        if let Some(rest) = t.strip_prefix("serial://") {
-            return serial(text, rest);
-        }
-        let (scheme, rest) = t
-            .split_once(':')
-            .ok_or_else(|| err("missing the scheme (udpin:, udpout:, tcpout:, tcpin:, serial:)"))?;
-        match scheme {
-            "udpin" => Ok(Address::UdpIn(socket(text, rest, "0.0.0.0")?)),
-            "udpout" => Ok(Address::UdpOut(socket(text, rest, "127.0.0.1")?)),
-            "tcpout" => {
-                socket(text, rest, "127.0.0.1")?;
-                Ok(Address::TcpOut(rest.to_string()))
-            }
-            "tcpin" => Ok(Address::TcpIn(socket(text, rest, "0.0.0.0")?)),
-            "serial" => serial(text, rest),
-            other => Err(err(&format!("unknown scheme \"{other}\""))),
-        }
+        // The first of the closest in `SCHEMES`' order (the canonical forms first).
+        let closest = SCHEMES
+            .iter()
+            .map(|s| (strsim::levenshtein(&scheme.to_ascii_lowercase(), s), *s))
+            .min_by_key(|(d, _)| *d)
+            .filter(|(d, _)| *d <= 2);
+        Err(err(match closest {
+            Some((_, s)) => format!("unknown scheme \"{scheme}\"; did you mean \"{s}:{rest}\"?"),
+            None => format!("unknown scheme \"{scheme}\""),
+        }))
     }
 }
 
@@ -186,6 +229,17 @@ mod tests {
             ("udpout://127.0.0.1:14550", "udpout:127.0.0.1:14550"),
             ("tcp://127.0.0.1:5760", "tcpout:127.0.0.1:5760"),
             ("serial:///dev/ttyUSB0:57600", "serial:/dev/ttyUSB0:57600"),
+            // MAVSDK v2.
+            ("udpin://0.0.0.0:14540", "udpin:0.0.0.0:14540"),
+            ("tcpin://0.0.0.0:5762", "tcpin:0.0.0.0:5762"),
+            ("tcpout://127.0.0.1:5760", "tcpout:127.0.0.1:5760"),
+            // pymavlink and MAVProxy.
+            ("udp:127.0.0.1:14550", "udpin:127.0.0.1:14550"),
+            ("tcp:127.0.0.1:5760", "tcpout:127.0.0.1:5760"),
+            ("/dev/ttyACM0,57600", "serial:/dev/ttyACM0:57600"),
+            ("/dev/ttyUSB0", "serial:/dev/ttyUSB0:57600"),
+            ("serial:/dev/ttyUSB0", "serial:/dev/ttyUSB0:57600"),
+            ("127.0.0.1:14550", "udpin:127.0.0.1:14550"),
         ];
         for (text, canonical) in cases {
             let a: Address = text.parse().unwrap_or_else(|e| panic!("{text}: {e}"));
@@ -208,15 +262,46 @@ mod tests {
         for (text, why) in [
             ("udpin:0.0.0.0", "missing :PORT"),
             ("udpin:0.0.0.0:99999", "port \"99999\" is not a number"),
-            ("serial:/dev/ttyACM0", "missing :BAUD"),
-            ("serial:/dev/ttyACM0:fast", "baud rate \"fast\""),
+            ("serial:/dev/ttyACM0,fast", "baud rate \"fast\""),
             ("http://x:1", "unknown scheme \"http\""),
+            (
+                "udpn:0.0.0.0:14540",
+                "did you mean \"udpin:0.0.0.0:14540\"?",
+            ),
+            (
+                "tpcout://127.0.0.1:5760",
+                "did you mean \"tcpout:127.0.0.1:5760\"?",
+            ),
             ("14540", "missing the scheme"),
         ] {
             let e = text.parse::<Address>().unwrap_err();
             assert!(e.to_string().contains(why), "{text}: {e}");
-            assert!(e.to_string().contains("expected udpin:HOST:PORT"));
+            assert!(e.to_string().contains("expected udpin:HOST:PORT (listen)"));
         }
+    }
+
+    #[test]
+    fn every_connection_in_the_flying_guide_parses() {
+        let page = include_str!("../../docs/flying.md");
+        let start = page
+            .find("## Connections")
+            .expect("docs/flying.md has its Connections");
+        let rows = page[start..]
+            .lines()
+            .skip_while(|l| !l.starts_with('|'))
+            .take_while(|l| l.starts_with('|'));
+        let mut seen = 0;
+        for row in rows.filter(|l| l.starts_with("| `")) {
+            let first = row.split(" | ").next().unwrap_or_default();
+            for example in first.split('`').skip(1).step_by(2) {
+                if example.contains("HOST") || example.contains("PORT") {
+                    continue;
+                }
+                seen += 1;
+                assert!(example.parse::<Address>().is_ok(), "{example}");
+            }
+        }
+        assert!(seen >= 10, "only {seen} examples in docs/flying.md's table");
     }
 
     #[test]
