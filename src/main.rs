@@ -1366,7 +1366,7 @@ fn read_updates(path: &std::path::Path) -> Result<Vec<(f64, handover::mission::U
             continue;
         }
         let at = |why: String| bad_input(format!("{}:{}: {why}", path.display(), i + 1));
-        let (t, u) = handover::mission::Update::parse(l).map_err(at)?;
+        let (t, u) = handover::mission::Update::parse(l).map_err(|e| at(e.to_string()))?;
         let t = t.ok_or_else(|| {
             at("an update in a file needs \"at\": the mission time, seconds".into())
         })?;

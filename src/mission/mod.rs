@@ -23,7 +23,7 @@ pub use raw::key_paths;
 pub use shorthand::{Shorthand, Side};
 pub use source::{Diagnostic, FieldPath};
 pub use summary::{explain, feasibility, rest_to_rest_time, summary, Summary};
-pub use update::Update;
+pub use update::{Update, UpdateError};
 
 /// The most operators a mission may have: a partial sequence's set of served operators is a
 /// 64-bit mask.

@@ -53,12 +53,37 @@ struct RawUpdate {
     max: Option<[f64; 3]>,
 }
 
-fn finite3(what: &str, v: [f64; 3]) -> Result<Enu, String> {
+fn finite3(what: &str, v: [f64; 3]) -> Result<Enu, UpdateError> {
     if v.iter().all(|x| x.is_finite()) {
         Ok(Enu::from_array(v))
     } else {
-        Err(format!("{what} has a value that is not a finite number"))
+        Err(UpdateError::Malformed(format!(
+            "{what} has a value that is not a finite number"
+        )))
     }
+}
+
+/// Why a site update is refused.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum UpdateError {
+    /// The line is not an update: not JSON, an unknown key, a missing field, a number out of
+    /// range.
+    #[error("{0}")]
+    Malformed(String),
+    /// The mission has no operator or obstacle of that name.
+    #[error("no {kind} named \"{name}\"")]
+    NoSuch {
+        /// `operator` or `obstacle`.
+        kind: &'static str,
+        /// The name given.
+        name: String,
+    },
+    /// The operator has no position or body that the move can start from.
+    #[error("operator \"{0}\" has no position or body to move from")]
+    NoPosition(String),
+    /// The mission after the update breaks a placement rule.
+    #[error("{0}")]
+    Placement(String),
 }
 
 impl Update {
@@ -66,31 +91,39 @@ impl Update {
     ///
     /// # Errors
     /// Not JSON, an unknown key, a missing field, a non-finite number; the message names it.
-    pub fn parse(line: &str) -> Result<(Option<f64>, Update), String> {
+    pub fn parse(line: &str) -> Result<(Option<f64>, Update), UpdateError> {
         let r: RawUpdate = serde_json::from_str(line.trim()).map_err(|e| {
-            if e.is_syntax() || e.is_eof() {
+            UpdateError::Malformed(if e.is_syntax() || e.is_eof() {
                 format!("not a JSON object ({e})")
             } else {
                 e.to_string()
-            }
+            })
         })?;
         if let Some(t) = r.at {
             if !(t.is_finite() && t >= 0.0) {
-                return Err(format!("\"at\" = {t} is not a mission time >= 0"));
+                return Err(UpdateError::Malformed(format!(
+                    "\"at\" = {t} is not a mission time >= 0"
+                )));
             }
         }
         let u = match (r.operator, r.obstacle) {
             (Some(name), None) => {
                 if r.min.is_some() || r.max.is_some() {
-                    return Err("an operator update takes position and heading, not min/max".into());
+                    return Err(UpdateError::Malformed(
+                        "an operator update takes position and heading, not min/max".into(),
+                    ));
                 }
                 let position = finite3(
                     "position",
-                    r.position.ok_or("an operator update needs \"position\"")?,
+                    r.position.ok_or_else(|| {
+                        UpdateError::Malformed("an operator update needs \"position\"".into())
+                    })?,
                 )?;
                 if let Some(h) = r.heading {
                     if !h.is_finite() {
-                        return Err("heading is not a finite angle".into());
+                        return Err(UpdateError::Malformed(
+                            "heading is not a finite angle".into(),
+                        ));
                     }
                 }
                 Update::Operator {
@@ -102,16 +135,24 @@ impl Update {
             (None, Some(name)) => {
                 let min = finite3(
                     "min",
-                    r.min
-                        .ok_or("an obstacle update needs \"min\" and \"max\"")?,
+                    r.min.ok_or_else(|| {
+                        UpdateError::Malformed(
+                            "an obstacle update needs \"min\" and \"max\"".into(),
+                        )
+                    })?,
                 )?;
                 let max = finite3(
                     "max",
-                    r.max
-                        .ok_or("an obstacle update needs \"min\" and \"max\"")?,
+                    r.max.ok_or_else(|| {
+                        UpdateError::Malformed(
+                            "an obstacle update needs \"min\" and \"max\"".into(),
+                        )
+                    })?,
                 )?;
                 if !(min.x < max.x && min.y < max.y && min.z < max.z) {
-                    return Err("min must be below max on every axis".into());
+                    return Err(UpdateError::Malformed(
+                        "min must be below max on every axis".into(),
+                    ));
                 }
                 Update::Obstacle {
                     name,
@@ -119,9 +160,15 @@ impl Update {
                 }
             }
             (Some(_), Some(_)) => {
-                return Err("an update names an operator or an obstacle, not both".into())
+                return Err(UpdateError::Malformed(
+                    "an update names an operator or an obstacle, not both".into(),
+                ))
             }
-            (None, None) => return Err("an update names an \"operator\" or an \"obstacle\"".into()),
+            (None, None) => {
+                return Err(UpdateError::Malformed(
+                    "an update names an \"operator\" or an \"obstacle\"".into(),
+                ))
+            }
         };
         Ok((r.at, u))
     }
@@ -199,7 +246,7 @@ impl Mission {
     /// No such operator or obstacle, an operator without a position to move from, or a
     /// result that breaks the mission's rules (a task box outside the workspace or in an
     /// obstacle); the message says which.
-    pub fn apply(&self, u: &Update) -> Result<Mission, String> {
+    pub fn apply(&self, u: &Update) -> Result<Mission, UpdateError> {
         let mut m = self.clone();
         match u {
             Update::Operator {
@@ -212,17 +259,16 @@ impl Mission {
                     .operators
                     .iter_mut()
                     .find(|o| o.name == *name)
-                    .ok_or_else(|| format!("no operator named \"{name}\""))?;
+                    .ok_or_else(|| UpdateError::NoSuch {
+                        kind: "operator",
+                        name: name.clone(),
+                    })?;
                 // Where they stood: their position, or the middle of their body at the
                 // ground (people move across the ground: no vertical shift then).
                 let (from, dz) = match (op.position, op.body) {
                     (Some(p), _) => (p, position.z - p.z),
                     (None, Some(b)) => (b.center(), 0.0),
-                    (None, None) => {
-                        return Err(format!(
-                            "operator \"{name}\" has no position or body to move from"
-                        ))
-                    }
+                    (None, None) => return Err(UpdateError::NoPosition(name.clone())),
                 };
                 let h0 = op.heading.unwrap_or(0.0);
                 let h1 = heading.unwrap_or(h0);
@@ -259,7 +305,10 @@ impl Mission {
                     .obstacles
                     .iter_mut()
                     .find(|o| o.name == *name)
-                    .ok_or_else(|| format!("no obstacle named \"{name}\""))?;
+                    .ok_or_else(|| UpdateError::NoSuch {
+                        kind: "obstacle",
+                        name: name.clone(),
+                    })?;
                 o.region = *region;
             }
         }
@@ -269,7 +318,7 @@ impl Mission {
 
     /// The placement rules an update must keep: task boxes inside the workspace and clear of
     /// obstacles.
-    fn check_placement(&self) -> Result<(), String> {
+    fn check_placement(&self) -> Result<(), UpdateError> {
         let mut boxes: Vec<(String, Box3)> = Vec::new();
         for op in &self.operators {
             boxes.push((format!("the handover box of {}", op.name), op.handover));
@@ -282,11 +331,16 @@ impl Mission {
         }
         for (what, b) in &boxes {
             if !self.workspace.contains_box(b, 1e-9) {
-                return Err(format!("{what} would leave the workspace"));
+                return Err(UpdateError::Placement(format!(
+                    "{what} would leave the workspace"
+                )));
             }
             for o in &self.obstacles {
                 if b.overlaps(&o.region) {
-                    return Err(format!("{what} would overlap obstacle {}", o.name));
+                    return Err(UpdateError::Placement(format!(
+                        "{what} would overlap obstacle {}",
+                        o.name
+                    )));
                 }
             }
         }
@@ -349,7 +403,8 @@ mod tests {
             ),
         ] {
             let e = Update::parse(bad).unwrap_err();
-            assert!(e.contains(why), "{bad}: {e}");
+            assert!(matches!(e, UpdateError::Malformed(_)), "{bad}: {e:?}");
+            assert!(e.to_string().contains(why), "{bad}: {e}");
         }
     }
 
@@ -390,15 +445,22 @@ mod tests {
             position: Enu::new(2.0, 2.9, 0.0),
             heading: None,
         };
-        assert!(m
-            .apply(&far)
-            .unwrap_err()
-            .contains("would leave the workspace"));
+        let e = m.apply(&far).unwrap_err();
+        assert!(matches!(e, UpdateError::Placement(_)), "{e:?}");
+        assert!(e.to_string().contains("would leave the workspace"));
         let nobody = Update::Operator {
             name: "ho9".into(),
             position: Enu::default(),
             heading: None,
         };
-        assert_eq!(m.apply(&nobody).unwrap_err(), "no operator named \"ho9\"");
+        let e = m.apply(&nobody).unwrap_err();
+        assert_eq!(
+            e,
+            UpdateError::NoSuch {
+                kind: "operator",
+                name: "ho9".into()
+            }
+        );
+        assert_eq!(e.to_string(), "no operator named \"ho9\"");
     }
 }
