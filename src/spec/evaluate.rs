@@ -209,7 +209,7 @@ impl fmt::Display for Evaluation {
 /// The mission formula as text: written out for every sequence when there are at most
 /// `max_ops` operators, otherwise the formula of `one` sequence (the tour's) with a note.
 pub fn spec_text(m: &Mission, max_ops: usize, width: usize, one: &[Task]) -> String {
-    let count = Graph::of(m).count_sequences();
+    let count = Graph::sequences_of(m);
     if m.operators.len() <= max_ops {
         let f = formula::mission(m, usize::MAX).expect("no limit");
         format!(
@@ -224,8 +224,13 @@ pub fn spec_text(m: &Mission, max_ops: usize, width: usize, one: &[Task]) -> Str
             .iter()
             .map(|t| format!("{} {}", t.kind(), t.name(m)))
             .collect();
+        let scored = if super::score::method_for(m).is_exact() {
+            "The exact score maximizes over all of them by dynamic programming."
+        } else {
+            "The score maximizes over a few handover orders with every refill: a sequence bound on rho (too many for the exact dynamic program)."
+        };
         format!(
-            "# mission \"{}\": {} operators give {} valid sequences, too many to write out.\n# Shown: the formula of the tour's sequence ({}).\n# The exact score maximizes over all of them by dynamic programming.\n{}\n",
+            "# mission \"{}\": {} operators give {} valid sequences, too many to write out.\n# Shown: the formula of the tour's sequence ({}).\n# {scored}\n{}\n",
             m.name,
             m.operators.len(),
             count,

@@ -82,11 +82,10 @@ pub fn sequence(m: &Mission, seq: &[Task]) -> Formula {
 /// The whole mission formula, written out for every valid sequence. Returns `None` when there
 /// are more than `max_sequences` of them.
 pub fn mission(m: &Mission, max_sequences: usize) -> Option<Formula> {
-    let g = Graph::of(m);
-    if g.count_sequences() > max_sequences as u128 {
+    if Graph::sequences_of(m) > max_sequences as u128 {
         return None;
     }
-    let seqs = g.sequences();
+    let seqs = Graph::of(m).sequences();
     let mut alts: Vec<Formula> = seqs.iter().map(|s| sequence(m, s)).collect();
     let tasks = if alts.len() == 1 {
         alts.pop().expect("one sequence")

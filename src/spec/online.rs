@@ -33,7 +33,7 @@
 //! sequence serves every operator and ends in a station).
 
 use super::regions::{Regions, Values};
-use super::score::{method_for, Method, Scheduled, Score, ScoreError};
+use super::score::{check_size, method_for, orders_graph, Method, Scheduled, Score, ScoreError};
 use super::tasks::{Graph, Task};
 use crate::mission::{Enu, Mission};
 use crate::stl::{window_ahead, window_behind, Convention, Extreme, MonoDeque};
@@ -134,27 +134,12 @@ impl Monitor {
             && states * cap as f64 * 24.0 <= MONITOR_BYTES;
         let (graph, method) = if whole {
             (Graph::of(m), Method::Exact)
+        } else if orders.is_empty() {
+            orders_graph(m, &[(0..m.operators.len()).collect()])
         } else {
-            let mut orders = orders.to_vec();
-            if orders.is_empty() {
-                orders.push((0..m.operators.len()).collect());
-            }
-            let g = Graph::along_of(m, &orders);
-            let method = Method::Bound {
-                orders: orders.len(),
-                states: states.min(u64::MAX as f64) as u64,
-            };
-            (g, method)
+            orders_graph(m, orders)
         };
-        let needed = graph.states.len() as f64 * cap as f64 * 24.0;
-        if needed > super::score::BOUND_BYTES {
-            return Err(ScoreError::TooLarge {
-                states: graph.states.len(),
-                samples: cap,
-                needed: needed / (1024.0 * 1024.0),
-                budget: super::score::BOUND_BYTES / (1024.0 * 1024.0),
-            });
-        }
+        check_size(&graph, cap, 24.0)?;
         let states = (0..graph.states.len())
             .map(|i| {
                 let task = graph.states[i].last;

@@ -23,7 +23,7 @@
 //! bound on the mission's `rho` ([`Method::Bound`]), said wherever it is shown.
 
 use super::regions::Regions;
-use super::tasks::{graph_size, Graph, Task};
+use super::tasks::{graph_size, is_permutation, Graph, Task};
 use crate::mission::{Enu, Mission};
 use crate::stl::{window_ahead, window_behind, Convention, Extreme};
 
@@ -85,6 +85,33 @@ pub fn method_for(m: &Mission) -> Method {
             states: states.min(u64::MAX as f64) as u64,
         }
     }
+}
+
+/// The graph of handover `orders` for mission `m` and its method: a bound over the orders
+/// that are permutations, beside the whole graph's size.
+pub(crate) fn orders_graph(m: &Mission, orders: &[Vec<usize>]) -> (Graph, Method) {
+    let n = m.operators.len();
+    let (states, _) = graph_size(n, m.stations.len(), m.vehicle.capacity);
+    let method = Method::Bound {
+        orders: orders.iter().filter(|o| is_permutation(o, n)).count(),
+        states: states.min(u64::MAX as f64) as u64,
+    };
+    (Graph::along_of(m, orders), method)
+}
+
+/// Refuses graph `g` when `bytes` per state and sample over `samples` would pass
+/// [`BOUND_BYTES`], before anything is allocated.
+pub(crate) fn check_size(g: &Graph, samples: usize, bytes: f64) -> Result<(), ScoreError> {
+    let needed = g.states.len() as f64 * samples as f64 * bytes;
+    if needed > BOUND_BYTES {
+        return Err(ScoreError::TooLarge {
+            states: g.states.len(),
+            samples,
+            needed: needed / (1024.0 * 1024.0),
+            budget: BOUND_BYTES / (1024.0 * 1024.0),
+        });
+    }
+    Ok(())
 }
 
 /// The exact mission robustness and what attains it.
@@ -316,14 +343,9 @@ fn graph_for(
     orders: &[Vec<usize>],
     which: Graphs,
 ) -> (Graph, Method) {
-    let method = method_for(m);
-    let states = match method {
-        Method::Exact if which != Graphs::Orders => return (Graph::of(m), method),
-        Method::Exact => {
-            graph_size(m.operators.len(), m.stations.len(), m.vehicle.capacity).0 as u64
-        }
-        Method::Bound { states, .. } => states,
-    };
+    if which != Graphs::Orders && method_for(m).is_exact() {
+        return (Graph::of(m), Method::Exact);
+    }
     let mut all: Vec<Vec<usize>> = orders.to_vec();
     if which == Graphs::Afforded {
         for o in tv.orders_flown() {
@@ -332,22 +354,7 @@ fn graph_for(
             }
         }
     }
-    let g = Graph::along_of(m, &all);
-    let valid = all
-        .iter()
-        .filter(|o| {
-            let mut s = o.to_vec();
-            s.sort_unstable();
-            s.into_iter().eq(0..m.operators.len())
-        })
-        .count();
-    (
-        g,
-        Method::Bound {
-            orders: valid,
-            states,
-        },
-    )
+    orders_graph(m, &all)
 }
 
 fn score_as(
@@ -367,15 +374,7 @@ fn score_as(
     let tv = TaskValues::new(m, &Regions::new(m), p);
     let (g, method) = graph_for(m, &tv, orders, which);
     let len = n + 1;
-    let needed = g.states.len() as f64 * len as f64 * 8.0;
-    if needed > BOUND_BYTES.max(EXACT_BYTES) {
-        return Err(ScoreError::TooLarge {
-            states: g.states.len(),
-            samples: len,
-            needed: needed / (1024.0 * 1024.0),
-            budget: BOUND_BYTES / (1024.0 * 1024.0),
-        });
-    }
+    check_size(&g, len, 8.0)?;
     // P_σ(u) only: 8 bytes per state and sample. The start and predecessor attaining each
     // value are found again when the schedule is walked back.
     let mut best: Vec<Vec<f64>> = Vec::with_capacity(g.states.len());

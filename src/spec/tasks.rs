@@ -328,6 +328,17 @@ impl Graph {
         left * n_han + refills * n_rs
     }
 
+    /// The number of valid sequences of mission `m` ([`count_sequences`], in closed form:
+    /// nothing is built, whatever the site's size).
+    pub fn sequences_of(m: &Mission) -> u128 {
+        count_sequences(
+            m.operators.len(),
+            m.stations.len(),
+            m.vehicle.capacity,
+            m.vehicle.tools_at_start,
+        )
+    }
+
     /// How many sequences the graph holds (saturating), counted by DP over the states.
     pub fn count_sequences(&self) -> u128 {
         let mut paths = vec![0u128; self.states.len()];
@@ -376,7 +387,7 @@ pub fn handover_order(seq: impl IntoIterator<Item = Task>) -> Vec<usize> {
 }
 
 /// Whether `o` is a permutation of `0..n`.
-fn is_permutation(o: &[usize], n: usize) -> bool {
+pub(crate) fn is_permutation(o: &[usize], n: usize) -> bool {
     let mut seen = vec![false; n];
     o.len() == n
         && o.iter()
