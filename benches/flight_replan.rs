@@ -4,8 +4,9 @@
 //! 0.4 m aside at 10 s; three rounds. Not criterion: each sample is a whole flight. Prints every latency, the median and
 //! the max. Numbers: docs/performance.md.
 
+use handover::coord::Enu;
 use handover::flight::{self, FlySettings, PlanSource};
-use handover::mission::{self, Enu, Update};
+use handover::mission::{self, Update};
 use handover::sim::{AutopilotConfig, Gust, Personality, SimSettings};
 use std::path::Path;
 

@@ -2,7 +2,8 @@
 //! docs/performance.md; `benches/rtamt_ratio.py` compares them with rtamt.
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
-use handover::mission::{self, Enu};
+use handover::coord::Enu;
+use handover::mission;
 use handover::spec::{self, Monitor, Task, Trajectory};
 use handover::stl::{Compiled, Convention, Smooth};
 use std::path::Path;

@@ -7,6 +7,7 @@
 #![warn(missing_docs)]
 
 pub mod autopilot;
+pub mod coord;
 pub mod exit;
 pub mod flight;
 pub mod flightlog;
@@ -17,5 +18,6 @@ pub mod plot;
 pub mod sim;
 pub mod spec;
 pub mod stl;
+pub mod text;
 pub mod tour;
 pub mod traj;

@@ -1393,7 +1393,7 @@ fn move_operator(text: &str) -> Result<(f64, handover::mission::Update), Failure
         v[0],
         handover::mission::Update::Operator {
             name: name.trim().to_string(),
-            position: handover::mission::Enu::new(v[1], v[2], v[3]),
+            position: handover::coord::Enu::new(v[1], v[2], v[3]),
             heading: v.get(4).copied(),
         },
     ))

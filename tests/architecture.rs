@@ -5,41 +5,48 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
-/// Which modules each may use (the table of `docs/architecture.md`).
-const ALLOWED: &[(&str, &[&str])] = &[
-    ("stl", &[]),
-    ("mission", &[]),
-    ("spec", &["mission", "stl"]),
-    ("tour", &["mission"]),
-    ("traj", &["mission", "spec", "stl", "tour"]),
-    ("monitor", &["mission", "spec", "traj"]),
-    ("link", &[]),
-    ("autopilot", &["link"]),
-    ("flightlog", &["exit", "mission", "spec", "traj", "monitor"]),
-    (
-        "flight",
-        &[
-            "autopilot",
-            "exit",
-            "flightlog",
-            "mission",
-            "monitor",
-            "spec",
-            "traj",
-        ],
-    ),
-    ("plot", &["flightlog", "mission", "spec", "traj"]),
-    ("sim", &["link"]),
-    ("exit", &[]),
-];
+/// The page the house is written on: its module table is the list of allowed edges.
+fn page() -> String {
+    std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/architecture.md"))
+        .unwrap()
+}
 
-/// Edges in the code today that the house does not allow ("Edges to remove").
-const TO_REMOVE: &[(&str, &str)] = &[
-    ("sim", "mission"),
-    ("flight", "link"),
-    ("flightlog", "monitor"),
-    ("plot", "traj"),
-];
+/// The backquoted words of a table cell.
+fn names(cell: &str) -> Vec<String> {
+    cell.split('`')
+        .skip(1)
+        .step_by(2)
+        .map(str::to_string)
+        .collect()
+}
+
+/// Which modules each may use: the rows `| \`module\` | its job | may use |` of the page.
+fn allowed(page: &str) -> BTreeMap<String, BTreeSet<String>> {
+    let mut out = BTreeMap::new();
+    for line in page.lines() {
+        let cells: Vec<&str> = line.split('|').map(str::trim).collect();
+        // ["", module, job, may use, ""]
+        if cells.len() == 5 && cells[1].starts_with('`') && !cells[1].contains('→') {
+            let m = names(cells[1]);
+            if m.len() == 1 {
+                out.insert(m[0].clone(), names(cells[3]).into_iter().collect());
+            }
+        }
+    }
+    out
+}
+
+/// Edges in the code today that the house does not allow: the rows `| \`a\` → \`b\` | ...`
+/// of the page's "Edges to remove".
+fn to_remove(page: &str) -> BTreeSet<(String, String)> {
+    page.lines()
+        .filter(|l| l.starts_with("| `") && l.contains("` → `"))
+        .filter_map(|l| {
+            let n = names(l.split('|').nth(1)?);
+            Some((n.first()?.clone(), n.get(1)?.clone()))
+        })
+        .collect()
+}
 
 fn sources(dir: &Path, out: &mut Vec<PathBuf>) {
     for e in std::fs::read_dir(dir).unwrap() {
@@ -106,20 +113,19 @@ fn edges() -> BTreeMap<(String, String), String> {
 
 #[test]
 fn every_edge_between_modules_is_one_the_house_allows() {
-    let allowed: BTreeMap<&str, BTreeSet<&str>> = ALLOWED
-        .iter()
-        .map(|(m, to)| (*m, to.iter().copied().collect()))
-        .collect();
+    let page = page();
+    let allowed = allowed(&page);
+    let to_remove = to_remove(&page);
     let found = edges();
     let mut bad = Vec::new();
     for ((from, to), at) in &found {
-        let Some(ok) = allowed.get(from.as_str()) else {
+        let Some(ok) = allowed.get(from) else {
             bad.push(format!(
                 "{from} is not in docs/architecture.md's table ({at})"
             ));
             continue;
         };
-        if !ok.contains(to.as_str()) && !TO_REMOVE.contains(&(from.as_str(), to.as_str())) {
+        if !ok.contains(to) && !to_remove.contains(&(from.clone(), to.clone())) {
             bad.push(format!("{from} -> {to} at {at}"));
         }
     }
@@ -128,36 +134,37 @@ fn every_edge_between_modules_is_one_the_house_allows() {
         "edges the house does not allow:\n{}",
         bad.join("\n")
     );
-    // An edge listed for removal that is gone must leave the list too.
-    for (from, to) in TO_REMOVE {
+    // The page shows every edge there is and nothing else: an allowed edge nobody uses, or one
+    // listed for removal that is gone, leaves the page too.
+    for (from, tos) in &allowed {
+        for to in tos {
+            assert!(
+                found.contains_key(&(from.clone(), to.clone())),
+                "{from} -> {to} is allowed but unused: delete it from docs/architecture.md"
+            );
+        }
+    }
+    for (from, to) in &to_remove {
         assert!(
-            found.contains_key(&(from.to_string(), to.to_string())),
-            "{from} -> {to} is gone: delete it from TO_REMOVE and docs/architecture.md"
+            found.contains_key(&(from.clone(), to.clone())),
+            "{from} -> {to} is gone: delete it from docs/architecture.md's edges to remove"
         );
     }
 }
 
 #[test]
 fn the_architecture_page_lists_every_module_of_the_library() {
-    let page =
-        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/architecture.md"))
-            .unwrap();
-    for (m, to) in ALLOWED {
-        let row = page
-            .lines()
-            .find(|l| l.starts_with(&format!("| `{m}` |")))
-            .unwrap_or_else(|| panic!("docs/architecture.md has no row for {m}"));
-        for t in *to {
-            assert!(
-                row.contains(&format!("`{t}`")),
-                "{m}'s row lacks {t}: {row}"
-            );
-        }
-    }
-    for (from, to) in TO_REMOVE {
-        assert!(
-            page.contains(&format!("`{from}` → `{to}`")),
-            "docs/architecture.md does not list {from} -> {to} for removal"
-        );
-    }
+    let allowed = allowed(&page());
+    let lib =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("src/lib.rs")).unwrap();
+    let modules: BTreeSet<String> = lib
+        .lines()
+        .filter_map(|l| l.strip_prefix("pub mod "))
+        .map(|m| m.trim_end_matches(';').to_string())
+        .collect();
+    let listed: BTreeSet<String> = allowed.keys().cloned().collect();
+    assert_eq!(
+        modules, listed,
+        "src/lib.rs's modules and docs/architecture.md's table"
+    );
 }

@@ -2,7 +2,8 @@
 
 mod common;
 use common::*;
-use handover::mission::{self, Enu};
+use handover::coord::Enu;
+use handover::mission;
 use handover::spec::{self, formula, Trajectory};
 use handover::stl;
 

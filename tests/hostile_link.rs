@@ -17,9 +17,10 @@
 //! CI runs 3, `HANDOVER_HOSTILE_CASES=200` is a longer local run.
 
 use handover::autopilot::{self, Autopilot};
+use handover::coord::Ned;
 use handover::flight::{self, Anchor, FlightReport, FlySettings, Outcome, PlanSource, Safety};
 use handover::link::{dialect as d, Codec, Message, Mode};
-use handover::mission::{self, Mission, Ned};
+use handover::mission::{self, Mission};
 use handover::sim::{self, AutopilotConfig, Personality, SimSettings};
 use rand::{RngExt, SeedableRng};
 use std::net::SocketAddr;

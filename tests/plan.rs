@@ -3,7 +3,8 @@
 
 mod common;
 use common::*;
-use handover::mission::{self, Enu, Mission};
+use handover::coord::Enu;
+use handover::mission::{self, Mission};
 use handover::spec;
 use handover::traj::{self, PlanFile, ReplanFrom, Robustness, TrajSettings};
 

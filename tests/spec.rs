@@ -2,7 +2,8 @@
 //! interval, and the reported schedule.
 
 mod common;
-use handover::mission::{self, Enu, Mission};
+use handover::coord::Enu;
+use handover::mission::{self, Mission};
 use handover::spec::{self, formula, Graph, Monitor, Task};
 use handover::stl::{Compiled, Convention};
 use proptest::prelude::*;

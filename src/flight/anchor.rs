@@ -11,7 +11,8 @@
 //! - **geodetic**: the mission gives its origin (`[frame]` lat, lon, alt); it is placed
 //!   through the autopilot's home position (geodetic and local).
 
-use crate::mission::{Enu, Geodetic, Mission, Ned};
+use crate::coord::{Enu, Geodetic, Ned};
+use crate::mission::Mission;
 
 /// How to place the mission (`--frame`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

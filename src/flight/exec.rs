@@ -15,10 +15,11 @@ use super::{FlightError, FlySettings, Interrupt, PlanSource};
 use crate::autopilot::link::dialect as d;
 use crate::autopilot::link::{Connection, Message, Mode};
 use crate::autopilot::{self, Autopilot, SafeAction, Step};
+use crate::coord::yaw_ned_to_enu;
+use crate::coord::Enu;
 use crate::flightlog::records::FlownSample;
 use crate::flightlog::Record;
-use crate::mission::frame::yaw_ned_to_enu;
-use crate::mission::{Enu, Mission, Update};
+use crate::mission::{Mission, Update};
 use crate::monitor::{Flown, Live, Trigger};
 use crate::traj::{self, Plan, ReplanFrom};
 use std::collections::BTreeMap;
@@ -1376,7 +1377,7 @@ impl Flight {
             .enumerate()
             .map(|(i, c)| {
                 let l = a.to_local(*c);
-                let g = home.geo.moved(crate::mission::Ned {
+                let g = home.geo.moved(crate::coord::Ned {
                     north: l.north - home.local.north,
                     east: l.east - home.local.east,
                     down: 0.0,

@@ -10,7 +10,7 @@ use super::clock::Clock;
 use crate::autopilot::link::dialect as d;
 use crate::autopilot::link::{Header, Message, Mode};
 use crate::autopilot::{Autopilot, EstimatorReport};
-use crate::mission::{Geodetic, Ned};
+use crate::coord::{Geodetic, Ned};
 use std::collections::VecDeque;
 use std::time::Instant;
 

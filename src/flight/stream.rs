@@ -11,10 +11,11 @@ use super::clock::Clock;
 use super::track::{heading_of, Line, Sample, Track};
 use crate::autopilot::link::dialect as d;
 use crate::autopilot::link::Message;
+use crate::coord::yaw_enu_to_ned;
+use crate::coord::Enu;
 use crate::flightlog::records::Setpoint;
 use crate::flightlog::{Record, Recorder};
-use crate::mission::frame::yaw_enu_to_ned;
-use crate::mission::{Box3, Enu};
+use crate::mission::Box3;
 use std::sync::{Arc, Mutex};
 use tokio::sync::{mpsc, watch};
 use tokio::time::Instant;
@@ -421,7 +422,7 @@ mod tests {
         let anchor = Anchor::new(
             super::super::anchor::Placement::Local,
             &m,
-            crate::mission::Ned::default(),
+            crate::coord::Ned::default(),
             None,
         )
         .unwrap();

@@ -6,7 +6,8 @@
 //! `v(t) = v_k + tau a_k`, `a(t) = a_k`, so position, velocity and acceleration setpoints
 //! agree with each other and with the optimizer's model.
 
-use crate::mission::{Enu, Mission};
+use crate::coord::Enu;
+use crate::mission::Mission;
 use crate::traj::{Plan, Task, Trajectory};
 
 /// Position, velocity and acceleration, mission frame.

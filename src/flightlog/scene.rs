@@ -2,7 +2,8 @@
 //! x east, y north, z up, metres), coloured by role like `handover plot`.
 
 use super::records::topics::FRAME_ID;
-use crate::mission::{Box3, Enu, Mission};
+use crate::coord::Enu;
+use crate::mission::{Box3, Mission};
 use foxglove::messages::{
     line_primitive, Color, CubePrimitive, LinePrimitive, Point3, Pose, PoseInFrame, Quaternion,
     SceneEntity, SceneUpdate, TextPrimitive, Timestamp, Vector3,

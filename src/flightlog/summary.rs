@@ -270,8 +270,8 @@ impl LogSummary {
         for s in &log.flown[..usable] {
             flown.push(
                 s.t,
-                mission::Enu::from_array(s.p),
-                mission::Enu::from_array(s.v),
+                crate::coord::Enu::from_array(s.p),
+                crate::coord::Enu::from_array(s.v),
             );
         }
         let part = if flown.covers(&m) {

@@ -485,7 +485,7 @@ impl Writer {
             Record::Telemetry(t) => {
                 if let Some(p) = t.position {
                     let [roll, pitch, yaw] = t.attitude.unwrap_or_default();
-                    let q = crate::mission::frame::attitude_ned_to_enu(roll, pitch, yaw);
+                    let q = crate::coord::attitude_ned_to_enu(roll, pitch, yaw);
                     put(st, &self.ch.pose, &scene::vehicle(p, q, stamp(ns)), ns);
                 }
                 put(st, &self.ch.telemetry, &t, ns);

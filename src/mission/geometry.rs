@@ -8,7 +8,7 @@
 //! `r_B(p) = min_j min(p^j - lo^j, hi^j - p^j)`, positive strictly inside, negative outside,
 //! computed in the box's frame when it is turned.
 
-use super::frame::Enu;
+use crate::coord::Enu;
 use serde::Serialize;
 
 /// A box in the mission frame.

@@ -8,7 +8,6 @@
 //! This module owns the file model, validation, geometry ([`Box3`]) and frames ([`Enu`],
 //! [`Ned`]); it knows nothing of STL, tours or flight.
 
-pub mod frame;
 pub mod geometry;
 mod raw;
 pub mod shorthand;
@@ -17,7 +16,6 @@ mod summary;
 pub mod update;
 mod validate;
 
-pub use frame::{Enu, Geodetic, Ned};
 pub use geometry::Box3;
 pub use raw::key_paths;
 pub use shorthand::{Shorthand, Side};
@@ -29,6 +27,7 @@ pub use update::{Update, UpdateError};
 /// 64-bit mask.
 pub const MAX_OPERATORS: usize = 64;
 
+use crate::coord::{Enu, Geodetic};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 

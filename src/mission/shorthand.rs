@@ -19,8 +19,8 @@
 //! (`missions/mockup.toml`) exactly. A heading that is a multiple of 90° gives axis-aligned
 //! boxes; any other heading gives boxes turned by the heading (`yaw`).
 
-use super::frame::Enu;
 use super::geometry::Box3;
+use crate::coord::Enu;
 use serde::Serialize;
 use std::f64::consts::FRAC_PI_2;
 

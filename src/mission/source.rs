@@ -5,6 +5,7 @@
 //! that every message reads `file:line:col: field: what` followed by `  fix: ...`.
 
 use super::raw::Keys;
+use crate::text::{did_you_mean, line_col};
 use std::fmt;
 use std::ops::Range;
 use toml::de::{DeTable, DeValue};
@@ -274,32 +275,6 @@ fn walk_value(
     }
 }
 
-/// The closest of `candidates` to `word`, if it is close enough to be a likely typo.
-pub fn did_you_mean<'c>(word: &str, candidates: &[&'c str]) -> Option<&'c str> {
-    candidates
-        .iter()
-        .map(|c| (strsim::jaro_winkler(word, c), *c))
-        .filter(|(score, _)| *score > 0.8)
-        .max_by(|a, b| a.0.total_cmp(&b.0))
-        .map(|(_, c)| c)
-}
-
-/// 1-based line and column (in characters) of a byte offset in `text`.
-pub fn line_col(text: &str, offset: usize) -> (usize, usize) {
-    let offset = offset.min(text.len());
-    let before = &text[..floor_char_boundary(text, offset)];
-    let line = before.matches('\n').count() + 1;
-    let col = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
-    (line, col)
-}
-
-fn floor_char_boundary(text: &str, mut i: usize) -> usize {
-    while i > 0 && !text.is_char_boundary(i) {
-        i -= 1;
-    }
-    i
-}
-
 /// A byte range, for callers that carry serde spans.
 pub type Span = Range<usize>;
 
@@ -314,21 +289,6 @@ mod tests {
             .key("handover")
             .key("min");
         assert_eq!(p.to_string(), "operators[1].handover.min");
-    }
-
-    #[test]
-    fn line_and_column_are_one_based() {
-        assert_eq!(line_col("a\nbc\n", 0), (1, 1));
-        assert_eq!(line_col("a\nbc\n", 3), (2, 2));
-    }
-
-    #[test]
-    fn suggests_close_keys_only() {
-        assert_eq!(
-            did_you_mean("horizn", &["horizon", "sample_time"]),
-            Some("horizon")
-        );
-        assert_eq!(did_you_mean("zzz", &["horizon", "sample_time"]), None);
     }
 
     #[test]

@@ -1,7 +1,8 @@
 //! What `handover check` prints: the mission at a glance and a first feasibility figure.
 
 use super::source::{Diagnostic, FieldPath};
-use super::{Box3, Enu, Mission};
+use super::{Box3, Mission};
+use crate::coord::Enu;
 use std::fmt;
 
 /// Time of a rest-to-rest move of length `d` on one axis under `|v| <= vmax`, `|a| <= amax`

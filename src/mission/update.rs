@@ -17,7 +17,8 @@
 //! `heading` is optional (the operator keeps theirs); `at` (mission time, seconds) is for
 //! update files: it says when the update happens.
 
-use super::{Box3, Enu, Mission};
+use super::{Box3, Mission};
+use crate::coord::Enu;
 use serde::Deserialize;
 
 /// What moved.
@@ -235,7 +236,7 @@ fn carry(b: &Box3, pivot: Enu, dyaw: f64, shift: Enu) -> Box3 {
     Box3 {
         min: c2 - h,
         max: c2 + h,
-        yaw: crate::mission::frame::wrap_angle(b.yaw + dyaw),
+        yaw: crate::coord::wrap_angle(b.yaw + dyaw),
     }
 }
 

@@ -20,8 +20,10 @@
 //!   operators; every operator has a handover box, written or derived from the shorthand.
 
 use super::raw::{RawApproach, RawBox, RawMission, RawShorthand, KEYS};
-use super::source::{did_you_mean, Diagnostic, FieldPath, Source};
-use super::{Approach, Box3, Enu, Mission, Operator, Region, Shorthand, Side, Timing, Vehicle};
+use super::source::{Diagnostic, FieldPath, Source};
+use super::{Approach, Box3, Mission, Operator, Region, Shorthand, Side, Timing, Vehicle};
+use crate::coord::Enu;
+use crate::text::did_you_mean;
 use std::collections::BTreeMap;
 use std::f64::consts::TAU;
 
@@ -201,7 +203,7 @@ impl Checker {
         Some(m)
     }
 
-    fn origin(&mut self, f: &super::raw::RawFrame) -> Option<super::Geodetic> {
+    fn origin(&mut self, f: &super::raw::RawFrame) -> Option<crate::coord::Geodetic> {
         let path = FieldPath::root("frame");
         let mut ok = true;
         for (key, v, range) in [("lat", f.lat, 90.0), ("lon", f.lon, 180.0)] {
@@ -226,7 +228,7 @@ impl Checker {
                 .fix("give the altitude of the mission's z = 0 in metres above mean sea level"),
             );
         }
-        ok.then_some(super::Geodetic {
+        ok.then_some(crate::coord::Geodetic {
             lat: f.lat,
             lon: f.lon,
             alt: f.alt,

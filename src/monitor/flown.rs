@@ -2,7 +2,8 @@
 //! flight that stopped before the horizon, the flown part alone and what the online monitor
 //! ([`spec::Monitor`]) says of the whole mission from it.
 
-use crate::mission::{Enu, Mission};
+use crate::coord::Enu;
+use crate::mission::Mission;
 use crate::spec::{self, TaskState, Trajectory};
 
 /// Telemetry samples in mission time, in arrival order.

@@ -13,7 +13,8 @@
 //! - the next task's box can no longer be reached by its planned start at full speed;
 //! - the site changed (an operator or obstacle update; raised by the executor).
 
-use crate::mission::{Box3, Enu, Mission};
+use crate::coord::Enu;
+use crate::mission::{Box3, Mission};
 use crate::spec::{Monitor, ScoreError, Status, Task, Trajectory};
 use std::fmt;
 

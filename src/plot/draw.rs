@@ -2,7 +2,8 @@
 //! PNG), with DejaVu Sans embedded so that text looks the same on every machine.
 
 use super::Figure;
-use crate::mission::{Box3, Enu, Mission};
+use crate::coord::Enu;
+use crate::mission::{Box3, Mission};
 use crate::spec::{Task, Trajectory};
 use plotters::coord::Shift;
 use plotters::prelude::*;

@@ -6,10 +6,10 @@
 //! whose origin is the estimator's: on the ground the local `z` is `ground_z` (not 0).
 
 use super::vehicle::{Setpoint, Vehicle, VehicleParams};
+use crate::coord::Ned;
 use crate::link::dialect::{self as d, MavMessage as Msg};
 use crate::link::ids;
 pub use crate::link::{Mode, Personality};
-use crate::mission::Ned;
 use std::collections::{BTreeMap, VecDeque};
 
 /// The parameters the sim knows (PARAM_* protocol), with the stacks' defaults.
@@ -999,13 +999,13 @@ impl Autopilot {
         if self.mode == Mode::External && self.vehicle.armed && !self.vehicle.on_the_ground() {
             let rate = match (self.target.yaw, self.target.yaw_rate) {
                 (Some(y), _) => {
-                    let e = crate::mission::frame::wrap_angle(y - self.yaw);
+                    let e = crate::coord::wrap_angle(y - self.yaw);
                     (e / dt).clamp(-MAX_YAW_RATE, MAX_YAW_RATE)
                 }
                 (None, Some(r)) => r.clamp(-MAX_YAW_RATE, MAX_YAW_RATE),
                 (None, None) => 0.0,
             };
-            self.yaw = crate::mission::frame::wrap_angle(self.yaw + rate * dt);
+            self.yaw = crate::coord::wrap_angle(self.yaw + rate * dt);
         }
         if self.vehicle.armed && !self.vehicle.on_the_ground() {
             self.was_airborne = true;

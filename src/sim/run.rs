@@ -130,7 +130,7 @@ pub struct SimReport {
     /// Whether the vehicle left the ground at all.
     pub flew: bool,
     /// True position at the end, local NED.
-    pub position: crate::mission::Ned,
+    pub position: crate::coord::Ned,
     /// Speed at the end, m/s.
     pub speed: f64,
     /// Every entry into OFFBOARD / GUIDED.

@@ -5,7 +5,7 @@
 //! companion's plan starts (the demo's flight tells the sim when that is). Everything random
 //! draws from one generator seeded by `seed`, so a scenario replays exactly.
 
-use crate::mission::Ned;
+use crate::coord::Ned;
 use serde::Deserialize;
 use std::path::Path;
 
@@ -132,9 +132,7 @@ impl Scenario {
         let text = std::fs::read_to_string(path)
             .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
         let s: Scenario = toml::from_str(&text).map_err(|e| {
-            let at = e
-                .span()
-                .map(|r| crate::mission::source::line_col(&text, r.start));
+            let at = e.span().map(|r| crate::text::line_col(&text, r.start));
             match at {
                 Some((l, c)) => format!("{}:{l}:{c}: {}", path.display(), e.message().trim()),
                 None => format!("{}: {}", path.display(), e.message().trim()),

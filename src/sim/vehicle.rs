@@ -16,7 +16,7 @@
 //! with too little thrust to lift, it rests. It counts as landed after resting for
 //! `land_detect_time`.
 
-use crate::mission::Ned;
+use crate::coord::Ned;
 
 /// Physical and controller parameters. Defaults: a 1.5 kg quadrotor that tracks the mock-up's
 /// plan (1.1 m/s, 1.1 m/s²) the way a small real one does: about 0.1 m of lag at cruise.
@@ -56,7 +56,7 @@ impl VehicleParams {
             .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
         toml::from_str(&text).map_err(|e| match e.span() {
             Some(r) => {
-                let (l, c) = crate::mission::source::line_col(&text, r.start);
+                let (l, c) = crate::text::line_col(&text, r.start);
                 format!("{}:{l}:{c}: {}", path.display(), e.message().trim())
             }
             None => format!("{}: {}", path.display(), e.message().trim()),

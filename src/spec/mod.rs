@@ -24,7 +24,8 @@ pub use score::{
 pub use tasks::{handover_order, Graph, Task};
 pub use trajectory::{CsvError, Trajectory, CSV_HEADER};
 
-use crate::mission::{Enu, Mission};
+use crate::coord::Enu;
+use crate::mission::Mission;
 use crate::stl::{Compiled, Signal, Smooth, SmoothValue, Workspace};
 
 /// The positions as an STL signal: channels `x`, `y`, `z` and the vector `p = [x, y, z]`.

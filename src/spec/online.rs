@@ -35,7 +35,8 @@
 use super::regions::{Regions, Values};
 use super::score::{check_size, method_for, orders_graph, Method, Scheduled, Score, ScoreError};
 use super::tasks::{Graph, Task};
-use crate::mission::{Enu, Mission};
+use crate::coord::Enu;
+use crate::mission::Mission;
 use crate::stl::{window_ahead, window_behind, Convention, Extreme, MonoDeque};
 use std::collections::VecDeque;
 

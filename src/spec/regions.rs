@@ -1,6 +1,7 @@
 //! The box robustness values a position gives every part of the mission formula.
 
-use crate::mission::{Box3, Enu, Mission};
+use crate::coord::Enu;
+use crate::mission::{Box3, Mission};
 
 /// The mission's regions, ready to test positions against.
 #[derive(Clone, Debug)]

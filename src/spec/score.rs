@@ -24,7 +24,8 @@
 
 use super::regions::Regions;
 use super::tasks::{graph_size, is_permutation, Graph, Task};
-use crate::mission::{Enu, Mission};
+use crate::coord::Enu;
+use crate::mission::Mission;
 use crate::stl::{window_ahead, window_behind, Convention, Extreme};
 
 /// A task of the best sequence and when it starts.

@@ -6,7 +6,8 @@
 //! `p_0 = start`, `v_0 = 0`, `v_N = 0`, `|v_k^j| <= vmax^j`, `|a_k^j| <= amax^j`.
 //! Energy: `E = sum_{k=0}^{N-1} ||a_k||^2 T_s`.
 
-use crate::mission::{Enu, Mission};
+use crate::coord::Enu;
+use crate::mission::Mission;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 

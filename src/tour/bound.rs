@@ -23,7 +23,8 @@
 //! carrying its dwell.
 
 use super::{solve, Problem, TourSettings};
-use crate::mission::{Box3, Enu, Mission};
+use crate::coord::Enu;
+use crate::mission::{Box3, Mission};
 
 /// The fastest time to move `d >= 0` along one axis starting at a speed of at most `u0` and
 /// ending at a speed of at most `u1` (both towards the target), under `|v| <= vmax` and

@@ -19,7 +19,7 @@ mod site;
 pub use bound::{dwell_speed, fastest, time_lower_bound};
 pub use site::{plan, problem_for, unreachable, Cost, Leg, SiteError, SiteTour};
 
-use crate::mission::Enu;
+use crate::coord::Enu;
 use serde::Serialize;
 
 /// One stop of a tour.

@@ -14,7 +14,8 @@
 //! never to enter the box itself.
 
 use super::leg_time;
-use crate::mission::{Box3, Enu, Mission};
+use crate::coord::Enu;
+use crate::mission::{Box3, Mission};
 use std::collections::BinaryHeap;
 
 /// The clearance from obstacles, bodies and behind regions, metres.

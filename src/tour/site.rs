@@ -3,7 +3,8 @@
 
 use super::paths::{Path, Planner, DEFAULT_CLEARANCE};
 use super::{solve, Problem, Stop, Tour, TourError, TourSettings};
-use crate::mission::{Enu, Mission};
+use crate::coord::Enu;
+use crate::mission::Mission;
 use serde_json::json;
 use std::fmt;
 

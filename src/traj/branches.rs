@@ -4,7 +4,8 @@
 //! outside of. With them fixed, every robustness term is an affine margin row ([`margins`]).
 
 use super::problem::Margin;
-use crate::mission::{Box3, Enu, Mission};
+use crate::coord::Enu;
+use crate::mission::{Box3, Mission};
 use crate::spec::{self, Scheduled, Task, Trajectory};
 
 /// The fixed branches of the exact robustness on an iterate.

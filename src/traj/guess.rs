@@ -17,7 +17,8 @@
 //! horizon minus what the moves and dwells need — lengthens every dwell equally, which leaves
 //! the flight room for timing errors; what does not divide evenly is held at the end.
 
-use crate::mission::{Enu, Mission};
+use crate::coord::Enu;
+use crate::mission::Mission;
 use crate::spec::Trajectory;
 use crate::tour::{path_limits, SiteTour, Stop};
 

@@ -15,7 +15,8 @@
 //! The mission hash (64-bit FNV-1a of the mission file's bytes) lets a reader refuse a plan
 //! made for another version of the mission.
 
-use crate::mission::{Enu, Mission};
+use crate::coord::Enu;
+use crate::mission::Mission;
 use crate::spec::{Task, Trajectory, CSV_HEADER};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};

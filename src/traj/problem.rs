@@ -16,7 +16,7 @@
 //! `r = R` fixed, or maximize a linear model `g · p - W E` (smooth robustness, linearized).
 //! The problem data is explicit; the solver keeps no state between calls.
 
-use crate::mission::Enu;
+use crate::coord::Enu;
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
 

@@ -31,7 +31,8 @@
 use super::branches::{branches_at, default_leads, margins};
 use super::optimize::{better, candidate, goal_of, scp_at, solve_rows, Candidate};
 use super::TrajSettings;
-use crate::mission::{rest_to_rest_time, Enu, Mission};
+use crate::coord::Enu;
+use crate::mission::{rest_to_rest_time, Mission};
 use crate::spec::{Scheduled, Task};
 use crate::tour::SiteTour;
 
