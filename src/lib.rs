@@ -8,7 +8,7 @@
 
 pub mod autopilot;
 pub mod coord;
-pub mod exit;
+pub mod demo;
 pub mod flight;
 pub mod flightlog;
 pub mod link;

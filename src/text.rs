@@ -1,7 +1,8 @@
-//! Places in text: the line and column of a byte offset, and the closest word to a typo.
+//! Text for people: the line and column of a byte offset, the closest word to a typo, and
+//! the message of a panic.
 //!
-//! A leaf: the mission file's diagnostics, the sim's scenario errors and the link's address
-//! grammar all point into text the same way.
+//! A leaf: the mission file's diagnostics and the sim's scenario errors point into text the
+//! same way; the flight's supervisor and the log writer say what a panic said.
 
 /// The closest of `candidates` to `word`, if it is close enough to be a likely typo.
 pub fn did_you_mean<'c>(word: &str, candidates: &[&'c str]) -> Option<&'c str> {
@@ -27,6 +28,17 @@ fn floor_char_boundary(text: &str, mut i: usize) -> usize {
         i -= 1;
     }
     i
+}
+
+/// The text of a panic's payload (what `panic!` was given).
+pub fn panic_message(p: &(dyn std::any::Any + Send)) -> String {
+    if let Some(s) = p.downcast_ref::<&str>() {
+        (*s).to_string()
+    } else if let Some(s) = p.downcast_ref::<String>() {
+        s.clone()
+    } else {
+        "a panic with no message".into()
+    }
 }
 
 #[cfg(test)]

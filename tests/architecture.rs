@@ -74,7 +74,8 @@ fn edges() -> BTreeMap<(String, String), String> {
             .as_os_str()
             .to_string_lossy();
         let from = first.trim_end_matches(".rs").to_string();
-        if from == "main" || from == "lib" {
+        // The binary (`main.rs` and its `cli`) uses the library through `handover::`.
+        if from == "main" || from == "lib" || from == "cli" {
             continue;
         }
         let text = std::fs::read_to_string(&f).unwrap();
@@ -167,4 +168,35 @@ fn the_architecture_page_lists_every_module_of_the_library() {
         modules, listed,
         "src/lib.rs's modules and docs/architecture.md's table"
     );
+}
+
+#[test]
+fn the_binary_dispatches_and_uses_the_library_as_any_program_would() {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    let main = std::fs::read_to_string(src.join("main.rs")).unwrap();
+    // `main.rs` is a dispatcher: one function, `main`, that hands each subcommand on.
+    let fns: Vec<&str> = main
+        .lines()
+        .map(str::trim_start)
+        .filter(|l| l.starts_with("fn ") || l.starts_with("pub fn ") || l.starts_with("async fn "))
+        .collect();
+    assert_eq!(
+        fns,
+        ["fn main() -> ExitCode {"],
+        "main.rs holds more than main"
+    );
+    let mut files = vec![src.join("main.rs")];
+    sources(&src.join("cli"), &mut files);
+    for f in files {
+        let text = std::fs::read_to_string(&f).unwrap();
+        for (n, line) in text.lines().enumerate() {
+            let line = line.trim_start();
+            assert!(
+                line.starts_with("//") || !line.contains("crate::"),
+                "{}:{}: the binary names a library module by crate:: ({line})",
+                f.display(),
+                n + 1
+            );
+        }
+    }
 }

@@ -1,7 +1,6 @@
 //! The flight summary: outcome, each task's time, the flown trajectory's exact `rho`,
 //! tracking error, setpoint jitter; its last line is `rho = VALUE`.
 
-use crate::exit::Exit;
 use crate::mission::Mission;
 use crate::monitor::flown::FlownPrefix;
 use crate::monitor::FlownScore;
@@ -81,19 +80,6 @@ pub struct FlightReport {
 }
 
 impl FlightReport {
-    /// The exit code (`docs/exit-codes.md`).
-    pub fn exit(&self) -> Exit {
-        if self.panic.is_some() {
-            return Exit::Unsafe;
-        }
-        match (&self.outcome, &self.safety) {
-            (_, Safety::NotConfirmed(_)) => Exit::Unsafe,
-            (Outcome::Refused(_), _) => Exit::Failure,
-            (Outcome::Completed, _) if self.satisfied() => Exit::Success,
-            _ => Exit::Unsatisfied,
-        }
-    }
-
     /// Whether the flown trajectory satisfies the mission.
     pub fn satisfied(&self) -> bool {
         self.flown.as_ref().is_some_and(|f| f.score.rho > 0.0)

@@ -9,7 +9,7 @@
 //! Tests reach the failure paths through [`InjectPanic`] (`HANDOVER_INJECT_PANIC`), which
 //! nothing sets in a real flight.
 
-pub use crate::exit::panic_message;
+pub use crate::text::panic_message;
 use std::future::Future;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::pin::Pin;

@@ -224,6 +224,18 @@ fn civil_from_days(z: i64) -> (i64, u32, u32) {
     (yoe + era * 400 + i64::from(m <= 2), m, d)
 }
 
+/// Whether the file at `path` is a flight log (MCAP, by its magic) rather than, say, a plan
+/// file: what `plot` reads decides how it reads it.
+///
+/// # Errors
+/// The file cannot be opened or read.
+pub fn is_log(path: &std::path::Path) -> std::io::Result<bool> {
+    use std::io::Read;
+    let mut head = [0u8; 8];
+    let n = std::fs::File::open(path)?.read(&mut head)?;
+    Ok(head[..n].starts_with(b"\x89MCAP"))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

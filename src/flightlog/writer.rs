@@ -275,7 +275,7 @@ impl FlightLog {
             Ok(Some(Ok(stats))) => stats,
             Ok(Some(Err(p))) => stopped(format!(
                 "it panicked: {}",
-                crate::exit::panic_message(p.as_ref())
+                crate::text::panic_message(p.as_ref())
             )),
             Ok(None) | Err(_) => stopped("it could not be joined".into()),
         };

@@ -197,6 +197,14 @@ pub enum LoadError {
         #[source]
         source: std::io::Error,
     },
+    /// The file was read but is not UTF-8 text.
+    #[error("cannot read mission file {}: it is not UTF-8 text (byte {at} is not)", .path.display())]
+    NotUtf8 {
+        /// The file.
+        path: PathBuf,
+        /// The offset of the first byte that is not.
+        at: usize,
+    },
     /// The file was read but is not a valid mission.
     #[error("{}", render_all(.file, .problems))]
     Invalid {
@@ -268,6 +276,24 @@ pub fn check(
     }
     problems.sort_by_key(|d| d.at);
     Ok((m, bound, Some(Unsatisfiable { file, problems })))
+}
+
+/// Reads and checks a mission file like [`load`], and returns its bytes too (a plan file
+/// names the mission it was planned for by their hash).
+///
+/// # Errors
+/// As [`load`], and [`LoadError::NotUtf8`].
+pub fn load_with_bytes(path: &Path) -> Result<(Mission, Vec<u8>), LoadError> {
+    let bytes = std::fs::read(path).map_err(|source| LoadError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let text = std::str::from_utf8(&bytes).map_err(|e| LoadError::NotUtf8 {
+        path: path.to_path_buf(),
+        at: e.valid_up_to(),
+    })?;
+    let m = parse(text, &path.display().to_string())?;
+    Ok((m, bytes))
 }
 
 fn read(path: &Path) -> Result<String, LoadError> {

@@ -33,3 +33,20 @@ pub fn tasks_of(stops: &[Stop]) -> Vec<Task> {
         })
         .collect()
 }
+
+impl TrajSettings {
+    /// These settings climbing `robustness`, with the iteration budget it needs: the exact
+    /// robustness's sequential QPs take at most 6 solves (the default), the smooth AGM and
+    /// LSE climbs up to 30.
+    pub fn with_robustness(self, robustness: Robustness) -> Self {
+        let max_iterations = match robustness {
+            Robustness::Exact => 6,
+            Robustness::Agm | Robustness::Lse { .. } => 30,
+        };
+        TrajSettings {
+            robustness,
+            max_iterations,
+            ..self
+        }
+    }
+}

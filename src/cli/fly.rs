@@ -1,0 +1,529 @@
+//! `handover fly` and `handover demo`: the flight's flags, turned into the executor's
+//! settings, and the two runners.
+
+use super::exit::{
+    self, bad_input, cannot_read, cannot_write, failure, plan_failure, Exit, Failure,
+};
+use super::sim::{personality_name, VehicleArgs};
+use super::{read_key, runtime};
+use clap::ValueEnum;
+use handover::demo::{self, SimEnd};
+use handover::flight::{self, say, FlySettings};
+use handover::{flightlog, mission, traj};
+use std::io::Write;
+use std::path::PathBuf;
+
+/// `handover fly`'s flags.
+#[derive(clap::Args)]
+pub struct FlyCommand {
+    /// The mission file.
+    mission: PathBuf,
+    /// Where the autopilot is (see the grammar below).
+    #[arg(long, default_value = "udpin:0.0.0.0:14540", value_name = "URL")]
+    connect: handover::link::Address,
+    /// The companion's MAVLink system id (the vehicle's own, for a companion on board).
+    #[arg(long, default_value_t = 1, value_name = "N")]
+    system_id: u8,
+    /// The companion's MAVLink component id (191: onboard computer).
+    #[arg(long, default_value_t = 191, value_name = "N")]
+    component_id: u8,
+    /// MAVLink 2 signing key file: 64 hex characters (the 32-byte key), or a passphrase
+    /// hashed with SHA-256 as MAVProxy does.
+    #[arg(long, value_name = "FILE")]
+    signing_key: Option<PathBuf>,
+    /// Wait this long for an autopilot's heartbeat, seconds.
+    #[arg(long, default_value_t = 10.0, value_name = "SECONDS")]
+    heartbeat_timeout: f64,
+    #[command(flatten)]
+    fly: FlyArgs,
+}
+
+/// `handover demo`'s flags.
+#[derive(clap::Args)]
+pub struct DemoCommand {
+    /// The mission file (default: the mock-up, built in).
+    mission: Option<PathBuf>,
+    /// Sign MAVLink 2 on both sides with this key file (as `fly --signing-key`).
+    #[arg(long, value_name = "FILE")]
+    signing_key: Option<PathBuf>,
+    /// An operator steps somewhere else during the flight: NAME,T,X,Y,Z[,HEADING] (mission
+    /// time T, seconds; the new position, and heading, in the mission frame); repeatable.
+    #[arg(
+        long = "move-operator",
+        value_name = "NAME,T,X,Y,Z[,H]",
+        allow_negative_numbers = true
+    )]
+    move_operator: Vec<String>,
+    #[command(flatten)]
+    vehicle: VehicleArgs,
+    #[command(flatten)]
+    fly: FlyArgs,
+}
+
+/// `handover fly`: connect, plan, fly, land; the summary; the exit code of the flight.
+pub fn fly(a: FlyCommand) -> Result<Exit, Failure> {
+    let FlyCommand {
+        mission: path,
+        connect,
+        system_id,
+        component_id,
+        signing_key,
+        heartbeat_timeout,
+        fly,
+    } = a;
+    let mut settings = fly.settings(connect)?;
+    settings.system_id = system_id;
+    settings.component_id = component_id;
+    settings.heartbeat_timeout = heartbeat_timeout;
+    // Every number is checked before any file is read or anything connects.
+    settings.validate().map_err(bad_input)?;
+    settings.signing_key = read_key(signing_key.as_deref())?;
+    let (m, bytes) = mission::load_with_bytes(&path)?;
+    read_update_files(&fly, &m, &mut settings)?;
+    let source = plan_source(&m, &bytes, fly.plan.as_deref())?;
+    let log = fly.log_setup(&m, &path.display().to_string(), bytes, &settings);
+    let rt = runtime()?;
+    let report = rt.block_on(async {
+        let cancel = ctrl_c_watch();
+        flight::with_log(
+            log,
+            settings,
+            |r: &flight::FlightReport| r.autopilot.is_some(),
+            |s| flight::fly(&m, source, s, cancel),
+        )
+        .await
+    });
+    let report = report.map_err(failure)?;
+    finish_flight(&report, fly.trace.as_deref())
+}
+
+/// `handover demo`: the same flight against the built-in sim in this process, and the sim's
+/// account of the vehicle at the end.
+pub fn demo(a: DemoCommand) -> Result<Exit, Failure> {
+    let DemoCommand {
+        mission: path,
+        signing_key,
+        move_operator: moves,
+        vehicle,
+        fly,
+    } = a;
+    // Every number is checked before any file is read or anything starts.
+    let sim_base = vehicle.settings(5.0)?;
+    let placeholder =
+        handover::link::Address::UdpIn(std::net::SocketAddr::from(([127, 0, 0, 1], 0)));
+    let mut settings = fly.settings(placeholder)?;
+    settings.validate().map_err(bad_input)?;
+    let mut moved = Vec::new();
+    for mv in &moves {
+        moved.push(move_operator(mv)?);
+    }
+    let (m, bytes) = match &path {
+        Some(p) => mission::load_with_bytes(p)?,
+        None => (
+            mission::parse(MOCKUP, "missions/mockup.toml (built in)")?,
+            MOCKUP.as_bytes().to_vec(),
+        ),
+    };
+    settings.updates.extend(moved);
+    read_update_files(&fly, &m, &mut settings)?;
+    let source = plan_source(&m, &bytes, fly.plan.as_deref())?;
+    let key = read_key(signing_key.as_deref())?;
+    let (sim, settings) = demo::on_loopback(sim_base, settings, key)
+        .map_err(|e| failure(format!("no free UDP port on loopback: {e}")))?;
+    if !fly.quiet {
+        say(format_args!(
+            "demo: the built-in {} sim at {}x real time on 127.0.0.1, mission \"{}\"\n",
+            personality_name(sim.autopilot.personality),
+            sim.speed,
+            m.name
+        ));
+    }
+    let label = path
+        .as_ref()
+        .map_or("mockup.toml".to_string(), |p| p.display().to_string());
+    // The log is checked before the sim starts: a bad --log path flies nothing.
+    let log = fly.log_setup(&m, &label, bytes, &settings);
+    let rt = runtime()?;
+    let ran = rt.block_on(async {
+        let cancel = ctrl_c_watch();
+        flight::with_log(
+            log,
+            settings,
+            |r: &demo::DemoReport| r.flight.autopilot.is_some(),
+            |s| demo::fly(&m, source, sim, s, cancel),
+        )
+        .await
+    });
+    let ran = ran.map_err(failure)?;
+    match ran.sim {
+        SimEnd::Report(r) => say(format_args!("{r}\n")),
+        SimEnd::Failed(e) => return Err(exit::sim_failure(e)),
+        SimEnd::Abnormal(e) => say(format_args!("sim: ended abnormally: {e}\n")),
+    }
+    finish_flight(&ran.flight, fly.trace.as_deref())
+}
+
+/// The mock-up mission, for `demo` with no mission file.
+const MOCKUP: &str = include_str!("../../missions/mockup.toml");
+
+/// `fly --help`'s end: the connection grammar (`link::GRAMMAR`, the one definition), then
+/// examples.
+pub fn fly_help() -> String {
+    format!(
+        "Connection URLs: {}.\n\n{FLY_EXAMPLES}",
+        handover::link::GRAMMAR
+    )
+}
+
+const FLY_EXAMPLES: &str = "Examples:\n  \
+handover fly missions/mockup.toml --connect udpin:0.0.0.0:14540        # PX4 SITL\n  \
+handover fly missions/mockup.toml --connect tcpout:127.0.0.1:5760      # ArduPilot SITL\n  \
+handover fly missions/mockup.toml --connect serial:/dev/ttyACM0:921600 --geofence\n  \
+handover plan missions/mockup.toml --out plan.json && handover fly missions/mockup.toml --plan plan.json\n  \
+handover fly missions/mockup.toml --connect udpin:0.0.0.0:14540 --log flight.mcap --live\n\n\
+Every flight writes a log (MCAP; --log, default logs/<UTC time>-<mission>.mcap), checked \
+before take-off; open it in Foxglove or read it with `handover inspect` (docs/logs.md).\n\n\
+PX4: set COM_OBL_RC_ACT=5 (hold) when flying without RC. See docs/flying.md.";
+
+/// How to fly (`fly` and `demo`).
+#[derive(clap::Args)]
+pub struct FlyArgs {
+    /// Fly this plan (from `handover plan --out`) instead of planning after connecting.
+    #[arg(long, value_name = "PLAN.json")]
+    plan: Option<PathBuf>,
+    /// Where the mission is: `depot` puts the vehicle, where it stands, below the mission's
+    /// start (a mission's [frame] origin takes precedence); `local` takes mission coordinates
+    /// as the autopilot's local ENU frame.
+    #[arg(long, value_enum, default_value_t = FrameArg::Depot)]
+    frame: FrameArg,
+    /// Setpoints per second of autopilot time.
+    #[arg(long, default_value_t = 50.0, value_name = "HZ")]
+    rate: f64,
+    /// What to do when the plan is flown.
+    #[arg(long, value_enum, default_value_t = SafeArg::Land)]
+    end: SafeArg,
+    /// What to do on an abort: Ctrl-C, a refused command, a failed replan.
+    #[arg(long, value_enum, default_value_t = SafeArg::Hold)]
+    on_abort: SafeArg,
+    /// When the rest of the mission can no longer be satisfied but the vehicle can stay clear
+    /// of people and obstacles: fly the best-effort plan, every remaining worker still served
+    /// as close to their box as time allows (continue), or stop with a safe action. Danger
+    /// (a plan that cannot keep clear, a lost link, a refusal, Ctrl-C) always stops.
+    #[arg(long, value_enum, default_value_t = UnsatArg::Continue, value_name = "WHAT")]
+    if_unsatisfiable: UnsatArg,
+    /// Upload the workspace as the autopilot's own geofence before take-off.
+    #[arg(long)]
+    geofence: bool,
+    /// Refuse to fly below this battery level, percent.
+    #[arg(long, default_value_t = 30, value_name = "PERCENT")]
+    min_battery: u8,
+    /// Wait this long (autopilot seconds) for the vehicle to be ready: a position
+    /// estimate, home and the estimator's flags (ArduCopter SITL takes about 42 s).
+    #[arg(long, default_value_t = 60.0, value_name = "SECONDS")]
+    ready_timeout: f64,
+    /// After a lost link comes back, end with --on-abort instead of replanning and flying on.
+    #[arg(long)]
+    no_resume: bool,
+    /// Write the flown trajectory (telemetry in the mission frame, on the mission's time grid)
+    /// as CSV, for `handover eval --trace`.
+    #[arg(long, value_name = "FILE")]
+    trace: Option<PathBuf>,
+    /// Only warnings and the summary.
+    #[arg(long)]
+    quiet: bool,
+    /// Energy weight W of the planner (as `handover plan`).
+    #[arg(long, default_value_t = 0.0, value_name = "W")]
+    energy_weight: f64,
+    /// Watch only: the monitor reports its triggers but the plan is never changed in flight
+    /// (a lost link still replans to resume, unless --no-resume).
+    #[arg(long)]
+    no_replan: bool,
+    /// Replan when the predicted rho (flown so far + the rest of the plan) falls below this, m.
+    #[arg(long, default_value_t = 0.05, value_name = "M")]
+    replan_margin: f64,
+    /// Replan when the tracking error stays above --tracking-tolerance (m) for
+    /// --tracking-time (s).
+    #[arg(long, default_value_t = 0.35, value_name = "M")]
+    tracking_tolerance: f64,
+    /// See --tracking-tolerance.
+    #[arg(long, default_value_t = 0.5, value_name = "SECONDS")]
+    tracking_time: f64,
+    /// Site updates at given mission times: a file of JSON lines, each with "at" (seconds),
+    /// e.g. {"at": 3, "operator": "ho1", "position": [2, 1, 0]} (docs/monitoring.md).
+    #[arg(long, value_name = "FILE")]
+    updates: Option<PathBuf>,
+    /// Take site updates as JSON lines on this UDP port of 127.0.0.1 while flying.
+    #[arg(long, value_name = "PORT")]
+    updates_port: Option<u16>,
+    /// Write the flight log (MCAP: raw MAVLink both ways, telemetry, setpoints, plans, the
+    /// monitor, events; docs/logs.md) here. Default: logs/<UTC time>-<mission>.mcap. An
+    /// existing file is never overwritten.
+    #[arg(long, value_name = "FILE.mcap")]
+    log: Option<PathBuf>,
+    /// Write no flight log.
+    #[arg(long, conflicts_with_all = ["log", "live"])]
+    no_log: bool,
+    /// Refuse to fly when the log's disk has less than this free, MiB (a flight of the
+    /// mock-up takes about 1 MiB; a minute about 2).
+    #[arg(long, default_value_t = 64, value_name = "MIB")]
+    log_min_free: u64,
+    /// Serve the log's channels live over the Foxglove WebSocket protocol while flying
+    /// (default address 127.0.0.1:8765; in Foxglove: Open connection, Foxglove WebSocket).
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = "127.0.0.1:8765")]
+    live: Option<std::net::SocketAddr>,
+}
+
+impl FlyArgs {
+    /// The executor's settings from these flags, connecting to `address`.
+    fn settings(&self, address: handover::link::Address) -> Result<FlySettings, Failure> {
+        let f = self;
+        let mut s = FlySettings::new(address);
+        s.placement = match f.frame {
+            FrameArg::Depot => flight::Placement::Depot,
+            FrameArg::Local => flight::Placement::Local,
+        };
+        s.rate = f.rate;
+        s.end = f.end.into();
+        s.on_abort = f.on_abort.into();
+        s.if_unsatisfiable = f.if_unsatisfiable.action();
+        s.geofence = f.geofence;
+        s.min_battery = f.min_battery;
+        s.resume = !f.no_resume;
+        s.quiet = f.quiet;
+        s.traj.energy_weight = f.energy_weight;
+        s.monitor.replan = !f.no_replan;
+        s.monitor.margin = f.replan_margin;
+        s.monitor.tracking_tolerance = f.tracking_tolerance;
+        s.monitor.tracking_time = f.tracking_time;
+        s.updates_port = f.updates_port;
+        s.ready_timeout = f.ready_timeout;
+        s.inject_panic = injected_panic()?;
+        Ok(s)
+    }
+
+    /// The flight log of `fly` or `demo` (`None` with --no-log), and its header.
+    fn log_setup(
+        &self,
+        m: &mission::Mission,
+        mission_file: &str,
+        bytes: Vec<u8>,
+        s: &handover::flight::FlySettings,
+    ) -> Option<(flightlog::LogSettings, flightlog::LogHeader)> {
+        let f = self;
+        if f.no_log {
+            return None;
+        }
+        let mut ls = match &f.log {
+            Some(p) => flightlog::LogSettings::at(p.clone()),
+            None => flightlog::LogSettings {
+                numbered: true,
+                ..flightlog::LogSettings::at(flightlog::default_path(
+                    std::path::Path::new("logs"),
+                    &m.name,
+                ))
+            },
+        };
+        ls.live = f.live;
+        ls.min_free = f.log_min_free.saturating_mul(1 << 20);
+        ls.inject_panic = s
+            .inject_panic
+            .filter(|i| i.point == handover::flight::PanicPoint::Log)
+            .map(|i| i.at);
+        let file = std::path::Path::new(mission_file)
+            .file_name()
+            .map_or("mission.toml".into(), |n| n.to_string_lossy().to_string());
+        let metadata = [
+            ("connection", s.connect.to_string()),
+            ("rate", s.rate.to_string()),
+            ("command", std::env::args().collect::<Vec<_>>().join(" ")),
+        ]
+        .into_iter()
+        .map(|(k, v)| (k.to_string(), v))
+        .collect();
+        Some((
+            ls,
+            flightlog::LogHeader {
+                mission: m.clone(),
+                mission_bytes: bytes,
+                mission_file: file,
+                metadata,
+            },
+        ))
+    }
+}
+
+/// `--frame`.
+#[derive(Clone, Copy, ValueEnum)]
+enum FrameArg {
+    /// The vehicle stands below the mission's start.
+    Depot,
+    /// Mission coordinates are the autopilot's local ENU frame.
+    Local,
+}
+
+/// `--if-unsatisfiable`.
+#[derive(Clone, Copy, ValueEnum)]
+enum UnsatArg {
+    /// Keep serving: fly the best-effort plan.
+    Continue,
+    /// Hover in the autopilot's hold mode.
+    Hold,
+    /// Land where the vehicle is.
+    Land,
+    /// Return to launch and land.
+    Rtl,
+}
+
+impl UnsatArg {
+    fn action(self) -> Option<handover::flight::SafeAction> {
+        match self {
+            UnsatArg::Continue => None,
+            UnsatArg::Hold => Some(SafeArg::Hold.into()),
+            UnsatArg::Land => Some(SafeArg::Land.into()),
+            UnsatArg::Rtl => Some(SafeArg::Rtl.into()),
+        }
+    }
+}
+
+/// `--end`, `--on-abort`.
+#[derive(Clone, Copy, ValueEnum)]
+enum SafeArg {
+    /// Hover in the autopilot's hold mode (PX4 HOLD, ArduPilot LOITER).
+    Hold,
+    /// Land where the vehicle is.
+    Land,
+    /// Return to launch and land.
+    Rtl,
+}
+
+impl From<SafeArg> for handover::flight::SafeAction {
+    fn from(a: SafeArg) -> Self {
+        match a {
+            SafeArg::Hold => Self::Hold,
+            SafeArg::Land => Self::Land,
+            SafeArg::Rtl => Self::Rtl,
+        }
+    }
+}
+
+/// `HANDOVER_INJECT_PANIC=WHERE@T`: a panic at mission time T in the executor, the monitor,
+/// the stream or the log writer, for tests of the supervisor (docs/flying.md). Unset in a
+/// real flight.
+fn injected_panic() -> Result<Option<handover::flight::InjectPanic>, Failure> {
+    match std::env::var("HANDOVER_INJECT_PANIC") {
+        Ok(v) if !v.is_empty() => v
+            .parse()
+            .map(Some)
+            .map_err(|e| bad_input(format!("HANDOVER_INJECT_PANIC: {e}"))),
+        _ => Ok(None),
+    }
+}
+
+/// Reads `--updates FILE` and checks every update, with `--move-operator`'s, against the
+/// mission before anything flies: an unknown operator or an impossible position is bad input.
+fn read_update_files(
+    f: &FlyArgs,
+    m: &mission::Mission,
+    s: &mut handover::flight::FlySettings,
+) -> Result<(), Failure> {
+    if let Some(path) = &f.updates {
+        s.updates.extend(read_updates(path)?);
+    }
+    let mut sorted: Vec<&(f64, handover::mission::Update)> = s.updates.iter().collect();
+    sorted.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut site = m.clone();
+    for (t, u) in sorted {
+        site = site.apply(u).map_err(|e| {
+            bad_input(format!(
+                "the site update at mission time {t} s ({}): {e}",
+                u.describe()
+            ))
+        })?;
+    }
+    Ok(())
+}
+
+/// A file of timed site updates: one JSON object per line, each with "at".
+fn read_updates(path: &std::path::Path) -> Result<Vec<(f64, handover::mission::Update)>, Failure> {
+    let text = std::fs::read_to_string(path).map_err(|e| cannot_read(path, e))?;
+    let mut out = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        let l = line.trim();
+        if l.is_empty() || l.starts_with('#') {
+            continue;
+        }
+        let at = |why: String| bad_input(format!("{}:{}: {why}", path.display(), i + 1));
+        let (t, u) = handover::mission::Update::parse(l).map_err(|e| at(e.to_string()))?;
+        let t = t.ok_or_else(|| {
+            at("an update in a file needs \"at\": the mission time, seconds".into())
+        })?;
+        out.push((t, u));
+    }
+    Ok(out)
+}
+
+/// `--move-operator NAME,T,X,Y,Z[,HEADING]`.
+fn move_operator(text: &str) -> Result<(f64, handover::mission::Update), Failure> {
+    let bad = |why: &str| bad_input(format!("--move-operator {text}: {why}"));
+    let (name, rest) = text
+        .split_once(',')
+        .ok_or_else(|| bad("expected NAME,T,X,Y,Z[,HEADING]"))?;
+    let n: Vec<&str> = rest.split(',').collect();
+    if !(n.len() == 4 || n.len() == 5) {
+        return Err(bad("expected NAME,T,X,Y,Z[,HEADING]"));
+    }
+    let v = handover::sim::scenario::numbers(rest, n.len()).map_err(|e| bad(&e))?;
+    if v[0] < 0.0 {
+        return Err(bad("T is a mission time, >= 0"));
+    }
+    Ok((
+        v[0],
+        handover::mission::Update::Operator {
+            name: name.trim().to_string(),
+            position: handover::coord::Enu::new(v[1], v[2], v[3]),
+            heading: v.get(4).copied(),
+        },
+    ))
+}
+
+/// The plan to fly: read and checked against the mission when given, else planned in flight.
+fn plan_source(
+    m: &mission::Mission,
+    bytes: &[u8],
+    plan: Option<&std::path::Path>,
+) -> Result<handover::flight::PlanSource, Failure> {
+    let Some(p) = plan else {
+        return Ok(handover::flight::PlanSource::Compute);
+    };
+    let f = traj::PlanFile::read(p).map_err(|e| bad_input(e.to_string()))?;
+    f.check_mission(m, bytes, p)
+        .map_err(|e| bad_input(e.to_string()))?;
+    let plan = traj::plan_from_trajectory(m, f.trajectory()).map_err(plan_failure)?;
+    Ok(handover::flight::PlanSource::Given(Box::new(plan)))
+}
+
+/// A watch that turns true on Ctrl-C.
+fn ctrl_c_watch() -> tokio::sync::watch::Receiver<bool> {
+    let (tx, rx) = tokio::sync::watch::channel(false);
+    tokio::spawn(async move {
+        if tokio::signal::ctrl_c().await.is_ok() {
+            let _ = tx.send(true);
+            // Keep the sender: a dropped sender is not a Ctrl-C.
+            std::future::pending::<()>().await;
+        }
+    });
+    rx
+}
+
+/// Prints the summary, writes the flown trace, and picks the exit code.
+fn finish_flight(
+    report: &handover::flight::FlightReport,
+    trace: Option<&std::path::Path>,
+) -> Result<Exit, Failure> {
+    if let (Some(p), Some(f)) = (trace, &report.flown) {
+        std::fs::write(p, f.trajectory.to_csv()).map_err(|e| cannot_write(p, e))?;
+    }
+    // The flight is over: a closed stdout loses the summary, not the flight's exit code.
+    let _ = writeln!(std::io::stdout().lock(), "{report}");
+    Ok(exit::flight(report))
+}

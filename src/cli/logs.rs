@@ -1,0 +1,103 @@
+//! The commands that read what was flown or planned and show it: `plot` and `inspect`.
+
+use super::exit::{bad_input, cannot_write, failure, Exit, Failure};
+use handover::flight::say;
+use handover::{flightlog, mission, plot, traj};
+use std::io::Write;
+use std::path::PathBuf;
+
+/// `handover plot`'s arguments.
+#[derive(clap::Args)]
+pub struct PlotArgs {
+    /// A plan file (from `handover plan --out`) or a flight log (.mcap).
+    input: PathBuf,
+    /// The mission of a plan file (a log carries its own).
+    #[arg(long, value_name = "FILE")]
+    mission: Option<PathBuf>,
+    /// The plan to compare the energy profile with.
+    #[arg(long, value_name = "PLAN.json")]
+    compare: Option<PathBuf>,
+    /// Write OUT.svg and OUT.png (default: next to the input, with its name).
+    #[arg(long, short, value_name = "OUT")]
+    out: Option<PathBuf>,
+}
+
+/// `handover plot`: a flight log or a plan file (with its mission) to SVG and PNG.
+pub fn plot(a: PlotArgs) -> Result<Exit, Failure> {
+    let PlotArgs {
+        input,
+        mission: mission_path,
+        compare,
+        out: stem,
+    } = a;
+    let is_log =
+        flightlog::is_log(&input).map_err(|e| bad_input(format!("{}: {e}", input.display())))?;
+    let fig = if is_log {
+        let contents = flightlog::read(&input).map_err(|e| bad_input(e.to_string()))?;
+        let summary = flightlog::LogSummary::of(contents).map_err(|e| bad_input(e.to_string()))?;
+        plot::log_figure(&summary, compare.as_deref())
+    } else {
+        let mp = mission_path.ok_or_else(|| {
+            bad_input(format!(
+                "{}: a plan file needs its mission: --mission FILE",
+                input.display()
+            ))
+        })?;
+        let (m, bytes) = mission::load_with_bytes(&mp)?;
+        let f = traj::PlanFile::read(&input).map_err(|e| bad_input(e.to_string()))?;
+        f.check_mission(&m, &bytes, &input)
+            .map_err(|e| bad_input(e.to_string()))?;
+        plot::plan_figure(&m, &bytes, &f, compare.as_deref())
+    }
+    .map_err(|e| bad_input(format!("{}: {e}", input.display())))?;
+    let stem = stem.unwrap_or_else(|| input.with_extension(""));
+    let written = plot::write(&fig, &stem).map_err(failure)?;
+    let mut out = std::io::stdout().lock();
+    for p in written {
+        writeln!(out, "{}", p.display())?;
+    }
+    Ok(Exit::Success)
+}
+
+/// `handover inspect`'s arguments.
+#[derive(clap::Args)]
+pub struct InspectArgs {
+    /// The flight log (.mcap).
+    log: PathBuf,
+    /// Write the flown trajectory as CSV.
+    #[arg(long, value_name = "FILE")]
+    csv: Option<PathBuf>,
+    /// Write the raw MAVLink stream as a .tlog.
+    #[arg(long, value_name = "FILE")]
+    tlog: Option<PathBuf>,
+    /// Print one JSON object instead of the text summary.
+    #[arg(long)]
+    json: bool,
+}
+
+/// `handover inspect`: the summary of a flight log, and its flown trajectory or raw MAVLink
+/// when asked.
+pub fn inspect(a: InspectArgs) -> Result<Exit, Failure> {
+    let contents = flightlog::read(&a.log).map_err(|e| bad_input(e.to_string()))?;
+    let summary = flightlog::LogSummary::of(contents).map_err(|e| bad_input(e.to_string()))?;
+    if let Some(p) = &a.csv {
+        let text = summary.csv().ok_or_else(|| {
+            failure(format!(
+                "{}: nothing was flown, so there is no flown trajectory",
+                a.log.display()
+            ))
+        })?;
+        std::fs::write(p, text).map_err(|e| cannot_write(p, e))?;
+    }
+    if let Some(p) = &a.tlog {
+        let n = summary.write_tlog(p).map_err(|e| cannot_write(p, e))?;
+        say(format_args!("tlog: {n} frames to {}\n", p.display()));
+    }
+    let mut out = std::io::stdout().lock();
+    if a.json {
+        writeln!(out, "{}", summary.to_json())?;
+    } else {
+        writeln!(out, "{summary}")?;
+    }
+    Ok(Exit::Success)
+}

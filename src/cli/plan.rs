@@ -1,0 +1,283 @@
+//! The commands that read a mission and answer from it: `check`, `spec`, `tour`, `plan` and
+//! `eval`.
+
+use super::exit::{self, bad_input, cannot_write, plan_failure, Exit, Failure};
+use clap::ValueEnum;
+use handover::flight::say;
+use handover::{mission, plot, spec, tour, traj};
+use std::io::Write;
+use std::path::PathBuf;
+
+/// `handover check`'s arguments.
+#[derive(clap::Args)]
+pub struct CheckArgs {
+    /// The mission file (TOML, see docs/mission-format.md).
+    mission: PathBuf,
+    /// Also print every operator's boxes, marking those derived from the shorthand.
+    #[arg(long)]
+    explain: bool,
+}
+
+/// `handover check`: the summary, the shorthand's boxes with `--explain`, exit 3 when the
+/// horizon cannot be met.
+pub fn check(a: CheckArgs) -> Result<Exit, Failure> {
+    let mut out = std::io::stdout().lock();
+    let (m, bound, unsatisfiable) = mission::check(&a.mission, tour::time_lower_bound)?;
+    write!(out, "{}", mission::summary(&m, bound))?;
+    if a.explain {
+        writeln!(out)?;
+        write!(out, "{}", mission::explain(&m))?;
+    }
+    out.flush()?;
+    for u in tour::unreachable(&m) {
+        say(format_args!("{}: warning: {u}\n", a.mission.display()));
+    }
+    if let Some(why) = unsatisfiable {
+        say(format_args!("{why}\n"));
+        return Ok(Exit::Unsatisfied);
+    }
+    writeln!(out, "{}: ok", a.mission.display())?;
+    Ok(Exit::Success)
+}
+
+/// `handover spec`'s arguments.
+#[derive(clap::Args)]
+pub struct SpecArgs {
+    /// The mission file.
+    mission: PathBuf,
+    /// Break lines longer than this many characters.
+    #[arg(long, default_value_t = 100)]
+    width: usize,
+    /// Write every sequence out for up to this many operators.
+    #[arg(long, default_value_t = 4)]
+    max_operators: usize,
+}
+
+/// `handover spec`: the formula, every sequence written out up to `--max-operators`.
+pub fn spec(a: SpecArgs) -> Result<Exit, Failure> {
+    let SpecArgs {
+        mission: path,
+        width,
+        max_operators,
+    } = a;
+    if !(20..=100_000).contains(&width) {
+        return Err(bad_input(format!(
+            "--width must be 20..100000, not {width}"
+        )));
+    }
+    if max_operators > 6 {
+        return Err(bad_input(format!(
+            "--max-operators {max_operators}: writing every sequence out is bounded at 6 operators (6! orders and their refills)"
+        )));
+    }
+    let m = mission::load(&path)?;
+    // Too many operators to write every sequence: show the tour's.
+    let one = if m.operators.len() > max_operators {
+        let t = tour::plan(&m, tour::Cost::Time, &tour::TourSettings::default())?;
+        traj::tasks_of(&t.tour.stops)
+    } else {
+        Vec::new()
+    };
+    let mut out = std::io::stdout().lock();
+    write!(out, "{}", spec::spec_text(&m, max_operators, width, &one))?;
+    Ok(Exit::Success)
+}
+
+/// `handover tour`'s arguments.
+#[derive(clap::Args)]
+pub struct TourArgs {
+    /// The mission file.
+    mission: PathBuf,
+    /// What to minimize.
+    #[arg(long, value_enum, default_value_t = CostArg::Time)]
+    cost: CostArg,
+    /// Print one JSON object instead of the table.
+    #[arg(long)]
+    json: bool,
+}
+
+/// `handover tour`: the order, each leg, the total against the horizon (exit 3 when over).
+pub fn tour(a: TourArgs) -> Result<Exit, Failure> {
+    let m = mission::load(&a.mission)?;
+    let t = tour::plan(&m, a.cost.into(), &tour::TourSettings::default())?;
+    let mut out = std::io::stdout().lock();
+    if a.json {
+        writeln!(out, "{}", t.to_json())?;
+    } else {
+        writeln!(out, "{t}")?;
+    }
+    Ok(exit::satisfied(t.fits()))
+}
+
+/// `handover plan`'s arguments.
+#[derive(clap::Args)]
+pub struct PlanArgs {
+    /// The mission file.
+    mission: PathBuf,
+    /// Weight W of the energy in the objective rho - W E (W >= 0) [default: 0].
+    #[arg(long, value_name = "W", allow_negative_numbers = true)]
+    energy_weight: Option<f64>,
+    /// Least energy subject to rho >= R (metres), instead of rho - W E.
+    #[arg(
+        long,
+        value_name = "R",
+        allow_negative_numbers = true,
+        conflicts_with = "energy_weight"
+    )]
+    min_rho: Option<f64>,
+    /// Which robustness the optimizer climbs; the reported rho is always the exact one.
+    #[arg(long, value_enum, default_value_t = RobustnessArg::Exact)]
+    robustness: RobustnessArg,
+    /// LSE temperature for `--robustness lse`.
+    #[arg(long, default_value_t = 200.0)]
+    lse_k: f64,
+    /// Stop after the initial trajectory (no optimizer).
+    #[arg(long)]
+    guess_only: bool,
+    /// Write the trajectory CSV here.
+    #[arg(long, value_name = "OUT")]
+    csv: Option<PathBuf>,
+    /// Write the plan file (JSON, read by `fly --plan`) here.
+    #[arg(long, value_name = "PLAN.json")]
+    out: Option<PathBuf>,
+    /// Draw the plan (views of the site, speed, acceleration, robustness) to this SVG.
+    #[arg(long, value_name = "OUT.svg")]
+    svg: Option<PathBuf>,
+    /// Print one JSON object instead of the text report.
+    #[arg(long)]
+    json: bool,
+    /// What the tour minimizes.
+    #[arg(long, value_enum, default_value_t = CostArg::Time)]
+    cost: CostArg,
+}
+
+/// The planner's settings from the flags: the robustness the optimizer climbs, with its
+/// iteration budget ([`traj::TrajSettings::with_robustness`]).
+impl From<&PlanArgs> for traj::TrajSettings {
+    fn from(a: &PlanArgs) -> Self {
+        let robustness = match a.robustness {
+            RobustnessArg::Exact => traj::Robustness::Exact,
+            RobustnessArg::Agm => traj::Robustness::Agm,
+            RobustnessArg::Lse => traj::Robustness::Lse { k: a.lse_k },
+        };
+        traj::TrajSettings {
+            energy_weight: a.energy_weight.unwrap_or(0.0),
+            min_rho: a.min_rho,
+            cost: a.cost.into(),
+            ..traj::TrajSettings::default().with_robustness(robustness)
+        }
+    }
+}
+
+/// `handover plan`: the tour, the initial trajectory, the optimizer; the report, and the
+/// CSV, plan file and picture when asked.
+pub fn plan(a: PlanArgs) -> Result<Exit, Failure> {
+    let settings = traj::TrajSettings::from(&a);
+    check_lse_k(a.lse_k)?;
+    settings.validate().map_err(plan_failure)?;
+    let (m, bytes) = mission::load_with_bytes(&a.mission)?;
+    let plan = if a.guess_only {
+        traj::plan_guess(&m, &settings)
+    } else {
+        traj::plan(&m, &settings)
+    };
+    let plan = plan.map_err(plan_failure)?;
+    let report =
+        traj::PlanReport::new(&m, &plan, &settings).map_err(|e| bad_input(e.to_string()))?;
+    if let Some(p) = &a.csv {
+        std::fs::write(p, plan.trajectory.to_csv()).map_err(|e| cannot_write(p, e))?;
+    }
+    if let Some(p) = &a.out {
+        traj::PlanFile::new(&m, &bytes, &plan, report.settings_record())
+            .write(p)
+            .map_err(|e| cannot_write(p, e))?;
+    }
+    if let Some(p) = &a.svg {
+        plot::plan_svg(&m, &plan.trajectory, &plan.score, p).map_err(|e| cannot_write(p, e))?;
+    }
+    let mut out = std::io::stdout().lock();
+    if a.json {
+        writeln!(out, "{}", report.to_json())?;
+    } else {
+        writeln!(out, "{report}")?;
+    }
+    Ok(exit::satisfied(report.satisfied()))
+}
+
+/// `handover eval`'s arguments.
+#[derive(clap::Args)]
+pub struct EvalArgs {
+    /// The mission file.
+    mission: PathBuf,
+    /// The trajectory (CSV).
+    trajectory: PathBuf,
+    /// Print one JSON object instead of the text report.
+    #[arg(long)]
+    json: bool,
+    /// The CSV is a measured flight: score rho and E, do not check the vehicle model.
+    #[arg(long)]
+    trace: bool,
+    /// Temperature of the reported LSE smooth robustness.
+    #[arg(long, default_value_t = 200.0)]
+    lse_k: f64,
+}
+
+/// `handover eval`: the exact score of a trajectory file, exit 3 when not satisfied.
+pub fn eval(a: EvalArgs) -> Result<Exit, Failure> {
+    check_lse_k(a.lse_k)?;
+    let m = mission::load(&a.mission)?;
+    let traj = spec::Trajectory::read_csv(&a.trajectory)?;
+    let settings = spec::EvalSettings {
+        trace: a.trace,
+        lse_k: a.lse_k,
+    };
+    let ev = spec::evaluate(&m, &traj, &settings)
+        .map_err(|e| bad_input(format!("{}: {e}", a.trajectory.display())))?;
+    let mut out = std::io::stdout().lock();
+    if a.json {
+        writeln!(out, "{}", ev.to_json())?;
+    } else {
+        writeln!(out, "{ev}")?;
+    }
+    Ok(exit::satisfied(ev.satisfied()))
+}
+
+/// `--lse-k` (`plan` and `eval`): a positive temperature, at most 1e6.
+fn check_lse_k(lse_k: f64) -> Result<(), Failure> {
+    if lse_k.is_finite() && lse_k > 0.0 && lse_k <= 1e6 {
+        Ok(())
+    } else {
+        Err(bad_input(format!(
+            "--lse-k must be a positive number, at most 1e6, not {lse_k}"
+        )))
+    }
+}
+
+/// `--robustness`.
+#[derive(Clone, Copy, ValueEnum)]
+pub enum RobustnessArg {
+    /// The exact max-min (default).
+    Exact,
+    /// The seed's arithmetic-geometric mean robustness.
+    Agm,
+    /// Log-sum-exp with temperature --lse-k.
+    Lse,
+}
+
+/// `--cost`.
+#[derive(Clone, Copy, ValueEnum)]
+pub enum CostArg {
+    /// Flight time along obstacle-free paths.
+    Time,
+    /// Straight-line distance between box centres (the seed's objective).
+    Distance,
+}
+
+impl From<CostArg> for tour::Cost {
+    fn from(c: CostArg) -> Self {
+        match c {
+            CostArg::Time => tour::Cost::Time,
+            CostArg::Distance => tour::Cost::Distance,
+        }
+    }
+}

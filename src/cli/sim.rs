@@ -1,0 +1,280 @@
+//! The built-in sim's flags (`sim` and `demo` share the vehicle's), and `handover sim`.
+
+use super::exit::{bad_input, sim_failure, Exit, Failure};
+use super::{read_key, runtime};
+use clap::ValueEnum;
+use handover::flight::say;
+use std::path::PathBuf;
+
+/// `handover sim`'s flags.
+#[derive(clap::Args)]
+pub struct SimArgs {
+    /// Where to send telemetry until someone talks back (HOST:PORT).
+    #[arg(long, default_value = "127.0.0.1:14540", value_name = "HOST:PORT")]
+    udp_out: std::net::SocketAddr,
+    /// Also serve MAVLink over TCP on this port (one client at a time), as ArduPilot SITL does
+    /// on 5760.
+    #[arg(long, value_name = "PORT")]
+    tcp_listen: Option<u16>,
+    /// The vehicle's MAVLink system id.
+    #[arg(long, default_value_t = 1, value_name = "N")]
+    system_id: u8,
+    /// MAVLink 2 signing key file (64 hex characters, or a passphrase): unsigned or badly
+    /// signed messages are then rejected.
+    #[arg(long, value_name = "FILE")]
+    signing_key: Option<PathBuf>,
+    #[command(flatten)]
+    vehicle: VehicleArgs,
+}
+
+/// The simulated vehicle and what goes wrong with it (`sim` and `demo`).
+
+#[derive(clap::Args)]
+pub struct VehicleArgs {
+    /// Which autopilot to behave like.
+    #[arg(long, value_enum, default_value_t = AutopilotArg::Px4)]
+    autopilot: AutopilotArg,
+    /// Run this many times faster than real time (0 < K <= 100); timeouts scale with it.
+    #[arg(long, value_name = "K")]
+    speed: Option<f64>,
+    /// Set a parameter at start, e.g. COM_OBL_RC_ACT=0 (repeatable).
+    #[arg(long = "param", value_name = "NAME=VALUE")]
+    params: Vec<String>,
+    /// Disturbances and faults from a TOML file (sitl/README.md); the flags below add to it.
+    #[arg(long, value_name = "FILE")]
+    scenario: Option<PathBuf>,
+    /// Steady wind in the local NED frame, m/s: NORTH,EAST,DOWN.
+    #[arg(long, value_name = "N,E,D", allow_negative_numbers = true)]
+    wind: Option<String>,
+    /// A gust: START,DURATION,NORTH,EAST,DOWN (START in sim seconds, or in `demo` m+T,
+    /// mission seconds after the plan starts; s; m/s); repeatable.
+    #[arg(long = "gust", value_name = "T,D,N,E,D", allow_negative_numbers = true)]
+    gusts: Vec<String>,
+    /// Standard deviation of the position estimate's noise, m.
+    #[arg(long, value_name = "M")]
+    position_noise: Option<f64>,
+    /// Wander of the position estimate, m: a slow random walk about the truth with this
+    /// standard deviation per axis (0.3 gives about PX4 SIH's 0.5 m of error).
+    #[arg(long, value_name = "M")]
+    position_wander: Option<f64>,
+    /// Drift of the position estimate from boot, NED m/s: NORTH,EAST,DOWN.
+    #[arg(long, value_name = "N,E,D", allow_negative_numbers = true)]
+    position_drift: Option<String>,
+    /// Fraction of frames lost in each direction (0..1).
+    #[arg(long, value_name = "FRACTION")]
+    loss: Option<f64>,
+    /// Added one-way latency, seconds.
+    #[arg(long, value_name = "SECONDS")]
+    latency: Option<f64>,
+    /// No frame gets through between these times: START,END (sim seconds, or in `demo` both
+    /// in mission seconds: m+12,m+15).
+    #[arg(long, value_name = "START,END")]
+    blackout: Option<String>,
+    /// The estimator fails at this time (sim seconds; in `demo` also m+T, mission seconds).
+    #[arg(long, value_name = "TIME")]
+    estimator_failure_at: Option<String>,
+    /// The battery drops to 15% at this time (sim seconds; in `demo` also m+T).
+    #[arg(long, value_name = "TIME")]
+    low_battery_at: Option<String>,
+    /// A pilot takes the vehicle out of offboard/guided at this time (sim seconds; in `demo`
+    /// also m+T, mission seconds).
+    #[arg(long, value_name = "TIME")]
+    pilot_at: Option<String>,
+    /// The autopilot refuses to arm, with this reason (a failing pre-arm check).
+    #[arg(long, value_name = "REASON")]
+    deny_arming: Option<String>,
+    /// Seed of the random faults (noise, loss).
+    #[arg(long, value_name = "N")]
+    seed: Option<u64>,
+    /// The vehicle's physics and controller gains (TOML, as sitl/vehicle.toml).
+    #[arg(long = "vehicle", value_name = "FILE")]
+    vehicle_file: Option<PathBuf>,
+    /// Geodetic origin of the local frame (GLOBAL_POSITION_INT, HOME_POSITION, fences):
+    /// LAT,LON,ALT (degrees, degrees, metres AMSL).
+    #[arg(long, value_name = "LAT,LON,ALT", allow_negative_numbers = true)]
+    origin: Option<String>,
+    /// Sim seconds after boot until the position estimate is valid (default: PX4 2, ArduPilot 20).
+    #[arg(long, value_name = "SECONDS")]
+    ready_after: Option<f64>,
+    /// Sim seconds from an accepted takeoff until the climb begins, the motors' spool-up
+    /// (default: PX4 0, ArduPilot 2.85, which puts the first 5 cm of climb 3.1 s after the
+    /// takeoff, as ArduCopter SITL does).
+    #[arg(long, value_name = "SECONDS")]
+    takeoff_delay: Option<f64>,
+}
+
+impl VehicleArgs {
+    /// The sim's settings from these flags (speed `default_speed` unless given), checked.
+    pub fn settings(&self, default_speed: f64) -> Result<handover::sim::SimSettings, Failure> {
+        let v = self;
+        let personality = match v.autopilot {
+            AutopilotArg::Px4 => handover::sim::Personality::Px4,
+            AutopilotArg::Ardupilot => handover::sim::Personality::ArduPilot,
+        };
+        let mut ap = handover::sim::AutopilotConfig::new(personality);
+        if let Some(r) = v.ready_after {
+            ap.ready_after = r;
+        }
+        if let Some(d) = v.takeoff_delay {
+            ap.takeoff_delay = d;
+        }
+        if let Some(f) = &v.vehicle_file {
+            ap.vehicle = handover::sim::VehicleParams::read(f).map_err(bad_input)?;
+        }
+        if let Some(o) = &v.origin {
+            let x = handover::sim::scenario::numbers(o, 3)
+                .map_err(|e| bad_input(format!("--origin {o}: {e}")))?;
+            ap.origin = (x[0], x[1], x[2]);
+        }
+        let mut settings = handover::sim::SimSettings::new(ap);
+        settings.speed = v.speed.unwrap_or(default_speed);
+        let mut sc = match &v.scenario {
+            Some(f) => handover::sim::Scenario::read(f).map_err(bad_input)?,
+            None => handover::sim::Scenario::default(),
+        };
+        let triple = |flag: &str, x: &str, n: usize| {
+            handover::sim::scenario::numbers(x, n)
+                .map_err(|e| bad_input(format!("--{flag} {x}: {e}")))
+        };
+        if let Some(w) = &v.wind {
+            let x = triple("wind", w, 3)?;
+            sc.wind = [x[0], x[1], x[2]];
+        }
+        use handover::sim::scenario::{Deferred, When};
+        let when = |flag: &str, x: &str| {
+            When::parse(x).map_err(|e| bad_input(format!("--{flag} {x}: {e}")))
+        };
+        for g in &v.gusts {
+            let (start, rest) = g.split_once(',').unwrap_or((g.as_str(), ""));
+            let x = triple("gust", &format!("0,{rest}"), 5)?;
+            let gust = |start| handover::sim::Gust {
+                start,
+                duration: x[1],
+                velocity: [x[2], x[3], x[4]],
+            };
+            match when("gust", start)? {
+                When::Sim(t) => sc.gusts.push(gust(t)),
+                When::Mission(t) => sc.deferred.push(Deferred::Gust(gust(t))),
+            }
+        }
+        if let Some(d) = &v.position_drift {
+            let x = triple("position-drift", d, 3)?;
+            sc.position_drift = [x[0], x[1], x[2]];
+        }
+        if let Some(b) = &v.blackout {
+            let (a, e) = b
+                .split_once(',')
+                .ok_or_else(|| bad_input(format!("--blackout {b}: expected START,END")))?;
+            match (when("blackout", a)?, when("blackout", e)?) {
+                (When::Sim(a), When::Sim(e)) => sc.blackout = Some([a, e]),
+                (When::Mission(a), When::Mission(e)) => sc.deferred.push(Deferred::Blackout([a, e])),
+                _ => {
+                    return Err(bad_input(format!(
+                    "--blackout {b}: both ends in sim seconds or both in mission seconds (m+12,m+15)"
+                )))
+                }
+            }
+        }
+        for (flag, given, field, deferred) in [
+            (
+                "estimator-failure-at",
+                &v.estimator_failure_at,
+                &mut sc.estimator_failure_at,
+                Deferred::EstimatorFailure as fn(f64) -> Deferred,
+            ),
+            (
+                "low-battery-at",
+                &v.low_battery_at,
+                &mut sc.low_battery_at,
+                Deferred::LowBattery,
+            ),
+            ("pilot-at", &v.pilot_at, &mut sc.pilot_at, Deferred::Pilot),
+        ] {
+            match given.as_deref().map(|x| when(flag, x)).transpose()? {
+                Some(When::Sim(t)) => *field = Some(t),
+                Some(When::Mission(t)) => sc.deferred.push(deferred(t)),
+                None => {}
+            }
+        }
+        sc.position_noise = v.position_noise.unwrap_or(sc.position_noise);
+        sc.position_wander = v.position_wander.unwrap_or(sc.position_wander);
+        sc.loss = v.loss.unwrap_or(sc.loss);
+        sc.latency = v.latency.unwrap_or(sc.latency);
+        sc.deny_arming = v.deny_arming.clone().or(sc.deny_arming);
+        sc.seed = v.seed.unwrap_or(sc.seed);
+        settings.autopilot.scenario = sc;
+        let known = handover::sim::autopilot::default_params(personality);
+        let mut overrides = Vec::new();
+        for p in &v.params {
+            let (name, value) = p
+                .split_once('=')
+                .ok_or_else(|| bad_input(format!("--param {p}: expected NAME=VALUE")))?;
+            if !known.contains_key(name) {
+                let names: Vec<&str> = known.keys().map(String::as_str).collect();
+                return Err(bad_input(format!(
+                    "--param {p}: unknown parameter {name}; known: {}",
+                    names.join(", ")
+                )));
+            }
+            let x: f32 = value
+                .parse()
+                .ok()
+                .filter(|x: &f32| x.is_finite())
+                .ok_or_else(|| bad_input(format!("--param {p}: {value} is not a finite number")))?;
+            overrides.push((name.to_string(), x));
+        }
+        settings.autopilot.params = overrides;
+        settings.validate().map_err(bad_input)?;
+        Ok(settings)
+    }
+}
+
+/// `handover sim`: the simulated vehicle until Ctrl-C.
+pub fn sim(a: SimArgs) -> Result<Exit, Failure> {
+    let SimArgs {
+        udp_out,
+        tcp_listen,
+        system_id,
+        signing_key,
+        vehicle,
+    } = a;
+    let mut settings = vehicle.settings(1.0)?;
+    if !settings.autopilot.scenario.deferred.is_empty() {
+        return Err(bad_input(
+            "mission times (m+T) need the companion in the same process to say when the plan starts: use them with `handover demo`, or give sim seconds".to_string(),
+        ));
+    }
+    settings.autopilot.system_id = system_id;
+    settings.validate().map_err(bad_input)?;
+    settings.udp_out = udp_out;
+    settings.tcp_listen = tcp_listen.map(|p| std::net::SocketAddr::from(([0, 0, 0, 0], p)));
+    settings.signing_key = read_key(signing_key.as_deref())?;
+    let speed = settings.speed;
+    say(format_args!(
+        "handover sim: {} vehicle, system id {system_id}, sending to {udp_out}, {speed}x real time; Ctrl-C stops it\n",
+        personality_name(settings.autopilot.personality)
+    ));
+    let rt = runtime()?;
+    rt.block_on(handover::sim::run(settings, async {
+        let _ = tokio::signal::ctrl_c().await;
+    }))
+    .map_err(sim_failure)?;
+    Ok(Exit::Success)
+}
+
+/// The stack's name, for what the sim and the demo say.
+pub fn personality_name(p: handover::sim::Personality) -> &'static str {
+    match p {
+        handover::sim::Personality::Px4 => "PX4",
+        handover::sim::Personality::ArduPilot => "ArduPilot",
+    }
+}
+
+/// `--autopilot`.
+#[derive(Clone, Copy, ValueEnum)]
+pub enum AutopilotArg {
+    /// PX4 (OFFBOARD).
+    Px4,
+    /// ArduPilot copter (GUIDED).
+    Ardupilot,
+}
