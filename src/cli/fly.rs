@@ -19,20 +19,40 @@ pub struct FlyCommand {
     /// The mission file.
     mission: PathBuf,
     /// Where the autopilot is (see the grammar below).
-    #[arg(long, default_value = "udpin:0.0.0.0:14540", value_name = "URL")]
+    #[arg(
+        help_heading = "Connection",
+        long,
+        default_value = "udpin:0.0.0.0:14540",
+        value_name = "URL"
+    )]
     connect: handover::link::Address,
     /// The companion's MAVLink system id (the vehicle's own, for a companion on board).
-    #[arg(long, default_value_t = 1, value_name = "N")]
+    #[arg(
+        help_heading = "Connection",
+        long,
+        default_value_t = 1,
+        value_name = "N"
+    )]
     system_id: u8,
     /// The companion's MAVLink component id (191: onboard computer).
-    #[arg(long, default_value_t = 191, value_name = "N")]
+    #[arg(
+        help_heading = "Connection",
+        long,
+        default_value_t = 191,
+        value_name = "N"
+    )]
     component_id: u8,
     /// MAVLink 2 signing key file: 64 hex characters (the 32-byte key), or a passphrase
-    /// hashed with SHA-256 as MAVProxy does.
-    #[arg(long, value_name = "FILE")]
+    /// hashed with SHA-256 as MAVProxy does. [default: unsigned]
+    #[arg(help_heading = "Connection", long, value_name = "FILE")]
     signing_key: Option<PathBuf>,
     /// Wait this long for an autopilot's heartbeat, seconds.
-    #[arg(long, default_value_t = 10.0, value_name = "SECONDS")]
+    #[arg(
+        help_heading = "Connection",
+        long,
+        default_value_t = 10.0,
+        value_name = "SECONDS"
+    )]
     heartbeat_timeout: f64,
     #[command(flatten)]
     fly: FlyArgs,
@@ -44,11 +64,13 @@ pub struct DemoCommand {
     /// The mission file (default: the mock-up, built in).
     mission: Option<PathBuf>,
     /// Sign MAVLink 2 on both sides with this key file (as `fly --signing-key`).
-    #[arg(long, value_name = "FILE")]
+    /// [default: unsigned]
+    #[arg(help_heading = "Connection", long, value_name = "FILE")]
     signing_key: Option<PathBuf>,
     /// An operator steps somewhere else during the flight: NAME,T,X,Y,Z[,HEADING] (mission
     /// time T, seconds; the new position, and heading, in the mission frame); repeatable.
     #[arg(
+        help_heading = "Faults",
         long = "move-operator",
         value_name = "NAME,T,X,Y,Z[,H]",
         allow_negative_numbers = true
@@ -179,7 +201,8 @@ const FLY_EXAMPLES: &str = "Examples:\n  \
 handover fly missions/mockup.toml --connect udpin:0.0.0.0:14540        # PX4 SITL\n  \
 handover fly missions/mockup.toml --connect tcpout:127.0.0.1:5760      # ArduPilot SITL\n  \
 handover fly missions/mockup.toml --connect serial:/dev/ttyACM0:921600 --geofence\n  \
-handover plan missions/mockup.toml --out plan.json && handover fly missions/mockup.toml --plan plan.json\n  \
+handover plan missions/mockup.toml --out plan.json\n  \
+handover fly missions/mockup.toml --plan plan.json                     # a plan made beforehand\n  \
 handover fly missions/mockup.toml --connect udpin:0.0.0.0:14540 --log flight.mcap --live\n\n\
 Every flight writes a log (MCAP; --log, default logs/<UTC time>-<mission>.mcap), checked \
 before take-off; open it in Foxglove or read it with `handover inspect` (docs/logs.md).\n\n\
@@ -189,87 +212,124 @@ PX4: set COM_OBL_RC_ACT=5 (hold) when flying without RC. See docs/flying.md.";
 #[derive(clap::Args)]
 pub struct FlyArgs {
     /// Fly this plan (from `handover plan --out`) instead of planning after connecting.
-    #[arg(long, value_name = "PLAN.json")]
+    /// [default: plan after connecting]
+    #[arg(help_heading = "Planning", long, value_name = "PLAN.json")]
     plan: Option<PathBuf>,
     /// Where the mission is: `depot` puts the vehicle, where it stands, below the mission's
     /// start (a mission's [frame] origin takes precedence); `local` takes mission coordinates
     /// as the autopilot's local ENU frame.
-    #[arg(long, value_enum, default_value_t = FrameArg::Depot)]
+    #[arg(help_heading = "Flight", long, value_enum, default_value_t = FrameArg::Depot)]
     frame: FrameArg,
     /// Setpoints per second of autopilot time.
-    #[arg(long, default_value_t = 50.0, value_name = "HZ")]
+    #[arg(
+        help_heading = "Flight",
+        long,
+        default_value_t = 50.0,
+        value_name = "HZ"
+    )]
     rate: f64,
     /// What to do when the plan is flown.
-    #[arg(long, value_enum, default_value_t = SafeArg::Land)]
+    #[arg(help_heading = "Flight", long, value_enum, default_value_t = SafeArg::Land)]
     end: SafeArg,
     /// What to do on an abort: Ctrl-C, a refused command, a failed replan.
-    #[arg(long, value_enum, default_value_t = SafeArg::Hold)]
+    #[arg(help_heading = "Flight", long, value_enum, default_value_t = SafeArg::Hold)]
     on_abort: SafeArg,
     /// When the rest of the mission can no longer be satisfied but the vehicle can stay clear
     /// of people and obstacles: fly the best-effort plan, every remaining worker still served
     /// as close to their box as time allows (continue), or stop with a safe action. Danger
     /// (a plan that cannot keep clear, a lost link, a refusal, Ctrl-C) always stops.
-    #[arg(long, value_enum, default_value_t = UnsatArg::Continue, value_name = "WHAT")]
+    #[arg(help_heading = "Flight", long, value_enum, default_value_t = UnsatArg::Continue, value_name = "WHAT")]
     if_unsatisfiable: UnsatArg,
     /// Upload the workspace as the autopilot's own geofence before take-off.
-    #[arg(long)]
+    #[arg(help_heading = "Flight", long)]
     geofence: bool,
     /// Refuse to fly below this battery level, percent.
-    #[arg(long, default_value_t = 30, value_name = "PERCENT")]
+    #[arg(
+        help_heading = "Flight",
+        long,
+        default_value_t = 30,
+        value_name = "PERCENT"
+    )]
     min_battery: u8,
     /// Wait this long (autopilot seconds) for the vehicle to be ready: a position
     /// estimate, home and the estimator's flags (ArduCopter SITL takes about 42 s).
-    #[arg(long, default_value_t = 60.0, value_name = "SECONDS")]
+    #[arg(
+        help_heading = "Flight",
+        long,
+        default_value_t = 60.0,
+        value_name = "SECONDS"
+    )]
     ready_timeout: f64,
     /// After a lost link comes back, end with --on-abort instead of replanning and flying on.
-    #[arg(long)]
+    #[arg(help_heading = "Flight", long)]
     no_resume: bool,
     /// Write the flown trajectory (telemetry in the mission frame, on the mission's time grid)
-    /// as CSV, for `handover eval --trace`.
-    #[arg(long, value_name = "FILE")]
+    /// as CSV, for `handover eval --trace`. [default: not written]
+    #[arg(help_heading = "Flight", long, value_name = "FILE")]
     trace: Option<PathBuf>,
     /// Only warnings and the summary.
-    #[arg(long)]
+    #[arg(help_heading = "Flight", long)]
     quiet: bool,
     /// Energy weight W of the planner (as `handover plan`).
-    #[arg(long, default_value_t = 0.0, value_name = "W")]
+    #[arg(
+        help_heading = "Planning",
+        long,
+        default_value_t = 0.0,
+        value_name = "W"
+    )]
     energy_weight: f64,
     /// Watch only: the monitor reports its triggers but the plan is never changed in flight
     /// (a lost link still replans to resume, unless --no-resume).
-    #[arg(long)]
+    #[arg(help_heading = "Monitoring", long)]
     no_replan: bool,
     /// Replan when the predicted rho (flown so far + the rest of the plan) falls below this, m.
-    #[arg(long, default_value_t = 0.05, value_name = "M")]
+    #[arg(
+        help_heading = "Monitoring",
+        long,
+        default_value_t = 0.05,
+        value_name = "M"
+    )]
     replan_margin: f64,
     /// Replan when the tracking error stays above --tracking-tolerance (m) for
     /// --tracking-time (s).
-    #[arg(long, default_value_t = 0.35, value_name = "M")]
+    #[arg(
+        help_heading = "Monitoring",
+        long,
+        default_value_t = 0.35,
+        value_name = "M"
+    )]
     tracking_tolerance: f64,
     /// See --tracking-tolerance.
-    #[arg(long, default_value_t = 0.5, value_name = "SECONDS")]
+    #[arg(
+        help_heading = "Monitoring",
+        long,
+        default_value_t = 0.5,
+        value_name = "SECONDS"
+    )]
     tracking_time: f64,
     /// Site updates at given mission times: a file of JSON lines, each with "at" (seconds),
     /// e.g. {"at": 3, "operator": "ho1", "position": [2, 1, 0]} (docs/monitoring.md).
-    #[arg(long, value_name = "FILE")]
+    /// [default: none]
+    #[arg(help_heading = "Monitoring", long, value_name = "FILE")]
     updates: Option<PathBuf>,
-    /// Take site updates as JSON lines on this UDP port of 127.0.0.1 while flying.
-    #[arg(long, value_name = "PORT")]
+    /// Take site updates as JSON lines on this UDP port of 127.0.0.1 while flying. [default: none]
+    #[arg(help_heading = "Monitoring", long, value_name = "PORT")]
     updates_port: Option<u16>,
     /// Write the flight log (MCAP: raw MAVLink both ways, telemetry, setpoints, plans, the
     /// monitor, events; docs/logs.md) here. Default: logs/<UTC time>-<mission>.mcap. An
     /// existing file is never overwritten.
-    #[arg(long, value_name = "FILE.mcap")]
+    #[arg(help_heading = "Log", long, value_name = "FILE.mcap")]
     log: Option<PathBuf>,
     /// Write no flight log.
-    #[arg(long, conflicts_with_all = ["log", "live"])]
+    #[arg(help_heading = "Log", long, conflicts_with_all = ["log", "live"])]
     no_log: bool,
     /// Refuse to fly when the log's disk has less than this free, MiB (a flight of the
     /// mock-up takes about 1 MiB; a minute about 2).
-    #[arg(long, default_value_t = 64, value_name = "MIB")]
+    #[arg(help_heading = "Log", long, default_value_t = 64, value_name = "MIB")]
     log_min_free: u64,
     /// Serve the log's channels live over the Foxglove WebSocket protocol while flying
     /// (default address 127.0.0.1:8765; in Foxglove: Open connection, Foxglove WebSocket).
-    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = "127.0.0.1:8765")]
+    #[arg(help_heading = "Log", long, value_name = "ADDR", num_args = 0..=1, default_missing_value = "127.0.0.1:8765")]
     live: Option<std::net::SocketAddr>,
 }
 

@@ -18,7 +18,7 @@ use clap::{Parser, Subcommand};
 /// Plan, fly and check tool-handover missions for multirotors, specified in Signal Temporal
 /// Logic.
 #[derive(Parser)]
-#[command(name = "handover", version, about, long_about = None)]
+#[command(name = "handover", version, about, long_about = None, max_term_width = 100)]
 #[command(after_help = "Exit codes: 0 success, 1 runtime failure, 2 bad input, \
 3 mission not satisfied, 4 flight aborted without a confirmed safe state \
 (docs/exit-codes.md).\n\nStart with: handover check missions/mockup.toml\n  then:     handover plan missions/mockup.toml --svg plan.svg")]
@@ -116,7 +116,8 @@ handover sim --udp-out 127.0.0.1:14550 --param COM_OBL_RC_ACT=0 --wind 0,2,0")]
     /// (--wind, --gust, --blackout, --pilot-at, ...; see `handover sim --help`).
     #[command(after_help = "Examples:\n  handover demo\n  \
 handover demo --autopilot ardupilot --speed 10\n  \
-handover demo missions/substation.toml --trace flown.csv && handover eval missions/substation.toml flown.csv --trace\n  \
+handover demo missions/substation.toml --trace flown.csv\n  \
+handover eval missions/substation.toml flown.csv --trace     # score what was flown\n  \
 handover demo --blackout 12,15 --speed 2\n  \
 handover demo --speed 1 --live        # and in Foxglove: Open connection, ws://127.0.0.1:8765")]
     Demo(Box<fly::DemoCommand>),
@@ -129,9 +130,11 @@ handover demo --speed 1 --live        # and in Foxglove: Open connection, ws://1
     /// as in the seed's figure 2. The second plan of that comparison is --compare, or planned
     /// now with W = 0 (when the plan has an energy term) or W = 0.01 (when it has none).
     #[command(
-        after_help = "Examples:\n  handover plan missions/mockup.toml --out plan.json && handover plot plan.json --mission missions/mockup.toml\n  \
+        after_help = "Examples:\n  handover plan missions/mockup.toml --out plan.json\n  \
+handover plot plan.json --mission missions/mockup.toml\n  \
 handover plot logs/20261212-101500-mockup.mcap --out flight\n  \
-handover plan missions/mockup.toml --energy-weight 0.01 --out w.json && handover plot plan.json --mission missions/mockup.toml --compare w.json"
+handover plan missions/mockup.toml --energy-weight 0.01 --out w.json\n  \
+handover plot plan.json --mission missions/mockup.toml --compare w.json   # energy term or not"
     )]
     Plot(logs::PlotArgs),
     /// Summarize a flight log, recomputing the flight from what it recorded.
@@ -148,7 +151,8 @@ handover plan missions/mockup.toml --energy-weight 0.01 --out w.json && handover
     /// Exit 0; 2 when the file is not a readable log.
     #[command(
         after_help = "Examples:\n  handover inspect logs/20261212-101500-mockup.mcap\n  \
-handover inspect flight.mcap --csv flown.csv && handover eval missions/mockup.toml flown.csv --trace\n  \
+handover inspect flight.mcap --csv flown.csv\n  \
+handover eval missions/mockup.toml flown.csv --trace\n  \
 handover inspect flight.mcap --tlog flight.tlog && mavproxy.py --master flight.tlog"
     )]
     Inspect(logs::InspectArgs),
@@ -183,4 +187,53 @@ fn runtime() -> Result<tokio::runtime::Runtime, exit::Failure> {
         .enable_all()
         .build()
         .map_err(exit::failure)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Cli;
+    use clap::{CommandFactory, Parser};
+
+    /// Every example of every subcommand's help is whole on its line (not wrapped) and, copied
+    /// and pasted, parses: each `handover ...` of it, split at `&&`, without its `# comment`.
+    #[test]
+    fn every_help_example_copies_and_pastes() {
+        let mut cli = Cli::command();
+        let names: Vec<String> = cli
+            .get_subcommands()
+            .map(|c| c.get_name().to_string())
+            .collect();
+        let mut seen = 0;
+        for name in names {
+            let help = cli
+                .find_subcommand_mut(&name)
+                .unwrap()
+                .render_long_help()
+                .to_string();
+            let Some((_, examples)) = help.split_once("Examples:\n") else {
+                continue;
+            };
+            for line in examples.lines().take_while(|l| !l.is_empty()) {
+                let line = line
+                    .strip_prefix("  ")
+                    .unwrap_or_else(|| panic!("`{name} --help`: an example is wrapped: {line:?}"));
+                let command = line.split(" #").next().unwrap();
+                for part in command.split("&&").map(str::trim) {
+                    let words: Vec<&str> = part.split_whitespace().collect();
+                    // An example runs handover, or a ground station beside it; anything
+                    // else is the tail of a wrapped line.
+                    match words.first() {
+                        Some(&"handover") => {}
+                        Some(&"mavproxy.py") => continue,
+                        _ => panic!("`{name} --help`: an example is wrapped: {line:?}"),
+                    }
+                    if let Err(e) = Cli::try_parse_from(&words) {
+                        panic!("`{name} --help`: {part:?} does not parse:\n{e}");
+                    }
+                    seen += 1;
+                }
+            }
+        }
+        assert!(seen >= 20, "only {seen} examples found");
+    }
 }

@@ -10,18 +10,28 @@ use std::path::PathBuf;
 #[derive(clap::Args)]
 pub struct SimArgs {
     /// Where to send telemetry until someone talks back (HOST:PORT).
-    #[arg(long, default_value = "127.0.0.1:14540", value_name = "HOST:PORT")]
+    #[arg(
+        help_heading = "Connection",
+        long,
+        default_value = "127.0.0.1:14540",
+        value_name = "HOST:PORT"
+    )]
     udp_out: std::net::SocketAddr,
     /// Also serve MAVLink over TCP on this port (one client at a time), as ArduPilot SITL does
-    /// on 5760.
-    #[arg(long, value_name = "PORT")]
+    /// on 5760. [default: none]
+    #[arg(help_heading = "Connection", long, value_name = "PORT")]
     tcp_listen: Option<u16>,
     /// The vehicle's MAVLink system id.
-    #[arg(long, default_value_t = 1, value_name = "N")]
+    #[arg(
+        help_heading = "Connection",
+        long,
+        default_value_t = 1,
+        value_name = "N"
+    )]
     system_id: u8,
     /// MAVLink 2 signing key file (64 hex characters, or a passphrase): unsigned or badly
     /// signed messages are then rejected.
-    #[arg(long, value_name = "FILE")]
+    #[arg(help_heading = "Connection", long, value_name = "FILE")]
     signing_key: Option<PathBuf>,
     #[command(flatten)]
     vehicle: VehicleArgs,
@@ -32,74 +42,109 @@ pub struct SimArgs {
 #[derive(clap::Args)]
 pub struct VehicleArgs {
     /// Which autopilot to behave like.
-    #[arg(long, value_enum, default_value_t = AutopilotArg::Px4)]
+    #[arg(help_heading = "Sim vehicle", long, value_enum, default_value_t = AutopilotArg::Px4)]
     autopilot: AutopilotArg,
     /// Run this many times faster than real time (0 < K <= 100); timeouts scale with it.
-    #[arg(long, value_name = "K")]
+    /// [default: 1 for `sim`, 5 for `demo`]
+    #[arg(help_heading = "Sim vehicle", long, value_name = "K")]
     speed: Option<f64>,
     /// Set a parameter at start, e.g. COM_OBL_RC_ACT=0 (repeatable).
-    #[arg(long = "param", value_name = "NAME=VALUE")]
+    /// [default: the stack's own values]
+    #[arg(
+        help_heading = "Sim vehicle",
+        long = "param",
+        value_name = "NAME=VALUE"
+    )]
     params: Vec<String>,
     /// Disturbances and faults from a TOML file (sitl/README.md); the flags below add to it.
-    #[arg(long, value_name = "FILE")]
+    /// [default: none: calm air, no faults]
+    #[arg(help_heading = "Faults", long, value_name = "FILE")]
     scenario: Option<PathBuf>,
     /// Steady wind in the local NED frame, m/s: NORTH,EAST,DOWN.
-    #[arg(long, value_name = "N,E,D", allow_negative_numbers = true)]
+    /// [default: 0,0,0, or the scenario's]
+    #[arg(
+        help_heading = "Faults",
+        long,
+        value_name = "N,E,D",
+        allow_negative_numbers = true
+    )]
     wind: Option<String>,
     /// A gust: START,DURATION,NORTH,EAST,DOWN (START in sim seconds, or in `demo` m+T,
     /// mission seconds after the plan starts; s; m/s); repeatable.
-    #[arg(long = "gust", value_name = "T,D,N,E,D", allow_negative_numbers = true)]
+    /// [default: none, or the scenario's]
+    #[arg(
+        help_heading = "Faults",
+        long = "gust",
+        value_name = "T,D,N,E,D",
+        allow_negative_numbers = true
+    )]
     gusts: Vec<String>,
-    /// Standard deviation of the position estimate's noise, m.
-    #[arg(long, value_name = "M")]
+    /// Standard deviation of the position estimate's noise, m. [default: 0, or the scenario's]
+    #[arg(help_heading = "Faults", long, value_name = "M")]
     position_noise: Option<f64>,
     /// Wander of the position estimate, m: a slow random walk about the truth with this
     /// standard deviation per axis (0.3 gives about PX4 SIH's 0.5 m of error).
-    #[arg(long, value_name = "M")]
+    /// [default: 0, or the scenario's]
+    #[arg(help_heading = "Faults", long, value_name = "M")]
     position_wander: Option<f64>,
     /// Drift of the position estimate from boot, NED m/s: NORTH,EAST,DOWN.
-    #[arg(long, value_name = "N,E,D", allow_negative_numbers = true)]
+    /// [default: 0,0,0, or the scenario's]
+    #[arg(
+        help_heading = "Faults",
+        long,
+        value_name = "N,E,D",
+        allow_negative_numbers = true
+    )]
     position_drift: Option<String>,
-    /// Fraction of frames lost in each direction (0..1).
-    #[arg(long, value_name = "FRACTION")]
+    /// Fraction of frames lost in each direction (0..1). [default: 0, or the scenario's]
+    #[arg(help_heading = "Faults", long, value_name = "FRACTION")]
     loss: Option<f64>,
-    /// Added one-way latency, seconds.
-    #[arg(long, value_name = "SECONDS")]
+    /// Added one-way latency, seconds. [default: 0, or the scenario's]
+    #[arg(help_heading = "Faults", long, value_name = "SECONDS")]
     latency: Option<f64>,
     /// No frame gets through between these times: START,END (sim seconds, or in `demo` both
-    /// in mission seconds: m+12,m+15).
-    #[arg(long, value_name = "START,END")]
+    /// in mission seconds: m+12,m+15). [default: none, or the scenario's]
+    #[arg(help_heading = "Faults", long, value_name = "START,END")]
     blackout: Option<String>,
     /// The estimator fails at this time (sim seconds; in `demo` also m+T, mission seconds).
-    #[arg(long, value_name = "TIME")]
+    /// [default: never, or the scenario's]
+    #[arg(help_heading = "Faults", long, value_name = "TIME")]
     estimator_failure_at: Option<String>,
     /// The battery drops to 15% at this time (sim seconds; in `demo` also m+T).
-    #[arg(long, value_name = "TIME")]
+    /// [default: never, or the scenario's]
+    #[arg(help_heading = "Faults", long, value_name = "TIME")]
     low_battery_at: Option<String>,
     /// A pilot takes the vehicle out of offboard/guided at this time (sim seconds; in `demo`
-    /// also m+T, mission seconds).
-    #[arg(long, value_name = "TIME")]
+    /// also m+T, mission seconds). [default: never, or the scenario's]
+    #[arg(help_heading = "Faults", long, value_name = "TIME")]
     pilot_at: Option<String>,
     /// The autopilot refuses to arm, with this reason (a failing pre-arm check).
-    #[arg(long, value_name = "REASON")]
+    /// [default: arming allowed, or the scenario's]
+    #[arg(help_heading = "Faults", long, value_name = "REASON")]
     deny_arming: Option<String>,
-    /// Seed of the random faults (noise, loss).
-    #[arg(long, value_name = "N")]
+    /// Seed of the random faults (noise, loss). [default: 0, or the scenario's]
+    #[arg(help_heading = "Faults", long, value_name = "N")]
     seed: Option<u64>,
     /// The vehicle's physics and controller gains (TOML, as sitl/vehicle.toml).
-    #[arg(long = "vehicle", value_name = "FILE")]
+    /// [default: the built-in quadrotor, as sitl/vehicle.toml]
+    #[arg(help_heading = "Sim vehicle", long = "vehicle", value_name = "FILE")]
     vehicle_file: Option<PathBuf>,
     /// Geodetic origin of the local frame (GLOBAL_POSITION_INT, HOME_POSITION, fences):
-    /// LAT,LON,ALT (degrees, degrees, metres AMSL).
-    #[arg(long, value_name = "LAT,LON,ALT", allow_negative_numbers = true)]
+    /// LAT,LON,ALT (degrees, degrees, metres AMSL). [default: 47.397742,8.545594,488 as PX4 SITL]
+    #[arg(
+        help_heading = "Sim vehicle",
+        long,
+        value_name = "LAT,LON,ALT",
+        allow_negative_numbers = true
+    )]
     origin: Option<String>,
     /// Sim seconds after boot until the position estimate is valid (default: PX4 2, ArduPilot 20).
-    #[arg(long, value_name = "SECONDS")]
+    #[arg(help_heading = "Sim vehicle", long, value_name = "SECONDS")]
     ready_after: Option<f64>,
     /// Sim seconds from an accepted takeoff until the climb begins, the motors' spool-up
     /// (default: PX4 0, ArduPilot 2.85, which puts the first 5 cm of climb 3.1 s after the
     /// takeoff, as ArduCopter SITL does).
-    #[arg(long, value_name = "SECONDS")]
+    #[arg(help_heading = "Sim vehicle", long, value_name = "SECONDS")]
     takeoff_delay: Option<f64>,
 }
 
