@@ -232,7 +232,7 @@ async fn detect(
                 None => return Err(format!("the link on {} closed", s.connect)),
                 Some(Err(e)) => {
                     rejected += 1;
-                    last_error = Some(e);
+                    last_error = Some(e.to_string());
                 }
                 Some(Ok((h, Message::HEARTBEAT(hb)))) => {
                     if let Some(ap) = autopilot::detect(&hb) {

@@ -21,8 +21,20 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use tokio::sync::{mpsc, watch};
 
+/// Why the link task forwards no message.
+#[derive(Debug, thiserror::Error)]
+pub enum LinkTrouble {
+    /// Receiving failed: a frame was rejected, reading failed, or the other end closed the
+    /// link ([`LinkError::Closed`], the last thing forwarded).
+    #[error(transparent)]
+    Receive(LinkError),
+    /// A message could not be sent.
+    #[error("send failed: {0}")]
+    Send(LinkError),
+}
+
 /// What the link task forwards.
-pub type Inbound = Result<(Header, Message), String>;
+pub type Inbound = Result<(Header, Message), LinkTrouble>;
 
 /// Owns the connection: sends what it is given, forwards what arrives, and sends the
 /// companion's heartbeat once a second. Ends when the executor drops its sender (after
@@ -48,7 +60,7 @@ pub async fn link_task(
                     Ok(Some(bytes)) => log.record(frame(true, &m, bytes)),
                     Ok(None) => {}
                     Err(e) => {
-                        let _ = inbox.try_send(Err(format!("send failed: {e}")));
+                        let _ = inbox.try_send(Err(LinkTrouble::Send(e)));
                     }
                 }
             }
@@ -59,10 +71,10 @@ pub async fn link_task(
                         Ok((h, m))
                     }
                     Err(LinkError::Closed) => {
-                        let _ = inbox.send(Err("the link was closed by the other end".into())).await;
+                        let _ = inbox.send(Err(LinkTrouble::Receive(LinkError::Closed))).await;
                         return;
                     }
-                    Err(e) => Err(e.to_string()),
+                    Err(e) => Err(LinkTrouble::Receive(e)),
                 };
                 // Telemetry is the latest state: when the executor is behind, drop rather
                 // than block the link (counted as rejected by nobody; the state catches up).
@@ -116,6 +128,8 @@ pub struct Session {
     pub safe_mode: bool,
     /// Frames that could not be decoded.
     pub rejected: u64,
+    /// Messages the link could not send.
+    pub sends_failed: u64,
     /// While waiting for a lost link to return, a stale heartbeat does not interrupt.
     pub link_down_ok: bool,
     /// Where the mission is, once placed (for the log's poses).
@@ -148,6 +162,7 @@ impl Session {
             console,
             safe_mode: false,
             rejected: 0,
+            sends_failed: 0,
             link_down_ok: false,
             site: None,
             out,
@@ -261,11 +276,24 @@ impl Session {
             None => Err(FlightError::Interrupted(Interrupt::Closed(
                 "the link task ended".into(),
             ))),
-            Some(Err(e)) => {
-                if e.starts_with("the link was closed") {
-                    return Err(FlightError::Interrupted(Interrupt::Closed(e)));
-                }
+            Some(Err(LinkTrouble::Receive(e @ LinkError::Closed))) => {
+                Err(FlightError::Interrupted(Interrupt::Closed(e.to_string())))
+            }
+            Some(Err(LinkTrouble::Receive(
+                LinkError::Frame(_) | LinkError::Io(_) | LinkError::Open { .. },
+            ))) => {
                 self.rejected += 1;
+                Ok(None)
+            }
+            Some(Err(e @ LinkTrouble::Send(_))) => {
+                // The first failure, then every hundredth: a dead transport fails each send.
+                self.sends_failed += 1;
+                if self.sends_failed == 1 {
+                    self.console.warn(&e.to_string());
+                } else if self.sends_failed.is_multiple_of(100) {
+                    self.console
+                        .warn(&format!("{e} ({} sends failed)", self.sends_failed));
+                }
                 Ok(None)
             }
             Some(Ok((h, msg))) => {

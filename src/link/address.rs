@@ -194,17 +194,32 @@ impl fmt::Display for Address {
     }
 }
 
+/// Why a signing key file holds no key.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum SigningKeyError {
+    /// Nothing but white space.
+    #[error("the signing key file is empty")]
+    Empty,
+    /// A pair of the 64 hex characters is not hex (never, once checked; kept typed rather
+    /// than unwrapped).
+    #[error(transparent)]
+    Hex(#[from] std::num::ParseIntError),
+}
+
 /// A MAVLink 2 signing key: 64 hex characters, or any other text taken as a passphrase and
 /// hashed with SHA-256 (as MAVProxy's `signing setup` does).
-pub fn signing_key(text: &str) -> Result<[u8; 32], String> {
+///
+/// # Errors
+/// The text is empty.
+pub fn signing_key(text: &str) -> Result<[u8; 32], SigningKeyError> {
     let t = text.trim();
     if t.is_empty() {
-        return Err("the signing key file is empty".to_string());
+        return Err(SigningKeyError::Empty);
     }
     if t.len() == 64 && t.chars().all(|c| c.is_ascii_hexdigit()) {
         let mut key = [0u8; 32];
         for (i, k) in key.iter_mut().enumerate() {
-            *k = u8::from_str_radix(&t[2 * i..2 * i + 2], 16).map_err(|e| e.to_string())?;
+            *k = u8::from_str_radix(&t[2 * i..2 * i + 2], 16)?;
         }
         return Ok(key);
     }
@@ -313,6 +328,10 @@ mod tests {
         // SHA-256("abc"), the FIPS 180-2 test vector.
         let k = signing_key("abc").unwrap();
         assert_eq!(k[..4], [0xba, 0x78, 0x16, 0xbf]);
-        assert!(signing_key("  ").is_err());
+        assert_eq!(signing_key("  "), Err(SigningKeyError::Empty));
+        assert_eq!(
+            SigningKeyError::Empty.to_string(),
+            "the signing key file is empty"
+        );
     }
 }

@@ -8,7 +8,7 @@ mod connection;
 mod frame;
 mod modes;
 
-pub use address::{signing_key, Address, AddressError, GRAMMAR};
+pub use address::{signing_key, Address, AddressError, SigningKeyError, GRAMMAR};
 pub use connection::{Connection, Header, LinkError};
 pub use frame::{dialect, ids, message_name, read_stream, Codec, DecodeError, Message, Received};
 pub use modes::{Mode, Personality};
