@@ -23,6 +23,18 @@ impl Autopilot for ArduPilot {
         "ArduPilot"
     }
 
+    fn mode_name(&self, mode: Mode) -> &'static str {
+        match mode {
+            Mode::External => "GUIDED",
+            Mode::Hold => "LOITER",
+            Mode::Position => "POSHOLD",
+            Mode::Land => "LAND",
+            Mode::Rtl => "RTL",
+            Mode::Manual => "MANUAL/STABILIZE",
+            Mode::Takeoff => "TAKEOFF",
+        }
+    }
+
     fn telemetry(&self) -> &'static [(u32, f64)] {
         &[
             (ids::LOCAL_POSITION_NED, 50.0),

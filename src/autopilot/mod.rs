@@ -20,16 +20,10 @@
 use crate::link::dialect as d;
 use crate::link::{Message, Mode, Personality};
 
-/// The transport the adapters speak over, for the executor: it reaches the wire only
-/// through this module.
-pub mod link {
-    pub use crate::link::{
-        dialect, message_name, Address, Connection, Header, LinkError, Message, Mode, Personality,
-    };
-}
-
 mod ardupilot;
+pub mod offboard;
 mod px4;
+pub mod telemetry;
 
 pub use ardupilot::ArduPilot;
 pub use px4::Px4;
@@ -108,6 +102,10 @@ pub trait Autopilot: Send + Sync {
     /// Its name for messages.
     fn name(&self) -> &'static str;
 
+    /// A mode's name as the stack's ground stations show it (OFFBOARD on PX4 is GUIDED on
+    /// ArduPilot).
+    fn mode_name(&self, mode: Mode) -> &'static str;
+
     /// The telemetry to request as (message id, rate in Hz of autopilot time).
     fn telemetry(&self) -> &'static [(u32, f64)];
 
@@ -166,8 +164,8 @@ pub trait Autopilot: Send + Sync {
 
     /// The type mask of a setpoint with position, velocity, acceleration and yaw (no yaw
     /// rate), the setpoint the executor always sends.
-    fn full_setpoint_mask(&self) -> d::PositionTargetTypemask {
-        d::PositionTargetTypemask::POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
+    fn full_setpoint_mask(&self) -> offboard::SetpointMask {
+        offboard::SetpointMask::FULL
     }
 }
 

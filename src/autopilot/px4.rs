@@ -22,6 +22,18 @@ impl Autopilot for Px4 {
         "PX4"
     }
 
+    fn mode_name(&self, mode: Mode) -> &'static str {
+        match mode {
+            Mode::External => "OFFBOARD",
+            Mode::Hold => "HOLD",
+            Mode::Position => "POSITION",
+            Mode::Land => "LAND",
+            Mode::Rtl => "RTL",
+            Mode::Manual => "MANUAL/STABILIZE",
+            Mode::Takeoff => "TAKEOFF",
+        }
+    }
+
     fn telemetry(&self) -> &'static [(u32, f64)] {
         // PX4 streams these on its onboard link already; asking makes the rates ours.
         &[

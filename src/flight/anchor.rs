@@ -11,7 +11,7 @@
 //! - **geodetic**: the mission gives its origin (`[frame]` lat, lon, alt); it is placed
 //!   through the autopilot's home position (geodetic and local).
 
-use crate::coord::{Enu, Geodetic, Ned};
+use crate::coord::{Enu, Ned};
 use crate::mission::Mission;
 
 /// How to place the mission (`--frame`).
@@ -32,14 +32,7 @@ pub struct Anchor {
     pub how: String,
 }
 
-/// The home position as the autopilot reports it.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Home {
-    /// Geodetic.
-    pub geo: Geodetic,
-    /// Local NED.
-    pub local: Ned,
-}
+pub use crate::autopilot::telemetry::Home;
 
 impl Anchor {
     /// The anchor for placement `p`, with the vehicle at local `vehicle` and the autopilot's
@@ -150,6 +143,7 @@ pub fn check_start(m: &Mission, at: Enu, climb_to: f64) -> Result<(), String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::coord::Geodetic;
 
     fn mockup() -> Mission {
         crate::mission::load(std::path::Path::new("missions/mockup.toml")).unwrap()

@@ -12,13 +12,13 @@ use super::stream::{self, Reference, StreamConfig, StreamStats};
 use super::supervise::{CatchPanic, InjectPanic, PanicPoint};
 use super::track::{Line, Track};
 use super::{FlightError, FlySettings, Interrupt, PlanSource};
-use crate::autopilot::link::dialect as d;
-use crate::autopilot::link::{Connection, Message, Mode};
 use crate::autopilot::{self, Autopilot, SafeAction, Step};
 use crate::coord::yaw_ned_to_enu;
 use crate::coord::Enu;
 use crate::flightlog::records::FlownSample;
 use crate::flightlog::Record;
+use crate::link::dialect as d;
+use crate::link::{Connection, Message, Mode};
 use crate::mission::{Mission, Update};
 use crate::monitor::{Flown, Live, Trigger};
 use crate::traj::{self, Plan, ReplanFrom};
@@ -94,7 +94,7 @@ pub(crate) async fn fly_with(
     console.event(&format!(
         "waiting for {} on {} ({} s)",
         match s.connect {
-            crate::autopilot::link::Address::TcpIn(_) => "a client, then its heartbeat",
+            crate::link::Address::TcpIn(_) => "a client, then its heartbeat",
             _ => "a heartbeat",
         },
         s.connect,
@@ -1423,7 +1423,7 @@ impl Flight {
                         deadline = Instant::now() + self.sess.wall(self.sess.s.command_timeout);
                     }
                     Some(Event::MissionAck(r)) => {
-                        if r == d::MavMissionResult::MAV_MISSION_ACCEPTED {
+                        if r.is_accepted() {
                             self.sess.console.event(&format!(
                                 "geofence: the workspace x {:.2}..{:.2}, y {:.2}..{:.2} is the autopilot's inclusion fence",
                                 ws.min.x, ws.max.x, ws.min.y, ws.max.y

@@ -39,8 +39,8 @@ pub use replan::ReplanRecord;
 pub use report::{FlightReport, Jitter, Outcome, Safety};
 pub use supervise::{InjectPanic, PanicPoint};
 
-use crate::autopilot::link::{dialect as d, Address};
 use crate::flightlog::Recorder;
+use crate::link::{dialect as d, Address};
 use crate::mission::Update;
 use crate::monitor::MonitorSettings;
 use crate::traj::{Plan, TrajSettings};

@@ -13,7 +13,7 @@ use super::state::{mode_name, VehicleState};
 use super::stream::Reference;
 use super::{FlightError, Interrupt, SafeAction};
 use crate::autopilot;
-use crate::autopilot::link::Mode;
+use crate::link::Mode;
 
 /// Whether the heartbeat shows action `a` taken.
 fn shows(a: SafeAction, s: &VehicleState) -> bool {

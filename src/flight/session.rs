@@ -12,11 +12,12 @@ use super::clock::Clock;
 use super::console::Console;
 use super::state::{Event, VehicleState};
 use super::{FlightError, FlySettings, Interrupt};
-use crate::autopilot::link::dialect as d;
-use crate::autopilot::link::{Connection, Header, LinkError, Message};
+use crate::autopilot::telemetry::{AckResult, CommandAck, Severity};
 use crate::autopilot::{companion_heartbeat, Autopilot};
 use crate::flightlog::records::Telemetry;
 use crate::flightlog::{Record, Recorder};
+use crate::link::dialect as d;
+use crate::link::{Connection, Header, LinkError, Message};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use tokio::sync::{mpsc, watch};
@@ -47,7 +48,7 @@ pub async fn link_task(
 ) {
     let frame = |out: bool, m: &Message, bytes: Vec<u8>| Record::Frame {
         out,
-        name: crate::autopilot::link::message_name(m),
+        name: crate::link::message_name(m),
         bytes,
     };
     let mut beat = tokio::time::interval(Duration::from_secs(1));
@@ -209,7 +210,7 @@ impl Session {
 
     /// Whether an ACK may answer our command: MAVLink 2 names its target, and one for
     /// another system or component is not ours (0 is an autopilot that does not fill it).
-    fn for_us(&self, a: &d::COMMAND_ACK_DATA) -> bool {
+    fn for_us(&self, a: &CommandAck) -> bool {
         (a.target_system == 0 || a.target_system == self.s.system_id)
             && (a.target_component == 0 || a.target_component == self.s.component_id)
     }
@@ -300,7 +301,9 @@ impl Session {
                 let now = Instant::now();
                 let was = (self.state.mode, self.state.armed, self.state.heartbeats);
                 let ev = match self.clock.lock() {
-                    Ok(mut c) => self.state.update(&*self.ap, &h, &msg, now, &mut c),
+                    Ok(mut c) => self
+                        .state
+                        .update(&*self.ap, &h, &msg, now, &mut |ms, at| c.observe(ms, at)),
                     Err(_) => None,
                 };
                 if was.2 > 0 && (was.0, was.1) != (self.state.mode, self.state.armed) {
@@ -319,7 +322,7 @@ impl Session {
                     self.log_telemetry(p);
                 }
                 if let Some(Event::Text(sev, t)) = &ev {
-                    if (*sev as u32) <= (d::MavSeverity::MAV_SEVERITY_WARNING as u32) {
+                    if *sev <= Severity::Warning {
                         self.console.event(&format!("autopilot: {t}"));
                     }
                 }
@@ -522,23 +525,21 @@ impl Session {
                     .max(Duration::from_millis(100));
             while Instant::now() < deadline {
                 match self.step().await? {
-                    Some(Event::Ack(a)) if a.command == c.command && self.for_us(&a) => match a
-                        .result
-                    {
-                        d::MavResult::MAV_RESULT_ACCEPTED => {
+                    Some(Event::Ack(a)) if a.answers(&c) && self.for_us(&a) => match a.result {
+                        AckResult::Accepted => {
                             self.console.note(&format!(
                                 "{what}: accepted (attempt {} of {attempts})",
                                 attempt + 1
                             ));
                             return Ok(());
                         }
-                        d::MavResult::MAV_RESULT_IN_PROGRESS => {
+                        AckResult::InProgress => {
                             deadline = Instant::now()
                                 + self
                                     .wall(self.s.command_timeout)
                                     .max(Duration::from_millis(100));
                         }
-                        result => {
+                        AckResult::Refused(refusal) => {
                             // Reasons come as status texts around the ACK: take a moment
                             // to collect those that follow it.
                             let grace =
@@ -552,7 +553,7 @@ impl Session {
                             reasons.extend(events.iter().map(|id| format!("PX4 event {id:#010x}")));
                             return Err(FlightError::Refused {
                                 what: what.to_string(),
-                                result,
+                                result: refusal.into(),
                                 reasons,
                             });
                         }

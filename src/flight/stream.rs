@@ -9,12 +9,12 @@
 use super::anchor::Anchor;
 use super::clock::Clock;
 use super::track::{heading_of, Line, Sample, Track};
-use crate::autopilot::link::dialect as d;
-use crate::autopilot::link::Message;
+use crate::autopilot::offboard::{self, SetpointMask};
 use crate::coord::yaw_enu_to_ned;
 use crate::coord::Enu;
 use crate::flightlog::records::Setpoint;
 use crate::flightlog::{Record, Recorder};
+use crate::link::Message;
 use crate::mission::Box3;
 use std::sync::{Arc, Mutex};
 use tokio::sync::{mpsc, watch};
@@ -143,7 +143,7 @@ pub struct StreamConfig {
     /// The workspace no setpoint may leave.
     pub workspace: Box3,
     /// Type mask of a full setpoint.
-    pub mask: d::PositionTargetTypemask,
+    pub mask: SetpointMask,
     /// Target system and component.
     pub target: (u8, u8),
     /// Where every setpoint sent is recorded.
@@ -209,26 +209,13 @@ pub fn contain(ws: &Box3, s: Sample) -> Option<(Sample, Option<String>)> {
 
 /// The message of setpoint `s` with ENU yaw `yaw`, at autopilot time `now`.
 pub fn message(c: &StreamConfig, s: &Sample, yaw: f64, now: f64) -> Message {
-    let p = c.anchor.to_local(s.p);
-    let (v, a) = (s.v.to_ned(), s.a.to_ned());
-    Message::SET_POSITION_TARGET_LOCAL_NED(d::SET_POSITION_TARGET_LOCAL_NED_DATA {
-        time_boot_ms: (now * 1000.0) as u32,
-        x: p.north as f32,
-        y: p.east as f32,
-        z: p.down as f32,
-        vx: v.north as f32,
-        vy: v.east as f32,
-        vz: v.down as f32,
-        afx: a.north as f32,
-        afy: a.east as f32,
-        afz: a.down as f32,
-        yaw: yaw_enu_to_ned(yaw) as f32,
-        yaw_rate: 0.0,
-        type_mask: c.mask,
-        target_system: c.target.0,
-        target_component: c.target.1,
-        coordinate_frame: d::MavFrame::MAV_FRAME_LOCAL_NED,
-    })
+    let sp = offboard::Setpoint {
+        position: c.anchor.to_local(s.p),
+        velocity: s.v.to_ned(),
+        acceleration: s.a.to_ned(),
+        heading: offboard::Heading::Yaw(yaw_enu_to_ned(yaw)),
+    };
+    offboard::setpoint_message(&sp, c.mask, c.target, now)
 }
 
 /// Streams until `stop` turns true (or its sender goes away).
@@ -430,7 +417,7 @@ mod tests {
             rate: 50.0,
             anchor,
             workspace: m.workspace,
-            mask: d::PositionTargetTypemask::POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE,
+            mask: SetpointMask::FULL,
             target: (1, 1),
             log: Recorder::off(),
             inject_panic: None,
@@ -449,8 +436,8 @@ mod tests {
         // ENU yaw 0 (east) is NED yaw pi/2.
         assert!((sp.yaw - std::f32::consts::FRAC_PI_2).abs() < 1e-6);
         assert_eq!(sp.time_boot_ms, 12_500);
-        assert!(!sp
-            .type_mask
-            .contains(d::PositionTargetTypemask::POSITION_TARGET_TYPEMASK_YAW_IGNORE));
+        assert!(!sp.type_mask.contains(
+            crate::link::dialect::PositionTargetTypemask::POSITION_TARGET_TYPEMASK_YAW_IGNORE
+        ));
     }
 }
