@@ -20,11 +20,13 @@
 use crate::link::dialect as d;
 use crate::link::{Message, Mode, Personality};
 
+pub mod action;
 mod ardupilot;
 pub mod offboard;
 mod px4;
 pub mod telemetry;
 
+pub use action::{arm, command, message_interval, request_message, Command};
 pub use ardupilot::ArduPilot;
 pub use px4::Px4;
 
@@ -152,8 +154,8 @@ pub trait Autopilot: Send + Sync {
     fn safe_action(&self, a: SafeAction) -> d::COMMAND_LONG_DATA {
         match a {
             SafeAction::Hold => self.set_mode(Mode::Hold),
-            SafeAction::Land => command(d::MavCmd::MAV_CMD_NAV_LAND, [0.0; 7]),
-            SafeAction::Rtl => command(d::MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH, [0.0; 7]),
+            SafeAction::Land => action::land(),
+            SafeAction::Rtl => action::return_to_launch(),
         }
     }
 
@@ -170,45 +172,6 @@ pub trait Autopilot: Send + Sync {
 }
 
 pub use crate::link::ids;
-
-/// A `COMMAND_LONG` with its seven parameters; the target is filled in when sent.
-pub fn command(cmd: d::MavCmd, p: [f32; 7]) -> d::COMMAND_LONG_DATA {
-    d::COMMAND_LONG_DATA {
-        command: cmd,
-        param1: p[0],
-        param2: p[1],
-        param3: p[2],
-        param4: p[3],
-        param5: p[4],
-        param6: p[5],
-        param7: p[6],
-        ..Default::default()
-    }
-}
-
-/// `MAV_CMD_SET_MESSAGE_INTERVAL` for a message at `hz`.
-pub fn message_interval(id: u32, hz: f64) -> d::COMMAND_LONG_DATA {
-    command(
-        d::MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
-        [id as f32, (1e6 / hz) as f32, 0.0, 0.0, 0.0, 0.0, 0.0],
-    )
-}
-
-/// `MAV_CMD_REQUEST_MESSAGE` for one message.
-pub fn request_message(id: u32) -> d::COMMAND_LONG_DATA {
-    command(
-        d::MavCmd::MAV_CMD_REQUEST_MESSAGE,
-        [id as f32, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-    )
-}
-
-/// Arm (`true`) or disarm.
-pub fn arm(on: bool) -> d::COMMAND_LONG_DATA {
-    command(
-        d::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-        [f32::from(u8::from(on)), 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-    )
-}
 
 /// The adapter for the autopilot a heartbeat comes from, or `None` for anything else (a
 /// ground station, another companion, an unknown stack).

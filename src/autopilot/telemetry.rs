@@ -10,7 +10,7 @@
 //! What the state and its events hold are this module's own types: a reader needs no MAVLink
 //! dialect type to read them.
 
-use super::{Autopilot, EstimatorReport};
+use super::{Autopilot, Command, EstimatorReport};
 use crate::coord::{Geodetic, Ned};
 use crate::link::dialect as d;
 use crate::link::{Header, Message, Mode};
@@ -180,8 +180,8 @@ impl CommandAck {
     }
 
     /// Whether it answers command `c` (by its command id).
-    pub fn answers(&self, c: &d::COMMAND_LONG_DATA) -> bool {
-        self.command == c.command
+    pub fn answers(&self, c: &Command) -> bool {
+        c.is(self.command)
     }
 }
 
@@ -613,8 +613,8 @@ mod tests {
         ) else {
             unreachable!()
         };
-        assert!(a.answers(&crate::autopilot::arm(true)));
-        assert!(!a.answers(&crate::autopilot::request_message(1)));
+        assert!(a.answers(&crate::autopilot::arm(true).into()));
+        assert!(!a.answers(&crate::autopilot::request_message(1).into()));
         let AckResult::Refused(r) = a.result else {
             unreachable!()
         };

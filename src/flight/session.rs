@@ -13,10 +13,9 @@ use super::console::Console;
 use super::state::{Event, VehicleState};
 use super::{FlightError, FlySettings, Interrupt};
 use crate::autopilot::telemetry::{AckResult, CommandAck, Severity};
-use crate::autopilot::{companion_heartbeat, Autopilot};
+use crate::autopilot::{companion_heartbeat, Autopilot, Command};
 use crate::flightlog::records::Telemetry;
 use crate::flightlog::{Record, Recorder};
-use crate::link::dialect as d;
 use crate::link::{Connection, Header, LinkError, Message};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -474,7 +473,7 @@ impl Session {
     /// Refused, or neither answered nor shown, or interrupted.
     pub async fn command_shown(
         &mut self,
-        c: d::COMMAND_LONG_DATA,
+        c: impl Into<Command>,
         what: &str,
         seconds: f64,
         shown: impl Fn(&VehicleState) -> bool,
@@ -506,19 +505,14 @@ impl Session {
     ///
     /// # Errors
     /// Refused (with the autopilot's reasons), unanswered, or interrupted.
-    pub async fn command(
-        &mut self,
-        mut c: d::COMMAND_LONG_DATA,
-        what: &str,
-    ) -> Result<(), FlightError> {
-        c.target_system = self.state.system;
-        c.target_component = 1;
+    pub async fn command(&mut self, c: impl Into<Command>, what: &str) -> Result<(), FlightError> {
+        let c = c.into();
+        let target = (self.state.system, 1);
         let since = Instant::now();
         let attempts = self.s.command_attempts.max(1);
         let mut events = Vec::new();
         for attempt in 0..attempts {
-            c.confirmation = attempt.min(255) as u8;
-            self.send(Message::COMMAND_LONG(c.clone())).await?;
+            self.send(c.message(target, attempt)).await?;
             let mut deadline = Instant::now()
                 + self
                     .wall(self.s.command_timeout)
