@@ -12,17 +12,29 @@ use super::clock::Clock;
 use super::console::Console;
 use super::state::{Event, VehicleState};
 use super::{FlightError, FlySettings, Interrupt};
-use crate::autopilot::link::dialect as d;
-use crate::autopilot::link::{Connection, Header, LinkError, Message};
-use crate::autopilot::{companion_heartbeat, Autopilot};
+use crate::autopilot::telemetry::{AckResult, CommandAck, Severity};
+use crate::autopilot::{companion_heartbeat, Autopilot, Command};
 use crate::flightlog::records::Telemetry;
 use crate::flightlog::{Record, Recorder};
+use crate::link::{Connection, Header, LinkError, Message};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use tokio::sync::{mpsc, watch};
 
+/// Why the link task forwards no message.
+#[derive(Debug, thiserror::Error)]
+pub enum LinkTrouble {
+    /// Receiving failed: a frame was rejected, reading failed, or the other end closed the
+    /// link ([`LinkError::Closed`], the last thing forwarded).
+    #[error(transparent)]
+    Receive(LinkError),
+    /// A message could not be sent.
+    #[error("send failed: {0}")]
+    Send(LinkError),
+}
+
 /// What the link task forwards.
-pub type Inbound = Result<(Header, Message), String>;
+pub type Inbound = Result<(Header, Message), LinkTrouble>;
 
 /// Owns the connection: sends what it is given, forwards what arrives, and sends the
 /// companion's heartbeat once a second. Ends when the executor drops its sender (after
@@ -35,7 +47,7 @@ pub async fn link_task(
 ) {
     let frame = |out: bool, m: &Message, bytes: Vec<u8>| Record::Frame {
         out,
-        name: crate::autopilot::link::message_name(m),
+        name: crate::link::message_name(m),
         bytes,
     };
     let mut beat = tokio::time::interval(Duration::from_secs(1));
@@ -48,7 +60,7 @@ pub async fn link_task(
                     Ok(Some(bytes)) => log.record(frame(true, &m, bytes)),
                     Ok(None) => {}
                     Err(e) => {
-                        let _ = inbox.try_send(Err(format!("send failed: {e}")));
+                        let _ = inbox.try_send(Err(LinkTrouble::Send(e)));
                     }
                 }
             }
@@ -59,10 +71,10 @@ pub async fn link_task(
                         Ok((h, m))
                     }
                     Err(LinkError::Closed) => {
-                        let _ = inbox.send(Err("the link was closed by the other end".into())).await;
+                        let _ = inbox.send(Err(LinkTrouble::Receive(LinkError::Closed))).await;
                         return;
                     }
-                    Err(e) => Err(e.to_string()),
+                    Err(e) => Err(LinkTrouble::Receive(e)),
                 };
                 // Telemetry is the latest state: when the executor is behind, drop rather
                 // than block the link (counted as rejected by nobody; the state catches up).
@@ -116,6 +128,8 @@ pub struct Session {
     pub safe_mode: bool,
     /// Frames that could not be decoded.
     pub rejected: u64,
+    /// Messages the link could not send.
+    pub sends_failed: u64,
     /// While waiting for a lost link to return, a stale heartbeat does not interrupt.
     pub link_down_ok: bool,
     /// Where the mission is, once placed (for the log's poses).
@@ -148,6 +162,7 @@ impl Session {
             console,
             safe_mode: false,
             rejected: 0,
+            sends_failed: 0,
             link_down_ok: false,
             site: None,
             out,
@@ -194,7 +209,7 @@ impl Session {
 
     /// Whether an ACK may answer our command: MAVLink 2 names its target, and one for
     /// another system or component is not ours (0 is an autopilot that does not fill it).
-    fn for_us(&self, a: &d::COMMAND_ACK_DATA) -> bool {
+    fn for_us(&self, a: &CommandAck) -> bool {
         (a.target_system == 0 || a.target_system == self.s.system_id)
             && (a.target_component == 0 || a.target_component == self.s.component_id)
     }
@@ -261,18 +276,33 @@ impl Session {
             None => Err(FlightError::Interrupted(Interrupt::Closed(
                 "the link task ended".into(),
             ))),
-            Some(Err(e)) => {
-                if e.starts_with("the link was closed") {
-                    return Err(FlightError::Interrupted(Interrupt::Closed(e)));
-                }
+            Some(Err(LinkTrouble::Receive(e @ LinkError::Closed))) => {
+                Err(FlightError::Interrupted(Interrupt::Closed(e.to_string())))
+            }
+            Some(Err(LinkTrouble::Receive(
+                LinkError::Frame(_) | LinkError::Io(_) | LinkError::Open { .. },
+            ))) => {
                 self.rejected += 1;
+                Ok(None)
+            }
+            Some(Err(e @ LinkTrouble::Send(_))) => {
+                // The first failure, then every hundredth: a dead transport fails each send.
+                self.sends_failed += 1;
+                if self.sends_failed == 1 {
+                    self.console.warn(&e.to_string());
+                } else if self.sends_failed.is_multiple_of(100) {
+                    self.console
+                        .warn(&format!("{e} ({} sends failed)", self.sends_failed));
+                }
                 Ok(None)
             }
             Some(Ok((h, msg))) => {
                 let now = Instant::now();
                 let was = (self.state.mode, self.state.armed, self.state.heartbeats);
                 let ev = match self.clock.lock() {
-                    Ok(mut c) => self.state.update(&*self.ap, &h, &msg, now, &mut c),
+                    Ok(mut c) => self
+                        .state
+                        .update(&*self.ap, &h, &msg, now, &mut |ms, at| c.observe(ms, at)),
                     Err(_) => None,
                 };
                 if was.2 > 0 && (was.0, was.1) != (self.state.mode, self.state.armed) {
@@ -291,7 +321,7 @@ impl Session {
                     self.log_telemetry(p);
                 }
                 if let Some(Event::Text(sev, t)) = &ev {
-                    if (*sev as u32) <= (d::MavSeverity::MAV_SEVERITY_WARNING as u32) {
+                    if *sev <= Severity::Warning {
                         self.console.event(&format!("autopilot: {t}"));
                     }
                 }
@@ -443,7 +473,7 @@ impl Session {
     /// Refused, or neither answered nor shown, or interrupted.
     pub async fn command_shown(
         &mut self,
-        c: d::COMMAND_LONG_DATA,
+        c: impl Into<Command>,
         what: &str,
         seconds: f64,
         shown: impl Fn(&VehicleState) -> bool,
@@ -475,42 +505,35 @@ impl Session {
     ///
     /// # Errors
     /// Refused (with the autopilot's reasons), unanswered, or interrupted.
-    pub async fn command(
-        &mut self,
-        mut c: d::COMMAND_LONG_DATA,
-        what: &str,
-    ) -> Result<(), FlightError> {
-        c.target_system = self.state.system;
-        c.target_component = 1;
+    pub async fn command(&mut self, c: impl Into<Command>, what: &str) -> Result<(), FlightError> {
+        let c = c.into();
+        let target = (self.state.system, 1);
         let since = Instant::now();
         let attempts = self.s.command_attempts.max(1);
         let mut events = Vec::new();
         for attempt in 0..attempts {
-            c.confirmation = attempt.min(255) as u8;
-            self.send(Message::COMMAND_LONG(c.clone())).await?;
+            self.send(c.message(target, attempt)).await?;
             let mut deadline = Instant::now()
                 + self
                     .wall(self.s.command_timeout)
                     .max(Duration::from_millis(100));
             while Instant::now() < deadline {
                 match self.step().await? {
-                    Some(Event::Ack(a)) if a.command == c.command && self.for_us(&a) => match a
-                        .result
-                    {
-                        d::MavResult::MAV_RESULT_ACCEPTED => {
+                    Some(Event::Ack(a)) if a.answers(&c) && self.for_us(&a) => match a.result {
+                        AckResult::Accepted => {
                             self.console.note(&format!(
                                 "{what}: accepted (attempt {} of {attempts})",
                                 attempt + 1
                             ));
                             return Ok(());
                         }
-                        d::MavResult::MAV_RESULT_IN_PROGRESS => {
+                        AckResult::InProgress => {
                             deadline = Instant::now()
                                 + self
                                     .wall(self.s.command_timeout)
                                     .max(Duration::from_millis(100));
                         }
-                        result => {
+                        AckResult::Refused(refusal) => {
                             // Reasons come as status texts around the ACK: take a moment
                             // to collect those that follow it.
                             let grace =
@@ -524,7 +547,7 @@ impl Session {
                             reasons.extend(events.iter().map(|id| format!("PX4 event {id:#010x}")));
                             return Err(FlightError::Refused {
                                 what: what.to_string(),
-                                result,
+                                result: refusal.into(),
                                 reasons,
                             });
                         }
