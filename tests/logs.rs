@@ -169,6 +169,14 @@ fn a_demo_log_is_read_by_the_official_reader_and_inspect_recomputes_the_flight()
         serde_json::json!(["protobuf", "protobuf", "foxglove.PoseInFrame"])
     );
     assert_eq!(enc("/scene/site")[2], "foxglove.SceneUpdate");
+    assert_eq!(enc("/vehicle/location")[2], "foxglove.LocationFix");
+    assert_eq!(enc("/tf")[2], "foxglove.FrameTransforms");
+    // The Map panel's track is where the sim's home is (PX4 SITL's, Zurich), and the body
+    // frame hangs from the site frame.
+    let fix = &p["location"];
+    assert!((fix["latitude"].as_f64().unwrap() - 47.3977).abs() < 0.001, "{fix}");
+    assert!((fix["longitude"].as_f64().unwrap() - 8.5456).abs() < 0.001, "{fix}");
+    assert_eq!(p["tf"], serde_json::json!(["site", "base_link"]));
     assert_eq!(enc("/events")[2], "foxglove.Log");
     assert_eq!(enc("/monitor")[1], "jsonschema");
     assert_eq!(p["metadata"]["vehicle"]["autopilot"], "PX4");
@@ -532,6 +540,8 @@ fn the_documented_foxglove_layout_names_only_topics_and_fields_the_log_has() {
         t::MAVLINK_IN,
         t::MAVLINK_OUT,
         t::POSE,
+        t::LOCATION,
+        t::TF,
         t::TELEMETRY,
         t::FLOWN,
         t::SETPOINTS,
@@ -585,6 +595,11 @@ fn the_documented_foxglove_layout_names_only_topics_and_fields_the_log_has() {
         seen += 1;
     }
     assert!(seen >= 8, "{seen}");
+    // The 3D view follows the vehicle's body frame of the transform tree; the Map panel its
+    // location fixes.
+    let panels = &layout["configById"];
+    assert_eq!(panels["3D!site"]["followTf"], t::BODY_FRAME_ID);
+    assert_eq!(panels["map!location"]["followTopic"], t::LOCATION);
 }
 
 /// A small tmpfs of `kib` KiB, unmounted when dropped (`None` where mounting is not allowed).

@@ -14,6 +14,7 @@ use super::state::{Event, VehicleState};
 use super::{FlightError, FlySettings, Interrupt};
 use crate::autopilot::telemetry::{AckResult, CommandAck, Severity};
 use crate::autopilot::{companion_heartbeat, Autopilot, Command};
+use crate::coord::Ned;
 use crate::flightlog::records::Telemetry;
 use crate::flightlog::{Record, Recorder};
 use crate::link::{Connection, Header, LinkError, Message};
@@ -340,6 +341,15 @@ impl Session {
             ned: [p.p.north, p.p.east, p.p.down],
             ned_velocity: [p.v.north, p.v.east, p.v.down],
             position: self.site.as_ref().map(|a| a.to_mission(p.p).to_array()),
+            geodetic: st.home.map(|h| {
+                // The home's geodetic position and its local coordinates place the local frame.
+                let g = h.geo.moved(Ned {
+                    north: p.p.north - h.local.north,
+                    east: p.p.east - h.local.east,
+                    down: p.p.down - h.local.down,
+                });
+                [g.lat, g.lon, g.alt]
+            }),
             attitude: st.roll_pitch.zip(st.yaw).map(|((r, pi), y)| [r, pi, y]),
             battery: st.battery,
             mode: super::state::mode_name(&*self.ap, st.mode).to_string(),

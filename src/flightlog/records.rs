@@ -36,8 +36,16 @@ pub mod topics {
     pub const SCENE_SITE: &str = "/scene/site";
     /// The planned and flown paths in 3D (`foxglove.SceneUpdate`).
     pub const SCENE_PATHS: &str = "/scene/paths";
-    /// The frame every 3D message is in.
+    /// Where the vehicle is on Earth (`foxglove.LocationFix`), for the Map panel: from the
+    /// autopilot's home and local position, or from the mission's geodetic `[frame]`.
+    pub const LOCATION: &str = "/vehicle/location";
+    /// The transform tree (`foxglove.FrameTransforms`): the vehicle's body frame in the site
+    /// frame, so that a 3D panel can follow the vehicle.
+    pub const TF: &str = "/tf";
+    /// The frame every 3D message is in: the site (the mission frame).
     pub const FRAME_ID: &str = "site";
+    /// The vehicle's body frame (x forward, y left, z up), a child of the site frame.
+    pub const BODY_FRAME_ID: &str = "base_link";
 }
 
 /// One MAVLink 2 frame, as it went over the wire.
@@ -71,6 +79,10 @@ pub struct Telemetry {
     pub ned_velocity: [f64; 3],
     /// Position in the mission frame, once the mission is placed.
     pub position: Option<[f64; 3]>,
+    /// Where the vehicle is on Earth: latitude, longitude (degrees), altitude (m AMSL), from
+    /// the autopilot's home and its local position, once the home is known.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub geodetic: Option<[f64; 3]>,
     /// Roll, pitch and yaw (NED), rad, when known.
     pub attitude: Option<[f64; 3]>,
     /// Battery remaining, percent, when known.

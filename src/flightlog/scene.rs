@@ -1,12 +1,13 @@
 //! The site and the paths as Foxglove scene entities, in the `site` frame (the mission frame:
 //! x east, y north, z up, metres), coloured by role like `handover plot`.
 
-use super::records::topics::FRAME_ID;
+use super::records::topics::{BODY_FRAME_ID, FRAME_ID};
 use crate::coord::Enu;
 use crate::mission::{Box3, Mission};
 use foxglove::messages::{
-    line_primitive, Color, CubePrimitive, LinePrimitive, Point3, Pose, PoseInFrame, Quaternion,
-    SceneEntity, SceneUpdate, TextPrimitive, Timestamp, Vector3,
+    line_primitive, Color, CubePrimitive, FrameTransform, FrameTransforms, LinePrimitive,
+    LocationFix, Point3, Pose, PoseInFrame, Quaternion, SceneEntity, SceneUpdate, TextPrimitive,
+    Timestamp, Vector3,
 };
 
 fn rgba(r: u8, g: u8, b: u8, a: f64) -> Color {
@@ -193,6 +194,53 @@ pub fn vehicle(p: [f64; 3], q: [f64; 4], ts: Timestamp) -> PoseInFrame {
                 w: q[3],
             }),
         }),
+    }
+}
+
+/// The vehicle's body frame in the site frame, at `p` turned by `q` (`[x, y, z, w]`, ENU).
+pub fn body_transform(p: [f64; 3], q: [f64; 4], ts: Timestamp) -> FrameTransforms {
+    FrameTransforms {
+        transforms: vec![FrameTransform {
+            timestamp: Some(ts),
+            parent_frame_id: FRAME_ID.to_string(),
+            child_frame_id: BODY_FRAME_ID.to_string(),
+            translation: Some(Vector3 {
+                x: p[0],
+                y: p[1],
+                z: p[2],
+            }),
+            rotation: Some(Quaternion {
+                x: q[0],
+                y: q[1],
+                z: q[2],
+                w: q[3],
+            }),
+        }],
+    }
+}
+
+/// Where the vehicle is on Earth, `g` = latitude, longitude (degrees), altitude (m AMSL), with
+/// its heading (NED yaw: clockwise from north, as `LocationFix` wants) and its ENU velocity.
+pub fn location(
+    g: [f64; 3],
+    heading: Option<f64>,
+    velocity_enu: [f64; 3],
+    ts: Timestamp,
+) -> LocationFix {
+    LocationFix {
+        timestamp: Some(ts),
+        frame_id: BODY_FRAME_ID.to_string(),
+        latitude: g[0],
+        longitude: g[1],
+        altitude: g[2],
+        heading,
+        velocity: Some(Vector3 {
+            x: velocity_enu[0],
+            y: velocity_enu[1],
+            z: velocity_enu[2],
+        }),
+        color: Some(rgba(230, 120, 20, 1.0)),
+        ..LocationFix::default()
     }
 }
 

@@ -4,10 +4,13 @@
 use super::records::{topics, FlownSample, Frame, MonitorMsg, PlanMsg};
 use super::records::{Setpoint, SiteUpdate, Telemetry};
 use super::{now_ns, scene, Entry, LogSettings, Record, Recorder};
+use crate::coord::Enu;
 use crate::mission::Mission;
 use crate::traj::PlanFile;
 use base64::Engine;
-use foxglove::messages::{log::Level, Log, PoseInFrame, SceneUpdate, Timestamp};
+use foxglove::messages::{
+    log::Level, FrameTransforms, LocationFix, Log, PoseInFrame, SceneUpdate, Timestamp,
+};
 use foxglove::{
     Channel, Context, McapAttachment, McapCompression, McapWriteOptions, McapWriterHandle,
     PartialMetadata, WebSocketServerHandle,
@@ -338,6 +341,8 @@ struct Channels {
     frames_in: Channel<Frame>,
     frames_out: Channel<Frame>,
     pose: Channel<PoseInFrame>,
+    location: Channel<LocationFix>,
+    tf: Channel<FrameTransforms>,
     telemetry: Channel<Telemetry>,
     flown: Channel<FlownSample>,
     setpoints: Channel<Setpoint>,
@@ -356,6 +361,8 @@ impl Channels {
             frames_in: ctx.channel_builder(t::MAVLINK_IN).build(),
             frames_out: ctx.channel_builder(t::MAVLINK_OUT).build(),
             pose: ctx.channel_builder(t::POSE).build(),
+            location: ctx.channel_builder(t::LOCATION).build(),
+            tf: ctx.channel_builder(t::TF).build(),
             telemetry: ctx.channel_builder(t::TELEMETRY).build(),
             flown: ctx.channel_builder(t::FLOWN).build(),
             setpoints: ctx.channel_builder(t::SETPOINTS).build(),
@@ -487,6 +494,18 @@ impl Writer {
                     let [roll, pitch, yaw] = t.attitude.unwrap_or_default();
                     let q = crate::coord::attitude_ned_to_enu(roll, pitch, yaw);
                     put(st, &self.ch.pose, &scene::vehicle(p, q, stamp(ns)), ns);
+                    put(st, &self.ch.tf, &scene::body_transform(p, q, stamp(ns)), ns);
+                }
+                // On Earth: the autopilot's own account, else the mission's geodetic origin.
+                let geodetic = t.geodetic.or_else(|| {
+                    let (o, p) = self.mission.origin.zip(t.position)?;
+                    let g = o.moved(Enu::new(p[0], p[1], p[2]).to_ned());
+                    Some([g.lat, g.lon, g.alt])
+                });
+                if let Some(g) = geodetic {
+                    let [n, e, d] = t.ned_velocity;
+                    let fix = scene::location(g, t.attitude.map(|a| a[2]), [e, n, -d], stamp(ns));
+                    put(st, &self.ch.location, &fix, ns);
                 }
                 put(st, &self.ch.telemetry, &t, ns);
             }

@@ -13,7 +13,9 @@ message that fails to decode or validate, and any channel of another encoding, i
 
 Writes OUT: {"topics": {topic: count}, "encodings": {topic: [message_encoding, schema
 encoding, schema name]}, "frames": {message name: count} (from the raw MAVLink channels,
-both ways), "attachments": [names], "metadata": {name: {key: value}}}. Exit 1 with
+both ways), "location": the last LocationFix's latitude and longitude, "tf": the last
+FrameTransforms' first [parent, child], "attachments": [names], "metadata": {name: {key:
+value}}}. Exit 1 with
 `FAIL: reason` on stdout when anything does not decode.
 """
 
@@ -68,6 +70,7 @@ def main():
             reader = make_reader(f, decoder_factories=factories, validate_crcs=True)
         topics = Counter()
         frames = Counter()
+        location, tf = None, None
         encodings = {}
         try:
             # In file order: sorting by log time would read to the end first.
@@ -80,6 +83,10 @@ def main():
                 ]
                 if channel.topic in ("/mavlink/in", "/mavlink/out"):
                     frames[decoded["name"]] += 1
+                elif channel.topic == "/vehicle/location":
+                    location = {"latitude": decoded.latitude, "longitude": decoded.longitude}
+                elif channel.topic == "/tf":
+                    tf = [decoded.transforms[0].parent_frame_id, decoded.transforms[0].child_frame_id]
         except Exception as e:  # noqa: BLE001 - every failure is reported as a FAIL line
             if not partial:
                 print(f"FAIL: {type(e).__name__}: {e}")
@@ -100,6 +107,8 @@ def main():
                 "topics": topics,
                 "encodings": encodings,
                 "frames": frames,
+                "location": location,
+                "tf": tf,
                 "attachments": attachments,
                 "metadata": metadata,
             },
