@@ -21,21 +21,31 @@
 pub mod anchor;
 pub mod clock;
 mod console;
+mod course;
 mod exec;
+mod fence;
+mod link_loss;
+mod prepare;
 mod replan;
+mod replanning;
 mod report;
+mod resume;
 mod safe;
 mod session;
+mod setpoints;
 pub mod state;
+mod stop;
 pub mod stream;
 mod supervise;
+mod takeoff;
 pub mod track;
+mod updates;
 
 pub use crate::autopilot::SafeAction;
 pub use anchor::{Anchor, Placement};
 pub use console::say;
 pub use exec::fly;
-pub use replan::ReplanRecord;
+pub use replanning::ReplanRecord;
 pub use report::{FlightReport, Jitter, Outcome, Safety};
 pub use supervise::{InjectPanic, PanicPoint};
 

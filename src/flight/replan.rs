@@ -11,61 +11,55 @@
 //! When neither the new plan nor the current one satisfies the mission any more, the flight
 //! ends with the reason and the safe action.
 
-use super::exec::{Flight, Pending, Stop};
+use super::course::Course;
+use super::replanning::{Pending, ReplanRecord, Replanning};
+use super::session::Session;
+use super::setpoints::Setpoints;
+use super::stop::Stop;
 use super::stream::{Join, Reference};
-use crate::flightlog::records::{MonitorMsg, SiteUpdate, TaskStatus};
+use crate::flightlog::records::{MonitorMsg, TaskStatus};
 use crate::flightlog::Record;
-use crate::mission::Update;
 use crate::monitor::{TaskState, Trigger};
 use crate::traj::{Plan, PlanError, ReplanFrom};
 use std::sync::Arc;
 use std::time::Instant;
 
-/// One replan, for the summary.
-#[derive(Clone, Debug)]
-pub struct ReplanRecord {
-    /// Mission time of the trigger, s.
-    pub t: f64,
-    /// Why.
-    pub trigger: String,
-    /// When the trigger fired (wall).
-    pub at: Instant,
-    /// The plan version it produced, when taken.
-    pub version: Option<u64>,
-    /// What came of it.
-    pub outcome: String,
-}
-
-impl Flight {
+impl Replanning {
     /// After a position sample at mission time `t` (tracking error `error`, when within the
     /// mission): the live monitor, and maybe a replan.
-    pub(super) fn watch(&mut self, t: f64, error: Option<f64>) {
-        let (Some((p, v)), Some(error)) = (self.here(), error) else {
+    pub(super) fn watch(
+        &mut self,
+        t: f64,
+        error: Option<f64>,
+        sess: &mut Session,
+        course: &mut Course,
+    ) {
+        let (Some((p, v)), Some(error)) = (course.here(&sess.state), error) else {
             return;
         };
-        let Some(live) = self.live.as_mut() else {
+        let Some(live) = course.live.as_mut() else {
             return;
         };
         if live.push(t, p, v) == 0 {
             return;
         }
-        let Some(track) = self.track.as_ref() else {
+        let Some(track) = course.track.as_ref() else {
             return;
         };
-        let s = self.sess.s.monitor.clone();
+        let s = sess.s.monitor.clone();
         let predicted = live.predict(&track.trajectory, self.version, s.recovery);
-        self.predicted = predicted;
-        if self.sess.s.log.is_on() {
+        course.predicted = predicted;
+        if sess.s.log.is_on() {
             let (lo, hi) = live.interval();
             let st = live.status();
-            self.sess.s.log.record(Record::Monitor(MonitorMsg {
+            sess.s.log.record(Record::Monitor(MonitorMsg {
                 t,
                 rho_lo: Some(lo).filter(|x| x.is_finite()),
                 rho_hi: Some(hi).filter(|x| x.is_finite()),
                 rho_predicted: predicted.filter(|x| x.is_finite()),
                 error,
                 tools_left: st.tools_left,
-                tasks: self
+                tasks: course
                     .m
                     .operators
                     .iter()
@@ -104,8 +98,7 @@ impl Flight {
             let kind = trigger.to_string();
             let kind = kind.split(' ').take(2).collect::<Vec<_>>().join(" ");
             if !self.triggers.iter().any(|x| x.contains(&kind)) {
-                self.sess
-                    .console
+                sess.console
                     .warn(&format!("at {t:.2} s: {trigger} (replanning is off)"));
                 self.triggers.push(format!("at {t:.2} s: {trigger}"));
             }
@@ -114,25 +107,31 @@ impl Flight {
         if self.pending.is_some() || t - self.last_replan < s.min_interval {
             return;
         }
-        self.start_replan(trigger, t);
+        self.start_replan(trigger, t, sess, course);
     }
 
     /// Starts a replan in the background for `trigger` at mission time `t`.
-    pub(super) fn start_replan(&mut self, trigger: Trigger, t: f64) {
-        let (Some(live), Some(track)) = (self.live.as_ref(), self.track.as_ref()) else {
+    pub(super) fn start_replan(
+        &mut self,
+        trigger: Trigger,
+        t: f64,
+        sess: &mut Session,
+        course: &Course,
+    ) {
+        let (Some(live), Some(track)) = (course.live.as_ref(), course.track.as_ref()) else {
             return;
         };
-        let s = &self.sess.s.monitor;
-        let dt = self.m.timing.sample_time;
+        let s = &sess.s.monitor;
+        let dt = course.m.timing.sample_time;
         // The new plan must be ready before it takes over: the look-ahead covers the
         // slowest replan so far (half as much again), in autopilot time (a sped-up sim
         // runs the clock faster than the planner).
-        let rate = self.sess.clock.lock().map(|c| c.rate()).unwrap_or(1.0);
+        let rate = sess.clock.lock().map(|c| c.rate()).unwrap_or(1.0);
         let lookahead = s
             .lookahead
-            .max(1.5 * self.replan_wall.as_secs_f64() * rate + 2.0 / self.sess.s.rate);
+            .max(1.5 * self.replan_wall.as_secs_f64() * rate + 2.0 / sess.s.rate);
         let mut k0 = live.samples() + (lookahead / dt).ceil() as usize;
-        let (mut served, mut tools) = self.progress(k0);
+        let (mut served, mut tools) = course.progress(k0);
         // A dwell in progress is continued, not begun again: while the vehicle has been inside
         // the box since the plan's dwell began, the current plan flies the dwell to its end,
         // the new plan takes over after it, and the rest counts it done.
@@ -141,24 +140,24 @@ impl Flight {
         if let Some(x) = track.schedule.iter().find(|x| {
             !matches!(x.task, crate::traj::Task::End(_))
                 && x.start <= now
-                && now < x.start + x.task.dwell(&self.m)
+                && now < x.start + x.task.dwell(&course.m)
         }) {
-            let b = x.task.region(&self.m);
+            let b = x.task.region(&course.m);
             if live.inside_for(&b) > now - x.start {
-                k0 = k0.max(x.start + x.task.dwell(&self.m) + 1);
+                k0 = k0.max(x.start + x.task.dwell(&course.m) + 1);
                 match x.task {
                     crate::traj::Task::Handover(q) if !served[q] => {
                         served[q] = true;
                         tools = tools.saturating_sub(1);
                     }
-                    crate::traj::Task::Refill(_) => tools = self.m.vehicle.capacity,
+                    crate::traj::Task::Refill(_) => tools = course.m.vehicle.capacity,
                     _ => {}
                 }
                 continued = Some(b);
             }
         }
         // Too close to the end for a plan to change anything.
-        if k0 as f64 * dt + 1.0 > self.m.timing.horizon {
+        if k0 as f64 * dt + 1.0 > course.m.timing.horizon {
             return;
         }
         let Some((position, velocity)) =
@@ -173,10 +172,10 @@ impl Flight {
             served: served.clone(),
             tools,
         };
-        let (m, ts, prev) = (self.m.clone(), self.sess.s.traj.clone(), self.plan.clone());
+        let (m, ts, prev) = (course.m.clone(), sess.s.traj.clone(), course.plan.clone());
         let replan = self.replanner;
         let handle = tokio::task::spawn_blocking(move || replan(&m, &from, prev.as_ref(), &ts));
-        self.sess.console.event(&format!(
+        sess.console.event(&format!(
             "at {t:.2} s: {trigger}; replanning, the new plan takes over at {:.2} s{}",
             k0 as f64 * dt,
             if continued.is_some() {
@@ -192,7 +191,7 @@ impl Flight {
             t,
             k0,
             served,
-            mission: self.m.clone(),
+            mission: course.m.clone(),
             continued,
         });
         self.last_replan = t;
@@ -203,10 +202,13 @@ impl Flight {
         &mut self,
         p: Pending,
         done: Result<Result<Plan, PlanError>, tokio::task::JoinError>,
+        sess: &mut Session,
+        course: &mut Course,
+        setpoints: &Setpoints,
     ) -> Option<Stop> {
-        let dt = self.m.timing.sample_time;
+        let dt = course.m.timing.sample_time;
         let takeover = p.k0 as f64 * dt;
-        let now = self.sess.now() - self.t0;
+        let now = sess.now() - course.t0;
         let ms = p.at.elapsed().as_secs_f64() * 1000.0;
         self.replan_wall = self.replan_wall.max(p.at.elapsed());
         let mut record = ReplanRecord {
@@ -220,8 +222,8 @@ impl Flight {
             Err(e) => {
                 record.outcome = format!("failed: {e}");
                 self.replans.push(record);
-                return Some(Stop::Abort(
-                    self.sess.s.on_abort,
+                return Some(Stop::aborted(
+                    sess.s.on_abort,
                     format!("the replan at {:.2} s failed: {e}", p.t),
                 ));
             }
@@ -230,7 +232,7 @@ impl Flight {
         let plan = match result {
             Ok(plan) => plan,
             Err(e) => {
-                self.sess.console.warn(&format!(
+                sess.console.warn(&format!(
                     "the replan at {:.2} s failed: {e}; flying on",
                     p.t
                 ));
@@ -239,15 +241,13 @@ impl Flight {
                 return None;
             }
         };
-        if p.mission != self.m {
+        if p.mission != course.m {
             record.outcome = "discarded: the site changed meanwhile".into();
-            self.sess
-                .console
-                .note(&format!("replan {}", record.outcome));
+            sess.console.note(&format!("replan {}", record.outcome));
             self.replans.push(record);
             return None;
         }
-        if now > takeover - 1.0 / self.sess.s.rate {
+        if now > takeover - 1.0 / sess.s.rate {
             // The join needs one setpoint period before the takeover.
             record.outcome = if now > takeover {
                 format!(
@@ -261,30 +261,26 @@ impl Flight {
                     (takeover - now) * 1000.0
                 )
             };
-            self.sess
-                .console
-                .warn(&format!("replan {}", record.outcome));
+            sess.console.warn(&format!("replan {}", record.outcome));
             self.replans.push(record);
             return None;
         }
-        if let (Some(b), Some(live)) = (p.continued, self.live.as_ref()) {
+        if let (Some(b), Some(live)) = (p.continued, course.live.as_ref()) {
             if live.inside_for(&b) == 0 {
                 record.outcome =
                     "discarded: the dwell it counted on finishing was broken meanwhile".into();
-                self.sess
-                    .console
-                    .note(&format!("replan {}", record.outcome));
+                sess.console.note(&format!("replan {}", record.outcome));
                 self.replans.push(record);
                 return None;
             }
         }
-        let old = self.track.clone()?;
+        let old = course.track.clone()?;
         let mut track = old.clone();
-        track.splice(&self.m, p.k0, &p.served, &plan);
+        track.splice(&course.m, p.k0, &p.served, &plan);
         // Both judged by the same prediction: the flight so far, then each plan with the
         // error now decaying (the recovery model).
-        let tau = self.sess.s.monitor.recovery;
-        let (ours, theirs) = match self.live.as_ref() {
+        let tau = sess.s.monitor.recovery;
+        let (ours, theirs) = match course.live.as_ref() {
             Some(l) => (
                 l.predict_parts(&old.trajectory, tau),
                 l.predict_parts(&track.trajectory, tau),
@@ -293,13 +289,13 @@ impl Flight {
         };
         let current = ours.unwrap_or((f64::NEG_INFINITY, f64::NEG_INFINITY));
         let new = theirs.unwrap_or((plan.score.rho, plan.score.safety));
-        let keep_serving = self.sess.s.if_unsatisfiable.is_none();
+        let keep_serving = sess.s.if_unsatisfiable.is_none();
         // When the rest cannot be met: the predicted shortfall of each failing task, for the
         // summary's replan line (the task lines give the final ones).
         let mut best_effort = String::new();
         if plan.score.rho <= 0.0 && current.0 <= 0.0 {
             // Every task the best plan of the rest still fails, by name.
-            let open: Vec<usize> = (0..self.m.operators.len())
+            let open: Vec<usize> = (0..course.m.operators.len())
                 .filter(|q| !p.served.get(*q).copied().unwrap_or(false))
                 .collect();
             let failing: Vec<String> = plan
@@ -315,7 +311,7 @@ impl Flight {
                     format!(
                         "{} {} at {:.2} s by {:.3} m",
                         task.kind(),
-                        task.name(&self.m),
+                        task.name(&course.m),
                         takeover + x.start as f64 * dt,
                         -x.value
                     )
@@ -346,35 +342,33 @@ impl Flight {
                 )));
             }
             best_effort = format!("best effort, {why}: ");
-            self.keep_serving(&why);
+            self.keep_serving(&mut sess.console, &why);
         }
-        if !prefer(new, current, self.sess.s.traj.safety_margin) {
+        if !prefer(new, current, sess.s.traj.safety_margin) {
             self.kept_at = current.0;
             record.outcome = format!(
                 "{best_effort}kept the current plan (predicted rho {:.3} >= the replan's {:.3})",
                 current.0, new.0
             );
-            self.sess
-                .console
-                .note(&format!("replan {}", record.outcome));
+            sess.console.note(&format!("replan {}", record.outcome));
             self.replans.push(record);
             return None;
         }
         let (current, theirs_rho) = (current.0, new.0);
         let mut track = old.clone();
-        track.splice(&self.m, p.k0, &p.served, &plan);
+        track.splice(&course.m, p.k0, &p.served, &plan);
         let (new, was) = (track.sample(takeover), old.sample(takeover));
         let gap = (new.p - was.p).norm();
         let duration = join_time(
             gap,
             (new.v - was.v).norm(),
-            min3(&self.m.vehicle.max_velocity),
-            min3(&self.m.vehicle.max_acceleration),
+            min3(&course.m.vehicle.max_velocity),
+            min3(&course.m.vehicle.max_acceleration),
         );
         self.version += 1;
-        self.reference.send_replace(Reference::Plan {
+        setpoints.fly(Reference::Plan {
             track: Arc::new(track.clone()),
-            t0: self.t0,
+            t0: course.t0,
             join: Some(Join::between(&was, &new, takeover, duration)),
             version: self.version,
         });
@@ -382,7 +376,7 @@ impl Flight {
             .schedule
             .iter()
             .filter(|x| x.start >= p.k0)
-            .map(|x| x.task.name(&self.m).to_string())
+            .map(|x| x.task.name(&course.m).to_string())
             .collect();
         record.version = Some(self.version);
         record.outcome = format!(
@@ -391,106 +385,18 @@ impl Flight {
             plan.score.rho,
             theirs_rho
         );
-        self.sess
-            .console
-            .event(&format!("replan {}", record.outcome));
+        sess.console.event(&format!("replan {}", record.outcome));
         self.replans.push(record);
-        self.track = Some(track);
-        self.plan = Some(plan);
-        self.log_plan(
-            &self
-                .replans
-                .last()
-                .map_or(String::new(), |r| r.trigger.clone()),
-        );
+        course.track = Some(track);
+        course.plan = Some(plan);
+        let reason = self
+            .replans
+            .last()
+            .map_or(String::new(), |r| r.trigger.clone());
+        course.log_plan(&sess.s.log, &sess.s.traj, self.version, &reason);
         self.kept_at = f64::INFINITY;
         self.promised = None;
         None
-    }
-
-    /// The rest can no longer be satisfied, but the vehicle keeps clear: it flies on with the
-    /// best effort (`--if-unsatisfiable continue`), and says so once.
-    pub(super) fn keep_serving(&mut self, why: &str) {
-        if !self.best_effort {
-            self.best_effort = true;
-            self.sess.console.warn(&format!(
-                "the mission can no longer be satisfied ({why}); serving every worker as well as time allows (--if-unsatisfiable continue)"
-            ));
-        }
-    }
-
-    /// Site updates due at mission time `t` (timed, and from the updates port).
-    pub(super) fn poll_updates(&mut self, t: f64) {
-        while self.updates.front().is_some_and(|(at, _)| *at <= t) {
-            let (_, u) = self.updates.pop_front().expect("checked non-empty");
-            self.apply_update(u, t);
-        }
-        let mut lines = Vec::new();
-        if let Some(rx) = self.updates_rx.as_mut() {
-            while let Ok(l) = rx.try_recv() {
-                lines.push(l);
-            }
-        }
-        for line in lines {
-            match Update::parse(&line) {
-                Ok((_, u)) => self.apply_update(u, t),
-                Err(e) => self
-                    .sess
-                    .console
-                    .warn(&format!("update rejected: {e}: {}", line.trim())),
-            }
-        }
-    }
-
-    fn apply_update(&mut self, u: Update, t: f64) {
-        let what = u.describe();
-        let m2 = match self.m.apply(&u) {
-            Ok(m2) => m2,
-            Err(e) => {
-                self.sess
-                    .console
-                    .warn(&format!("update rejected ({what}): {e}"));
-                return;
-            }
-        };
-        if let (Update::Operator { name, .. }, Some(live)) = (&u, self.live.as_ref()) {
-            let q = self.m.operators.iter().position(|o| o.name == *name);
-            let st = live.status();
-            if q.is_some_and(|q| st.operators[q] == TaskState::Served) {
-                self.sess
-                    .console
-                    .event(&format!("at {t:.2} s: {what}: served already; noted"));
-                return;
-            }
-        }
-        self.sess.console.event(&format!("at {t:.2} s: {what}"));
-        self.sess.s.log.record(Record::Update(
-            SiteUpdate {
-                t,
-                what: what.clone(),
-                line: u.to_line(),
-            },
-            Box::new(m2.clone()),
-        ));
-        self.m = m2;
-        if let Some(track) = self.track.as_mut() {
-            track.retarget(&self.m);
-        }
-        // The prediction now is that of the current plan on the changed site.
-        if let (Some(live), Some(track)) = (self.live.as_mut(), self.track.as_ref()) {
-            let _ = live.rebuild(&self.m);
-            self.predicted = live.predict(
-                &track.trajectory,
-                self.version,
-                self.sess.s.monitor.recovery,
-            );
-        }
-        let trigger = Trigger::Update(what);
-        if self.pending.is_some() {
-            self.retrigger = Some(trigger);
-        } else {
-            self.start_replan(trigger, t);
-        }
     }
 }
 

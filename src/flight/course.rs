@@ -1,0 +1,119 @@
+//! The course being flown: the mission as it stands (site updates change it), where it lies
+//! in the autopilot's frame, the plan and its track, mission time 0, and the live monitor
+//! that watches the flight along it.
+//!
+//! Owns what the executor and the replanner both read. It is set once by the preparation
+//! (the anchor, the first plan), changed by a replan taken or a resume (a new plan, a new
+//! mission time 0) and by site updates (the mission); it knows nothing of the link.
+
+use super::anchor::Anchor;
+use super::state::VehicleState;
+use super::track::Track;
+use crate::coord::Enu;
+use crate::flightlog::{Record, Recorder};
+use crate::mission::Mission;
+use crate::monitor::{Live, TaskState};
+use crate::traj::{self, Plan};
+
+/// The mission, its placement, the plan along it, and the monitor of the flight.
+pub(super) struct Course {
+    /// The mission as it stands now.
+    pub(super) m: Mission,
+    /// Where the mission is in the autopilot's frame (from the preparation on).
+    pub(super) anchor: Option<Anchor>,
+    /// The plan being flown, as setpoints.
+    pub(super) track: Option<Track>,
+    /// The plan being flown.
+    pub(super) plan: Option<Plan>,
+    /// Autopilot time of mission time 0.
+    pub(super) t0: f64,
+    /// The live monitor (from mission time 0).
+    pub(super) live: Option<Live>,
+    /// The latest prediction of `rho`.
+    pub(super) predicted: Option<f64>,
+}
+
+impl Course {
+    /// Mission `m`, not yet placed or planned.
+    pub(super) fn new(m: Mission) -> Self {
+        Course {
+            m,
+            anchor: None,
+            track: None,
+            plan: None,
+            t0: 0.0,
+            live: None,
+            predicted: None,
+        }
+    }
+
+    /// The vehicle's position and velocity in the mission frame (needs the anchor).
+    pub(super) fn here(&self, st: &VehicleState) -> Option<(Enu, Enu)> {
+        let a = self.anchor.as_ref()?;
+        let p = st.position?;
+        Some((a.to_mission(p.p), p.v.to_enu()))
+    }
+
+    /// What is done by sample `k`: operators served and tools on board, as the live monitor
+    /// saw them (the plan's schedule says it before the monitor starts).
+    pub(super) fn progress(&self, k: usize) -> (Vec<bool>, usize) {
+        match (self.live.as_ref(), self.track.as_ref()) {
+            (Some(l), _) => {
+                let st = l.status();
+                let served = st
+                    .operators
+                    .iter()
+                    .map(|o| *o == TaskState::Served)
+                    .collect();
+                (served, st.tools_left)
+            }
+            (None, Some(track)) => track.progress(&self.m, k),
+            (None, None) => (
+                vec![false; self.m.operators.len()],
+                self.m.vehicle.tools_at_start,
+            ),
+        }
+    }
+
+    /// Records the plan being flown, `version` (0-based; 1-based in the log), to `log`.
+    pub(super) fn log_plan(
+        &self,
+        log: &Recorder,
+        settings: &traj::TrajSettings,
+        version: u64,
+        reason: &str,
+    ) {
+        let (Some(plan), Some(track)) = (&self.plan, &self.track) else {
+            return;
+        };
+        if !log.is_on() {
+            return;
+        }
+        log.record(Record::Plan {
+            version: version + 1,
+            reason: reason.to_string(),
+            plan: Box::new(plan.clone()),
+            settings: traj::SettingsRecord::of(settings),
+            mission: Box::new(self.m.clone()),
+            path: track.trajectory.p.iter().map(|p| p.to_array()).collect(),
+        });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn before_a_plan_nothing_is_served_and_every_tool_is_on_board() {
+        let m = crate::mission::load(std::path::Path::new("missions/mockup.toml")).unwrap();
+        let c = Course::new(m.clone());
+        let (served, tools) = c.progress(10);
+        assert_eq!(served, vec![false; m.operators.len()]);
+        assert_eq!(tools, m.vehicle.tools_at_start);
+        assert!(
+            c.here(&VehicleState::new(1)).is_none(),
+            "no anchor, no place"
+        );
+    }
+}

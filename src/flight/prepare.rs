@@ -1,0 +1,236 @@
+//! Preparation: everything before the companion arms the vehicle, and nothing commanded
+//! yet. The telemetry rates, a vehicle ready (position, home, estimator, the autopilot's
+//! clock rate measured), the preflight checks (disarmed, on the ground, battery), the
+//! mission placed (the anchor) with a clear climb and transit, the plan, the geofence.
+//!
+//! Any refusal here is the flight's outcome, with the reason; the vehicle is untouched.
+
+use super::anchor::{check_start, Anchor};
+use super::course::Course;
+use super::fence::upload_fence;
+use super::report::{FlightReport, Outcome};
+use super::session::Session;
+use super::setpoints::Setpoints;
+use super::track::Track;
+use super::{FlightError, Interrupt, PlanSource};
+use crate::autopilot;
+use crate::autopilot::link::Message;
+use crate::flightlog::Record;
+use crate::traj;
+use std::time::Instant;
+
+/// Everything before arming: telemetry rates, the vehicle ready, the preflight checks, the
+/// anchor, the plan, the geofence; then the setpoint stream starts (its reference off).
+/// `Err` is the outcome (nothing commanded).
+pub(super) async fn prepare(
+    sess: &mut Session,
+    course: &mut Course,
+    setpoints: &mut Setpoints,
+    source: PlanSource,
+    report: &mut FlightReport,
+) -> Result<(), Outcome> {
+    let refused = |e: String| Outcome::Refused(e);
+    // Telemetry.
+    let rates: Vec<(u32, f64)> = sess.ap.telemetry().to_vec();
+    for (id, hz) in rates {
+        let what = format!("a {hz} Hz stream of message {id}");
+        match sess
+            .command(autopilot::message_interval(id, hz), &what)
+            .await
+        {
+            Ok(()) => {}
+            Err(FlightError::Interrupted(i)) => return Err(refused(interrupted(&i))),
+            Err(e) => sess
+                .console
+                .warn(&format!("{e}; flying with the autopilot's own rate")),
+        }
+    }
+    // Ready: position, home, estimator, and the autopilot's clock rate measured.
+    let deadline = Instant::now() + sess.wall(sess.s.ready_timeout);
+    let mut asked: Option<Instant> = None;
+    let mut told: Option<Instant> = None;
+    loop {
+        let st = &sess.state;
+        let measured = sess.clock.lock().map(|c| c.measured()).unwrap_or(false);
+        let ready = st.position.is_some() && st.home.is_some() && st.estimator_ok == Some(true);
+        if ready && measured {
+            break;
+        }
+        let mut missing = Vec::new();
+        if st.position.is_none() {
+            missing.push("no LOCAL_POSITION_NED");
+        }
+        if st.home.is_none() {
+            missing.push("no HOME_POSITION");
+        }
+        match st.estimator_ok {
+            None => missing.push("no estimator report"),
+            Some(false) => missing.push("the estimator reports no valid position"),
+            Some(true) => {}
+        }
+        if !measured {
+            missing.push("the autopilot's clock rate not yet measured");
+        }
+        // Say what is awaited at once, then every 10 s.
+        if told.is_none_or(|t| t.elapsed() > sess.wall(10.0)) {
+            let first = told.is_none();
+            told = Some(Instant::now());
+            let text = format!(
+                "{} for the vehicle to be ready ({} s): {}",
+                if first { "waiting" } else { "still waiting" },
+                sess.s.ready_timeout,
+                missing.join(", ")
+            );
+            sess.console.event(&text);
+        }
+        if Instant::now() > deadline {
+            return Err(refused(format!(
+                "the vehicle is not ready after {} s: {}",
+                sess.s.ready_timeout,
+                missing.join(", ")
+            )));
+        }
+        if asked.is_none_or(|t| t.elapsed() > sess.wall(2.0)) {
+            asked = Some(Instant::now());
+            let ids: Vec<u32> = sess.ap.requested_once().to_vec();
+            for id in ids {
+                let have = match id {
+                    autopilot::ids::HOME_POSITION => sess.state.home.is_some(),
+                    autopilot::ids::AUTOPILOT_VERSION => sess.state.version.is_some(),
+                    _ => false,
+                };
+                if !have {
+                    let mut c = autopilot::request_message(id);
+                    c.target_system = sess.state.system;
+                    c.target_component = 1;
+                    sess.send(Message::COMMAND_LONG(c))
+                        .await
+                        .map_err(|e| refused(e.to_string()))?;
+                }
+            }
+        }
+        if let Err(FlightError::Interrupted(i)) = sess.step().await {
+            return Err(refused(interrupted(&i)));
+        }
+    }
+    sess.s.log.record(Record::Metadata(
+        "vehicle".into(),
+        [
+            ("autopilot", sess.ap.name().to_string()),
+            ("system", sess.state.system.to_string()),
+            (
+                "firmware",
+                sess.state
+                    .version
+                    .clone()
+                    .unwrap_or_else(|| "unknown".into()),
+            ),
+        ]
+        .into_iter()
+        .map(|(k, v)| (k.to_string(), v))
+        .collect(),
+    ));
+    if let Some(v) = &sess.state.version {
+        report.autopilot = Some(format!(
+            "{} {v} (system {})",
+            sess.ap.name(),
+            sess.state.system
+        ));
+    }
+    // Preflight.
+    let st = &sess.state;
+    if st.armed {
+        return Err(refused("the vehicle is already armed: the companion flies only a vehicle it arms itself; disarm it first".into()));
+    }
+    if !st.on_ground() {
+        return Err(refused(format!(
+            "the vehicle is not on the ground (landed state {:?})",
+            st.landed
+        )));
+    }
+    match st.battery {
+        Some(b) if b < sess.s.min_battery => {
+            return Err(refused(format!(
+                "the battery is at {b}%, below --min-battery {}%",
+                sess.s.min_battery
+            )))
+        }
+        Some(_) => {}
+        None => sess.console.warn("the autopilot reports no battery level"),
+    }
+    // Where the mission is.
+    let pos = st.position.expect("checked ready");
+    let anchor = Anchor::new(sess.s.placement, &course.m, pos.p, st.home)
+        .map_err(|e| refused(e.to_string()))?;
+    let at = anchor.to_mission(pos.p);
+    sess.console.event(&format!("frame: {}", anchor.how));
+    report.anchor = Some(anchor.how.clone());
+    check_start(&course.m, at, course.m.vehicle.start.z).map_err(|e| refused(e.to_string()))?;
+    if course.m.vehicle.start.z - at.z < 0.3 {
+        return Err(refused(format!(
+            "the start is {:.2} m above the vehicle; the takeoff needs at least 0.3 m",
+            course.m.vehicle.start.z - at.z
+        )));
+    }
+    sess.site = Some(anchor.clone());
+    course.anchor = Some(anchor);
+    // The plan.
+    let given = matches!(source, PlanSource::Given(_));
+    let plan = match source {
+        PlanSource::Given(p) => *p,
+        PlanSource::Compute => {
+            let (m, ts) = (course.m.clone(), sess.s.traj.clone());
+            let t = Instant::now();
+            match tokio::task::spawn_blocking(move || traj::plan(&m, &ts)).await {
+                Ok(Ok(p)) => {
+                    sess.console.event(&format!(
+                        "planned in {:.0} ms: {}, E = {:.2}",
+                        t.elapsed().as_secs_f64() * 1000.0,
+                        p.score.rho_line(4),
+                        p.energy
+                    ));
+                    p
+                }
+                Ok(Err(e)) => return Err(refused(format!("planning failed: {e}"))),
+                Err(e) => return Err(refused(format!("planning failed: {e}"))),
+            }
+        }
+    };
+    report.plan_rho = Some(plan.score.rho);
+    if plan.score.rho <= 0.0 || !plan.violations.is_empty() {
+        return Err(Outcome::Unsatisfiable(format!(
+            "rho = {:.4}{}",
+            plan.score.rho,
+            plan.weakest
+                .as_ref()
+                .map(|w| format!(" ({w})"))
+                .unwrap_or_default()
+        )));
+    }
+    course.track = Some(Track::new(&course.m, &plan));
+    course.plan = Some(plan);
+    // The first plan, version 0.
+    course.log_plan(
+        &sess.s.log,
+        &sess.s.traj,
+        0,
+        if given {
+            "initial (from a plan file)"
+        } else {
+            "initial"
+        },
+    );
+    if sess.s.geofence {
+        upload_fence(sess, course)
+            .await
+            .map_err(|e| refused(format!("geofence: {e}")))?;
+    }
+    setpoints.start(sess, course);
+    // From here on the companion commands the vehicle: every way out goes through the
+    // safe state.
+    Ok(())
+}
+
+fn interrupted(i: &Interrupt) -> String {
+    FlightError::Interrupted(i.clone()).to_string()
+}
