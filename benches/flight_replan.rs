@@ -22,7 +22,7 @@ async fn one(m: &mission::Mission, gusts: Vec<Gust>, updates: Vec<(f64, Update)>
     let mut s = FlySettings::new(format!("udpin:127.0.0.1:{port}").parse().unwrap());
     s.quiet = true;
     s.updates = updates;
-    let (_keep, cancel) = tokio::sync::watch::channel(false);
+    let cancel = tokio_util::sync::CancellationToken::new();
     let r = flight::fly(m, PlanSource::Compute, s, cancel).await;
     let _ = stop.send(());
     let _ = vehicle.await;

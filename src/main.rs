@@ -904,7 +904,7 @@ fn run(cli: Cli) -> Result<Exit, Failure> {
             settings.component_id = component_id;
             settings.heartbeat_timeout = heartbeat_timeout;
             // Every number is checked before any file is read or anything connects.
-            settings.validate().map_err(bad_input)?;
+            settings.validate().map_err(|e| bad_input(e.to_string()))?;
             settings.signing_key = read_key(signing_key.as_deref())?;
             let (m, bytes) = read_mission(&path)?;
             read_update_files(&fly, &m, &mut settings)?;
@@ -912,7 +912,7 @@ fn run(cli: Cli) -> Result<Exit, Failure> {
             let log = log_setup(&fly, &m, &path.display().to_string(), bytes, &settings);
             let rt = runtime()?;
             let report = rt.block_on(async {
-                let cancel = ctrl_c_watch();
+                let cancel = ctrl_c_token();
                 logged(
                     log,
                     settings,
@@ -938,7 +938,7 @@ fn run(cli: Cli) -> Result<Exit, Failure> {
                 .parse()
                 .map_err(|e| bad_input(format!("{e}")))?;
             let mut settings = fly_settings(&fly, placeholder)?;
-            settings.validate().map_err(bad_input)?;
+            settings.validate().map_err(|e| bad_input(e.to_string()))?;
             let mut moved = Vec::new();
             for mv in &moves {
                 moved.push(move_operator(mv)?);
@@ -982,7 +982,7 @@ fn run(cli: Cli) -> Result<Exit, Failure> {
             let rt = runtime()?;
             let (report, seen) = rt.block_on(async {
                 let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
-                let cancel = ctrl_c_watch();
+                let cancel = ctrl_c_token();
                 // The log is checked before the sim starts: a bad --log path flies nothing.
                 type Ran = (
                     handover::flight::FlightReport,
@@ -1507,17 +1507,16 @@ where
     Ok(out)
 }
 
-/// A watch that turns true on Ctrl-C.
-fn ctrl_c_watch() -> tokio::sync::watch::Receiver<bool> {
-    let (tx, rx) = tokio::sync::watch::channel(false);
+/// A token cancelled on Ctrl-C.
+fn ctrl_c_token() -> tokio_util::sync::CancellationToken {
+    let token = tokio_util::sync::CancellationToken::new();
+    let cancel = token.clone();
     tokio::spawn(async move {
         if tokio::signal::ctrl_c().await.is_ok() {
-            let _ = tx.send(true);
-            // Keep the sender: a dropped sender is not a Ctrl-C.
-            std::future::pending::<()>().await;
+            cancel.cancel();
         }
     });
-    rx
+    token
 }
 
 /// Prints the summary, writes the flown trace, and picks the exit code.

@@ -104,7 +104,7 @@ async fn fly(attack: Attack, personality: Personality, seed: u64) -> (FlightRepo
     );
     fs.quiet = true;
     fs.monitor.replan = false;
-    let (_cancel_tx, cancel) = tokio::sync::watch::channel(false);
+    let cancel = tokio_util::sync::CancellationToken::new();
     let report = tokio::time::timeout(
         Duration::from_secs(120),
         flight::fly(&m, PlanSource::Compute, fs, cancel),

@@ -12,7 +12,50 @@
 //!   through the autopilot's home position (geodetic and local).
 
 use crate::coord::{Enu, Geodetic, Ned};
-use crate::mission::Mission;
+use crate::mission::{Box3, Mission};
+
+/// Why the mission cannot be placed.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum AnchorError {
+    /// A geodetic mission needs the home position, and there is none.
+    #[error(
+        "the mission gives a geodetic origin ([frame]) but the autopilot reported no home position"
+    )]
+    NoHome,
+}
+
+/// Why the vehicle cannot start from where it stands.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum StartError {
+    /// The vehicle stands outside the workspace.
+    #[error(
+        "the vehicle is at mission ({:.2}, {:.2}), outside the workspace x {:.2}..{:.2}, y {:.2}..{:.2}; put it down at the depot, or check --frame",
+        at.x, at.y, workspace.min.x, workspace.max.x, workspace.min.y, workspace.max.y
+    )]
+    OutsideWorkspace {
+        /// Where the vehicle is, mission frame.
+        at: Enu,
+        /// The workspace.
+        workspace: Box3,
+    },
+    /// The climb or the transit crosses a keep-out region.
+    #[error(
+        "the {leg} from ({:.2}, {:.2}, {:.2}) to ({:.2}, {:.2}, {:.2}) crosses the {region} at ({:.2}, {:.2}, {:.2}); move the vehicle or the mission",
+        from.x, from.y, from.z, to.x, to.y, to.z, at.x, at.y, at.z
+    )]
+    Crosses {
+        /// `climb` or `transit to the start`.
+        leg: &'static str,
+        /// The leg's start.
+        from: Enu,
+        /// The leg's end.
+        to: Enu,
+        /// The region crossed, named.
+        region: String,
+        /// The first point inside it.
+        at: Enu,
+    },
+}
 
 /// How to place the mission (`--frame`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -52,11 +95,11 @@ impl Anchor {
         m: &Mission,
         vehicle: Ned,
         home: Option<Home>,
-    ) -> Result<Self, String> {
+    ) -> Result<Self, AnchorError> {
         let s = m.vehicle.start;
         match (p, m.origin) {
             (Placement::Depot, Some(o)) => {
-                let h = home.ok_or("the mission gives a geodetic origin ([frame]) but the autopilot reported no home position")?;
+                let h = home.ok_or(AnchorError::NoHome)?;
                 let d = h.geo.offset_to(o);
                 let origin = Ned {
                     north: h.local.north + d.north,
@@ -117,13 +160,10 @@ impl Anchor {
 ///
 /// # Errors
 /// What is in the way, with the numbers.
-pub fn check_start(m: &Mission, at: Enu, climb_to: f64) -> Result<(), String> {
+pub fn check_start(m: &Mission, at: Enu, climb_to: f64) -> Result<(), StartError> {
     let ws = &m.workspace;
     if at.x < ws.min.x || at.x > ws.max.x || at.y < ws.min.y || at.y > ws.max.y {
-        return Err(format!(
-            "the vehicle is at mission ({:.2}, {:.2}), outside the workspace x {:.2}..{:.2}, y {:.2}..{:.2}; put it down at the depot, or check --frame",
-            at.x, at.y, ws.min.x, ws.max.x, ws.min.y, ws.max.y
-        ));
+        return Err(StartError::OutsideWorkspace { at, workspace: *ws });
     }
     let top = Enu::new(at.x, at.y, climb_to);
     let legs = [
@@ -136,10 +176,13 @@ pub fn check_start(m: &Mission, at: Enu, climb_to: f64) -> Result<(), String> {
             let p = a + (b - a) * (i as f64 / n as f64);
             for (name, r) in m.keep_out() {
                 if r.contains(p) {
-                    return Err(format!(
-                        "the {what} from ({:.2}, {:.2}, {:.2}) to ({:.2}, {:.2}, {:.2}) crosses the {} at ({:.2}, {:.2}, {:.2}); move the vehicle or the mission",
-                        a.x, a.y, a.z, b.x, b.y, b.z, name, p.x, p.y, p.z
-                    ));
+                    return Err(StartError::Crosses {
+                        leg: what,
+                        from: a,
+                        to: b,
+                        region: name,
+                        at: p,
+                    });
                 }
             }
         }
@@ -211,13 +254,19 @@ mod tests {
     fn refuses_a_start_outside_the_workspace_or_a_climb_through_an_obstacle() {
         let m = mockup();
         assert!(check_start(&m, Enu::new(0.5, 2.0, 0.0), 1.0).is_ok());
-        let e = check_start(&m, Enu::new(5.0, 2.0, 0.0), 1.0).unwrap_err();
+        let e = check_start(&m, Enu::new(5.0, 2.0, 0.0), 1.0)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("outside the workspace x -3.50..3.50"), "{e}");
         // Below the tower: the climb crosses it.
-        let e = check_start(&m, Enu::new(0.0, 0.0, 0.0), 1.0).unwrap_err();
+        let e = check_start(&m, Enu::new(0.0, 0.0, 0.0), 1.0)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("climb") && e.contains("obstacle tower"), "{e}");
         // Behind ho1: the climb crosses the behind region.
-        let e = check_start(&m, Enu::new(3.0, 0.0, 0.0), 1.0).unwrap_err();
+        let e = check_start(&m, Enu::new(3.0, 0.0, 0.0), 1.0)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("ho1 behind"), "{e}");
     }
 }

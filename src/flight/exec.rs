@@ -1,11 +1,13 @@
 //! The flight sequence (see the module docs for the picture): connect, detect the
 //! autopilot, then one [`Flight`] from the preparation to the summary, under the supervisor.
 //!
-//! Owns the order of the steps and the mission loop; each step is in a file of its own
-//! (`prepare.rs`, `takeoff.rs`, `link_loss.rs`, `resume.rs`, `fence.rs`), replanning in
-//! `replan.rs` and `updates.rs`, the one way out in `safe.rs`.
+//! Owns the order of the steps, the mission loop, the flight's tasks and the way out; each
+//! step is in a file of its own (`connect.rs`, `prepare.rs`, `takeoff.rs`, `link_loss.rs`,
+//! `resume.rs`, `fence.rs`), replanning in `replan.rs` and `updates.rs`, the one way out of
+//! the air in `safe.rs`.
 
 use super::clock::{seconds, Clock};
+use super::connect::{self, detect};
 use super::console::Console;
 use super::course::Course;
 use super::link_loss;
@@ -13,7 +15,7 @@ use super::prepare::prepare;
 use super::replanning::{Replanner, Replanning};
 use super::report::{FlightReport, Jitter, Outcome, Safety};
 use super::safe::make_safe;
-use super::session::{link_task, Inbound, Session};
+use super::session::{link_task, Session};
 use super::setpoints::Setpoints;
 use super::state::{mode_name, Event};
 use super::stop::{Recovery, Stop};
@@ -22,27 +24,28 @@ use super::supervise::{CatchPanic, InjectPanic, PanicPoint};
 use super::takeoff::{fly_to_start, take_off};
 use super::updates::updates_task;
 use super::{FlightError, FlySettings, PlanSource};
-use crate::autopilot::link::{Connection, Message, Mode};
-use crate::autopilot::{self, Autopilot, SafeAction};
+use crate::autopilot::link::{Message, Mode};
+use crate::autopilot::SafeAction;
 use crate::flightlog::records::FlownSample;
 use crate::flightlog::Record;
 use crate::mission::Mission;
 use crate::monitor::{Flown, Live};
 use crate::traj;
-use std::collections::BTreeMap;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
-use tokio::sync::{mpsc, watch};
+use tokio::sync::mpsc;
+use tokio::task::JoinSet;
 use tokio_util::sync::CancellationToken;
 
-/// Flies mission `m` with the plan from `source`, until it ends or `cancel` turns true, and
-/// reports how it went. Never returns before the vehicle is in a safe state or the companion
-/// has done all it can (the report says which).
+/// Flies mission `m` with the plan from `source`, until it ends or `cancel` is cancelled
+/// (Ctrl-C), and reports how it went. Never returns before the vehicle is in a safe state or
+/// the companion has done all it can (the report says which), nor before the flight's tasks
+/// have ended.
 pub async fn fly(
     m: &Mission,
     source: PlanSource,
     s: FlySettings,
-    cancel: watch::Receiver<bool>,
+    cancel: CancellationToken,
 ) -> FlightReport {
     fly_with(m, source, s, cancel, traj::replan).await
 }
@@ -52,7 +55,7 @@ pub(crate) async fn fly_with(
     m: &Mission,
     source: PlanSource,
     s: FlySettings,
-    cancel: watch::Receiver<bool>,
+    cancel: CancellationToken,
     replanner: Replanner,
 ) -> FlightReport {
     let mut console = Console::new(s.quiet, s.log.clone());
@@ -78,35 +81,13 @@ pub(crate) async fn fly_with(
         panic: None,
     };
     if let Err(e) = s.validate() {
-        report.outcome = Outcome::Refused(e);
+        report.outcome = Outcome::Refused(e.to_string());
         return report;
     }
     // One bound for the connection (a `tcpin` accept, a `tcpout` connect) and the first
     // heartbeat: the heartbeat timeout, and Ctrl-C.
     let deadline = tokio::time::Instant::now() + seconds(s.heartbeat_timeout);
-    let mut cancel_rx = cancel.clone();
-    console.event(&format!(
-        "waiting for {} on {} ({} s)",
-        match s.connect {
-            crate::autopilot::link::Address::TcpIn(_) => "a client, then its heartbeat",
-            _ => "a heartbeat",
-        },
-        s.connect,
-        s.heartbeat_timeout
-    ));
-    let opened = tokio::select! {
-        c = Connection::open(&s.connect, s.system_id, s.component_id, s.signing_key) => {
-            c.map_err(|e| e.to_string())
-        }
-        _ = tokio::time::sleep_until(deadline) => Err(format!(
-            "nothing connected on {} within {} s",
-            s.connect, s.heartbeat_timeout
-        )),
-        _ = cancelled(&mut cancel_rx) => Err(format!(
-            "interrupted (Ctrl-C) while waiting for a connection on {}",
-            s.connect
-        )),
-    };
+    let opened = connect::open(&s, &mut console, &cancel, deadline).await;
     let conn = match opened {
         Ok(c) => c,
         Err(e) => {
@@ -116,9 +97,14 @@ pub(crate) async fn fly_with(
     };
     let (out_tx, out_rx) = mpsc::channel(512);
     let (in_tx, mut in_rx) = mpsc::channel(4096);
-    let link = tokio::spawn(link_task(conn, out_rx, in_tx, s.log.clone()));
-    let shutdown = CancellationToken::new();
-    match detect(&mut in_rx, &mut cancel_rx, &s, deadline).await {
+    // The flight's tasks, each awaited on the way out. The link task ends once every sender
+    // is gone, after sending what was queued (the safe state goes through it, so no signal
+    // stops it before); the others stop at `shutdown`, a child of `cancel` that the way out
+    // cancels too.
+    let mut tasks = JoinSet::new();
+    let shutdown = cancel.child_token();
+    tasks.spawn(link_task(conn, out_rx, in_tx, s.log.clone()));
+    match detect(&mut in_rx, &cancel, &s, deadline).await {
         Err(e) => {
             report.outcome = Outcome::Refused(e);
         }
@@ -136,7 +122,7 @@ pub(crate) async fn fly_with(
                 match tokio::net::UdpSocket::bind(("127.0.0.1", port)).await {
                     Ok(sock) => {
                         let (tx, rx) = mpsc::channel(64);
-                        tokio::spawn(updates_task(sock, tx, shutdown.clone()));
+                        tasks.spawn(updates_task(sock, tx, shutdown.clone()));
                         f.replanning.updates_rx = Some(rx);
                         f.sess
                             .console
@@ -147,7 +133,7 @@ pub(crate) async fn fly_with(
                             "cannot listen for site updates on udp 127.0.0.1:{port}: {e}"
                         ));
                         drop(f);
-                        let _ = tokio::time::timeout(Duration::from_secs(2), link).await;
+                        wind_down(&shutdown, tasks).await;
                         return report;
                     }
                 }
@@ -164,80 +150,17 @@ pub(crate) async fn fly_with(
             report.events = std::mem::take(&mut f.sess.console.events);
         }
     }
-    shutdown.cancel();
-    // The link task ends once every sender is gone, after sending what was queued.
-    let _ = tokio::time::timeout(Duration::from_secs(2), link).await;
+    wind_down(&shutdown, tasks).await;
     report
 }
 
-/// Completes when `cancel` turns true (never, once its sender is gone).
-async fn cancelled(cancel: &mut watch::Receiver<bool>) {
-    loop {
-        if *cancel.borrow_and_update() {
-            return;
-        }
-        if cancel.changed().await.is_err() {
-            std::future::pending::<()>().await;
-        }
-    }
-}
-
-/// Waits for the heartbeat of an autopilot; otherwise says what was heard.
-async fn detect(
-    inbox: &mut mpsc::Receiver<Inbound>,
-    cancel: &mut watch::Receiver<bool>,
-    s: &FlySettings,
-    deadline: tokio::time::Instant,
-) -> Result<(Box<dyn Autopilot>, u8), String> {
-    let mut heard: BTreeMap<(u8, u8), String> = BTreeMap::new();
-    let (mut frames, mut rejected, mut last_error) = (0u64, 0u64, None);
-    loop {
-        tokio::select! {
-            _ = tokio::time::sleep_until(deadline) => break,
-            c = cancel.changed() => {
-                if c.is_ok() && *cancel.borrow() {
-                    return Err("interrupted (Ctrl-C) while waiting for the autopilot".into());
-                }
-            }
-            got = inbox.recv() => match got {
-                None => return Err(format!("the link on {} closed", s.connect)),
-                Some(Err(e)) => {
-                    rejected += 1;
-                    last_error = Some(e);
-                }
-                Some(Ok((h, Message::HEARTBEAT(hb)))) => {
-                    if let Some(ap) = autopilot::detect(&hb) {
-                        return Ok((ap, u8::try_from(h.system_id).unwrap_or(0)));
-                    }
-                    heard.insert((u8::try_from(h.system_id).unwrap_or(0), h.component_id), autopilot::describe(&hb));
-                }
-                Some(Ok(_)) => frames += 1,
-            }
-        }
-    }
-    let mut what = Vec::new();
-    for ((sys, comp), d) in &heard {
-        what.push(format!("a heartbeat from {sys}/{comp} ({d})"));
-    }
-    if frames > 0 {
-        what.push(format!("{frames} other frames"));
-    }
-    if rejected > 0 {
-        what.push(format!(
-            "{rejected} rejected frames (last: {})",
-            last_error.unwrap_or_default()
-        ));
-    }
-    Err(format!(
-        "no autopilot heartbeat on {} within {} s; heard {}",
-        s.connect,
-        s.heartbeat_timeout,
-        if what.is_empty() {
-            "nothing (is the autopilot sending to this address? PX4 SITL sends to UDP 14540, ArduPilot SITL serves TCP 5760)".to_string()
-        } else {
-            what.join(", ")
-        }
-    ))
+/// The way out: `shutdown` for the tasks that select on it, then each task awaited, two
+/// seconds at most in all (the link's queue drains meanwhile); what is left is aborted.
+async fn wind_down(shutdown: &CancellationToken, mut tasks: JoinSet<()>) {
+    shutdown.cancel();
+    let all = async { while tasks.join_next().await.is_some() {} };
+    let _ = tokio::time::timeout(Duration::from_secs(2), all).await;
+    tasks.shutdown().await;
 }
 
 /// One flight, by owner: the session with the vehicle, the course flown, the setpoint
@@ -662,7 +585,7 @@ mod tests {
         }));
         let mut s = FlySettings::new(format!("udpin:127.0.0.1:{port}").parse().unwrap());
         s.quiet = true;
-        let (_keep, cancel) = watch::channel(false);
+        let cancel = CancellationToken::new();
         let r = fly_with(&m, PlanSource::Compute, s, cancel, panicking).await;
         let _ = stop.send(());
         let seen = vehicle.await.unwrap().unwrap();

@@ -20,6 +20,7 @@
 
 pub mod anchor;
 pub mod clock;
+mod connect;
 mod console;
 mod course;
 mod exec;
@@ -159,22 +160,23 @@ impl FlySettings {
     ///
     /// # Errors
     /// The first setting out of range, named as its flag.
-    pub fn validate(&self) -> Result<(), String> {
-        let within = |name: &str, v: f64, lo: f64, hi: f64, unit: &str| {
+    pub fn validate(&self) -> Result<(), SettingsError> {
+        let within = |name: &'static str, v: f64, lo: f64, hi: f64, unit: &'static str| {
             if v.is_finite() && v > lo && v <= hi {
                 Ok(())
             } else {
-                Err(format!(
-                    "--{name} must be a number above {lo} and at most {hi} {unit}, not {v}"
-                ))
+                Err(SettingsError::OutOfRange {
+                    name,
+                    value: v,
+                    lo,
+                    hi,
+                    unit,
+                })
             }
         };
         within("rate", self.rate, 0.0, 500.0, "Hz")?;
         if self.rate < 2.0 {
-            return Err(format!(
-                "--rate {} Hz: PX4 needs more than 2 Hz; use 2..500",
-                self.rate
-            ));
+            return Err(SettingsError::RateTooLow(self.rate));
         }
         within("prestream", self.prestream, 0.0, 60.0, "s")?;
         within(
@@ -196,26 +198,63 @@ impl FlySettings {
         within("command-timeout", self.command_timeout, 0.0, 60.0, "s")?;
         within("transit-speed", self.transit_speed, 0.0, 20.0, "m/s")?;
         if self.command_attempts == 0 || self.command_attempts > 100 {
-            return Err(format!(
-                "--command-attempts must be 1..100, not {}",
-                self.command_attempts
-            ));
+            return Err(SettingsError::CommandAttempts(self.command_attempts));
         }
         if self.min_battery > 100 {
-            return Err(format!("--min-battery {} is over 100%", self.min_battery));
+            return Err(SettingsError::MinBattery(self.min_battery));
         }
         if self.system_id == 0 {
-            return Err("--system-id 0 is the broadcast address; use 1..255".into());
+            return Err(SettingsError::Broadcast("system-id"));
         }
         if self.component_id == 0 {
-            return Err("--component-id 0 is the broadcast address; use 1..255".into());
+            return Err(SettingsError::Broadcast("component-id"));
         }
         if self.updates_port == Some(0) {
-            return Err("--updates-port 0 is no port; use 1..65535".into());
+            return Err(SettingsError::NoPort);
         }
-        self.monitor.validate()?;
-        self.traj.validate().map_err(|e| e.as_flags())
+        self.monitor.validate().map_err(SettingsError::Monitor)?;
+        self.traj.validate().map_err(SettingsError::Planner)
     }
+}
+
+/// A flight setting out of range, named as its flag.
+#[derive(Debug, thiserror::Error)]
+pub enum SettingsError {
+    /// A number outside `(lo, hi]`, or not finite.
+    #[error("--{name} must be a number above {lo} and at most {hi} {unit}, not {value}")]
+    OutOfRange {
+        /// The flag.
+        name: &'static str,
+        /// What was given.
+        value: f64,
+        /// The bound it must be above.
+        lo: f64,
+        /// The bound it may reach.
+        hi: f64,
+        /// The unit.
+        unit: &'static str,
+    },
+    /// A setpoint rate PX4 takes for a lost stream.
+    #[error("--rate {0} Hz: PX4 needs more than 2 Hz; use 2..500")]
+    RateTooLow(f64),
+    /// Tries per command outside 1..100.
+    #[error("--command-attempts must be 1..100, not {0}")]
+    CommandAttempts(u32),
+    /// A battery level over 100%.
+    #[error("--min-battery {0} is over 100%")]
+    MinBattery(u8),
+    /// A MAVLink id of 0 (the flag named).
+    #[error("--{0} 0 is the broadcast address; use 1..255")]
+    Broadcast(&'static str),
+    /// Port 0 for site updates.
+    #[error("--updates-port 0 is no port; use 1..65535")]
+    NoPort,
+    /// A monitor setting, as the monitor says it.
+    #[error("{0}")]
+    Monitor(String),
+    /// A planner setting, named as its flag.
+    #[error("{}", .0.as_flags())]
+    Planner(crate::traj::PlanError),
 }
 
 /// The plan to fly.

@@ -19,7 +19,8 @@ use crate::flightlog::records::Telemetry;
 use crate::flightlog::{Record, Recorder};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
-use tokio::sync::{mpsc, watch};
+use tokio::sync::mpsc;
+use tokio_util::sync::CancellationToken;
 
 /// What the link task forwards.
 pub type Inbound = Result<(Header, Message), String>;
@@ -122,8 +123,7 @@ pub struct Session {
     pub site: Option<super::anchor::Anchor>,
     out: mpsc::Sender<Message>,
     inbox: mpsc::Receiver<Inbound>,
-    cancel: watch::Receiver<bool>,
-    cancel_gone: bool,
+    cancel: CancellationToken,
     fault_told: bool,
 }
 
@@ -138,7 +138,7 @@ impl Session {
         console: Console,
         out: mpsc::Sender<Message>,
         inbox: mpsc::Receiver<Inbound>,
-        cancel: watch::Receiver<bool>,
+        cancel: CancellationToken,
     ) -> Self {
         Session {
             ap,
@@ -153,14 +153,13 @@ impl Session {
             out,
             inbox,
             cancel,
-            cancel_gone: false,
             fault_told: false,
         }
     }
 
     /// Whether Ctrl-C was pressed.
     pub fn cancelled(&self) -> bool {
-        *self.cancel.borrow()
+        self.cancel.is_cancelled()
     }
 
     /// Autopilot time now.
@@ -217,7 +216,7 @@ impl Session {
     /// # Errors
     /// Ctrl-C (outside the safe path), a lost link, a closed link.
     pub async fn step(&mut self) -> Result<Option<Event>, FlightError> {
-        if !self.safe_mode && *self.cancel.borrow() {
+        if !self.safe_mode && self.cancel.is_cancelled() {
             return Err(FlightError::Interrupted(Interrupt::Cancelled));
         }
         // An impossible report interrupts once; the safe path that follows takes no more
@@ -238,17 +237,10 @@ impl Session {
         if !self.link_down_ok && self.state.heartbeat_at.is_some() && !self.link_up() {
             return Err(FlightError::Interrupted(Interrupt::LinkLost));
         }
-        let watch_cancel = !self.safe_mode && !self.cancel_gone;
+        let watch_cancel = !self.safe_mode;
         tokio::select! {
-            changed = self.cancel.changed(), if watch_cancel => {
-                if changed.is_err() {
-                    self.cancel_gone = true;
-                    return Ok(None);
-                }
-                if *self.cancel.borrow() {
-                    return Err(FlightError::Interrupted(Interrupt::Cancelled));
-                }
-                Ok(None)
+            () = self.cancel.cancelled(), if watch_cancel => {
+                Err(FlightError::Interrupted(Interrupt::Cancelled))
             }
             m = self.inbox.recv() => self.take(m),
             _ = tokio::time::sleep(Duration::from_millis(50)) => Ok(None),
