@@ -12,7 +12,7 @@ use super::console::Console;
 use super::course::Course;
 use super::link_loss;
 use super::prepare::prepare;
-use super::replanning::{Replanner, Replanning};
+use super::replanning::{updates_task, Replanner, Replanning, Step};
 use super::report::{FlightReport, Jitter, Outcome, Safety};
 use super::safe::make_safe;
 use super::session::{link_task, Session};
@@ -22,7 +22,6 @@ use super::stop::{Recovery, Stop};
 use super::stream::Reference;
 use super::supervise::{CatchPanic, InjectPanic, PanicPoint};
 use super::takeoff::{fly_to_start, take_off};
-use super::updates::updates_task;
 use super::{FlightError, FlySettings, PlanSource};
 use crate::autopilot::link::{Message, Mode};
 use crate::autopilot::SafeAction;
@@ -123,7 +122,7 @@ pub(crate) async fn fly_with(
                     Ok(sock) => {
                         let (tx, rx) = mpsc::channel(64);
                         tasks.spawn(updates_task(sock, tx, shutdown.clone()));
-                        f.replanning.updates_rx = Some(rx);
+                        f.replanning.listen(rx);
                         f.sess
                             .console
                             .event(&format!("site updates: JSON lines on udp 127.0.0.1:{port}"));
@@ -334,7 +333,7 @@ impl Flight {
             track: Arc::new(track),
             t0: self.course.t0,
             join: None,
-            version: self.replanning.version,
+            version: self.replanning.version(),
         });
         self.sess.console.event(&format!(
             "mission time 0 (autopilot time {:.2} s): flying the plan",
@@ -343,31 +342,13 @@ impl Flight {
         let horizon = self.course.m.timing.horizon;
         let ext = mode_name(&*self.sess.ap, Some(Mode::External));
         loop {
-            let got = match self.replanning.pending.take() {
-                Some(mut p) => tokio::select! {
-                    r = self.sess.step() => {
-                        self.replanning.pending = Some(p);
-                        r
-                    }
-                    done = &mut p.handle => {
-                        if let Some(stop) = self.replanning.replan_done(
-                            p,
-                            done,
-                            &mut self.sess,
-                            &mut self.course,
-                            &self.setpoints,
-                        ) {
-                            return stop;
-                        }
-                        if let Some(tr) = self.replanning.retrigger.take() {
-                            let now = self.sess.now() - self.course.t0;
-                            self.replanning
-                                .start_replan(tr, now, &mut self.sess, &self.course);
-                        }
-                        Ok(None)
-                    }
-                },
-                None => self.sess.step().await,
+            let step = self
+                .replanning
+                .step(&mut self.sess, &mut self.course, &self.setpoints)
+                .await;
+            let got = match step {
+                Step::Vehicle(got) => got,
+                Step::Ended(stop) => return stop,
             };
             match got {
                 Ok(Some(Event::Position(p))) => {
@@ -522,7 +503,7 @@ impl Flight {
             .setpoints
             .with_stats(|s| s.first_sent.clone())
             .unwrap_or_default();
-        for r in &self.replanning.replans {
+        for r in self.replanning.records() {
             let wire = r.version.and_then(|v| first.iter().find(|(x, _)| *x == v));
             let line = match wire {
                 Some((_, at)) => {
@@ -539,7 +520,7 @@ impl Flight {
             };
             report.replans.push(line);
         }
-        report.triggers = self.replanning.triggers.clone();
+        report.triggers = self.replanning.triggers().to_vec();
         report.join_max = self
             .setpoints
             .with_stats(|s| s.join_max)

@@ -27,7 +27,6 @@ mod exec;
 mod fence;
 mod link_loss;
 mod prepare;
-mod replan;
 mod replanning;
 mod report;
 mod resume;
@@ -40,7 +39,6 @@ pub mod stream;
 mod supervise;
 mod takeoff;
 pub mod track;
-mod updates;
 
 pub use crate::autopilot::SafeAction;
 pub use anchor::{Anchor, Placement};

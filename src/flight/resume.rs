@@ -90,7 +90,7 @@ pub(super) async fn resume(
         tools,
     };
     let (m, ts, prev) = (course.m.clone(), sess.s.traj.clone(), course.plan.clone());
-    let replan = replanning.replanner;
+    let replan = replanning.replanner();
     let started = Instant::now();
     let got = tokio::task::spawn_blocking(move || replan(&m, &from, prev.as_ref(), &ts)).await;
     let ms = started.elapsed().as_secs_f64() * 1000.0;
@@ -122,11 +122,11 @@ pub(super) async fn resume(
         k0 as f64 * dt, p.x, p.y, p.z, plan.score.rho
     );
     sess.console.event(&format!("replan {note}"));
-    replanning.replans.push(ReplanRecord {
+    replanning.record(ReplanRecord {
         t,
         trigger: "the link came back".into(),
         at: started,
-        version: Some(replanning.version + 1),
+        version: Some(replanning.version() + 1),
         outcome: note,
     });
     course.track = Some(track.clone());
@@ -134,18 +134,13 @@ pub(super) async fn resume(
     prestream(sess, course, setpoints).await?;
     switch_mode(sess, setpoints, Mode::External, report).await?;
     course.t0 = sess.now() - k0 as f64 * dt;
-    replanning.version += 1;
-    course.log_plan(
-        &sess.s.log,
-        &sess.s.traj,
-        replanning.version,
-        "the link came back",
-    );
+    let version = replanning.advance_version();
+    course.log_plan(&sess.s.log, &sess.s.traj, version, "the link came back");
     setpoints.fly(Reference::Plan {
         track: Arc::new(track),
         t0: course.t0,
         join: None,
-        version: replanning.version,
+        version,
     });
     Ok(())
 }

@@ -3,12 +3,19 @@
 //! the current plan promised, the plan version, the site updates still to apply, and the
 //! record of every replan for the summary.
 //!
-//! Owns that state and nothing else: the plan being flown is the [`Course`]'s, the vehicle
-//! is the [`Session`]'s. How a replan is started and taken is in `replan.rs`, site updates in
-//! `updates.rs`; each takes the parts it changes as arguments.
+//! Owns that state and nothing else, behind its methods: the plan being flown is the
+//! [`Course`]'s, the vehicle is the [`Session`]'s. How a replan is started and taken is in
+//! `replan.rs`, site updates in `updates.rs`; each method takes the parts it changes as
+//! arguments.
 //!
 //! [`Course`]: super::course::Course
 //! [`Session`]: super::session::Session
+
+mod replan;
+mod updates;
+
+pub(super) use replan::Step;
+pub(super) use updates::updates_task;
 
 use super::console::Console;
 use crate::mission::{Box3, Mission, Update};
@@ -38,51 +45,57 @@ pub struct ReplanRecord {
 }
 
 /// A replan running in the background.
-pub(super) struct Pending {
-    pub(super) handle: tokio::task::JoinHandle<Result<Plan, traj::PlanError>>,
-    pub(super) trigger: Trigger,
-    pub(super) at: Instant,
-    pub(super) t: f64,
-    pub(super) k0: usize,
-    pub(super) served: Vec<bool>,
-    pub(super) mission: Mission,
+struct Pending {
+    handle: tokio::task::JoinHandle<Result<Plan, traj::PlanError>>,
+    /// Why it runs.
+    trigger: Trigger,
+    /// When the trigger fired (wall).
+    at: Instant,
+    /// Mission time of the trigger, s.
+    t: f64,
+    /// The sample the new plan takes over at.
+    k0: usize,
+    /// The operators it counts served.
+    served: Vec<bool>,
+    /// The mission it plans for (a site update meanwhile discards it).
+    mission: Mission,
     /// A dwell the replan counts on finishing under the current plan: its box.
-    pub(super) continued: Option<Box3>,
+    continued: Option<Box3>,
 }
 
 /// The replanning state of one flight.
-pub(super) struct Replanning {
+pub(in crate::flight) struct Replanning {
     /// The planner.
-    pub(super) replanner: Replanner,
+    replanner: Replanner,
     /// The replan in progress.
-    pub(super) pending: Option<Pending>,
+    pending: Option<Pending>,
     /// A trigger that came while a replan ran.
-    pub(super) retrigger: Option<Trigger>,
+    retrigger: Option<Trigger>,
     /// Mission time of the last replan's trigger.
-    pub(super) last_replan: f64,
+    last_replan: f64,
     /// The plan version being flown (0 for the first plan).
-    pub(super) version: u64,
+    version: u64,
     /// Replans so far.
-    pub(super) replans: Vec<ReplanRecord>,
+    replans: Vec<ReplanRecord>,
     /// Triggers seen with replanning off.
-    pub(super) triggers: Vec<String>,
+    triggers: Vec<String>,
     /// Timed site updates not yet applied, by mission time.
-    pub(super) updates: VecDeque<(f64, Update)>,
+    updates: VecDeque<(f64, Update)>,
     /// Site updates from the updates port.
-    pub(super) updates_rx: Option<mpsc::Receiver<String>>,
+    updates_rx: Option<mpsc::Receiver<String>>,
     /// The slowest replan so far (wall time).
-    pub(super) replan_wall: Duration,
+    replan_wall: Duration,
     /// The prediction a replan could not improve on (no new trigger until it drops).
-    pub(super) kept_at: f64,
+    kept_at: f64,
     /// The first prediction after the current plan took over: what it promised.
-    pub(super) promised: Option<f64>,
+    promised: Option<f64>,
     /// Whether the flight already said it flies a best effort (the rest cannot be met).
     best_effort: bool,
 }
 
 impl Replanning {
     /// Nothing replanned yet, with planner `replanner`.
-    pub(super) fn new(replanner: Replanner) -> Self {
+    pub(in crate::flight) fn new(replanner: Replanner) -> Self {
         Replanning {
             replanner,
             pending: None,
@@ -101,15 +114,51 @@ impl Replanning {
     }
 
     /// The timed site updates to apply, sorted by their mission time.
-    pub(super) fn schedule_updates(&mut self, updates: &[(f64, Update)]) {
+    pub(in crate::flight) fn schedule_updates(&mut self, updates: &[(f64, Update)]) {
         let mut updates = updates.to_vec();
         updates.sort_by(|a, b| a.0.total_cmp(&b.0));
         self.updates = updates.into();
     }
 
+    /// Site update lines arrive on `rx` from now on (the updates port).
+    pub(in crate::flight) fn listen(&mut self, rx: mpsc::Receiver<String>) {
+        self.updates_rx = Some(rx);
+    }
+
+    /// The plan version being flown (0 the first).
+    pub(in crate::flight) fn version(&self) -> u64 {
+        self.version
+    }
+
+    /// The next plan version, now flown.
+    pub(in crate::flight) fn advance_version(&mut self) -> u64 {
+        self.version += 1;
+        self.version
+    }
+
+    /// The planner.
+    pub(in crate::flight) fn replanner(&self) -> Replanner {
+        self.replanner
+    }
+
+    /// A replan made outside the monitor's triggers (a resume), for the summary.
+    pub(in crate::flight) fn record(&mut self, r: ReplanRecord) {
+        self.replans.push(r);
+    }
+
+    /// Every replan so far, for the summary.
+    pub(in crate::flight) fn records(&self) -> &[ReplanRecord] {
+        &self.replans
+    }
+
+    /// The triggers seen with replanning off, for the summary.
+    pub(in crate::flight) fn triggers(&self) -> &[String] {
+        &self.triggers
+    }
+
     /// The rest can no longer be satisfied, but the vehicle keeps clear: it flies on with the
     /// best effort (`--if-unsatisfiable continue`), and says so once.
-    pub(super) fn keep_serving(&mut self, console: &mut Console, why: &str) {
+    pub(in crate::flight) fn keep_serving(&mut self, console: &mut Console, why: &str) {
         if !self.best_effort {
             self.best_effort = true;
             console.warn(&format!(

@@ -1,4 +1,4 @@
-//! Replanning in flight: the monitor's triggers, site updates, and how a new plan joins.
+//! Replanning in flight: the monitor's triggers, and how a new plan joins.
 //!
 //! A trigger starts a replan in the background (the old plan keeps streaming). The replan
 //! starts at sample `k0 = now + lookahead` from the state the vehicle is predicted to have
@@ -11,12 +11,14 @@
 //! When neither the new plan nor the current one satisfies the mission any more, the flight
 //! ends with the reason and the safe action.
 
-use super::course::Course;
-use super::replanning::{Pending, ReplanRecord, Replanning};
-use super::session::Session;
-use super::setpoints::Setpoints;
-use super::stop::Stop;
-use super::stream::{Join, Reference};
+use super::{Pending, ReplanRecord, Replanning};
+use crate::flight::course::Course;
+use crate::flight::session::Session;
+use crate::flight::setpoints::Setpoints;
+use crate::flight::state::Event;
+use crate::flight::stop::Stop;
+use crate::flight::stream::{Join, Reference};
+use crate::flight::FlightError;
 use crate::flightlog::records::{MonitorMsg, TaskStatus};
 use crate::flightlog::Record;
 use crate::monitor::{TaskState, Trigger};
@@ -24,10 +26,49 @@ use crate::traj::{Plan, PlanError, ReplanFrom};
 use std::sync::Arc;
 use std::time::Instant;
 
+/// What came first in the mission loop: the vehicle, or the end of the replan running.
+pub(in crate::flight) enum Step {
+    /// What [`Session::step`] took in (a replan that ended and was taken or kept is
+    /// `Ok(None)`).
+    Vehicle(Result<Option<Event>, FlightError>),
+    /// A replan ended the flight.
+    Ended(Stop),
+}
+
 impl Replanning {
+    /// The next message from the vehicle, or the end of the replan running when it comes
+    /// first: taken, kept, or the end of the flight; a trigger that came meanwhile starts the
+    /// next replan.
+    pub(in crate::flight) async fn step(
+        &mut self,
+        sess: &mut Session,
+        course: &mut Course,
+        setpoints: &Setpoints,
+    ) -> Step {
+        let Some(mut p) = self.pending.take() else {
+            return Step::Vehicle(sess.step().await);
+        };
+        tokio::select! {
+            r = sess.step() => {
+                self.pending = Some(p);
+                Step::Vehicle(r)
+            }
+            done = &mut p.handle => {
+                if let Some(stop) = self.replan_done(p, done, sess, course, setpoints) {
+                    return Step::Ended(stop);
+                }
+                if let Some(tr) = self.retrigger.take() {
+                    let now = sess.now() - course.t0;
+                    self.start_replan(tr, now, sess, course);
+                }
+                Step::Vehicle(Ok(None))
+            }
+        }
+    }
+
     /// After a position sample at mission time `t` (tracking error `error`, when within the
     /// mission): the live monitor, and maybe a replan.
-    pub(super) fn watch(
+    pub(in crate::flight) fn watch(
         &mut self,
         t: f64,
         error: Option<f64>,
@@ -198,7 +239,7 @@ impl Replanning {
     }
 
     /// A replan finished: take it, keep the current plan, or end the flight (returned).
-    pub(super) fn replan_done(
+    fn replan_done(
         &mut self,
         p: Pending,
         done: Result<Result<Plan, PlanError>, tokio::task::JoinError>,
@@ -427,7 +468,7 @@ fn min3(v: &[f64; 3]) -> f64 {
 /// ([`Join`]) adds no more than the vehicle's limits to the new plan: `1.5 gap / T <= vmax`
 /// and `6 gap / T^2 + 4 dv / T <= amax` (`gap`, `dv`: the position and velocity differences
 /// at the takeover).
-pub(super) fn join_time(gap: f64, dv: f64, vmax: f64, amax: f64) -> f64 {
+fn join_time(gap: f64, dv: f64, vmax: f64, amax: f64) -> f64 {
     let ok = |t: f64| 1.5 * gap / t <= vmax && 4.0 * dv / t + 6.0 * gap / (t * t) <= amax;
     let mut t = 0.3;
     while t < 4.0 && !ok(t) {

@@ -5,9 +5,9 @@
 //! starts a replan (or waits for the one running). A malformed line or an update the mission
 //! refuses is said and dropped; the flight flies on.
 
-use super::course::Course;
-use super::replanning::Replanning;
-use super::session::Session;
+use super::Replanning;
+use crate::flight::course::Course;
+use crate::flight::session::Session;
 use crate::flightlog::records::SiteUpdate;
 use crate::flightlog::Record;
 use crate::mission::Update;
@@ -19,7 +19,7 @@ use tokio_util::sync::CancellationToken;
 /// Site updates from a UDP port: each datagram holds one or more JSON lines. Ends when the
 /// flight stops listening or `cancel` fires. A full queue drops the line (the flight is
 /// busy; a later update supersedes it).
-pub(super) async fn updates_task(
+pub(in crate::flight) async fn updates_task(
     sock: UdpSocket,
     tx: mpsc::Sender<String>,
     cancel: CancellationToken,
@@ -49,7 +49,12 @@ pub(super) async fn updates_task(
 
 impl Replanning {
     /// Site updates due at mission time `t` (timed, and from the updates port).
-    pub(super) fn poll_updates(&mut self, t: f64, sess: &mut Session, course: &mut Course) {
+    pub(in crate::flight) fn poll_updates(
+        &mut self,
+        t: f64,
+        sess: &mut Session,
+        course: &mut Course,
+    ) {
         while self.updates.front().is_some_and(|(at, _)| *at <= t) {
             let (_, u) = self.updates.pop_front().expect("checked non-empty");
             self.apply_update(u, t, sess, course);
