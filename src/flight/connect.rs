@@ -8,12 +8,47 @@
 use super::console::Console;
 use super::session::Inbound;
 use super::FlySettings;
-use crate::autopilot::link::{Address, Connection, Message};
+use crate::autopilot::link::{Address, Connection, LinkError, Message};
 use crate::autopilot::{self, Autopilot};
 use std::collections::BTreeMap;
 use tokio::sync::mpsc;
 use tokio::time::Instant;
 use tokio_util::sync::CancellationToken;
+
+/// Why no autopilot was connected.
+#[derive(Debug, thiserror::Error)]
+pub enum ConnectError {
+    /// The transport could not be opened.
+    #[error(transparent)]
+    Open(LinkError),
+    /// Nothing connected by the deadline (a `tcpin` with no client, a `tcpout` unanswered).
+    #[error("nothing connected on {address} within {seconds} s")]
+    NothingConnected {
+        /// Where.
+        address: Address,
+        /// The heartbeat timeout, s.
+        seconds: f64,
+    },
+    /// Ctrl-C while connecting.
+    #[error("interrupted (Ctrl-C) while waiting for a connection on {0}")]
+    CancelledConnecting(Address),
+    /// Ctrl-C while waiting for a heartbeat.
+    #[error("interrupted (Ctrl-C) while waiting for the autopilot")]
+    CancelledDetecting,
+    /// The link closed while waiting for a heartbeat.
+    #[error("the link on {0} closed")]
+    Closed(Address),
+    /// No autopilot's heartbeat by the deadline.
+    #[error("no autopilot heartbeat on {address} within {seconds} s; heard {heard}")]
+    NoHeartbeat {
+        /// Where.
+        address: Address,
+        /// The heartbeat timeout, s.
+        seconds: f64,
+        /// What was heard instead, described.
+        heard: String,
+    },
+}
 
 /// Opens the connection of `s`, by `deadline` and unless `cancel` fires first.
 ///
@@ -24,7 +59,7 @@ pub(super) async fn open(
     console: &mut Console,
     cancel: &CancellationToken,
     deadline: Instant,
-) -> Result<Connection, String> {
+) -> Result<Connection, ConnectError> {
     console.event(&format!(
         "waiting for {} on {} ({} s)",
         match s.connect {
@@ -36,16 +71,13 @@ pub(super) async fn open(
     ));
     tokio::select! {
         c = Connection::open(&s.connect, s.system_id, s.component_id, s.signing_key) => {
-            c.map_err(|e| e.to_string())
+            c.map_err(ConnectError::Open)
         }
-        _ = tokio::time::sleep_until(deadline) => Err(format!(
-            "nothing connected on {} within {} s",
-            s.connect, s.heartbeat_timeout
-        )),
-        () = cancel.cancelled() => Err(format!(
-            "interrupted (Ctrl-C) while waiting for a connection on {}",
-            s.connect
-        )),
+        _ = tokio::time::sleep_until(deadline) => Err(ConnectError::NothingConnected {
+            address: s.connect.clone(),
+            seconds: s.heartbeat_timeout,
+        }),
+        () = cancel.cancelled() => Err(ConnectError::CancelledConnecting(s.connect.clone())),
     }
 }
 
@@ -55,17 +87,17 @@ pub(super) async fn detect(
     cancel: &CancellationToken,
     s: &FlySettings,
     deadline: Instant,
-) -> Result<(Box<dyn Autopilot>, u8), String> {
+) -> Result<(Box<dyn Autopilot>, u8), ConnectError> {
     let mut heard: BTreeMap<(u8, u8), String> = BTreeMap::new();
     let (mut frames, mut rejected, mut last_error) = (0u64, 0u64, None);
     loop {
         tokio::select! {
             _ = tokio::time::sleep_until(deadline) => break,
             () = cancel.cancelled() => {
-                return Err("interrupted (Ctrl-C) while waiting for the autopilot".into());
+                return Err(ConnectError::CancelledDetecting);
             }
             got = inbox.recv() => match got {
-                None => return Err(format!("the link on {} closed", s.connect)),
+                None => return Err(ConnectError::Closed(s.connect.clone())),
                 Some(Err(e)) => {
                     rejected += 1;
                     last_error = Some(e);
@@ -93,14 +125,61 @@ pub(super) async fn detect(
             last_error.unwrap_or_default()
         ));
     }
-    Err(format!(
-        "no autopilot heartbeat on {} within {} s; heard {}",
-        s.connect,
-        s.heartbeat_timeout,
-        if what.is_empty() {
+    Err(ConnectError::NoHeartbeat {
+        address: s.connect.clone(),
+        seconds: s.heartbeat_timeout,
+        heard: if what.is_empty() {
             "nothing (is the autopilot sending to this address? PX4 SITL sends to UDP 14540, ArduPilot SITL serves TCP 5760)".to_string()
         } else {
             what.join(", ")
-        }
-    ))
+        },
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn settings() -> FlySettings {
+        FlySettings::new("udpin:127.0.0.1:14540".parse().unwrap())
+    }
+
+    #[tokio::test]
+    async fn a_closed_link_or_ctrl_c_ends_the_wait_for_a_heartbeat() {
+        let s = settings();
+        let deadline = Instant::now() + std::time::Duration::from_secs(5);
+        let (tx, mut rx) = mpsc::channel::<Inbound>(1);
+        drop(tx);
+        let e = detect(&mut rx, &CancellationToken::new(), &s, deadline)
+            .await
+            .err()
+            .unwrap();
+        assert_eq!(e.to_string(), "the link on udpin:127.0.0.1:14540 closed");
+        let (_tx, mut rx) = mpsc::channel::<Inbound>(1);
+        let cancel = CancellationToken::new();
+        cancel.cancel();
+        let e = detect(&mut rx, &cancel, &s, deadline).await.err().unwrap();
+        assert_eq!(
+            e.to_string(),
+            "interrupted (Ctrl-C) while waiting for the autopilot"
+        );
+    }
+
+    #[tokio::test]
+    async fn silence_says_that_nothing_was_heard() {
+        let s = settings();
+        let (_tx, mut rx) = mpsc::channel::<Inbound>(1);
+        // The deadline is the caller's; the message names the heartbeat timeout (10 s).
+        let deadline = Instant::now() + std::time::Duration::from_millis(50);
+        let e = detect(&mut rx, &CancellationToken::new(), &s, deadline)
+            .await
+            .err()
+            .unwrap();
+        assert!(
+            e.to_string().starts_with(
+                "no autopilot heartbeat on udpin:127.0.0.1:14540 within 10 s; heard nothing"
+            ),
+            "{e}"
+        );
+    }
 }

@@ -90,7 +90,7 @@ pub(crate) async fn fly_with(
     let conn = match opened {
         Ok(c) => c,
         Err(e) => {
-            report.outcome = Outcome::Refused(e);
+            report.outcome = Outcome::Refused(e.to_string());
             return report;
         }
     };
@@ -105,7 +105,7 @@ pub(crate) async fn fly_with(
     tasks.spawn(link_task(conn, out_rx, in_tx, s.log.clone()));
     match detect(&mut in_rx, &cancel, &s, deadline).await {
         Err(e) => {
-            report.outcome = Outcome::Refused(e);
+            report.outcome = Outcome::Refused(e.to_string());
         }
         Ok((ap, system)) => {
             report.autopilot = Some(format!("{} (system {system})", ap.name()));

@@ -46,7 +46,7 @@ pub use console::say;
 pub use exec::fly;
 pub use replanning::ReplanRecord;
 pub use report::{FlightReport, Jitter, Outcome, Safety};
-pub use supervise::{InjectPanic, PanicPoint};
+pub use supervise::{InjectPanic, InjectPanicError, PanicPoint};
 
 use crate::autopilot::link::{dialect as d, Address};
 use crate::flightlog::Recorder;

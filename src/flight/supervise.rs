@@ -77,25 +77,39 @@ impl InjectPanic {
     }
 }
 
-impl FromStr for InjectPanic {
-    type Err = String;
+/// Why an injection (`WHERE@T`) was refused.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum InjectPanicError {
+    /// No `@`.
+    #[error("{0:?}: expected WHERE@T, e.g. executor@5")]
+    Form(String),
+    /// An unknown place.
+    #[error("{0:?}: one of executor, monitor, stream, log")]
+    Where(String),
+    /// Not a finite time of at least 0.
+    #[error("{0:?}: a mission time in seconds, >= 0")]
+    Time(String),
+}
 
-    fn from_str(s: &str) -> Result<Self, String> {
+impl FromStr for InjectPanic {
+    type Err = InjectPanicError;
+
+    fn from_str(s: &str) -> Result<Self, InjectPanicError> {
         let (w, t) = s
             .split_once('@')
-            .ok_or_else(|| format!("{s:?}: expected WHERE@T, e.g. executor@5"))?;
+            .ok_or_else(|| InjectPanicError::Form(s.to_string()))?;
         let point = match w {
             "executor" => PanicPoint::Executor,
             "monitor" => PanicPoint::Monitor,
             "stream" => PanicPoint::Stream,
             "log" => PanicPoint::Log,
-            _ => return Err(format!("{w:?}: one of executor, monitor, stream, log")),
+            _ => return Err(InjectPanicError::Where(w.to_string())),
         };
         let at: f64 = t
             .parse()
             .ok()
             .filter(|x: &f64| x.is_finite() && *x >= 0.0)
-            .ok_or_else(|| format!("{t:?}: a mission time in seconds, >= 0"))?;
+            .ok_or_else(|| InjectPanicError::Time(t.to_string()))?;
         Ok(InjectPanic { point, at })
     }
 }
@@ -127,7 +141,10 @@ mod tests {
                 at: 2.5
             })
         );
-        assert!("stream".parse::<InjectPanic>().is_err());
+        assert_eq!(
+            "stream".parse::<InjectPanic>().unwrap_err().to_string(),
+            "\"stream\": expected WHERE@T, e.g. executor@5"
+        );
         assert!("disk@1".parse::<InjectPanic>().is_err());
         assert!("log@nan".parse::<InjectPanic>().is_err());
         assert!("log@-1".parse::<InjectPanic>().is_err());
