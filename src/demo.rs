@@ -12,7 +12,7 @@ use crate::mission::Mission;
 use crate::sim::{SimError, SimReport, SimSettings};
 use std::net::SocketAddr;
 use std::time::Duration;
-use tokio::sync::watch;
+use tokio_util::sync::CancellationToken;
 
 /// Sim seconds the sim runs on after the flight ends.
 pub const SETTLE: f64 = 3.0;
@@ -62,7 +62,7 @@ pub async fn fly(
     source: PlanSource,
     sim: SimSettings,
     s: FlySettings,
-    cancel: watch::Receiver<bool>,
+    cancel: CancellationToken,
 ) -> DemoReport {
     let settle = Duration::from_secs_f64(SETTLE / sim.speed.max(0.01));
     let (stop, stopped) = tokio::sync::oneshot::channel::<()>();

@@ -174,8 +174,14 @@ fn a_demo_log_is_read_by_the_official_reader_and_inspect_recomputes_the_flight()
     // The Map panel's track is where the sim's home is (PX4 SITL's, Zurich), and the body
     // frame hangs from the site frame.
     let fix = &p["location"];
-    assert!((fix["latitude"].as_f64().unwrap() - 47.3977).abs() < 0.001, "{fix}");
-    assert!((fix["longitude"].as_f64().unwrap() - 8.5456).abs() < 0.001, "{fix}");
+    assert!(
+        (fix["latitude"].as_f64().unwrap() - 47.3977).abs() < 0.001,
+        "{fix}"
+    );
+    assert!(
+        (fix["longitude"].as_f64().unwrap() - 8.5456).abs() < 0.001,
+        "{fix}"
+    );
     assert_eq!(p["tf"], serde_json::json!(["site", "base_link"]));
     assert_eq!(enc("/events")[2], "foxglove.Log");
     assert_eq!(enc("/monitor")[1], "jsonschema");

@@ -98,7 +98,7 @@ pub fn fly(a: FlyCommand) -> Result<Exit, Failure> {
     settings.component_id = component_id;
     settings.heartbeat_timeout = heartbeat_timeout;
     // Every number is checked before any file is read or anything connects.
-    settings.validate().map_err(bad_input)?;
+    settings.validate().map_err(|e| bad_input(e.to_string()))?;
     settings.signing_key = read_key(signing_key.as_deref())?;
     let (m, bytes) = mission::load_with_bytes(&path)?;
     read_update_files(&fly, &m, &mut settings)?;
@@ -106,7 +106,7 @@ pub fn fly(a: FlyCommand) -> Result<Exit, Failure> {
     let log = fly.log_setup(&m, &path.display().to_string(), bytes, &settings);
     let rt = runtime()?;
     let report = rt.block_on(async {
-        let cancel = ctrl_c_watch();
+        let cancel = ctrl_c_token();
         flight::with_log(
             log,
             settings,
@@ -134,7 +134,7 @@ pub fn demo(a: DemoCommand) -> Result<Exit, Failure> {
     let placeholder =
         handover::link::Address::UdpIn(std::net::SocketAddr::from(([127, 0, 0, 1], 0)));
     let mut settings = fly.settings(placeholder)?;
-    settings.validate().map_err(bad_input)?;
+    settings.validate().map_err(|e| bad_input(e.to_string()))?;
     let mut moved = Vec::new();
     for mv in &moves {
         moved.push(move_operator(mv)?);
@@ -167,7 +167,7 @@ pub fn demo(a: DemoCommand) -> Result<Exit, Failure> {
     let log = fly.log_setup(&m, &label, bytes, &settings);
     let rt = runtime()?;
     let ran = rt.block_on(async {
-        let cancel = ctrl_c_watch();
+        let cancel = ctrl_c_token();
         flight::with_log(
             log,
             settings,
@@ -562,17 +562,16 @@ fn plan_source(
     Ok(handover::flight::PlanSource::Given(Box::new(plan)))
 }
 
-/// A watch that turns true on Ctrl-C.
-fn ctrl_c_watch() -> tokio::sync::watch::Receiver<bool> {
-    let (tx, rx) = tokio::sync::watch::channel(false);
+/// A token cancelled on Ctrl-C.
+fn ctrl_c_token() -> tokio_util::sync::CancellationToken {
+    let token = tokio_util::sync::CancellationToken::new();
+    let cancel = token.clone();
     tokio::spawn(async move {
         if tokio::signal::ctrl_c().await.is_ok() {
-            let _ = tx.send(true);
-            // Keep the sender: a dropped sender is not a Ctrl-C.
-            std::future::pending::<()>().await;
+            cancel.cancel();
         }
     });
-    rx
+    token
 }
 
 /// Prints the summary, writes the flown trace, and picks the exit code.

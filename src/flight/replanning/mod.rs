@@ -1,0 +1,189 @@
+//! What replanning in flight keeps between samples: the replan running in the background,
+//! a trigger that came meanwhile, the time of the last one, the slowest replan so far, what
+//! the current plan promised, the plan version, the site updates still to apply, and the
+//! record of every replan for the summary.
+//!
+//! Owns that state and nothing else, behind its methods: the plan being flown is the
+//! [`Course`]'s, the vehicle is the [`Session`]'s. How a replan is started and taken is in
+//! `replan.rs`, site updates in `updates.rs`; each method takes the parts it changes as
+//! arguments.
+//!
+//! [`Course`]: super::course::Course
+//! [`Session`]: super::session::Session
+
+mod replan;
+mod updates;
+
+pub(super) use replan::Step;
+pub(super) use updates::updates_task;
+
+use super::console::Console;
+use crate::mission::{Box3, Mission, Update};
+use crate::monitor::Trigger;
+use crate::traj::{self, Plan, ReplanFrom};
+use std::collections::VecDeque;
+use std::time::{Duration, Instant};
+use tokio::sync::mpsc;
+
+/// The planner of replans in flight (`traj::replan`; tests put in one that fails).
+pub(crate) type Replanner =
+    fn(&Mission, &ReplanFrom, Option<&Plan>, &traj::TrajSettings) -> Result<Plan, traj::PlanError>;
+
+/// One replan, for the summary.
+#[derive(Clone, Debug)]
+pub struct ReplanRecord {
+    /// Mission time of the trigger, s.
+    pub t: f64,
+    /// Why.
+    pub trigger: String,
+    /// When the trigger fired (wall).
+    pub at: Instant,
+    /// The plan version it produced, when taken.
+    pub version: Option<u64>,
+    /// What came of it.
+    pub outcome: String,
+}
+
+/// A replan running in the background.
+struct Pending {
+    handle: tokio::task::JoinHandle<Result<Plan, traj::PlanError>>,
+    /// Why it runs.
+    trigger: Trigger,
+    /// When the trigger fired (wall).
+    at: Instant,
+    /// Mission time of the trigger, s.
+    t: f64,
+    /// The sample the new plan takes over at.
+    k0: usize,
+    /// The operators it counts served.
+    served: Vec<bool>,
+    /// The mission it plans for (a site update meanwhile discards it).
+    mission: Mission,
+    /// A dwell the replan counts on finishing under the current plan: its box.
+    continued: Option<Box3>,
+}
+
+/// The replanning state of one flight.
+pub(in crate::flight) struct Replanning {
+    /// The planner.
+    replanner: Replanner,
+    /// The replan in progress.
+    pending: Option<Pending>,
+    /// A trigger that came while a replan ran.
+    retrigger: Option<Trigger>,
+    /// Mission time of the last replan's trigger.
+    last_replan: f64,
+    /// The plan version being flown (0 for the first plan).
+    version: u64,
+    /// Replans so far.
+    replans: Vec<ReplanRecord>,
+    /// Triggers seen with replanning off.
+    triggers: Vec<String>,
+    /// Timed site updates not yet applied, by mission time.
+    updates: VecDeque<(f64, Update)>,
+    /// Site updates from the updates port.
+    updates_rx: Option<mpsc::Receiver<String>>,
+    /// The slowest replan so far (wall time).
+    replan_wall: Duration,
+    /// The prediction a replan could not improve on (no new trigger until it drops).
+    kept_at: f64,
+    /// The first prediction after the current plan took over: what it promised.
+    promised: Option<f64>,
+    /// Whether the flight already said it flies a best effort (the rest cannot be met).
+    best_effort: bool,
+}
+
+impl Replanning {
+    /// Nothing replanned yet, with planner `replanner`.
+    pub(in crate::flight) fn new(replanner: Replanner) -> Self {
+        Replanning {
+            replanner,
+            pending: None,
+            retrigger: None,
+            last_replan: f64::NEG_INFINITY,
+            version: 0,
+            replans: Vec::new(),
+            triggers: Vec::new(),
+            updates: VecDeque::new(),
+            updates_rx: None,
+            replan_wall: Duration::from_millis(60),
+            kept_at: f64::INFINITY,
+            promised: None,
+            best_effort: false,
+        }
+    }
+
+    /// The timed site updates to apply, sorted by their mission time.
+    pub(in crate::flight) fn schedule_updates(&mut self, updates: &[(f64, Update)]) {
+        let mut updates = updates.to_vec();
+        updates.sort_by(|a, b| a.0.total_cmp(&b.0));
+        self.updates = updates.into();
+    }
+
+    /// Site update lines arrive on `rx` from now on (the updates port).
+    pub(in crate::flight) fn listen(&mut self, rx: mpsc::Receiver<String>) {
+        self.updates_rx = Some(rx);
+    }
+
+    /// The plan version being flown (0 the first).
+    pub(in crate::flight) fn version(&self) -> u64 {
+        self.version
+    }
+
+    /// The next plan version, now flown.
+    pub(in crate::flight) fn advance_version(&mut self) -> u64 {
+        self.version += 1;
+        self.version
+    }
+
+    /// The planner.
+    pub(in crate::flight) fn replanner(&self) -> Replanner {
+        self.replanner
+    }
+
+    /// A replan made outside the monitor's triggers (a resume), for the summary.
+    pub(in crate::flight) fn record(&mut self, r: ReplanRecord) {
+        self.replans.push(r);
+    }
+
+    /// Every replan so far, for the summary.
+    pub(in crate::flight) fn records(&self) -> &[ReplanRecord] {
+        &self.replans
+    }
+
+    /// The triggers seen with replanning off, for the summary.
+    pub(in crate::flight) fn triggers(&self) -> &[String] {
+        &self.triggers
+    }
+
+    /// The rest can no longer be satisfied, but the vehicle keeps clear: it flies on with the
+    /// best effort (`--if-unsatisfiable continue`), and says so once.
+    pub(in crate::flight) fn keep_serving(&mut self, console: &mut Console, why: &str) {
+        if !self.best_effort {
+            self.best_effort = true;
+            console.warn(&format!(
+                "the mission can no longer be satisfied ({why}); serving every worker as well as time allows (--if-unsatisfiable continue)"
+            ));
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn timed_updates_are_applied_in_mission_time_order() {
+        let mut r = Replanning::new(traj::replan);
+        let u = |name: &str| Update::Operator {
+            name: name.into(),
+            position: crate::coord::Enu::new(0.0, 0.0, 0.0),
+            heading: None,
+        };
+        r.schedule_updates(&[(5.0, u("b")), (1.0, u("a"))]);
+        let at: Vec<f64> = r.updates.iter().map(|(t, _)| *t).collect();
+        assert_eq!(at, vec![1.0, 5.0]);
+        assert_eq!(r.version, 0);
+        assert!(r.pending.is_none() && r.last_replan == f64::NEG_INFINITY);
+    }
+}
