@@ -870,7 +870,7 @@ fn run(cli: Cli) -> Result<Exit, Failure> {
                 ));
             }
             settings.autopilot.system_id = system_id;
-            settings.validate().map_err(bad_input)?;
+            settings.validate().map_err(|e| bad_input(e.to_string()))?;
             settings.udp_out = udp_out;
             settings.tcp_listen = tcp_listen.map(|p| std::net::SocketAddr::from(([0, 0, 0, 0], p)));
             settings.signing_key = read_key(signing_key.as_deref())?;
@@ -1184,7 +1184,7 @@ fn sim_settings(
         ap.takeoff_delay = d;
     }
     if let Some(f) = &v.vehicle_file {
-        ap.vehicle = handover::sim::VehicleParams::read(f).map_err(bad_input)?;
+        ap.vehicle = handover::sim::VehicleParams::read(f).map_err(|e| bad_input(e.to_string()))?;
     }
     if let Some(o) = &v.origin {
         let x = handover::sim::scenario::numbers(o, 3)
@@ -1194,7 +1194,7 @@ fn sim_settings(
     let mut settings = handover::sim::SimSettings::new(ap);
     settings.speed = v.speed.unwrap_or(default_speed);
     let mut sc = match &v.scenario {
-        Some(f) => handover::sim::Scenario::read(f).map_err(bad_input)?,
+        Some(f) => handover::sim::Scenario::read(f).map_err(|e| bad_input(e.to_string()))?,
         None => handover::sim::Scenario::default(),
     };
     let triple = |flag: &str, x: &str, n: usize| {
@@ -1287,7 +1287,7 @@ fn sim_settings(
         overrides.push((name.to_string(), x));
     }
     settings.autopilot.params = overrides;
-    settings.validate().map_err(bad_input)?;
+    settings.validate().map_err(|e| bad_input(e.to_string()))?;
     Ok(settings)
 }
 
@@ -1385,7 +1385,7 @@ fn move_operator(text: &str) -> Result<(f64, handover::mission::Update), Failure
     if !(n.len() == 4 || n.len() == 5) {
         return Err(bad("expected NAME,T,X,Y,Z[,HEADING]"));
     }
-    let v = handover::sim::scenario::numbers(rest, n.len()).map_err(|e| bad(&e))?;
+    let v = handover::sim::scenario::numbers(rest, n.len()).map_err(|e| bad(&e.to_string()))?;
     if v[0] < 0.0 {
         return Err(bad("T is a mission time, >= 0"));
     }

@@ -4,11 +4,13 @@
 //! ArduPilot rules, telemetry, faults) build on it.
 
 pub mod autopilot;
+mod file;
 mod run;
 pub mod scenario;
 pub mod vehicle;
 
 pub use autopilot::{Autopilot, AutopilotConfig, Mode, Personality};
-pub use run::{run, SimError, SimReport, SimSettings};
-pub use scenario::{Gust, Scenario};
+pub use file::FileError;
+pub use run::{run, SettingsError, SimError, SimReport, SimSettings};
+pub use scenario::{FlagError, Gust, Scenario, ScenarioError};
 pub use vehicle::{Setpoint, Vehicle, VehicleParams};

@@ -7,7 +7,7 @@
 //! out at once.
 
 use super::autopilot::{Autopilot, AutopilotConfig};
-use super::scenario::Scenario;
+use super::scenario::{Scenario, ScenarioError};
 use crate::link::{read_stream, Codec, DecodeError, Message, Received};
 use std::collections::VecDeque;
 use std::future::Future;
@@ -44,28 +44,25 @@ impl SimSettings {
     ///
     /// # Errors
     /// The first one out of range.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), SettingsError> {
         if !(self.speed.is_finite() && self.speed > 0.0 && self.speed <= 100.0) {
-            return Err(format!("--speed must be in (0, 100], not {}", self.speed));
+            return Err(SettingsError::Speed(self.speed));
         }
         if !(self.physics_dt.is_finite() && self.physics_dt > 0.0 && self.physics_dt <= 0.05) {
-            return Err(format!(
-                "the physics step must be in (0, 0.05] s, not {}",
-                self.physics_dt
-            ));
+            return Err(SettingsError::PhysicsStep(self.physics_dt));
         }
         if self.autopilot.system_id == 0 {
-            return Err("--system-id 0 is the broadcast address; use 1..255".into());
+            return Err(SettingsError::BroadcastSystemId);
         }
         let r = self.autopilot.ready_after;
         if !(r.is_finite() && (0.0..=3600.0).contains(&r)) {
-            return Err(format!("--ready-after must be in 0..3600 s, not {r}"));
+            return Err(SettingsError::ReadyAfter(r));
         }
         let d = self.autopilot.takeoff_delay;
         if !(d.is_finite() && (0.0..=60.0).contains(&d)) {
-            return Err(format!("--takeoff-delay must be in 0..60 s, not {d}"));
+            return Err(SettingsError::TakeoffDelay(d));
         }
-        self.autopilot.scenario.validate()
+        Ok(self.autopilot.scenario.validate()?)
     }
 
     /// Defaults for an autopilot.
@@ -99,6 +96,29 @@ impl SimSettings {
     }
 }
 
+/// A sim setting out of range, named as its flag.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum SettingsError {
+    /// `--speed` outside (0, 100].
+    #[error("--speed must be in (0, 100], not {0}")]
+    Speed(f64),
+    /// The physics step outside (0, 0.05] s.
+    #[error("the physics step must be in (0, 0.05] s, not {0}")]
+    PhysicsStep(f64),
+    /// `--system-id 0`.
+    #[error("--system-id 0 is the broadcast address; use 1..255")]
+    BroadcastSystemId,
+    /// `--ready-after` outside 0..3600 s.
+    #[error("--ready-after must be in 0..3600 s, not {0}")]
+    ReadyAfter(f64),
+    /// `--takeoff-delay` outside 0..60 s.
+    #[error("--takeoff-delay must be in 0..60 s, not {0}")]
+    TakeoffDelay(f64),
+    /// A scenario value out of range.
+    #[error(transparent)]
+    Scenario(#[from] ScenarioError),
+}
+
 /// Why the sim stopped.
 #[derive(Debug, thiserror::Error)]
 pub enum SimError {
@@ -112,8 +132,8 @@ pub enum SimError {
         source: std::io::Error,
     },
     /// A setting out of range.
-    #[error("{0}")]
-    Settings(String),
+    #[error(transparent)]
+    Settings(#[from] SettingsError),
 }
 
 /// What the sim saw, when it stops: how the flight ended from the vehicle's side.
@@ -201,7 +221,7 @@ pub async fn run(
     s: SimSettings,
     shutdown: impl Future<Output = ()>,
 ) -> Result<SimReport, SimError> {
-    s.validate().map_err(SimError::Settings)?;
+    s.validate()?;
     let sock = UdpSocket::bind(s.bind)
         .await
         .map_err(|source| SimError::Socket {

@@ -5,9 +5,85 @@
 //! companion's plan starts (the demo's flight tells the sim when that is). Everything random
 //! draws from one generator seeded by `seed`, so a scenario replays exactly.
 
+use super::FileError;
 use crate::coord::Ned;
 use serde::Deserialize;
 use std::path::Path;
+
+/// A scenario value out of range. Each message names the file's key and the flag that sets
+/// it (`loss (--loss) = 2 must be in 0..1 (a fraction)`).
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum ScenarioError {
+    /// A number outside `0..max`.
+    #[error("{} = {value} must be in 0..{max} {unit}", key(name))]
+    OutOfRange {
+        /// The file's key.
+        name: &'static str,
+        /// The value given.
+        value: f64,
+        /// The largest allowed.
+        max: f64,
+        /// Its unit, as said.
+        unit: &'static str,
+    },
+    /// A velocity not finite or over 100 m/s on an axis.
+    #[error(
+        "{} = {value:?} must be finite and at most 100 m/s on each axis",
+        key(name)
+    )]
+    Speed {
+        /// The file's key.
+        name: &'static str,
+        /// The value given, NED m/s.
+        value: [f64; 3],
+    },
+    /// A time not finite or negative.
+    #[error("{} = {value} must be a sim time >= 0 seconds", key(name))]
+    Time {
+        /// The file's key.
+        name: &'static str,
+        /// The value given, s.
+        value: f64,
+    },
+    /// A blackout that ends before it starts.
+    #[error("{} = [{start}, {end}] must end after it starts", key("blackout"))]
+    BlackoutOrder {
+        /// Its start, s.
+        start: f64,
+        /// Its end, s.
+        end: f64,
+    },
+    /// A gust whose duration is not positive.
+    #[error("a gust (--gust) at {start} s has duration {duration}; it must be positive")]
+    GustDuration {
+        /// Its start, s.
+        start: f64,
+        /// Its duration, s.
+        duration: f64,
+    },
+}
+
+/// A file's key and the flag that sets it: `position_noise (--position-noise)`.
+fn key(name: &str) -> String {
+    format!("{name} (--{})", name.replace('_', "-"))
+}
+
+/// A flag's value that is not what it should be (the caller names the flag).
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum FlagError {
+    /// Not a time at all.
+    #[error("\"{0}\" is not a time: write sim seconds (12.5) or mission seconds (m+3.0)")]
+    NotATime(String),
+    /// A negative or non-finite time.
+    #[error("\"{0}\" must be a time >= 0 seconds")]
+    NegativeTime(String),
+    /// One of a list is not a number.
+    #[error("\"{0}\" is not a number")]
+    NotANumber(String),
+    /// Not as many finite numbers as expected.
+    #[error("expected {0} finite numbers separated by commas")]
+    Count(usize),
+}
 
 /// A gust: extra wind for a while.
 #[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
@@ -74,17 +150,18 @@ impl When {
     ///
     /// # Errors
     /// Not a number, or a negative or non-finite one.
-    pub fn parse(text: &str) -> Result<When, String> {
+    pub fn parse(text: &str) -> Result<When, FlagError> {
         let t = text.trim();
         let (mission, num) = match t.strip_prefix("m+") {
             Some(rest) => (true, rest),
             None => (false, t),
         };
-        let x: f64 = num.trim().parse().map_err(|_| {
-            format!("\"{t}\" is not a time: write sim seconds (12.5) or mission seconds (m+3.0)")
-        })?;
+        let x: f64 = num
+            .trim()
+            .parse()
+            .map_err(|_| FlagError::NotATime(t.to_string()))?;
         if !(x.is_finite() && x >= 0.0) {
-            return Err(format!("\"{t}\" must be a time >= 0 seconds"));
+            return Err(FlagError::NegativeTime(t.to_string()));
         }
         Ok(if mission {
             When::Mission(x)
@@ -128,18 +205,12 @@ impl Scenario {
     ///
     /// # Errors
     /// The file cannot be read, or is not a valid scenario (the message names the line).
-    pub fn read(path: &Path) -> Result<Self, String> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-        let s: Scenario = toml::from_str(&text).map_err(|e| {
-            let at = e.span().map(|r| crate::text::line_col(&text, r.start));
-            match at {
-                Some((l, c)) => format!("{}:{l}:{c}: {}", path.display(), e.message().trim()),
-                None => format!("{}: {}", path.display(), e.message().trim()),
-            }
+    pub fn read(path: &Path) -> Result<Self, FileError> {
+        let s: Scenario = super::file::read_toml(path)?;
+        s.validate().map_err(|source| FileError::Scenario {
+            path: path.to_path_buf(),
+            source,
         })?;
-        s.validate()
-            .map_err(|e| format!("{}: {e}", path.display()))?;
         Ok(s)
     }
 
@@ -147,20 +218,23 @@ impl Scenario {
     ///
     /// # Errors
     /// The first field out of range.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), ScenarioError> {
         if !self.deferred.is_empty() {
             // Mission times are checked as the sim times they would be at a start of 0.
             let mut at_zero = self.clone();
             at_zero.resolve(0.0);
             return at_zero.validate();
         }
-        // Each message names the file's key and the flag that sets it.
-        let key = |name: &str| format!("{name} (--{})", name.replace('_', "-"));
-        let within = |name: &str, v: f64, hi: f64, unit: &str| {
-            if v.is_finite() && (0.0..=hi).contains(&v) {
+        let within = |name: &'static str, value: f64, max: f64, unit: &'static str| {
+            if value.is_finite() && (0.0..=max).contains(&value) {
                 Ok(())
             } else {
-                Err(format!("{} = {v} must be in 0..{hi} {unit}", key(name)))
+                Err(ScenarioError::OutOfRange {
+                    name,
+                    value,
+                    max,
+                    unit,
+                })
             }
         };
         within("loss", self.loss, 1.0, "(a fraction)")?;
@@ -168,36 +242,30 @@ impl Scenario {
         within("position_noise", self.position_noise, 100.0, "metres")?;
         within("position_wander", self.position_wander, 100.0, "metres")?;
         // Speeds of wind and drift: finite and below what any multirotor flies in.
-        let speeds = |name: &str, v: &[f64; 3]| {
-            if v.iter().all(|x| x.is_finite() && x.abs() <= 100.0) {
+        let speeds = |name: &'static str, value: &[f64; 3]| {
+            if value.iter().all(|x| x.is_finite() && x.abs() <= 100.0) {
                 Ok(())
             } else {
-                Err(format!(
-                    "{} = {v:?} must be finite and at most 100 m/s on each axis",
-                    key(name)
-                ))
+                Err(ScenarioError::Speed {
+                    name,
+                    value: *value,
+                })
             }
         };
         speeds("wind", &self.wind)?;
         speeds("position_drift", &self.position_drift)?;
-        let time = |name: &str, t: f64| {
-            if t.is_finite() && t >= 0.0 {
+        let time = |name: &'static str, value: f64| {
+            if value.is_finite() && value >= 0.0 {
                 Ok(())
             } else {
-                Err(format!(
-                    "{} = {t} must be a sim time >= 0 seconds",
-                    key(name)
-                ))
+                Err(ScenarioError::Time { name, value })
             }
         };
-        if let Some([a, b]) = self.blackout {
-            time("blackout", a)?;
-            time("blackout", b)?;
-            if b <= a {
-                return Err(format!(
-                    "{} = [{a}, {b}] must end after it starts",
-                    key("blackout")
-                ));
+        if let Some([start, end]) = self.blackout {
+            time("blackout", start)?;
+            time("blackout", end)?;
+            if end <= start {
+                return Err(ScenarioError::BlackoutOrder { start, end });
             }
         }
         for (name, t) in [
@@ -212,10 +280,10 @@ impl Scenario {
         for g in &self.gusts {
             time("gust", g.start)?;
             if !(g.duration.is_finite() && g.duration > 0.0) {
-                return Err(format!(
-                    "a gust (--gust) at {} s has duration {}; it must be positive",
-                    g.start, g.duration
-                ));
+                return Err(ScenarioError::GustDuration {
+                    start: g.start,
+                    duration: g.duration,
+                });
             }
             speeds("gust", &g.velocity)?;
         }
@@ -266,17 +334,17 @@ impl Scenario {
 ///
 /// # Errors
 /// Not numbers, or not `n` of them.
-pub fn numbers(text: &str, n: usize) -> Result<Vec<f64>, String> {
+pub fn numbers(text: &str, n: usize) -> Result<Vec<f64>, FlagError> {
     let v: Vec<f64> = text
         .split(',')
         .map(|x| {
             x.trim()
                 .parse::<f64>()
-                .map_err(|_| format!("\"{}\" is not a number", x.trim()))
+                .map_err(|_| FlagError::NotANumber(x.trim().to_string()))
         })
         .collect::<Result<_, _>>()?;
     if v.len() != n || v.iter().any(|x| !x.is_finite()) {
-        return Err(format!("expected {n} finite numbers separated by commas"));
+        return Err(FlagError::Count(n));
     }
     Ok(v)
 }
@@ -330,7 +398,7 @@ mod tests {
         let s = Scenario::read(&p).unwrap();
         assert!(s.blacked_out(11.0) && !s.blacked_out(12.0));
         std::fs::write(&p, "los = 0.1\n").unwrap();
-        let e = Scenario::read(&p).unwrap_err();
+        let e = Scenario::read(&p).unwrap_err().to_string();
         assert!(
             e.contains("s.toml:1:1") && e.contains("unknown field `los`"),
             "{e}"
@@ -338,6 +406,7 @@ mod tests {
         std::fs::write(&p, "loss = 2.0\n").unwrap();
         assert!(Scenario::read(&p)
             .unwrap_err()
+            .to_string()
             .contains("loss (--loss) = 2 must be in 0..1"));
     }
 }

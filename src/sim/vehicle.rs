@@ -51,16 +51,8 @@ impl VehicleParams {
     ///
     /// # Errors
     /// The file cannot be read or is not valid (the message names the line).
-    pub fn read(path: &std::path::Path) -> Result<Self, String> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-        toml::from_str(&text).map_err(|e| match e.span() {
-            Some(r) => {
-                let (l, c) = crate::text::line_col(&text, r.start);
-                format!("{}:{l}:{c}: {}", path.display(), e.message().trim())
-            }
-            None => format!("{}: {}", path.display(), e.message().trim()),
-        })
+    pub fn read(path: &std::path::Path) -> Result<Self, super::FileError> {
+        super::file::read_toml(path)
     }
 }
 
