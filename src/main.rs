@@ -875,12 +875,21 @@ fn run(cli: Cli) -> Result<Exit, Failure> {
             settings.tcp_listen = tcp_listen.map(|p| std::net::SocketAddr::from(([0, 0, 0, 0], p)));
             settings.signing_key = read_key(signing_key.as_deref())?;
             let speed = settings.speed;
+            let personality = settings.autopilot.personality;
+            // Bound before it is said, so that the ports said (any free one for port 0) are
+            // the sim's own.
+            let sim = handover::sim::Sim::bind(settings).map_err(sim_failure)?;
+            let from = sim.udp_addr().map_err(failure)?;
+            let tcp = match sim.tcp_addr().map_err(failure)? {
+                Some(a) => format!(", serving TCP on {a}"),
+                None => String::new(),
+            };
             say(format_args!(
-                "handover sim: {} vehicle, system id {system_id}, sending to {udp_out}, {speed}x real time; Ctrl-C stops it\n",
-                personality_name(settings.autopilot.personality)
+                "handover sim: {} vehicle, system id {system_id}, sending to {udp_out} from {from}{tcp}, {speed}x real time; Ctrl-C stops it\n",
+                personality_name(personality)
             ));
             let rt = runtime()?;
-            rt.block_on(handover::sim::run(settings, async {
+            rt.block_on(sim.run(async {
                 let _ = tokio::signal::ctrl_c().await;
             }))
             .map_err(sim_failure)?;
@@ -954,27 +963,28 @@ fn run(cli: Cli) -> Result<Exit, Failure> {
             read_update_files(&fly, &m, &mut settings)?;
             let source = plan_source(&m, &bytes, fly.plan.as_deref())?;
             let key = read_key(signing_key.as_deref())?;
-            let (mut sim, port) = sim_base
-                .on_loopback()
-                .map_err(|e| failure(format!("no free UDP port on loopback: {e}")))?;
-            sim.signing_key = key;
+            let mut sim_settings = sim_base;
+            sim_settings.signing_key = key;
+            // The sim binds its port and the companion connects to it: no port changes hands.
+            let sim = handover::sim::Sim::on_loopback(sim_settings).map_err(sim_failure)?;
+            let sim_addr = sim.udp_addr().map_err(failure)?;
             // The flight tells the sim when the plan starts (faults given as m+T).
-            settings.mission_start = Some(sim.autopilot.mission_start.0.clone());
-            settings.connect = format!("udpin:127.0.0.1:{port}")
+            settings.mission_start = Some(sim.settings().autopilot.mission_start.0.clone());
+            settings.connect = format!("udpout:{sim_addr}")
                 .parse()
                 .map_err(|e| bad_input(format!("{e}")))?;
             settings.signing_key = key;
             if !fly.quiet {
                 say(format_args!(
                     "demo: the built-in {} sim at {}x real time on 127.0.0.1, mission \"{}\"\n",
-                    personality_name(sim.autopilot.personality),
-                    sim.speed,
+                    personality_name(sim.settings().autopilot.personality),
+                    sim.settings().speed,
                     m.name
                 ));
             }
             // After the flight the sim runs on for 3 s of sim time, so its account shows the
             // vehicle settled in whatever state the flight left it.
-            let settle = std::time::Duration::from_secs_f64(3.0 / sim.speed.max(0.01));
+            let settle = std::time::Duration::from_secs_f64(3.0 / sim.settings().speed.max(0.01));
             let label = path
                 .as_ref()
                 .map_or("mockup.toml".to_string(), |p| p.display().to_string());
@@ -993,7 +1003,7 @@ fn run(cli: Cli) -> Result<Exit, Failure> {
                 );
                 let connected = |r: &Ran| r.0.autopilot.is_some();
                 let report = logged(log, settings, fly.quiet, connected, |s| async {
-                    let vehicle = tokio::spawn(handover::sim::run(sim, async {
+                    let vehicle = tokio::spawn(sim.run(async {
                         let _ = stopped.await;
                     }));
                     let report = handover::flight::fly(&m, source, s, cancel).await;

@@ -357,12 +357,8 @@ fn a_lossy_link_retries_commands_and_still_flies() {
 
 #[test]
 fn no_heartbeat_names_the_address_and_what_was_heard() {
-    let port = std::net::UdpSocket::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port();
-    let url = format!("udpin:127.0.0.1:{port}");
+    // Port 0: the companion binds whatever port is free itself, so nobody can take it first.
+    let url = "udpin:127.0.0.1:0".to_string();
     let r = handover(&[
         "fly",
         "missions/mockup.toml",

@@ -15,14 +15,6 @@ impl Drop for Sim {
     }
 }
 
-fn free_port() -> u16 {
-    std::net::UdpSocket::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
-
 fn sim(args: &[&str], port: u16) -> Sim {
     let child = Command::new(env!("CARGO_BIN_EXE_handover"))
         .arg("sim")
@@ -33,6 +25,41 @@ fn sim(args: &[&str], port: u16) -> Sim {
         .spawn()
         .expect("the sim starts");
     Sim(child)
+}
+
+/// An ArduPilot sim serving TCP on a port it binds itself, and that port (from what it says
+/// on standard error). Its UDP goes to the discard port.
+fn ardupilot_on_tcp() -> (Sim, u16) {
+    use std::io::BufRead;
+    let mut child = Command::new(env!("CARGO_BIN_EXE_handover"))
+        .args(["sim", "--autopilot", "ardupilot", "--tcp-listen", "0"])
+        .args(["--udp-out", "127.0.0.1:9"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("the sim starts");
+    let mut said = String::new();
+    std::io::BufReader::new(child.stderr.take().expect("piped"))
+        .read_line(&mut said)
+        .expect("the sim says where it listens");
+    let sim = Sim(child);
+    let port = said
+        .split_once("serving TCP on ")
+        .and_then(|(_, rest)| rest.split(',').next())
+        .and_then(|a| a.parse::<std::net::SocketAddr>().ok())
+        .map(|a| a.port())
+        .unwrap_or_else(|| panic!("the sim names its TCP port: {said}"));
+    (sim, port)
+}
+
+/// The port in a script's "listening on ... UDP port N" line.
+fn listening_port(line: &str) -> Option<u16> {
+    let (_, rest) = line.split_once("UDP port ")?;
+    rest.trim()
+        .split(|c: char| !c.is_ascii_digit())
+        .next()?
+        .parse()
+        .ok()
 }
 
 fn pymavlink() -> bool {
@@ -63,22 +90,62 @@ fn script(name: &str, args: &[String]) -> (bool, String) {
     (out.status.success(), text)
 }
 
+/// Runs a script that listens on a UDP port it binds itself (port 0) and says which; the sim
+/// (`sim_args`) starts once it has, sending there. Stops the sim when the script ends.
+fn script_with_sim(name: &str, args: &[String], sim_args: &[&str]) -> (bool, String) {
+    use std::io::BufRead;
+    let mut child = Command::new("python3")
+        .arg(common::at(&format!("tests/peer/{name}")))
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("python3 runs");
+    let (tx, rx) = std::sync::mpsc::channel::<String>();
+    let out = child.stdout.take().expect("piped");
+    let err = child.stderr.take().expect("piped");
+    let drain = |pipe: Box<dyn std::io::Read + Send>, tx: std::sync::mpsc::Sender<String>| {
+        std::thread::spawn(move || {
+            for line in std::io::BufReader::new(pipe).lines().map_while(Result::ok) {
+                let _ = tx.send(line);
+            }
+        })
+    };
+    let readers = [drain(Box::new(out), tx.clone()), drain(Box::new(err), tx)];
+    let mut vehicle = None;
+    let mut text = String::new();
+    for line in rx {
+        if vehicle.is_none() {
+            if let Some(port) = listening_port(&line) {
+                vehicle = Some(sim(sim_args, port));
+            }
+        }
+        text.push_str(&line);
+        text.push('\n');
+    }
+    for r in readers {
+        let _ = r.join();
+    }
+    let ok = child.wait().is_ok_and(|s| s.success());
+    drop(vehicle);
+    (ok, text)
+}
+
 fn fly_square(autopilot: &str) {
     if !pymavlink() {
         return;
     }
-    let port = free_port();
-    let _sim = sim(&["--autopilot", autopilot, "--speed", "10"], port);
-    let (ok, out) = script(
+    let (ok, out) = script_with_sim(
         "sim_fly_square.py",
         &[
             "--autopilot".into(),
             autopilot.into(),
             "--port".into(),
-            port.to_string(),
+            "0".into(),
             "--speed".into(),
             "10".into(),
         ],
+        &["--autopilot", autopilot, "--speed", "10"],
     );
     assert!(ok, "{out}");
 }
@@ -98,16 +165,10 @@ fn px4_refusals_and_failsafe_timing_match_px4() {
     if !pymavlink() {
         return;
     }
-    let port = free_port();
-    let _sim = sim(&["--speed", "10"], port);
-    let (ok, out) = script(
+    let (ok, out) = script_with_sim(
         "sim_refusals.py",
-        &[
-            "--port".into(),
-            port.to_string(),
-            "--speed".into(),
-            "10".into(),
-        ],
+        &["--port".into(), "0".into(), "--speed".into(), "10".into()],
+        &["--speed", "10"],
     );
     assert!(ok, "{out}");
     for check in ["ok (a)", "ok (b)", "ok (c)", "ok (d)", "ok (e)"] {
@@ -123,23 +184,15 @@ fn the_real_stacks_check_scripts_pass_on_the_sim() {
     if !pymavlink() {
         return;
     }
-    let port = free_port();
     let px4 = std::thread::spawn(move || {
-        let _sim = sim(&[], port);
-        script(
+        script_with_sim(
             "verify_offboard.py",
-            &["--url".into(), format!("udpin:127.0.0.1:{port}")],
+            &["--url".into(), "udpin:127.0.0.1:0".into()],
+            &[],
         )
     });
-    let tcp = {
-        let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
-        l.local_addr().unwrap().port()
-    };
-    let _ap = sim(
-        &["--autopilot", "ardupilot", "--tcp-listen", &tcp.to_string()],
-        free_port(),
-    );
-    std::thread::sleep(std::time::Duration::from_millis(500));
+    // The sim has bound its TCP port before it says it: it can be connected to at once.
+    let (_ap, tcp) = ardupilot_on_tcp();
     let (ok, out) = script(
         "verify_guided.py",
         &["--url".into(), format!("tcp:127.0.0.1:{tcp}")],

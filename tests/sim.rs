@@ -27,6 +27,23 @@ fn sim(args: &[&str]) -> Sim {
         .unwrap())
 }
 
+/// The sim, and the first line it says on standard error (which names the ports it bound).
+fn sim_saying(args: &[&str]) -> (Sim, String) {
+    use std::io::BufRead;
+    let mut child = Command::new(env!("CARGO_BIN_EXE_handover"))
+        .arg("sim")
+        .args(args)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut line = String::new();
+    std::io::BufReader::new(child.stderr.take().unwrap())
+        .read_line(&mut line)
+        .unwrap();
+    (Sim(child), line)
+}
+
 #[test]
 fn shipped_vehicle_and_scenario_files_load() {
     handover::sim::VehicleParams::read(&at("sitl/vehicle.toml")).unwrap();
@@ -93,21 +110,23 @@ fn heartbeats(bytes: &[u8], codec: &Codec) -> usize {
 
 #[test]
 fn it_serves_tcp_too() {
-    let port = std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port();
-    let _s = sim(&[
+    // The sim binds any free port itself and says which: no port is found free and let go.
+    let (_s, said) = sim_saying(&[
         "--autopilot",
         "ardupilot",
         "--tcp-listen",
-        &port.to_string(),
+        "0",
         "--udp-out",
         "127.0.0.1:9",
         "--speed",
         "10",
     ]);
+    let port: u16 = said
+        .split_once("serving TCP on ")
+        .and_then(|(_, rest)| rest.split(',').next())
+        .and_then(|a| a.parse::<std::net::SocketAddr>().ok())
+        .map(|a| a.port())
+        .unwrap_or_else(|| panic!("the sim names its TCP port: {said}"));
     let start = Instant::now();
     let mut stream = loop {
         if let Ok(s) = std::net::TcpStream::connect(("127.0.0.1", port)) {
@@ -116,16 +135,30 @@ fn it_serves_tcp_too() {
         assert!(start.elapsed() < Duration::from_secs(5), "the sim listens");
         std::thread::sleep(Duration::from_millis(20));
     };
+    // Read until a heartbeat came or a deadline passed: a read timeout on a loaded machine
+    // is a reason to read again, not a failure.
     stream
-        .set_read_timeout(Some(Duration::from_secs(3)))
+        .set_read_timeout(Some(Duration::from_millis(500)))
         .unwrap();
+    let codec = Codec::new(255, 190, None);
+    let deadline = Instant::now() + Duration::from_secs(15);
     let mut buf = vec![0u8; 4096];
     let mut got = Vec::new();
-    while got.len() < 40 {
-        let n = stream.read(&mut buf).unwrap();
-        got.extend_from_slice(&buf[..n]);
+    while heartbeats(&got, &codec) < 1 && Instant::now() < deadline {
+        match stream.read(&mut buf) {
+            Ok(0) => break,
+            Ok(n) => got.extend_from_slice(&buf[..n]),
+            Err(e)
+                if matches!(
+                    e.kind(),
+                    std::io::ErrorKind::WouldBlock
+                        | std::io::ErrorKind::TimedOut
+                        | std::io::ErrorKind::Interrupted
+                ) => {}
+            Err(e) => panic!("reading the sim's TCP stream: {e}"),
+        }
     }
-    assert!(heartbeats(&got, &Codec::new(255, 190, None)) >= 1);
+    assert!(heartbeats(&got, &codec) >= 1);
 }
 
 #[test]

@@ -11,6 +11,6 @@ pub mod vehicle;
 
 pub use autopilot::{Autopilot, AutopilotConfig, Mode, Personality};
 pub use file::FileError;
-pub use run::{run, SettingsError, SimError, SimReport, SimSettings};
+pub use run::{run, SettingsError, Sim, SimError, SimReport, SimSettings};
 pub use scenario::{FlagError, Gust, Scenario, ScenarioError};
 pub use vehicle::{Setpoint, Vehicle, VehicleParams};

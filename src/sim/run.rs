@@ -84,6 +84,10 @@ impl SimSettings {
     /// port of 127.0.0.1 and sends to a free port it found for the companion, which it
     /// returns (the companion listens there: `udpin:127.0.0.1:PORT`).
     ///
+    /// The port is found free and let go, so another program can take it before the
+    /// companion binds it; [`Sim::on_loopback`] binds once and has the companion connect to
+    /// the sim instead.
+    ///
     /// # Errors
     /// No free UDP port on loopback.
     pub fn on_loopback(mut self) -> std::io::Result<(Self, u16)> {
@@ -221,23 +225,113 @@ pub async fn run(
     s: SimSettings,
     shutdown: impl Future<Output = ()>,
 ) -> Result<SimReport, SimError> {
-    s.validate()?;
-    let sock = UdpSocket::bind(s.bind)
-        .await
-        .map_err(|source| SimError::Socket {
-            bind: s.bind,
-            source,
-        })?;
-    let tcp = match s.tcp_listen {
-        Some(addr) => Some(
-            TcpListener::bind(addr)
-                .await
-                .map_err(|source| SimError::Socket { bind: addr, source })?,
-        ),
-        None => None,
-    };
+    Sim::bind(s)?.run(shutdown).await
+}
+
+/// A sim whose sockets are bound, so that its addresses are known before it runs and no
+/// port is found free and let go for someone else to bind later.
+#[derive(Debug)]
+pub struct Sim {
+    settings: SimSettings,
+    udp: std::net::UdpSocket,
+    tcp: Option<std::net::TcpListener>,
+    /// Where telemetry goes until someone talks back; `None`: nowhere.
+    peer: Option<SocketAddr>,
+}
+
+impl Sim {
+    /// Checks the settings and binds `bind` (and `tcp_listen`, when given; port 0 takes any
+    /// free port, which [`Sim::udp_addr`] and [`Sim::tcp_addr`] then tell). Telemetry goes
+    /// to `udp_out` until someone talks back.
+    ///
+    /// # Errors
+    /// Bad settings, or a socket cannot be bound.
+    pub fn bind(settings: SimSettings) -> Result<Sim, SimError> {
+        settings.validate()?;
+        let socket = |bind: SocketAddr| move |source| SimError::Socket { bind, source };
+        let udp = std::net::UdpSocket::bind(settings.bind).map_err(socket(settings.bind))?;
+        udp.set_nonblocking(true).map_err(socket(settings.bind))?;
+        let tcp = match settings.tcp_listen {
+            Some(addr) => {
+                let l = std::net::TcpListener::bind(addr).map_err(socket(addr))?;
+                l.set_nonblocking(true).map_err(socket(addr))?;
+                Some(l)
+            }
+            None => None,
+        };
+        Ok(Sim {
+            peer: Some(settings.udp_out),
+            settings,
+            udp,
+            tcp,
+        })
+    }
+
+    /// A sim for a companion on the same machine: it binds any free port of 127.0.0.1 and
+    /// sends nothing until the companion talks to it, so the companion connects to the sim
+    /// (`udpout:` to [`Sim::udp_addr`]) and no port changes hands. `bind` and `udp_out` of
+    /// the settings are not used.
+    ///
+    /// # Errors
+    /// Bad settings, or no free UDP port on loopback.
+    pub fn on_loopback(mut settings: SimSettings) -> Result<Sim, SimError> {
+        settings.bind = SocketAddr::from(([127, 0, 0, 1], 0));
+        let mut sim = Sim::bind(settings)?;
+        sim.peer = None;
+        Ok(sim)
+    }
+
+    /// The sim's UDP address (the port bound, when the settings asked for any).
+    ///
+    /// # Errors
+    /// The system cannot say.
+    pub fn udp_addr(&self) -> std::io::Result<SocketAddr> {
+        self.udp.local_addr()
+    }
+
+    /// The address it serves TCP on, when it does.
+    ///
+    /// # Errors
+    /// The system cannot say.
+    pub fn tcp_addr(&self) -> std::io::Result<Option<SocketAddr>> {
+        self.tcp.as_ref().map(|l| l.local_addr()).transpose()
+    }
+
+    /// Its settings.
+    pub fn settings(&self) -> &SimSettings {
+        &self.settings
+    }
+
+    /// Runs the sim until `shutdown` completes, then reports the vehicle's state.
+    ///
+    /// # Errors
+    /// The sockets cannot be handed to the runtime.
+    pub async fn run(self, shutdown: impl Future<Output = ()>) -> Result<SimReport, SimError> {
+        let Sim {
+            settings: s,
+            udp,
+            tcp,
+            peer,
+        } = self;
+        let socket = |bind: SocketAddr| move |source| SimError::Socket { bind, source };
+        let sock = UdpSocket::from_std(udp).map_err(socket(s.bind))?;
+        let tcp = match (tcp, s.tcp_listen) {
+            (Some(l), Some(addr)) => Some(TcpListener::from_std(l).map_err(socket(addr))?),
+            _ => None,
+        };
+        serve(s, sock, tcp, peer, shutdown).await
+    }
+}
+
+/// The sim's loop over its bound sockets.
+async fn serve(
+    s: SimSettings,
+    sock: UdpSocket,
+    tcp: Option<TcpListener>,
+    mut peer: Option<SocketAddr>,
+    shutdown: impl Future<Output = ()>,
+) -> Result<SimReport, SimError> {
     let mut client: Option<Client> = None;
-    let mut peer = s.udp_out;
     let mut codec = Codec::new(s.autopilot.system_id, 1, s.signing_key);
     let scenario = s.autopilot.scenario.clone();
     let mut ap = Autopilot::new(s.autopilot.clone());
@@ -258,7 +352,7 @@ pub async fn run(
                 // does not stop the vehicle.
                 let Ok((n, from)) = got else { continue };
                 if link.pass(ap.now) {
-                    peer = from;
+                    peer = Some(from);
                     for m in codec.decode(&buf[..n]) {
                         link.inbound.push_back((ap.now + scenario.latency, m.map(|(_, msg, _)| msg)));
                     }
@@ -298,7 +392,9 @@ pub async fn run(
                     while link.outbound.front().is_some_and(|(t, _)| *t <= ap.now) {
                         let (_, frame) = link.outbound.pop_front().expect("checked non-empty");
                         // Sending is best effort, like a radio link.
-                        let _ = sock.send_to(&frame, peer).await;
+                        if let Some(to) = peer {
+                            let _ = sock.send_to(&frame, to).await;
+                        }
                         if let Some((w, _)) = client.as_mut() {
                             if w.write_all(&frame).await.is_err() {
                                 client = None;
@@ -445,5 +541,35 @@ mod tests {
             b >= a + 900,
             "sent at {a} ms, answered at {b} ms of sim time"
         );
+    }
+
+    /// On loopback the sim binds its own port, is silent until the companion talks, and
+    /// then answers it there.
+    #[tokio::test]
+    async fn on_loopback_the_companion_connects_to_the_port_the_sim_bound() {
+        let mut s = SimSettings::new(AutopilotConfig::new(crate::sim::Personality::Px4));
+        s.speed = 10.0;
+        let sim = Sim::on_loopback(s).unwrap();
+        let at = sim.udp_addr().unwrap();
+        assert!(at.ip().is_loopback() && at.port() != 0, "{at}");
+        let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
+        let vehicle = tokio::spawn(sim.run(async {
+            let _ = stopped.await;
+        }));
+        let me = UdpSocket::bind("127.0.0.1:0").await.unwrap();
+        let mut buf = [0u8; 2048];
+        let quiet = tokio::time::timeout(Duration::from_millis(300), me.recv_from(&mut buf));
+        assert!(quiet.await.is_err(), "nothing before the companion talks");
+        let mut codec = Codec::new(255, 190, None);
+        let hb = crate::link::dialect::MavMessage::HEARTBEAT(Default::default());
+        me.send_to(&codec.encode(&hb), at).await.unwrap();
+        let (n, from) = tokio::time::timeout(Duration::from_secs(5), me.recv_from(&mut buf))
+            .await
+            .expect("an answer")
+            .unwrap();
+        assert_eq!(from, at);
+        assert!(codec.decode(&buf[..n]).into_iter().any(|m| m.is_ok()));
+        let _ = stop.send(());
+        vehicle.await.unwrap().unwrap();
     }
 }

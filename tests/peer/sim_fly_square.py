@@ -148,6 +148,8 @@ class Link:
         self.conn = mavutil.mavlink_connection(
             "udpin:%s:%d" % (host, port), source_system=255,
             source_component=mav.MAV_COMP_ID_MISSIONPLANNER)
+        # Port 0 binds any free port; say which, for whoever starts the sim.
+        log("listening on UDP port %d" % self.conn.port.getsockname()[1])
         self.want_sysid = system_id
         self.sysid = None
         self.compid = None
@@ -726,7 +728,8 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--autopilot", choices=("px4", "ardupilot"), default="px4")
     ap.add_argument("--port", type=int, required=True,
-                    help="UDP port the sim sends to (it is given --udp-out 127.0.0.1:PORT)")
+                    help="UDP port the sim sends to (it is given --udp-out 127.0.0.1:PORT); "
+                         "0: any free one, said on standard error")
     ap.add_argument("--speed", type=float, default=1.0,
                     help="the sim's --speed K (how much faster than real time)")
     ap.add_argument("--system-id", type=int, default=None,

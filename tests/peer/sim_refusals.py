@@ -281,7 +281,8 @@ def run(link):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--port", type=int, required=True,
-                    help="UDP port the sim sends to (it is given --udp-out 127.0.0.1:PORT)")
+                    help="UDP port the sim sends to (it is given --udp-out 127.0.0.1:PORT); "
+                         "0: any free one, said on standard error")
     ap.add_argument("--speed", type=float, default=1.0,
                     help="the sim's --speed K (how much faster than real time)")
     ap.add_argument("--system-id", type=int, default=None,
