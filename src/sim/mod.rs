@@ -1,7 +1,8 @@
 //! The built-in simulated vehicle, for tests and demos.
 //!
-//! [`vehicle`] is its physics and flight controller. The MAVLink personalities (PX4 and
-//! ArduPilot rules, telemetry, faults) build on it.
+//! [`vehicle`] is its physics and flight controller. [`autopilot`] is the MAVLink side, one
+//! state machine whose PX4 and ArduPilot differences are data ([`autopilot::rules`]);
+//! [`scenario`] its faults; `run` puts it on the wire.
 
 pub mod autopilot;
 mod file;

@@ -2,7 +2,9 @@
 //! faster than the wall clock.
 //!
 //! Like PX4 SITL it sends to a fixed address (default `127.0.0.1:14540`, PX4's offboard
-//! port) and answers whoever talks back. Every 10 ms of wall time the autopilot advances
+//! port) and answers whoever talks back; on loopback ([`Sim::on_loopback`]) it sends nothing
+//! until the companion, connected to the port the sim bound, talks first. [`Sim::bind`]
+//! binds the sockets before the sim runs, so their ports are known and never change hands. Every 10 ms of wall time the autopilot advances
 //! `10 ms × speed` of sim time in physics steps of 4 ms; the messages due in those steps go
 //! out at once.
 

@@ -7,10 +7,10 @@
 //! autopilot's local NED frame, whose origin is the estimator's: on the ground the local `z`
 //! is `ground_z` (not 0).
 //!
-//! The protocol, one file each: [`commands`] (COMMAND_LONG), [`setpoints`]
-//! (SET_POSITION_TARGET_LOCAL_NED), [`flight`] (stepping: failsafes, timers, what each mode
-//! flies), [`telemetry`] (the messages sent), [`mission`] (the geofence over the mission
-//! protocol), [`params`] (PARAM_*), [`faults`] (the scenario's faults and the estimate).
+//! The protocol, one file each: `commands` (COMMAND_LONG), `setpoints`
+//! (SET_POSITION_TARGET_LOCAL_NED), `flight` (stepping: failsafes, timers, what each mode
+//! flies), `telemetry` (the messages sent), `mission` (the geofence over the mission
+//! protocol), `params` (PARAM_*), `faults` (the scenario's faults and the estimate).
 
 mod commands;
 mod faults;
