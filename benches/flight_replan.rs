@@ -13,13 +13,15 @@ use std::path::Path;
 async fn one(m: &mission::Mission, gusts: Vec<Gust>, updates: Vec<(f64, Update)>) -> Vec<f64> {
     let mut ap = AutopilotConfig::new(Personality::Px4);
     ap.scenario.gusts = gusts;
-    let (mut sim, port) = SimSettings::new(ap).on_loopback().unwrap();
-    sim.speed = 2.0;
+    let mut settings = SimSettings::new(ap);
+    settings.speed = 2.0;
+    let sim = handover::sim::Sim::on_loopback(settings).unwrap();
+    let at = sim.udp_addr().unwrap();
     let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
-    let vehicle = tokio::spawn(handover::sim::run(sim, async {
+    let vehicle = tokio::spawn(sim.run(async {
         let _ = stopped.await;
     }));
-    let mut s = FlySettings::new(format!("udpin:127.0.0.1:{port}").parse().unwrap());
+    let mut s = FlySettings::new(handover::link::Address::UdpOut(at));
     s.quiet = true;
     s.updates = updates;
     let cancel = tokio_util::sync::CancellationToken::new();

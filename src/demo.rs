@@ -1,16 +1,16 @@
 //! The demo: a flight against the built-in sim, both in this process, on loopback.
 //!
-//! [`on_loopback`] wires the two together: the sim sends to the companion's loopback port,
-//! the flight tells the sim when the plan starts (faults given in mission time, `m+T`), and
-//! both sign with the same key. [`fly`] runs the sim in a task, flies, lets the sim run on for
+//! [`on_loopback`] wires the two together: the sim binds a free port on loopback and the
+//! companion connects to it (`udpout:`; no port is found free, let go and bound again), the
+//! flight tells the sim when the plan starts (faults given in mission time, `m+T`), and both
+//! sign with the same key. [`fly`] runs the sim in a task, flies, lets the sim run on for
 //! [`SETTLE`] seconds of sim time, so that its account shows the vehicle settled in whatever
 //! state the flight left it, then stops it.
 
 use crate::flight::{self, FlightReport, FlySettings, PlanSource};
 use crate::link::Address;
 use crate::mission::Mission;
-use crate::sim::{SimError, SimReport, SimSettings};
-use std::net::SocketAddr;
+use crate::sim::{Sim, SimError, SimReport, SimSettings};
 use std::time::Duration;
 use tokio_util::sync::CancellationToken;
 
@@ -37,20 +37,24 @@ pub enum SimEnd {
     Abnormal(String),
 }
 
-/// The sim's and the flight's settings, wired to each other on loopback with the signing key
+/// The sim, bound on loopback, and the flight's settings wired to it, with the signing key
 /// `key` on both sides.
 ///
 /// # Errors
-/// No free UDP port on loopback.
+/// The sim cannot bind its socket.
 pub fn on_loopback(
-    sim: SimSettings,
+    mut sim: SimSettings,
     mut fly: FlySettings,
     key: Option<[u8; 32]>,
-) -> std::io::Result<(SimSettings, FlySettings)> {
-    let (mut sim, port) = sim.on_loopback()?;
+) -> Result<(Sim, FlySettings), SimError> {
     sim.signing_key = key;
-    fly.mission_start = Some(sim.autopilot.mission_start.0.clone());
-    fly.connect = Address::UdpIn(SocketAddr::from(([127, 0, 0, 1], port)));
+    let sim = Sim::on_loopback(sim)?;
+    let at = sim.udp_addr().map_err(|source| SimError::Socket {
+        bind: sim.settings().bind,
+        source,
+    })?;
+    fly.mission_start = Some(sim.settings().autopilot.mission_start.0.clone());
+    fly.connect = Address::UdpOut(at);
     fly.signing_key = key;
     Ok((sim, fly))
 }
@@ -60,13 +64,13 @@ pub fn on_loopback(
 pub async fn fly(
     m: &Mission,
     source: PlanSource,
-    sim: SimSettings,
+    sim: Sim,
     s: FlySettings,
     cancel: CancellationToken,
 ) -> DemoReport {
-    let settle = Duration::from_secs_f64(SETTLE / sim.speed.max(0.01));
+    let settle = Duration::from_secs_f64(SETTLE / sim.settings().speed.max(0.01));
     let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
-    let vehicle = tokio::spawn(crate::sim::run(sim, async {
+    let vehicle = tokio::spawn(sim.run(async {
         let _ = stopped.await;
     }));
     let report = flight::fly(m, source, s, cancel).await;

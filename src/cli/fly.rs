@@ -150,13 +150,12 @@ pub fn demo(a: DemoCommand) -> Result<Exit, Failure> {
     read_update_files(&fly, &m, &mut settings)?;
     let source = plan_source(&m, &bytes, fly.plan.as_deref())?;
     let key = read_key(signing_key.as_deref())?;
-    let (sim, settings) = demo::on_loopback(sim_base, settings, key)
-        .map_err(|e| failure(format!("no free UDP port on loopback: {e}")))?;
+    let (sim, settings) = demo::on_loopback(sim_base, settings, key).map_err(exit::sim_failure)?;
     if !fly.quiet {
         say(format_args!(
             "demo: the built-in {} sim at {}x real time on 127.0.0.1, mission \"{}\"\n",
-            personality_name(sim.autopilot.personality),
-            sim.speed,
+            personality_name(sim.settings().autopilot.personality),
+            sim.settings().speed,
             m.name
         ));
     }
@@ -532,7 +531,7 @@ fn move_operator(text: &str) -> Result<(f64, handover::mission::Update), Failure
     if !(n.len() == 4 || n.len() == 5) {
         return Err(bad("expected NAME,T,X,Y,Z[,HEADING]"));
     }
-    let v = handover::sim::scenario::numbers(rest, n.len()).map_err(|e| bad(&e))?;
+    let v = handover::sim::scenario::numbers(rest, n.len()).map_err(|e| bad(&e.to_string()))?;
     if v[0] < 0.0 {
         return Err(bad("T is a mission time, >= 0"));
     }

@@ -1,6 +1,6 @@
 //! The built-in sim's flags (`sim` and `demo` share the vehicle's), and `handover sim`.
 
-use super::exit::{bad_input, sim_failure, Exit, Failure};
+use super::exit::{bad_input, failure, sim_failure, Exit, Failure};
 use super::{read_key, runtime};
 use clap::ValueEnum;
 use handover::flight::say;
@@ -164,7 +164,8 @@ impl VehicleArgs {
             ap.takeoff_delay = d;
         }
         if let Some(f) = &v.vehicle_file {
-            ap.vehicle = handover::sim::VehicleParams::read(f).map_err(bad_input)?;
+            ap.vehicle =
+                handover::sim::VehicleParams::read(f).map_err(|e| bad_input(e.to_string()))?;
         }
         if let Some(o) = &v.origin {
             let x = handover::sim::scenario::numbers(o, 3)
@@ -174,7 +175,7 @@ impl VehicleArgs {
         let mut settings = handover::sim::SimSettings::new(ap);
         settings.speed = v.speed.unwrap_or(default_speed);
         let mut sc = match &v.scenario {
-            Some(f) => handover::sim::Scenario::read(f).map_err(bad_input)?,
+            Some(f) => handover::sim::Scenario::read(f).map_err(|e| bad_input(e.to_string()))?,
             None => handover::sim::Scenario::default(),
         };
         let triple = |flag: &str, x: &str, n: usize| {
@@ -269,7 +270,7 @@ impl VehicleArgs {
             overrides.push((name.to_string(), x));
         }
         settings.autopilot.params = overrides;
-        settings.validate().map_err(bad_input)?;
+        settings.validate().map_err(|e| bad_input(e.to_string()))?;
         Ok(settings)
     }
 }
@@ -290,17 +291,26 @@ pub fn sim(a: SimArgs) -> Result<Exit, Failure> {
         ));
     }
     settings.autopilot.system_id = system_id;
-    settings.validate().map_err(bad_input)?;
+    settings.validate().map_err(|e| bad_input(e.to_string()))?;
     settings.udp_out = udp_out;
     settings.tcp_listen = tcp_listen.map(|p| std::net::SocketAddr::from(([0, 0, 0, 0], p)));
     settings.signing_key = read_key(signing_key.as_deref())?;
     let speed = settings.speed;
+    let personality = settings.autopilot.personality;
+    // Bound before it is said, so that the ports said (any free one for port 0) are the
+    // sim's own.
+    let sim = handover::sim::Sim::bind(settings).map_err(sim_failure)?;
+    let from = sim.udp_addr().map_err(failure)?;
+    let tcp = match sim.tcp_addr().map_err(failure)? {
+        Some(a) => format!(", serving TCP on {a}"),
+        None => String::new(),
+    };
     say(format_args!(
-        "handover sim: {} vehicle, system id {system_id}, sending to {udp_out}, {speed}x real time; Ctrl-C stops it\n",
-        personality_name(settings.autopilot.personality)
+        "handover sim: {} vehicle, system id {system_id}, sending to {udp_out} from {from}{tcp}, {speed}x real time; Ctrl-C stops it\n",
+        personality_name(personality)
     ));
     let rt = runtime()?;
-    rt.block_on(handover::sim::run(settings, async {
+    rt.block_on(sim.run(async {
         let _ = tokio::signal::ctrl_c().await;
     }))
     .map_err(sim_failure)?;

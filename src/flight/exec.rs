@@ -558,13 +558,15 @@ mod tests {
         let m = crate::mission::load(std::path::Path::new("missions/mockup.toml")).unwrap();
         let mut ap = AutopilotConfig::new(Personality::Px4);
         ap.scenario.blackout = Some([15.5, 19.0]);
-        let (mut sim, port) = SimSettings::new(ap).on_loopback().unwrap();
-        sim.speed = 5.0;
+        let mut settings = SimSettings::new(ap);
+        settings.speed = 5.0;
+        let sim = crate::sim::Sim::on_loopback(settings).unwrap();
+        let at = sim.udp_addr().unwrap();
         let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
-        let vehicle = tokio::spawn(crate::sim::run(sim, async {
+        let vehicle = tokio::spawn(sim.run(async {
             let _ = stopped.await;
         }));
-        let mut s = FlySettings::new(format!("udpin:127.0.0.1:{port}").parse().unwrap());
+        let mut s = FlySettings::new(crate::link::Address::UdpOut(at));
         s.quiet = true;
         let cancel = CancellationToken::new();
         let r = fly_with(&m, PlanSource::Compute, s, cancel, panicking).await;

@@ -1,14 +1,17 @@
 //! The built-in simulated vehicle, for tests and demos.
 //!
-//! [`vehicle`] is its physics and flight controller. The MAVLink personalities (PX4 and
-//! ArduPilot rules, telemetry, faults) build on it.
+//! [`vehicle`] is its physics and flight controller. [`autopilot`] is the MAVLink side, one
+//! state machine whose PX4 and ArduPilot differences are data ([`autopilot::rules`]);
+//! [`scenario`] its faults; `run` puts it on the wire.
 
 pub mod autopilot;
+mod file;
 mod run;
 pub mod scenario;
 pub mod vehicle;
 
 pub use autopilot::{Autopilot, AutopilotConfig, Mode, Personality};
-pub use run::{run, SimError, SimReport, SimSettings};
-pub use scenario::{Gust, Scenario};
+pub use file::FileError;
+pub use run::{run, SettingsError, Sim, SimError, SimReport, SimSettings};
+pub use scenario::{FlagError, Gust, Scenario, ScenarioError};
 pub use vehicle::{Setpoint, Vehicle, VehicleParams};
