@@ -88,7 +88,7 @@ fn bench(c: &mut Criterion) {
     g.bench_function(format!("read_and_summarize_{n}_records"), |b| {
         b.iter(|| {
             let c = flightlog::read(&path).unwrap();
-            flightlog::LogSummary::of(c).unwrap().log.flown.len()
+            handover::review::LogSummary::of(c).unwrap().log.flown.len()
         })
     });
     g.finish();

@@ -15,6 +15,7 @@ pub mod link;
 pub mod mission;
 pub mod monitor;
 pub mod plot;
+pub mod review;
 pub mod sim;
 pub mod spec;
 pub mod stl;

@@ -1026,8 +1026,8 @@ fn run(cli: Cli) -> Result<Exit, Failure> {
             };
             let fig = if head.starts_with(b"\x89MCAP") {
                 let contents = flightlog::read(&input).map_err(|e| bad_input(e.to_string()))?;
-                let summary =
-                    flightlog::LogSummary::of(contents).map_err(|e| bad_input(e.to_string()))?;
+                let summary = handover::review::LogSummary::of(contents)
+                    .map_err(|e| bad_input(e.to_string()))?;
                 handover::plot::log_figure(&summary, compare.as_deref())
             } else {
                 let mp = mission_path.ok_or_else(|| {
@@ -1058,7 +1058,7 @@ fn run(cli: Cli) -> Result<Exit, Failure> {
         } => {
             let contents = flightlog::read(&log).map_err(|e| bad_input(e.to_string()))?;
             let summary =
-                flightlog::LogSummary::of(contents).map_err(|e| bad_input(e.to_string()))?;
+                handover::review::LogSummary::of(contents).map_err(|e| bad_input(e.to_string()))?;
             if let Some(p) = &csv {
                 let text = summary.csv().ok_or_else(|| {
                     failure(format!(

@@ -370,8 +370,7 @@ fn a_log_cut_short_is_scored_only_as_far_as_it_goes_and_damage_is_not_truncation
                 "flown 0–{end:.2} s of {horizon:.2} s, rho in [-inf, {hi:.3}] m (log truncated)"
             ),
         );
-        let s =
-            handover::flightlog::LogSummary::of(handover::flightlog::read(&cut).unwrap()).unwrap();
+        let s = handover::review::LogSummary::of(handover::flightlog::read(&cut).unwrap()).unwrap();
         let fig = handover::plot::log_figure(&s, None).unwrap();
         assert_eq!(fig.flown.as_ref().unwrap().traj.len(), rows.len());
         assert!((fig.cut().unwrap() - end).abs() < 1e-9);

@@ -1,6 +1,6 @@
 //! Flight logs: every `fly` and `demo` leaves an MCAP file that Foxglove (or Lichtblick) opens
 //! with no set-up, that survives a crash, and from which every claim about the flight can be
-//! recomputed (`handover inspect`, `handover plot`).
+//! recomputed (by [`crate::review`], for `handover inspect` and `handover plot`).
 //!
 //! The flight forwards [`Record`]s through a [`Recorder`] (a bounded queue, never blocking:
 //! when the queue is full a record is dropped and counted). One writer thread owns the file:
@@ -17,15 +17,15 @@
 //! (`foxglove.Log`), setpoints, plans, the monitor and site updates (JSON with a JSON Schema
 //! each, [`records`]). Attachments: the mission file and every plan as a plan file.
 
+mod jitter;
 mod live;
 mod read;
 pub mod records;
 mod scene;
-mod summary;
 mod writer;
 
-pub use read::{read, LogContents, ReadError};
-pub use summary::{Jitter, LogSummary, SummaryError};
+pub use jitter::Jitter;
+pub use read::{read, Corruption, LogContents, LoggedFrame, ReadError, Truncation};
 pub use writer::{FlightLog, LogError, LogHeader, LogStats};
 
 use crate::mission::Mission;

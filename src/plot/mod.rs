@@ -12,8 +12,8 @@
 
 mod draw;
 
-use crate::flightlog::LogSummary;
 use crate::mission::Mission;
+use crate::review::LogSummary;
 use crate::spec::{Score, Trajectory};
 use crate::traj::{self, PlanFile, TrajSettings};
 use plotters::prelude::*;

@@ -11,7 +11,7 @@
 //! Samples after a damaged stretch of the log follow a gap in the trajectory and are not
 //! scored.
 
-use super::read::LogContents;
+use crate::flightlog::{Jitter, LogContents, LoggedFrame};
 use crate::mission::{self, Mission, Update};
 use crate::monitor::flown::FlownPrefix;
 use crate::monitor::{Flown, FlownScore};
@@ -20,58 +20,6 @@ use std::collections::BTreeMap;
 use std::fmt;
 use std::io::Write;
 use std::path::Path;
-
-/// Setpoint timing, in autopilot time.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Jitter {
-    /// Setpoints sent.
-    pub sent: u64,
-    /// The rate asked for, Hz.
-    pub rate: f64,
-    /// Median of `|period - 1/rate|`, ms.
-    pub median_ms: f64,
-    /// 99th percentile, ms.
-    pub p99_ms: f64,
-    /// Maximum, ms.
-    pub max_ms: f64,
-}
-
-impl Jitter {
-    /// Jitter of `periods` (s) against `rate`.
-    pub fn of(periods: &[f64], sent: u64, rate: f64) -> Option<Self> {
-        if periods.is_empty() {
-            return None;
-        }
-        let mut dev: Vec<f64> = periods
-            .iter()
-            .map(|p| (p - 1.0 / rate).abs() * 1000.0)
-            .collect();
-        dev.sort_by(f64::total_cmp);
-        let q = |f: f64| dev[((dev.len() - 1) as f64 * f).round() as usize];
-        Some(Jitter {
-            sent,
-            rate,
-            median_ms: q(0.5),
-            p99_ms: q(0.99),
-            max_ms: dev[dev.len() - 1],
-        })
-    }
-}
-
-impl fmt::Display for Jitter {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(
-            f,
-            "setpoints: {} at {:.0} Hz of autopilot time; jitter |period - {:.0} ms|: median {:.2} ms, p99 {:.2} ms, max {:.2} ms",
-            self.sent,
-            self.rate,
-            1000.0 / self.rate,
-            self.median_ms,
-            self.p99_ms,
-            self.max_ms
-        )
-    }
-}
 
 /// Why a log cannot be summarized.
 #[derive(Debug, thiserror::Error)]
@@ -439,7 +387,7 @@ impl LogSummary {
     /// # Errors
     /// The file cannot be written.
     pub fn write_tlog(&self, path: &Path) -> std::io::Result<u64> {
-        let mut frames: Vec<&super::read::LoggedFrame> = self.log.frames.iter().collect();
+        let mut frames: Vec<&LoggedFrame> = self.log.frames.iter().collect();
         frames.sort_by_key(|f| f.ns);
         let tmp = path.with_extension("tlog.partial");
         let mut w = std::io::BufWriter::new(std::fs::File::create(&tmp)?);
@@ -577,17 +525,9 @@ mod tests {
     use super::*;
 
     #[test]
-    fn jitter_is_the_deviation_from_the_period() {
-        let j = Jitter::of(&[0.020, 0.021, 0.019, 0.020, 0.030], 6, 50.0).unwrap();
-        assert!((j.median_ms - 1.0).abs() < 1e-9);
-        assert!((j.max_ms - 10.0).abs() < 1e-9);
-        assert!(Jitter::of(&[], 0, 50.0).is_none());
-    }
-
-    #[test]
     fn flown_samples_after_a_gap_the_damage_left_are_not_scored() {
-        use super::super::read::Corruption;
-        use super::super::records::FlownSample;
+        use crate::flightlog::records::FlownSample;
+        use crate::flightlog::Corruption;
         let sample = |i: u32| FlownSample {
             t: f64::from(i) * 0.02,
             p: [0.0; 3],
