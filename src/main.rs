@@ -1028,7 +1028,8 @@ fn run(cli: Cli) -> Result<Exit, Failure> {
                 let contents = flightlog::read(&input).map_err(|e| bad_input(e.to_string()))?;
                 let summary = handover::review::LogSummary::of(contents)
                     .map_err(|e| bad_input(e.to_string()))?;
-                handover::plot::log_figure(&summary, compare.as_deref())
+                handover::review::LogReview::of(&summary, compare.as_deref())
+                    .map(|r| handover::plot::log_figure(&summary, &r))
             } else {
                 let mp = mission_path.ok_or_else(|| {
                     bad_input(format!(
@@ -1040,7 +1041,8 @@ fn run(cli: Cli) -> Result<Exit, Failure> {
                 let f = traj::PlanFile::read(&input).map_err(|e| bad_input(e.to_string()))?;
                 f.check_mission(&m, &bytes, &input)
                     .map_err(|e| bad_input(e.to_string()))?;
-                handover::plot::plan_figure(&m, &bytes, &f, compare.as_deref())
+                handover::review::PlanReview::of(&m, &bytes, &f, compare.as_deref())
+                    .map(|r| handover::plot::plan_figure(&m, &r))
             }
             .map_err(|e| bad_input(format!("{}: {e}", input.display())))?;
             let stem = stem.unwrap_or_else(|| input.with_extension(""));

@@ -371,7 +371,8 @@ fn a_log_cut_short_is_scored_only_as_far_as_it_goes_and_damage_is_not_truncation
             ),
         );
         let s = handover::review::LogSummary::of(handover::flightlog::read(&cut).unwrap()).unwrap();
-        let fig = handover::plot::log_figure(&s, None).unwrap();
+        let r = handover::review::LogReview::of(&s, None).unwrap();
+        let fig = handover::plot::log_figure(&s, &r);
         assert_eq!(fig.flown.as_ref().unwrap().traj.len(), rows.len());
         assert!((fig.cut().unwrap() - end).abs() < 1e-9);
         let curves = fig.curves();

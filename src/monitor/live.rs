@@ -52,13 +52,36 @@ impl Default for MonitorSettings {
     }
 }
 
+/// A monitor setting out of range, named as its flag.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum SettingsError {
+    /// Not a number in 0..10000.
+    #[error("--{flag} must be a number in 0..10000, not {value}")]
+    OutOfRange {
+        /// The flag, without its dashes.
+        flag: &'static str,
+        /// Its value.
+        value: f64,
+    },
+    /// A look-ahead too short to replan in.
+    #[error("--lookahead {0} s leaves no time to replan; use at least 0.05")]
+    LookaheadTooShort(f64),
+}
+
+/// The flight's settings check reports in words; a monitor setting's message is its text.
+impl From<SettingsError> for String {
+    fn from(e: SettingsError) -> String {
+        e.to_string()
+    }
+}
+
 impl MonitorSettings {
     /// Checks the numbers.
     ///
     /// # Errors
     /// The first setting out of range, named as its flag.
-    pub fn validate(&self) -> Result<(), String> {
-        for (name, v) in [
+    pub fn validate(&self) -> Result<(), SettingsError> {
+        for (flag, value) in [
             ("replan-margin", self.margin),
             ("tracking-tolerance", self.tracking_tolerance),
             ("tracking-time", self.tracking_time),
@@ -66,15 +89,12 @@ impl MonitorSettings {
             ("replan-interval", self.min_interval),
             ("lookahead", self.lookahead),
         ] {
-            if !v.is_finite() || !(0.0..=1e4).contains(&v) {
-                return Err(format!("--{name} must be a number in 0..10000, not {v}"));
+            if !value.is_finite() || !(0.0..=1e4).contains(&value) {
+                return Err(SettingsError::OutOfRange { flag, value });
             }
         }
         if self.lookahead < 0.05 {
-            return Err(format!(
-                "--lookahead {} s leaves no time to replan; use at least 0.05",
-                self.lookahead
-            ));
+            return Err(SettingsError::LookaheadTooShort(self.lookahead));
         }
         Ok(())
     }
@@ -372,6 +392,29 @@ fn at(traj: &Trajectory, t: f64) -> (Enu, Enu) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_setting_out_of_range_is_named_as_its_flag() {
+        assert_eq!(MonitorSettings::default().validate(), Ok(()));
+        let s = MonitorSettings {
+            recovery: f64::NAN,
+            ..MonitorSettings::default()
+        };
+        assert_eq!(
+            s.validate().unwrap_err().to_string(),
+            "--recovery must be a number in 0..10000, not NaN"
+        );
+        let s = MonitorSettings {
+            lookahead: 0.01,
+            ..MonitorSettings::default()
+        };
+        let e = s.validate().unwrap_err();
+        assert_eq!(e, SettingsError::LookaheadTooShort(0.01));
+        assert_eq!(
+            String::from(e),
+            "--lookahead 0.01 s leaves no time to replan; use at least 0.05"
+        );
+    }
 
     fn setup() -> (Mission, Trajectory) {
         let m = crate::mission::load(std::path::Path::new("missions/mockup.toml")).unwrap();

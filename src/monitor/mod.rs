@@ -12,4 +12,4 @@ pub mod live;
 
 pub use crate::spec::{Status, TaskState};
 pub use flown::{Flown, FlownScore};
-pub use live::{Live, MonitorSettings, Trigger};
+pub use live::{Live, MonitorSettings, SettingsError, Trigger};

@@ -125,13 +125,19 @@ fn hull(pts: Vec<(f64, f64)>) -> Vec<(f64, f64)> {
     lower
 }
 
-type R<T> = Result<T, String>;
+/// A drawing backend's error, in its words (each backend has an error type of its own: the
+/// SVG one an I/O error, the bitmap one its encoder's).
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct DrawError(String);
+
+type R<T> = Result<T, DrawError>;
 
 /// A panel of the figure: draws itself on its cell.
 type Panel<'a, DB> = Box<dyn Fn(&DrawingArea<DB, Shift>) -> R<()> + 'a>;
 
-fn s<E: std::fmt::Display>(e: E) -> String {
-    e.to_string()
+fn s<E: std::fmt::Display>(e: E) -> DrawError {
+    DrawError(e.to_string())
 }
 
 /// A view of the site (top, side or front) with every box and the paths.

@@ -4,29 +4,35 @@
 //! interval (from a log); and the energy profile of the seed's figure 2: `|a_k|²` over time,
 //! normalized, for a plan with the energy term and one without.
 //!
-//! A [`Figure`] holds what is drawn; [`plan_figure`] and [`log_figure`] make one, [`write`]
-//! draws it to `STEM.svg` and `STEM.png`. A flight that stops before the horizon (a log cut
+//! A [`Figure`] holds what is drawn; [`plan_figure`] and [`log_figure`] make one from what
+//! [`crate::review`] computed (the scores, the plans a log took, the comparison plan), and
+//! [`write`] draws it to `STEM.svg` and `STEM.png`. A flight that stops before the horizon (a log cut
 //! short or damaged) is drawn as far as it went: its path, its curves and the log's error and
 //! monitor end there, a line marks the end in the time plots, and the title gives the span
 //! and the robust satisfaction interval instead of one `rho`.
 
 mod draw;
 
+pub use draw::DrawError;
+
 use crate::mission::Mission;
-use crate::review::LogSummary;
+use crate::review::{LogReview, LogSummary, PlanReview};
 use crate::spec::{Score, Trajectory};
-use crate::traj::{self, PlanFile, TrajSettings};
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
 
 /// Why a picture could not be made.
 #[derive(Debug, thiserror::Error)]
-#[error("cannot draw {path}: {message}")]
-pub struct PlotError {
-    /// The file.
-    pub path: String,
-    /// What went wrong.
-    pub message: String,
+pub enum PlotError {
+    /// The file could not be drawn (or written).
+    #[error("cannot draw {}: {source}", .path.display())]
+    Draw {
+        /// The file.
+        path: PathBuf,
+        /// What the backend said.
+        #[source]
+        source: DrawError,
+    },
 }
 
 /// A planned path: its label, its first sample's mission time, the trajectory.
@@ -138,16 +144,6 @@ fn t0_of(m: &Mission, tr: &Trajectory) -> f64 {
     (m.timing.n + 1).saturating_sub(tr.len()) as f64 * m.timing.sample_time
 }
 
-/// The weight the comparison plan uses: none when `w` has the energy term, else 0.01 (the
-/// planner guide's example: as robust, 15% less energy on the mock-up).
-pub fn other_weight(w: f64) -> f64 {
-    if w > 0.0 {
-        0.0
-    } else {
-        0.01
-    }
-}
-
 /// The energy comparison of `traj` (planned with weight `w`) and `other` (weight `w2`).
 fn energy_pair(
     m: &Mission,
@@ -177,129 +173,65 @@ fn energy_pair(
     pair
 }
 
-/// The plan for the energy comparison: `compare` when given, else planned now with
-/// [`other_weight`].
-///
-/// # Errors
-/// The comparison plan is for another mission, or planning fails.
-fn comparison(
-    m: &Mission,
-    mission_bytes: &[u8],
-    w: f64,
-    compare: Option<&Path>,
-) -> Result<(Trajectory, f64), String> {
-    match compare {
-        Some(p) => {
-            let f = PlanFile::read(p).map_err(|e| e.to_string())?;
-            f.check_mission(m, mission_bytes, p)
-                .map_err(|e| e.to_string())?;
-            Ok((f.trajectory(), f.settings.energy_weight))
-        }
-        None => {
-            let w2 = other_weight(w);
-            let s = TrajSettings {
-                energy_weight: w2,
-                ..TrajSettings::default()
-            };
-            let plan = traj::plan(m, &s).map_err(|e| format!("planning with W = {w2}: {e}"))?;
-            Ok((plan.trajectory, w2))
-        }
-    }
-}
-
-/// The figure of plan file `f` for mission `m` (read from `mission_bytes`).
-///
-/// # Errors
-/// The comparison plan cannot be had, or the plan does not score.
-pub fn plan_figure(
-    m: &Mission,
-    mission_bytes: &[u8],
-    f: &PlanFile,
-    compare: Option<&Path>,
-) -> Result<Figure, String> {
-    let tr = f.trajectory();
-    let score = crate::spec::score(m, &tr.p).map_err(|e| e.to_string())?;
-    let w = f.settings.energy_weight;
-    let (other, w2) = comparison(m, mission_bytes, w, compare)?;
-    Ok(Figure {
+/// The figure of a plan file for mission `m`, as `r` reviews it: the plan, its score, and its
+/// energy profile against [`Comparison`](crate::review::Comparison)'s.
+pub fn plan_figure(m: &Mission, r: &PlanReview) -> Figure {
+    let tr = &r.trajectory;
+    let c = &r.comparison;
+    Figure {
         title: format!(
             "mission \"{}\": plan rho = {:.3} m, E = {:.2}",
-            m.name, score.rho, f.energy
+            m.name, r.score.rho, r.energy
         ),
         mission: m.clone(),
         plans: vec![PlannedPath {
             label: "plan".into(),
-            t0: t0_of(m, &tr),
+            t0: t0_of(m, tr),
             traj: tr.clone(),
         }],
         flown: None,
-        score,
+        score: r.score.clone(),
         error: Vec::new(),
         monitor: Vec::new(),
-        energy: Some(energy_pair(m, (&tr, w), (&other, w2))),
-    })
+        energy: Some(energy_pair(
+            m,
+            (tr, r.energy_weight),
+            (&c.trajectory, c.energy_weight),
+        )),
+    }
 }
 
-/// The figure of a flight log: the plans it took (from its attachments), the flown
-/// trajectory, the position error and the live monitor, and the first plan's energy profile
-/// against one planned with [`other_weight`] (or `compare`).
-///
-/// # Errors
-/// A plan attachment does not read, or the comparison plan cannot be had.
-pub fn log_figure(s: &LogSummary, compare: Option<&Path>) -> Result<Figure, String> {
+/// The figure of a flight log: the plans it took, the flown trajectory, the position error
+/// and the live monitor, and the first plan's energy profile against the comparison's, as
+/// summary `s` and review `r` give them.
+pub fn log_figure(s: &LogSummary, r: &LogReview) -> Figure {
     let m = &s.mission;
     let l = &s.log;
-    let mut plans = Vec::new();
-    let mut first: Option<PlanFile> = None;
-    for p in &l.plans {
-        let bytes = l
-            .attachment(&p.attachment)
-            .ok_or_else(|| format!("the plan attachment {} is missing", p.attachment))?;
-        let text = std::str::from_utf8(bytes).map_err(|e| e.to_string())?;
-        let label = PathBuf::from(format!("{}:{}", l.path.display(), p.attachment));
-        let f = PlanFile::parse(text, &label).map_err(|e| e.to_string())?;
-        let tr = f.trajectory();
-        plans.push(PlannedPath {
+    let plans: Vec<PlannedPath> = r
+        .plans
+        .iter()
+        .map(|p| PlannedPath {
             label: if p.version == 1 {
                 "plan".into()
             } else {
-                format!("replan {} at {:.2} s", p.version, p.t0)
+                format!("replan {} at {:.2} s", p.version, p.taken)
             },
-            t0: f.trajectory.t0,
-            traj: tr,
-        });
-        first.get_or_insert(f);
-    }
+            t0: p.trajectory_t0,
+            traj: p.trajectory.clone(),
+        })
+        .collect();
     let flown = s.flown.as_ref().map(|f| FlownPath {
         traj: f.trajectory().clone(),
         rho: f.rho(),
         interval: f.interval(),
     });
-    let score = match (s.flown.as_ref().and_then(|f| f.score()), plans.first()) {
-        (Some(sc), _) => sc.clone(),
-        (None, Some(p)) => crate::spec::score(m, &p.traj.p).map_err(|e| e.to_string())?,
-        // A flight cut short whose plans are in a damaged part of the log: no task windows.
-        (None, None) if flown.is_some() => Score {
-            rho: f64::NAN,
-            safety: f64::NAN,
-            safety_at: 0,
-            tasks: f64::NAN,
-            schedule: Vec::new(),
-            method: crate::spec::Method::Exact,
-        },
-        (None, None) => return Err("the log holds no plan and no flight to draw".into()),
-    };
-    let energy = match &first {
-        Some(f) => {
-            let bytes = l
-                .meta("handover", "mission_file")
-                .and_then(|n| l.attachment(n))
-                .unwrap_or_default();
-            let w = f.settings.energy_weight;
-            let (other, w2) = comparison(m, bytes, w, compare)?;
-            Some(energy_pair(m, (&f.trajectory(), w), (&other, w2)))
-        }
-        None => None,
+    let energy = match (r.plans.first(), &r.comparison) {
+        (Some(first), Some(c)) => Some(energy_pair(
+            m,
+            (&first.trajectory, first.energy_weight),
+            (&c.trajectory, c.energy_weight),
+        )),
+        _ => None,
     };
     let state = match (!l.corrupted.is_empty(), l.truncated.is_some()) {
         (true, true) => " (log corrupted and truncated)",
@@ -327,12 +259,12 @@ pub fn log_figure(s: &LogSummary, compare: Option<&Path>) -> Result<Figure, Stri
         .as_ref()
         .filter(|f| f.rho.is_none())
         .map_or(f64::INFINITY, |f| f.end() + 1e-9);
-    Ok(Figure {
+    Figure {
         title,
         mission: m.clone(),
         plans,
         flown,
-        score,
+        score: r.score.clone(),
         error: l
             .flown
             .iter()
@@ -351,7 +283,7 @@ pub fn log_figure(s: &LogSummary, compare: Option<&Path>) -> Result<Figure, Stri
             })
             .collect(),
         energy,
-    })
+    }
 }
 
 fn size(f: &Figure) -> (u32, u32) {
@@ -362,10 +294,10 @@ fn size(f: &Figure) -> (u32, u32) {
     (1500, 500 * panels.div_ceil(3) as u32)
 }
 
-fn err(path: &Path) -> impl Fn(String) -> PlotError + '_ {
-    move |message| PlotError {
-        path: path.display().to_string(),
-        message,
+fn err(path: &Path) -> impl Fn(DrawError) -> PlotError + '_ {
+    move |source| PlotError::Draw {
+        path: path.to_path_buf(),
+        source,
     }
 }
 

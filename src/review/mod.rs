@@ -1,8 +1,11 @@
-//! What a flight log says: the flight recomputed from what the log recorded (the flown
-//! trajectory re-scored against the mission as it was at the end, energy, tracking, setpoint
-//! jitter, replans) and its exports, for `handover inspect`. [`crate::flightlog`] records and
-//! reads the file; this module only reads what it read.
+//! What a flight log or a plan says: the flight recomputed from what the log recorded (the
+//! flown trajectory re-scored against the mission as it was at the end, energy, tracking,
+//! setpoint jitter, replans) and its exports, for `handover inspect`; and what a picture of a
+//! plan or a flight compares it with, for `handover plot`. [`crate::flightlog`] records and
+//! reads the file, [`crate::plot`] draws; this module computes what they show.
 
+mod compare;
 mod summary;
 
+pub use compare::{other_weight, Comparison, LogReview, LoggedPlan, PlanReview, ReviewError};
 pub use summary::{FlownPart, LogSummary, SummaryError, Unscored};
