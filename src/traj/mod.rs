@@ -9,6 +9,8 @@ pub mod optimize;
 pub mod planfile;
 pub mod problem;
 mod report;
+mod scp;
+mod settings;
 mod timing;
 
 pub use guess::{initial, GuessError, GuessSettings, Slack};

@@ -29,7 +29,7 @@
 //! optimizer keeps the best of all, so the search can never return a worse plan.
 
 use super::branches::{branches_at, default_leads, margins};
-use super::optimize::{better, candidate, goal_of, scp_at, solve_rows, Candidate};
+use super::scp::{better, candidate, goal_of, scp_at, solve_rows, Candidate};
 use super::TrajSettings;
 use crate::coord::Enu;
 use crate::mission::{rest_to_rest_time, Mission};
