@@ -22,6 +22,7 @@ mod live;
 mod read;
 pub mod records;
 mod scene;
+mod walk;
 mod writer;
 
 pub use jitter::Jitter;
