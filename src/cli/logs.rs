@@ -2,7 +2,7 @@
 
 use super::exit::{bad_input, cannot_write, failure, Exit, Failure};
 use handover::flight::say;
-use handover::{flightlog, mission, plot, traj};
+use handover::{flightlog, mission, plot, review, traj};
 use std::io::Write;
 use std::path::PathBuf;
 
@@ -34,8 +34,8 @@ pub fn plot(a: PlotArgs) -> Result<Exit, Failure> {
         flightlog::is_log(&input).map_err(|e| bad_input(format!("{}: {e}", input.display())))?;
     let fig = if is_log {
         let contents = flightlog::read(&input).map_err(|e| bad_input(e.to_string()))?;
-        let summary = flightlog::LogSummary::of(contents).map_err(|e| bad_input(e.to_string()))?;
-        plot::log_figure(&summary, compare.as_deref())
+        let summary = review::LogSummary::of(contents).map_err(|e| bad_input(e.to_string()))?;
+        review::LogReview::of(&summary, compare.as_deref()).map(|r| plot::log_figure(&summary, &r))
     } else {
         let mp = mission_path.ok_or_else(|| {
             bad_input(format!(
@@ -47,7 +47,8 @@ pub fn plot(a: PlotArgs) -> Result<Exit, Failure> {
         let f = traj::PlanFile::read(&input).map_err(|e| bad_input(e.to_string()))?;
         f.check_mission(&m, &bytes, &input)
             .map_err(|e| bad_input(e.to_string()))?;
-        plot::plan_figure(&m, &bytes, &f, compare.as_deref())
+        review::PlanReview::of(&m, &bytes, &f, compare.as_deref())
+            .map(|r| plot::plan_figure(&m, &r))
     }
     .map_err(|e| bad_input(format!("{}: {e}", input.display())))?;
     let stem = stem.unwrap_or_else(|| input.with_extension(""));
@@ -79,7 +80,7 @@ pub struct InspectArgs {
 /// when asked.
 pub fn inspect(a: InspectArgs) -> Result<Exit, Failure> {
     let contents = flightlog::read(&a.log).map_err(|e| bad_input(e.to_string()))?;
-    let summary = flightlog::LogSummary::of(contents).map_err(|e| bad_input(e.to_string()))?;
+    let summary = review::LogSummary::of(contents).map_err(|e| bad_input(e.to_string()))?;
     if let Some(p) = &a.csv {
         let text = summary.csv().ok_or_else(|| {
             failure(format!(

@@ -251,7 +251,7 @@ pub enum SettingsError {
     NoPort,
     /// A monitor setting, as the monitor says it.
     #[error("{0}")]
-    Monitor(String),
+    Monitor(crate::monitor::SettingsError),
     /// A planner setting, named as its flag.
     #[error("{}", .0.as_flags())]
     Planner(crate::traj::PlanError),
