@@ -35,7 +35,7 @@ window, the end task's always) by suffix recursion, smax(x_j..x_M) = smax2(x_j,
 smax(x_{j+1}..x_M)): LSE is associative, so it is the same function with a graph of O(N)
 instead of O(N^2) nodes. The default, direct, writes every window over its samples.
 
-Each solution is written as a trajectory CSV (mission-semantics.md) and scored with our
+Each solution is written as a trajectory CSV (docs/trajectory-csv.md) and scored with our
 exact scorer (`handover eval MISSION CSV --json`: rho, energy, feasible). Times: "build" is
 the symbolic construction plus nlpsol; "solve" is the IPOPT call (wall clock, including
 CasADi's derivative generation on first use); "total" is their sum. Reading the mission,

@@ -145,7 +145,7 @@ handover plot plan.json --mission missions/mockup.toml --compare w.json   # ener
     /// last line is `rho = VALUE`, as after the flight).
     ///
     /// A log cut short (a crash, kill -9) is read up to its last complete chunk and said to
-    /// be truncated. --csv exports the flown trajectory in the semantics page's CSV (for
+    /// be truncated. --csv exports the flown trajectory in the trajectory CSV (docs/trajectory-csv.md) (for
     /// `handover eval --trace`); --tlog the raw MAVLink stream, both ways, as a .tlog for
     /// MAVProxy, QGroundControl or pymavlink; --json prints the summary as one JSON object.
     /// Exit 0; 2 when the file is not a readable log.
@@ -158,7 +158,7 @@ handover inspect flight.mcap --tlog flight.tlog && mavproxy.py --master flight.t
     Inspect(logs::InspectArgs),
     /// Score a trajectory against a mission: exact robustness, safety, schedule, energy.
     ///
-    /// Prints the exact mission robustness rho (docs/stl.md, mission semantics), the safety
+    /// Prints the exact mission robustness rho (docs/semantics.md), the safety
     /// margin S, the best sequence with its start times, the energy E, the seed's smooth AGM and
     /// LSE values, and every violation of the vehicle model. The last line is `rho = VALUE`.
     /// Exit 0 when satisfied (rho > 0 and feasible), 3 when not, 2 for bad input.

@@ -1,7 +1,7 @@
 //! What the vehicle is asked to fly, as pure functions of mission time: the plan's
 //! trajectory (and the heading rule), a straight transit, a hold.
 //!
-//! Between samples the plan is the semantics page's vehicle model with zero-order-hold
+//! Between samples the plan is the vehicle model of docs/semantics.md with zero-order-hold
 //! acceleration: for `t = k T_s + tau`, `p(t) = p_k + tau v_k + tau^2/2 a_k`,
 //! `v(t) = v_k + tau a_k`, `a(t) = a_k`, so position, velocity and acceleration setpoints
 //! agree with each other and with the optimizer's model.

@@ -4,7 +4,7 @@
 //! is a [`Box3`]: bounds `min`/`max` in the box's own frame, turned counter-clockwise by `yaw`
 //! about the vertical axis through its centre. With `yaw = 0` it is axis aligned.
 //!
-//! The signed distance used everywhere is the box robustness of the mission semantics page:
+//! The signed distance used everywhere is the box robustness of the mission semantics (docs/semantics.md):
 //! `r_B(p) = min_j min(p^j - lo^j, hi^j - p^j)`, positive strictly inside, negative outside,
 //! computed in the box's frame when it is turned.
 

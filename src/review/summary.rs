@@ -1,7 +1,7 @@
 //! What a log says about its flight, recomputed from what it recorded: the flown trajectory
 //! and its exact mission `rho` (the mission attachment, with the site updates applied in
 //! order), energy, tracking error, setpoint jitter, replans, the monitor's lowest prediction;
-//! and the exports: the flown trajectory as the semantics page's CSV, the raw MAVLink stream
+//! and the exports: the flown trajectory as the trajectory CSV (docs/trajectory-csv.md), the raw MAVLink stream
 //! as a `.tlog`.
 //!
 //! A flight whose samples stop before the horizon (the log was cut short, is damaged, or the
@@ -365,7 +365,7 @@ impl LogSummary {
         })
     }
 
-    /// The flown trajectory as the semantics page's CSV (what `eval --trace` reads): its flown
+    /// The flown trajectory as the trajectory CSV (docs/trajectory-csv.md) (what `eval --trace` reads): its flown
     /// rows only when it stops before the horizon.
     pub fn csv(&self) -> Option<String> {
         self.flown.as_ref().map(|f| f.trajectory().to_csv())

@@ -1,6 +1,6 @@
 //! The mission specification: the STL formula of a mission and its exact robustness.
 //!
-//! This is the only place a mission becomes a formula (`../shared/spec/mission-semantics.md`
+//! This is the only place a mission becomes a formula (`docs/semantics.md`
 //! is the contract). [`score`] computes the exact mission robustness `rho`, the safety margin
 //! `S` and the sequence and start times attaining it by dynamic programming ([`score`]); the
 //! same recursion, fed sample by sample, is the online [`Monitor`]. [`formula`] writes the mission in

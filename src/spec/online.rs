@@ -14,7 +14,7 @@
 //! `P_σ(u)` needs `v_τ(u - n)`, which is known at sample `u`: a monotone deque per box gives
 //! the window minimum, another the approach window's maximum, so each sample costs O(1)
 //! amortized per state. This is the nested formula `eventually(τ_1 and eventually(τ_2 and
-//! ...))` of the semantics page, maximized over sequences, without writing out the
+//! ...))` of docs/semantics.md, maximized over sequences, without writing out the
 //! disjunction.
 //!
 //! **Robust satisfaction interval.** Before the last sample, the unseen samples may hold any

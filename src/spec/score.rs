@@ -1,7 +1,7 @@
 //! Exact mission robustness of a whole trajectory, by dynamic programming over the sequence
 //! graph (the batch form of [`super::online`]'s recursion, for planning and scoring).
 //!
-//! With `v_τ(s)` the value of task `τ` started at `s` (semantics page, "Tasks"):
+//! With `v_τ(s)` the value of task `τ` started at `s` (docs/semantics.md, "Tasks"):
 //!
 //! ```text
 //! Pred_σ(s) = max_{σ' -> σ} P_{σ'}(s)          P_start(s) = +inf
@@ -497,7 +497,7 @@ pub(crate) fn served_start(
 }
 
 /// The start reported for the end task: the earliest `s >= finish` whose stay
-/// `min_{k=s..N} r(p_k)` attains the end's value `r(p_N)` (semantics page, "Tasks").
+/// `min_{k=s..N} r(p_k)` attains the end's value `r(p_N)` (docs/semantics.md, "Tasks").
 pub(crate) fn end_start(r: &[f64], finish: usize) -> usize {
     let n = r.len() - 1;
     let mut s = n;

@@ -10,7 +10,7 @@
 //! refills in a row — because each is dominated: dropping such a refill from a sequence
 //! leaves a valid sequence whose robustness is at least as high (one term fewer in the min,
 //! and more time). So the maximum over the graph's sequences equals the maximum over every
-//! valid sequence of the semantics page.
+//! valid sequence of docs/semantics.md.
 
 use crate::mission::{Mission, MAX_OPERATORS};
 use std::collections::HashMap;

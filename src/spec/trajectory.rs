@@ -1,7 +1,7 @@
-//! Trajectories: the vehicle model of the mission semantics, the energy figure, and the CSV
+//! Trajectories: the vehicle model of the mission semantics (docs/semantics.md), the energy figure, and the CSV
 //! file every tool reads and writes.
 //!
-//! Model (semantics page, "Vehicle model"): a double integrator per axis with zero-order-hold
+//! Model (docs/semantics.md, "Vehicle model"): a double integrator per axis with zero-order-hold
 //! acceleration, `p_{k+1} = p_k + T_s v_k + (T_s^2 / 2) a_k`, `v_{k+1} = v_k + T_s a_k`,
 //! `p_0 = start`, `v_0 = 0`, `v_N = 0`, `|v_k^j| <= vmax^j`, `|a_k^j| <= amax^j`.
 //! Energy: `E = sum_{k=0}^{N-1} ||a_k||^2 T_s`.
@@ -11,7 +11,7 @@ use crate::mission::Mission;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-/// Tolerance of the model checks (dynamics and limits), as the semantics page fixes it.
+/// Tolerance of the model checks (dynamics and limits), as docs/semantics.md fixes it.
 pub const MODEL_TOL: f64 = 1e-4;
 /// Tolerance on starting and ending at rest.
 pub const REST_TOL: f64 = 1e-3;

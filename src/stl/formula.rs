@@ -96,7 +96,7 @@ pub enum Predicate {
         rhs: LinExpr,
     },
     /// `in_box(v, lo, hi[, yaw])`: the vector lies in the box, robustness
-    /// `min_j min(v_j - lo_j, hi_j - v_j)` (the mission semantics' box robustness). With a
+    /// `min_j min(v_j - lo_j, hi_j - v_j)` (the box robustness of the mission semantics). With a
     /// `yaw`, the first two components are turned by `-yaw` about the box centre first.
     InBox {
         /// The vector tested.

@@ -1,6 +1,6 @@
 //! Trajectories for a mission: the initial guess from the tour's legs ([`guess`]).
 //!
-//! Everything here satisfies the vehicle model of the semantics page exactly (see
+//! Everything here satisfies the vehicle model of docs/semantics.md exactly (see
 //! [`crate::spec::Trajectory`]); the exact mission robustness is the score.
 
 mod branches;

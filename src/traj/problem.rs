@@ -5,7 +5,7 @@
 //!
 //! ```text
 //! p_0 = p0, v_0 = v0, v_M = 0                                   (start, end at rest)
-//! p_{k+1} = p_k + T_s v_k + (T_s²/2) a_k,  v_{k+1} = v_k + T_s a_k   (semantics page model)
+//! p_{k+1} = p_k + T_s v_k + (T_s²/2) a_k,  v_{k+1} = v_k + T_s a_k   (docs/semantics.md, vehicle model)
 //! |v_k^j| <= vmax^j,  |a_k^j| <= amax^j
 //! c_i · p_{k_i} + d_i >= r                                      (every margin row)
 //! c_i · p_{k_i} + d_i >= 0                                      (every floor row)
