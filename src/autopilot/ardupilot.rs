@@ -6,9 +6,9 @@
 //! offboard-loss failsafe of its own for a companion, so the companion commands the safe
 //! action itself.
 
-use super::{command, ids, Autopilot, EstimatorReport, Step};
+use super::{command, Autopilot, EstimatorReport, Step};
 use crate::link::dialect as d;
-use crate::link::{Mode, Personality};
+use crate::link::{ids, Mode, Personality};
 
 /// The ArduPilot adapter.
 #[derive(Clone, Copy, Debug, Default)]

@@ -171,7 +171,7 @@ pub trait Autopilot: Send + Sync {
     }
 }
 
-pub use crate::link::ids;
+use crate::link::ids;
 
 /// The adapter for the autopilot a heartbeat comes from, or `None` for anything else (a
 /// ground station, another companion, an unknown stack).

@@ -5,9 +5,9 @@
 //! and accepts it silently while disarmed with no stream. On offboard loss PX4 acts after
 //! `COM_OF_LOSS_T` with `COM_OBL_RC_ACT` (5 = hold is the setting to use without RC).
 
-use super::{command, ids, Autopilot, EstimatorReport, Step};
+use super::{command, Autopilot, EstimatorReport, Step};
 use crate::link::dialect as d;
-use crate::link::{Mode, Personality};
+use crate::link::{ids, Mode, Personality};
 
 /// The PX4 adapter.
 #[derive(Clone, Copy, Debug, Default)]

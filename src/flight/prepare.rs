@@ -95,8 +95,8 @@ pub(super) async fn prepare(
             let ids: Vec<u32> = sess.ap.requested_once().to_vec();
             for id in ids {
                 let have = match id {
-                    autopilot::ids::HOME_POSITION => sess.state.home.is_some(),
-                    autopilot::ids::AUTOPILOT_VERSION => sess.state.version.is_some(),
+                    crate::link::ids::HOME_POSITION => sess.state.home.is_some(),
+                    crate::link::ids::AUTOPILOT_VERSION => sess.state.version.is_some(),
                     _ => false,
                 };
                 if !have {
