@@ -230,12 +230,9 @@ fn a_pilot_taking_the_mode_is_not_fought() {
         ("px4", "Position", "POSITION"),
         ("ardupilot", "Hold", "LOITER"),
     ] {
-        let r = demo(&[
-            "--autopilot",
-            ap,
-            "--pilot-at",
-            if ap == "px4" { "14" } else { "30" },
-        ]);
+        // In mission time: five seconds into the plan whatever planning and take-off took
+        // (sim seconds would land in the take-off on a loaded machine).
+        let r = demo(&["--autopilot", ap, "--pilot-at", "m+5"]);
         assert_eq!(r.code, 3, "{}\n{}", r.stdout, r.stderr);
         assert_contains(
             &r.stdout,
@@ -334,7 +331,8 @@ fn a_loss_that_leaves_no_time_for_the_rest_keeps_serving_or_holds_by_choice() {
 
 #[test]
 fn a_link_that_does_not_come_back_is_not_a_confirmed_safe_state() {
-    let r = demo(&["--blackout", "13,1000", "--speed", "10"]);
+    // In mission time, so that it falls in the mission however long planning took.
+    let r = demo(&["--blackout", "m+4,m+1000", "--speed", "10"]);
     assert_eq!(r.code, 4, "{}\n{}", r.stdout, r.stderr);
     assert_contains(
         &r.stdout,

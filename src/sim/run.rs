@@ -364,7 +364,10 @@ async fn serve(
                             Err(e) => ap.reject(&e.to_string()),
                         }
                     }
-                    for msg in ap.step(dt) {
+                    let sent = ap.step(dt);
+                    // A blackout given in mission time is placed once the mission starts.
+                    link.blackout = ap.config.scenario.blackout;
+                    for msg in sent {
                         let frame = codec.encode(&msg);
                         if link.pass(ap.now) {
                             link.outbound.push_back((ap.now + scenario.latency, frame));
