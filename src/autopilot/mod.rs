@@ -22,6 +22,7 @@ use crate::link::{Message, Mode, Personality};
 
 pub mod action;
 mod ardupilot;
+pub mod fence;
 pub mod offboard;
 mod px4;
 pub mod telemetry;
@@ -172,6 +173,16 @@ pub trait Autopilot: Send + Sync {
 }
 
 use crate::link::ids;
+
+/// What a message says of its sender, while the companion waits for an autopilot: `None`
+/// for anything but a heartbeat; for a heartbeat, the autopilot's adapter, or what else sent
+/// it ([`describe`]).
+pub fn identify(m: &Message) -> Option<Result<Box<dyn Autopilot>, String>> {
+    let Message::HEARTBEAT(hb) = m else {
+        return None;
+    };
+    Some(detect(hb).ok_or_else(|| describe(hb)))
+}
 
 /// The adapter for the autopilot a heartbeat comes from, or `None` for anything else (a
 /// ground station, another companion, an unknown stack).

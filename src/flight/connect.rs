@@ -9,7 +9,7 @@ use super::console::Console;
 use super::session::Inbound;
 use super::FlySettings;
 use crate::autopilot::{self, Autopilot};
-use crate::link::{Address, Connection, LinkError, Message};
+use crate::link::{Address, Connection, LinkError};
 use std::collections::BTreeMap;
 use tokio::sync::mpsc;
 use tokio::time::Instant;
@@ -102,13 +102,13 @@ pub(super) async fn detect(
                     rejected += 1;
                     last_error = Some(e.to_string());
                 }
-                Some(Ok((h, Message::HEARTBEAT(hb)))) => {
-                    if let Some(ap) = autopilot::detect(&hb) {
-                        return Ok((ap, u8::try_from(h.system_id).unwrap_or(0)));
+                Some(Ok((h, m))) => match autopilot::identify(&m) {
+                    Some(Ok(ap)) => return Ok((ap, u8::try_from(h.system_id).unwrap_or(0))),
+                    Some(Err(other)) => {
+                        heard.insert((u8::try_from(h.system_id).unwrap_or(0), h.component_id), other);
                     }
-                    heard.insert((u8::try_from(h.system_id).unwrap_or(0), h.component_id), autopilot::describe(&hb));
-                }
-                Some(Ok(_)) => frames += 1,
+                    None => frames += 1,
+                },
             }
         }
     }

@@ -26,7 +26,7 @@ use super::{FlightError, FlySettings, PlanSource};
 use crate::autopilot::SafeAction;
 use crate::flightlog::records::FlownSample;
 use crate::flightlog::Record;
-use crate::link::{Message, Mode};
+use crate::link::Mode;
 use crate::mission::Mission;
 use crate::monitor::{Flown, Live};
 use crate::traj;
@@ -297,11 +297,12 @@ impl Flight {
             Ok(s) => s,
             Err(again) => {
                 self.setpoints.fly(Reference::Off);
-                let mut c = self.sess.ap.safe_action(a);
-                c.target_system = self.sess.state.system;
-                c.target_component = 1;
+                let c = crate::autopilot::Command::from(self.sess.ap.safe_action(a));
                 for _ in 0..3 {
-                    let _ = self.sess.send(Message::COMMAND_LONG(c.clone())).await;
+                    let _ = self
+                        .sess
+                        .send(c.message((self.sess.state.system, 1), 0))
+                        .await;
                 }
                 Safety::NotConfirmed(format!(
                     "making the vehicle safe failed too ({again}); {a} was sent three times without waiting for it"

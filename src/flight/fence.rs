@@ -10,10 +10,9 @@ use super::course::Course;
 use super::session::Session;
 use super::state::Event;
 use super::FlightError;
+use crate::autopilot::fence::FenceUpload;
 use crate::autopilot::telemetry::MissionResult;
 use crate::coord::Enu;
-use crate::link::dialect as d;
-use crate::link::Message;
 use std::time::Instant;
 
 /// Why the fence was not uploaded.
@@ -58,48 +57,30 @@ pub(super) async fn upload_fence(sess: &mut Session, course: &Course) -> Result<
         Enu::new(ws.max.x, ws.max.y, 0.0),
         Enu::new(ws.min.x, ws.max.y, 0.0),
     ];
-    let items: Vec<d::MISSION_ITEM_INT_DATA> = corners
+    let vertices: Vec<_> = corners
         .iter()
-        .enumerate()
-        .map(|(i, c)| {
+        .map(|c| {
             let l = a.to_local(*c);
-            let g = home.geo.moved(crate::coord::Ned {
+            home.geo.moved(crate::coord::Ned {
                 north: l.north - home.local.north,
                 east: l.east - home.local.east,
                 down: 0.0,
-            });
-            d::MISSION_ITEM_INT_DATA {
-                param1: 4.0,
-                x: (g.lat * 1e7).round() as i32,
-                y: (g.lon * 1e7).round() as i32,
-                seq: i as u16,
-                command: d::MavCmd::MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
-                target_system: sess.state.system,
-                target_component: 1,
-                frame: d::MavFrame::MAV_FRAME_GLOBAL,
-                mission_type: d::MavMissionType::MAV_MISSION_TYPE_FENCE,
-                ..Default::default()
-            }
+            })
         })
         .collect();
-    let count = Message::MISSION_COUNT(d::MISSION_COUNT_DATA {
-        count: items.len() as u16,
-        target_system: sess.state.system,
-        target_component: 1,
-        mission_type: d::MavMissionType::MAV_MISSION_TYPE_FENCE,
-        ..Default::default()
-    });
+    let fence = FenceUpload::inclusion_polygon(&vertices, sess.state.system);
+    let count = fence.count();
     for attempt in 0..sess.s.command_attempts.max(1) {
         sess.send(count.clone()).await?;
         let mut deadline = Instant::now() + sess.wall(sess.s.command_timeout);
         while Instant::now() < deadline {
             match sess.step().await? {
                 Some(Event::MissionRequest(seq)) => {
-                    let it = items.get(usize::from(seq)).ok_or(FenceError::NoSuchItem {
+                    let it = fence.item(seq).ok_or(FenceError::NoSuchItem {
                         seq,
-                        count: items.len(),
+                        count: fence.len(),
                     })?;
-                    sess.send(Message::MISSION_ITEM_INT(it.clone())).await?;
+                    sess.send(it).await?;
                     deadline = Instant::now() + sess.wall(sess.s.command_timeout);
                 }
                 Some(Event::MissionAck(r)) => {

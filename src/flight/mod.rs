@@ -51,7 +51,7 @@ pub use report::{FlightReport, Jitter, Outcome, Safety};
 pub use supervise::{InjectPanic, InjectPanicError, PanicPoint};
 
 use crate::flightlog::Recorder;
-use crate::link::{dialect as d, Address};
+use crate::link::Address;
 use crate::mission::Update;
 use crate::monitor::MonitorSettings;
 use crate::traj::{Plan, TrajSettings};
@@ -289,7 +289,7 @@ pub enum FlightError {
         /// The command.
         what: String,
         /// The autopilot's answer.
-        result: d::MavResult,
+        result: crate::autopilot::telemetry::Refusal,
         /// Its reasons (status texts, PX4 events).
         reasons: Vec<String>,
     },

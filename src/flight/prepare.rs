@@ -15,7 +15,6 @@ use super::track::Track;
 use super::{FlightError, Interrupt, PlanSource};
 use crate::autopilot;
 use crate::flightlog::Record;
-use crate::link::Message;
 use crate::traj;
 use std::time::Instant;
 
@@ -100,10 +99,8 @@ pub(super) async fn prepare(
                     _ => false,
                 };
                 if !have {
-                    let mut c = autopilot::request_message(id);
-                    c.target_system = sess.state.system;
-                    c.target_component = 1;
-                    sess.send(Message::COMMAND_LONG(c))
+                    let c = autopilot::Command::from(autopilot::request_message(id));
+                    sess.send(c.message((sess.state.system, 1), 0))
                         .await
                         .map_err(|e| refused(e.to_string()))?;
                 }

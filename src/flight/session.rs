@@ -549,7 +549,7 @@ impl Session {
                             reasons.extend(events.iter().map(|id| format!("PX4 event {id:#010x}")));
                             return Err(FlightError::Refused {
                                 what: what.to_string(),
-                                result: refusal.into(),
+                                result: refusal,
                                 reasons,
                             });
                         }
