@@ -131,6 +131,13 @@ fn hull(pts: Vec<(f64, f64)>) -> Vec<(f64, f64)> {
 #[error("{0}")]
 pub struct DrawError(String);
 
+impl DrawError {
+    /// An error in the backend's words.
+    pub(super) fn new(e: impl std::fmt::Display) -> Self {
+        DrawError(e.to_string())
+    }
+}
+
 type R<T> = Result<T, DrawError>;
 
 /// A panel of the figure: draws itself on its cell.

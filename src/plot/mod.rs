@@ -315,8 +315,24 @@ pub fn svg(f: &Figure, path: &Path) -> Result<(), PlotError> {
 /// # Errors
 /// The file cannot be written.
 pub fn png(f: &Figure, path: &Path) -> Result<(), PlotError> {
-    let root = BitMapBackend::new(path, size(f)).into_drawing_area();
-    draw::figure(root, f).map_err(err(path))
+    let (w, h) = size(f);
+    let mut rgb = vec![0u8; 3 * w as usize * h as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
+        draw::figure(root, f).map_err(err(path))?;
+    }
+    encode_png(&rgb, (w, h), path).map_err(err(path))
+}
+
+/// Writes an 8-bit RGB buffer of `size` pixels as a PNG file.
+fn encode_png(rgb: &[u8], (w, h): (u32, u32), path: &Path) -> Result<(), DrawError> {
+    let file = std::fs::File::create(path).map_err(DrawError::new)?;
+    let mut enc = png::Encoder::new(std::io::BufWriter::new(file), w, h);
+    enc.set_color(png::ColorType::Rgb);
+    enc.set_depth(png::BitDepth::Eight);
+    let mut out = enc.write_header().map_err(DrawError::new)?;
+    out.write_image_data(rgb).map_err(DrawError::new)?;
+    out.finish().map_err(DrawError::new)
 }
 
 /// Draws `f` to `STEM.svg` and `STEM.png`; returns both paths.
