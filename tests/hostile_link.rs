@@ -378,6 +378,12 @@ fn damaged_frames_never_crash_the_companion() {
         // A third of the vehicle's datagrams lost: the flight may or may not be satisfied,
         // but it ends with the vehicle in a known state.
         assert!(!matches!(r.safety, Safety::Untouched), "{attack:?}\n{r}");
+        // What the link dropped is counted and said in the summary.
+        assert!(r.link.rejected > 0, "{attack:?}\n{r}");
+        assert!(
+            r.to_string().contains("frame(s) rejected"),
+            "{attack:?}\n{r}"
+        );
     }
 }
 

@@ -25,8 +25,11 @@ pub(super) struct Course {
     pub(super) track: Option<Track>,
     /// The plan being flown.
     pub(super) plan: Option<Plan>,
-    /// Autopilot time of mission time 0.
+    /// Autopilot time of mission time 0 (meaningful once `started`).
     pub(super) t0: f64,
+    /// Whether mission time 0 has begun (before it, the vehicle takes off and flies to the
+    /// start).
+    pub(super) started: bool,
     /// The live monitor (from mission time 0).
     pub(super) live: Option<Live>,
     /// The latest prediction of `rho`.
@@ -42,6 +45,7 @@ impl Course {
             track: None,
             plan: None,
             t0: 0.0,
+            started: false,
             live: None,
             predicted: None,
         }

@@ -13,7 +13,7 @@ use super::course::Course;
 use super::link_loss;
 use super::prepare::prepare;
 use super::replanning::{updates_task, Replanner, Replanning, Step};
-use super::report::{FlightReport, Jitter, Outcome, Safety};
+use super::report::{FlightReport, Jitter, LinkCounts, Outcome, Safety};
 use super::safe::make_safe;
 use super::session::{link_task, Session};
 use super::setpoints::Setpoints;
@@ -78,6 +78,7 @@ pub(crate) async fn fly_with(
         join_max: None,
         events: Vec::new(),
         panic: None,
+        link: LinkCounts::default(),
     };
     if let Err(e) = s.validate() {
         report.outcome = Outcome::Refused(e.to_string());
@@ -140,13 +141,17 @@ pub(crate) async fn fly_with(
             // The supervisor: a panic in the flight's own code ends in the safe state, sent
             // through the link, whose task outlives it.
             let ran = CatchPanic::new(f.run(source, &mut report)).await;
-            if let Err(msg) = ran {
-                f.after_panic(&msg, &mut report).await;
+            if let Err(p) = ran {
+                f.after_panic(&p.message, &mut report).await;
             }
-            if let Err(msg) = CatchPanic::new(f.finish(&mut report)).await {
-                report.panic.get_or_insert(msg);
+            if let Err(p) = CatchPanic::new(f.finish(&mut report)).await {
+                report.panic.get_or_insert(p.message);
             }
             report.events = std::mem::take(&mut f.sess.console.events);
+            report.link = LinkCounts {
+                rejected: f.sess.rejected,
+                sends_failed: f.sess.sends_failed,
+            };
         }
     }
     wind_down(&shutdown, tasks).await;
@@ -313,17 +318,18 @@ impl Flight {
 
     /// Flies the plan from mission time 0 to its end.
     async fn mission_loop(&mut self, report: &mut FlightReport) -> Stop {
-        if let Err(e) = fly_to_start(&mut self.sess, &self.course, &self.setpoints).await {
-            return match self.interrupted(e, report).await {
-                // Resumed before mission time 0 began: the loop is not entered.
-                Recovery::Resumed => Stop::Done,
-                Recovery::Ended(stop) => stop,
-            };
+        // A link lost and back before mission time 0: to the start again from where the
+        // vehicle holds.
+        while let Err(e) = fly_to_start(&mut self.sess, &self.course, &self.setpoints).await {
+            if let Recovery::Ended(stop) = self.interrupted(e, report).await {
+                return stop;
+            }
         }
         let Some(track) = self.course.track.clone() else {
             return Stop::aborted(self.sess.s.on_abort, "no plan");
         };
         self.course.t0 = self.sess.now();
+        self.course.started = true;
         if let Some(cell) = &self.sess.s.mission_start {
             let _ = cell.set(self.course.t0);
         }
@@ -583,5 +589,43 @@ mod tests {
         }
         assert_eq!(seen.mode, Mode::Hold);
         assert!(seen.armed && !seen.on_ground);
+    }
+
+    /// A link lost and back on the way to the start: the flight goes on to the start and
+    /// flies the whole mission (it used to end there as if complete, and land).
+    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+    async fn a_link_lost_before_mission_time_0_flies_on_to_the_start() {
+        let m = crate::mission::load(std::path::Path::new("missions/mockup.toml")).unwrap();
+        let plan = traj::plan(&m, &traj::TrajSettings::default()).unwrap();
+        let mut ap = AutopilotConfig::new(Personality::Px4);
+        // The slow transit below runs from about 5.5 s to 13.5 s of sim time.
+        ap.scenario.blackout = Some([7.0, 10.0]);
+        let mut settings = SimSettings::new(ap);
+        settings.speed = 5.0;
+        let sim = crate::sim::Sim::on_loopback(settings).unwrap();
+        let at = sim.udp_addr().unwrap();
+        let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
+        let vehicle = tokio::spawn(sim.run(async {
+            let _ = stopped.await;
+        }));
+        let mut s = FlySettings::new(crate::link::Address::UdpOut(at));
+        s.quiet = true;
+        s.transit_speed = 0.01;
+        let source = PlanSource::Given(Box::new(plan));
+        let r = fly(&m, source, s, CancellationToken::new()).await;
+        let _ = stop.send(());
+        let seen = vehicle.await.unwrap().unwrap();
+        let said = r.events.join("\n");
+        assert!(said.contains("link lost before mission time 0"), "{said}");
+        assert!(
+            said.contains("link back before mission time 0: on to the start"),
+            "{said}"
+        );
+        assert_eq!(r.outcome, Outcome::Completed, "{r}");
+        // The whole mission was flown after the loss, not skipped.
+        assert!(r.flown.is_some() && r.partial.is_none(), "{r}");
+        assert!(r.satisfied(), "{r}");
+        assert!(r.replans.is_empty(), "{r}");
+        assert!(seen.on_ground && !seen.armed);
     }
 }

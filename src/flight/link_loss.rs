@@ -11,7 +11,7 @@ use super::clock::seconds;
 use super::course::Course;
 use super::replanning::Replanning;
 use super::report::FlightReport;
-use super::resume::resume;
+use super::resume::{resume, resume_transit};
 use super::session::Session;
 use super::setpoints::Setpoints;
 use super::stop::{Recovery, Stop};
@@ -40,7 +40,7 @@ pub(super) async fn interrupted(
                 Err(stop) => stop,
             }
         }
-        FlightError::Interrupted(Interrupt::Closed(why)) => Stop::link_gone(why),
+        FlightError::Interrupted(Interrupt::Closed(why)) => Stop::link_gone(why.to_string()),
         other => Stop::aborted(sess.s.on_abort, other.to_string()),
     };
     Recovery::Ended(stop)
@@ -58,6 +58,11 @@ async fn link_lost(
     // The mission clock stops at the last position heard: what the vehicle last did.
     let lost_at = sess.state.position.map_or_else(|| sess.now(), |p| p.boot);
     let t_loss = (lost_at - course.t0).max(0.0);
+    let when = if course.started {
+        format!("at mission time {t_loss:.2} s")
+    } else {
+        "before mission time 0".to_string()
+    };
     setpoints.fly(Reference::Off);
     let failsafe = if sess.ap.fails_safe_on_stream_loss() {
         "the autopilot's offboard-loss failsafe acts (COM_OBL_RC_ACT)"
@@ -65,7 +70,7 @@ async fn link_lost(
         "the autopilot keeps its last target"
     };
     sess.console.warn(&format!(
-        "link lost at mission time {t_loss:.2} s (no heartbeat for {} s): the mission clock and the setpoints stop; {failsafe}",
+        "link lost {when} (no heartbeat for {} s): the mission clock and the setpoints stop; {failsafe}",
         sess.s.link_timeout
     ));
     // Wait for the link to return (wall time: the autopilot's clock is not visible).
@@ -92,8 +97,8 @@ async fn link_lost(
             }
             Err(FlightError::Interrupted(Interrupt::Closed(why))) => {
                 return Err(Stop::LinkGone {
-                    state: why.clone(),
-                    why,
+                    state: why.to_string(),
+                    why: why.to_string(),
                 })
             }
             Err(FlightError::Interrupted(Interrupt::Fault(why))) => {
@@ -143,8 +148,16 @@ async fn link_lost(
     if !sess.s.resume {
         return Err(Stop::aborted(
             sess.s.on_abort,
-            format!("the link was lost at mission time {t_loss:.2} s"),
+            format!("the link was lost {when}"),
         ));
+    }
+    if !course.started {
+        // Nothing of the mission was flown: the flight goes on to the start.
+        sess.console
+            .event("link back before mission time 0: on to the start");
+        return resume_transit(sess, course, setpoints, report)
+            .await
+            .map_err(|why| Stop::aborted(sess.s.on_abort, why.to_string()));
     }
     resume(t_loss, sess, course, setpoints, replanning, report)
         .await

@@ -47,7 +47,7 @@ pub use console::say;
 pub use exec::fly;
 pub use logged::with_log;
 pub use replanning::ReplanRecord;
-pub use report::{FlightReport, Jitter, Outcome, Safety};
+pub use report::{FlightReport, Jitter, LinkCounts, Outcome, Safety};
 pub use supervise::{InjectPanic, InjectPanicError, PanicPoint};
 
 use crate::flightlog::Recorder;
@@ -274,10 +274,21 @@ pub enum Interrupt {
     /// No heartbeat for the link timeout.
     LinkLost,
     /// The link closed.
-    Closed(String),
+    Closed(Closure),
     /// The vehicle reported something impossible (described): a non-finite or absurd
     /// estimate, a reboot.
     Fault(String),
+}
+
+/// How the link closed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum Closure {
+    /// The other end closed it (TCP, a serial device that went away).
+    #[error("the link was closed by the other end")]
+    ByPeer,
+    /// The task that owns the connection ended.
+    #[error("the link task ended")]
+    TaskEnded,
 }
 
 /// Why a step of the flight failed.
@@ -310,7 +321,7 @@ pub enum FlightError {
         seconds: f64,
     },
     /// Interrupted.
-    #[error("{}", match .0 { Interrupt::Cancelled => "interrupted (Ctrl-C)".to_string(), Interrupt::LinkLost => "the link was lost".to_string(), Interrupt::Closed(e) => e.clone(), Interrupt::Fault(e) => format!("the vehicle reported {e}") })]
+    #[error("{}", match .0 { Interrupt::Cancelled => "interrupted (Ctrl-C)".to_string(), Interrupt::LinkLost => "the link was lost".to_string(), Interrupt::Closed(e) => e.to_string(), Interrupt::Fault(e) => format!("the vehicle reported {e}") })]
     Interrupted(Interrupt),
 }
 

@@ -77,6 +77,29 @@ pub struct FlightReport {
     /// A panic in the flight's own code, caught by the supervisor (exit 4 whatever the
     /// vehicle's state).
     pub panic: Option<String>,
+    /// What the link dropped during the flight.
+    pub link: LinkCounts,
+}
+
+/// What the link dropped: frames that could not be decoded or read, and messages it could not
+/// send (each failure was also warned of as it happened, the first and every hundredth).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct LinkCounts {
+    /// Frames received that could not be decoded (bad CRC, unknown message, bad signature)
+    /// or reads that failed.
+    pub rejected: u64,
+    /// Messages that could not be sent.
+    pub sends_failed: u64,
+}
+
+impl fmt::Display for LinkCounts {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "link: {} frame(s) rejected, {} send(s) failed",
+            self.rejected, self.sends_failed
+        )
+    }
 }
 
 impl FlightReport {
@@ -182,6 +205,9 @@ impl fmt::Display for FlightReport {
                 "replan joins: setpoint speed up to {v:.2} m/s, acceleration up to {a:.2} m/s² on any axis (the plans' limits {:.2} m/s, {:.2} m/s²; a join adds at most as much again)",
                 m.max_velocity[0], m.max_acceleration[0]
             )?;
+        }
+        if self.link != LinkCounts::default() {
+            writeln!(f, "{}", self.link)?;
         }
         if let Some(p) = &self.panic {
             writeln!(f, "internal error (a bug in the companion, caught): {p}")?;

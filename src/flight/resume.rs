@@ -145,6 +145,23 @@ pub(super) async fn resume(
     Ok(())
 }
 
+/// Back to the companion's mode after a link loss before mission time 0: nothing of the plan
+/// was flown, so nothing is replanned; the stream holds where the vehicle is for the
+/// pre-stream time, then the switch, and the transit to the start follows.
+///
+/// # Errors
+/// A pre-stream or mode switch that fails.
+pub(super) async fn resume_transit(
+    sess: &mut Session,
+    course: &Course,
+    setpoints: &Setpoints,
+    report: &mut FlightReport,
+) -> Result<(), ResumeError> {
+    prestream(sess, course, setpoints).await?;
+    switch_mode(sess, setpoints, Mode::External, report).await?;
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

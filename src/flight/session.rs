@@ -11,7 +11,7 @@ use super::anchor::Anchor;
 use super::clock::Clock;
 use super::console::Console;
 use super::state::{Event, VehicleState};
-use super::{FlightError, FlySettings, Interrupt};
+use super::{Closure, FlightError, FlySettings, Interrupt};
 use crate::autopilot::telemetry::{AckResult, CommandAck, Severity};
 use crate::autopilot::{companion_heartbeat, Autopilot, Command};
 use crate::coord::Ned;
@@ -204,7 +204,7 @@ impl Session {
         self.out
             .send(m)
             .await
-            .map_err(|_| FlightError::Interrupted(Interrupt::Closed("the link task ended".into())))
+            .map_err(|_| FlightError::Interrupted(Interrupt::Closed(Closure::TaskEnded)))
     }
 
     /// Whether an ACK may answer our command: MAVLink 2 names its target, and one for
@@ -267,10 +267,10 @@ impl Session {
     fn take(&mut self, m: Option<Inbound>) -> Result<Option<Event>, FlightError> {
         match m {
             None => Err(FlightError::Interrupted(Interrupt::Closed(
-                "the link task ended".into(),
+                Closure::TaskEnded,
             ))),
-            Some(Err(LinkTrouble::Receive(e @ LinkError::Closed))) => {
-                Err(FlightError::Interrupted(Interrupt::Closed(e.to_string())))
+            Some(Err(LinkTrouble::Receive(LinkError::Closed))) => {
+                Err(FlightError::Interrupted(Interrupt::Closed(Closure::ByPeer)))
             }
             Some(Err(LinkTrouble::Receive(
                 LinkError::Frame(_) | LinkError::Io(_) | LinkError::Open { .. },

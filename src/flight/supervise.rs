@@ -16,7 +16,15 @@ use std::pin::Pin;
 use std::str::FromStr;
 use std::task::{Context, Poll};
 
-/// A future that turns a panic while it is polled into `Err(message)`.
+/// A panic caught by [`CatchPanic`]: its message.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("{message}")]
+pub(super) struct Panicked {
+    /// What the panic said.
+    pub(super) message: String,
+}
+
+/// A future that turns a panic while it is polled into `Err(Panicked)`.
 pub(super) struct CatchPanic<F> {
     inner: Pin<Box<F>>,
 }
@@ -28,7 +36,7 @@ impl<F: Future> CatchPanic<F> {
 }
 
 impl<F: Future> Future for CatchPanic<F> {
-    type Output = Result<F::Output, String>;
+    type Output = Result<F::Output, Panicked>;
 
     fn poll(self: Pin<&mut Self>, cx: &mut Context<'_>) -> Poll<Self::Output> {
         let inner = self.get_mut().inner.as_mut();
@@ -37,7 +45,9 @@ impl<F: Future> Future for CatchPanic<F> {
         match catch_unwind(AssertUnwindSafe(|| inner.poll(cx))) {
             Ok(Poll::Pending) => Poll::Pending,
             Ok(Poll::Ready(v)) => Poll::Ready(Ok(v)),
-            Err(p) => Poll::Ready(Err(panic_message(p.as_ref()))),
+            Err(p) => Poll::Ready(Err(Panicked {
+                message: panic_message(p.as_ref()),
+            })),
         }
     }
 }
@@ -128,7 +138,7 @@ mod tests {
             1
         })
         .await;
-        assert_eq!(r, Err("boom 7".to_string()));
+        assert_eq!(r.map_err(|p| p.message), Err("boom 7".to_string()));
         assert_eq!(CatchPanic::new(async { 5 }).await, Ok(5));
     }
 
