@@ -149,129 +149,52 @@ pub struct VehicleArgs {
 }
 
 impl VehicleArgs {
-    /// The sim's settings from these flags (speed `default_speed` unless given), checked.
+    /// The sim's settings from these flags (speed `default_speed` unless given), checked:
+    /// the vehicle and scenario files read, the flags merged onto them
+    /// ([`handover::sim::settings::merge`]).
     pub fn settings(&self, default_speed: f64) -> Result<handover::sim::SimSettings, Failure> {
-        let v = self;
-        let personality = match v.autopilot {
-            AutopilotArg::Px4 => handover::sim::Personality::Px4,
-            AutopilotArg::Ardupilot => handover::sim::Personality::ArduPilot,
-        };
-        let mut ap = handover::sim::AutopilotConfig::new(personality);
-        if let Some(r) = v.ready_after {
-            ap.ready_after = r;
+        let unreadable = |e: handover::sim::FileError| bad_input(e.to_string());
+        let vehicle = self
+            .vehicle_file
+            .as_deref()
+            .map(handover::sim::VehicleParams::read)
+            .transpose()
+            .map_err(unreadable)?;
+        let scenario = self
+            .scenario
+            .as_deref()
+            .map(handover::sim::Scenario::read)
+            .transpose()
+            .map_err(unreadable)?;
+        handover::sim::settings::merge(scenario, vehicle, &self.into(), default_speed)
+            .map_err(|e| bad_input(e.to_string()))
+    }
+}
+
+/// The flags as the sim's overrides, their values as given (the library checks them).
+impl From<&VehicleArgs> for handover::sim::Overrides {
+    fn from(v: &VehicleArgs) -> Self {
+        handover::sim::Overrides {
+            personality: v.autopilot.into(),
+            speed: v.speed,
+            params: v.params.clone(),
+            origin: v.origin.clone(),
+            ready_after: v.ready_after,
+            takeoff_delay: v.takeoff_delay,
+            wind: v.wind.clone(),
+            gusts: v.gusts.clone(),
+            position_noise: v.position_noise,
+            position_wander: v.position_wander,
+            position_drift: v.position_drift.clone(),
+            loss: v.loss,
+            latency: v.latency,
+            blackout: v.blackout.clone(),
+            estimator_failure_at: v.estimator_failure_at.clone(),
+            low_battery_at: v.low_battery_at.clone(),
+            pilot_at: v.pilot_at.clone(),
+            deny_arming: v.deny_arming.clone(),
+            seed: v.seed,
         }
-        if let Some(d) = v.takeoff_delay {
-            ap.takeoff_delay = d;
-        }
-        if let Some(f) = &v.vehicle_file {
-            ap.vehicle =
-                handover::sim::VehicleParams::read(f).map_err(|e| bad_input(e.to_string()))?;
-        }
-        if let Some(o) = &v.origin {
-            let x = handover::sim::scenario::numbers(o, 3)
-                .map_err(|e| bad_input(format!("--origin {o}: {e}")))?;
-            ap.origin = (x[0], x[1], x[2]);
-        }
-        let mut settings = handover::sim::SimSettings::new(ap);
-        settings.speed = v.speed.unwrap_or(default_speed);
-        let mut sc = match &v.scenario {
-            Some(f) => handover::sim::Scenario::read(f).map_err(|e| bad_input(e.to_string()))?,
-            None => handover::sim::Scenario::default(),
-        };
-        let triple = |flag: &str, x: &str, n: usize| {
-            handover::sim::scenario::numbers(x, n)
-                .map_err(|e| bad_input(format!("--{flag} {x}: {e}")))
-        };
-        if let Some(w) = &v.wind {
-            let x = triple("wind", w, 3)?;
-            sc.wind = [x[0], x[1], x[2]];
-        }
-        use handover::sim::scenario::{Deferred, When};
-        let when = |flag: &str, x: &str| {
-            When::parse(x).map_err(|e| bad_input(format!("--{flag} {x}: {e}")))
-        };
-        for g in &v.gusts {
-            let (start, rest) = g.split_once(',').unwrap_or((g.as_str(), ""));
-            let x = triple("gust", &format!("0,{rest}"), 5)?;
-            let gust = |start| handover::sim::Gust {
-                start,
-                duration: x[1],
-                velocity: [x[2], x[3], x[4]],
-            };
-            match when("gust", start)? {
-                When::Sim(t) => sc.gusts.push(gust(t)),
-                When::Mission(t) => sc.deferred.push(Deferred::Gust(gust(t))),
-            }
-        }
-        if let Some(d) = &v.position_drift {
-            let x = triple("position-drift", d, 3)?;
-            sc.position_drift = [x[0], x[1], x[2]];
-        }
-        if let Some(b) = &v.blackout {
-            let (a, e) = b
-                .split_once(',')
-                .ok_or_else(|| bad_input(format!("--blackout {b}: expected START,END")))?;
-            match (when("blackout", a)?, when("blackout", e)?) {
-                (When::Sim(a), When::Sim(e)) => sc.blackout = Some([a, e]),
-                (When::Mission(a), When::Mission(e)) => sc.deferred.push(Deferred::Blackout([a, e])),
-                _ => {
-                    return Err(bad_input(format!(
-                    "--blackout {b}: both ends in sim seconds or both in mission seconds (m+12,m+15)"
-                )))
-                }
-            }
-        }
-        for (flag, given, field, deferred) in [
-            (
-                "estimator-failure-at",
-                &v.estimator_failure_at,
-                &mut sc.estimator_failure_at,
-                Deferred::EstimatorFailure as fn(f64) -> Deferred,
-            ),
-            (
-                "low-battery-at",
-                &v.low_battery_at,
-                &mut sc.low_battery_at,
-                Deferred::LowBattery,
-            ),
-            ("pilot-at", &v.pilot_at, &mut sc.pilot_at, Deferred::Pilot),
-        ] {
-            match given.as_deref().map(|x| when(flag, x)).transpose()? {
-                Some(When::Sim(t)) => *field = Some(t),
-                Some(When::Mission(t)) => sc.deferred.push(deferred(t)),
-                None => {}
-            }
-        }
-        sc.position_noise = v.position_noise.unwrap_or(sc.position_noise);
-        sc.position_wander = v.position_wander.unwrap_or(sc.position_wander);
-        sc.loss = v.loss.unwrap_or(sc.loss);
-        sc.latency = v.latency.unwrap_or(sc.latency);
-        sc.deny_arming = v.deny_arming.clone().or(sc.deny_arming);
-        sc.seed = v.seed.unwrap_or(sc.seed);
-        settings.autopilot.scenario = sc;
-        let known = handover::sim::autopilot::default_params(personality);
-        let mut overrides = Vec::new();
-        for p in &v.params {
-            let (name, value) = p
-                .split_once('=')
-                .ok_or_else(|| bad_input(format!("--param {p}: expected NAME=VALUE")))?;
-            if !known.contains_key(name) {
-                let names: Vec<&str> = known.keys().map(String::as_str).collect();
-                return Err(bad_input(format!(
-                    "--param {p}: unknown parameter {name}; known: {}",
-                    names.join(", ")
-                )));
-            }
-            let x: f32 = value
-                .parse()
-                .ok()
-                .filter(|x: &f32| x.is_finite())
-                .ok_or_else(|| bad_input(format!("--param {p}: {value} is not a finite number")))?;
-            overrides.push((name.to_string(), x));
-        }
-        settings.autopilot.params = overrides;
-        settings.validate().map_err(|e| bad_input(e.to_string()))?;
-        Ok(settings)
     }
 }
 
@@ -332,4 +255,13 @@ pub enum AutopilotArg {
     Px4,
     /// ArduPilot copter (GUIDED).
     Ardupilot,
+}
+
+impl From<AutopilotArg> for handover::sim::Personality {
+    fn from(a: AutopilotArg) -> Self {
+        match a {
+            AutopilotArg::Px4 => handover::sim::Personality::Px4,
+            AutopilotArg::Ardupilot => handover::sim::Personality::ArduPilot,
+        }
+    }
 }
