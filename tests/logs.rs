@@ -3,7 +3,10 @@
 //! `websockets` client speaking the Foxglove WebSocket protocol).
 
 mod common;
-use common::{arg, assert_contains, demo_while_flying, handover, line_after, run_peer, Run};
+use common::{
+    arg, assert_contains, demo_while_flying, demo_while_flying_saying, handover, line_after,
+    run_peer, Run,
+};
 use std::collections::BTreeMap;
 
 fn last_line(r: &Run) -> &str {
@@ -462,18 +465,20 @@ fn a_log_cut_short_is_scored_only_as_far_as_it_goes_and_damage_is_not_truncation
 
 #[test]
 fn a_foxglove_websocket_client_watches_the_flight_live() {
-    let port = std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port();
     let dir = tempfile::tempdir().unwrap();
     let (log, out) = (dir.path().join("l.mcap"), dir.path().join("ws.json"));
-    let live = format!("127.0.0.1:{port}");
+    // Port 0: the demo binds any free port itself and says which, so nobody can take it first.
+    let said_live = "live: Foxglove WebSocket on ws://127.0.0.1:";
+    let mut port = 0;
     let mut ran = false;
-    let r = demo_while_flying(
-        &["--speed", "2", "--log", &arg(&log), "--live", &live],
-        |_| {
+    let r = demo_while_flying_saying(
+        &["--speed", "2", "--log", &arg(&log), "--live", "127.0.0.1:0"],
+        |_, said| {
+            port = line_after(said, said_live)
+                .split(' ')
+                .next()
+                .and_then(|p| p.parse().ok())
+                .unwrap_or_else(|| panic!("the demo names its live port: {said}"));
             ran = run_peer(
                 "tests/peer/ws_live.py",
                 &[&port.to_string(), "--count", "25", "--timeout", "20"],
@@ -482,10 +487,8 @@ fn a_foxglove_websocket_client_watches_the_flight_live() {
         },
     );
     assert_eq!(r.code, 0, "{}\n{}", r.stdout, r.stderr);
-    assert_contains(
-        &r.stderr,
-        &format!("live: Foxglove WebSocket on ws://{live}"),
-    );
+    assert_ne!(port, 0, "the port bound, not the one asked for");
+    assert_contains(&r.stderr, &format!("{said_live}{port} "));
     if !ran {
         return;
     }

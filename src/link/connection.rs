@@ -234,7 +234,7 @@ impl Connection {
 mod tests {
     use super::*;
     use crate::link::dialect as d;
-    use crate::sim::{AutopilotConfig, Personality, SimSettings};
+    use crate::sim::{AutopilotConfig, Personality, Sim, SimSettings};
 
     async fn ack_of(c: &mut Connection, cmd: d::MavCmd) -> d::MavResult {
         let req = Message::COMMAND_LONG(d::COMMAND_LONG_DATA {
@@ -293,19 +293,16 @@ mod tests {
         let mut c = Connection::open(&"udpin:127.0.0.1:0".parse().unwrap(), 1, 191, None)
             .await
             .unwrap();
-        let port = c.local_addr().unwrap().port();
-        let tcp_port = std::net::TcpListener::bind("127.0.0.1:0")
-            .unwrap()
-            .local_addr()
-            .unwrap()
-            .port();
         let mut s = SimSettings::new(AutopilotConfig::new(Personality::Px4));
-        s.udp_out = format!("127.0.0.1:{port}").parse().unwrap();
+        s.udp_out = c.local_addr().unwrap();
         s.bind = "127.0.0.1:0".parse().unwrap();
-        s.tcp_listen = Some(format!("127.0.0.1:{tcp_port}").parse().unwrap());
+        // Any free port, bound by the sim and kept: no port is found free and let go.
+        s.tcp_listen = Some("127.0.0.1:0".parse().unwrap());
         s.speed = 10.0;
+        let sim = Sim::bind(s).unwrap();
+        let tcp = sim.tcp_addr().unwrap().expect("the sim serves TCP");
         let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
-        let sim = tokio::spawn(crate::sim::run(s, async {
+        let sim = tokio::spawn(sim.run(async {
             let _ = stopped.await;
         }));
         let five = std::time::Duration::from_secs(5);
@@ -329,12 +326,7 @@ mod tests {
         // TCP, as to ArduPilot SITL's 5760.
         let mut t = tokio::time::timeout(
             five,
-            Connection::open(
-                &format!("tcpout:127.0.0.1:{tcp_port}").parse().unwrap(),
-                1,
-                191,
-                None,
-            ),
+            Connection::open(&format!("tcpout:{tcp}").parse().unwrap(), 1, 191, None),
         )
         .await
         .unwrap()

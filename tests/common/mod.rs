@@ -44,6 +44,12 @@ pub fn handover_with_env<S: AsRef<std::ffi::OsStr>>(args: &[S], env: &[(&str, &s
 /// Runs `handover demo ARGS`; once the plan is being flown (its stderr says "mission time
 /// 0"), calls `during` with the process id, then waits for the end.
 pub fn demo_while_flying(args: &[&str], during: impl FnOnce(u32)) -> Run {
+    demo_while_flying_saying(args, |pid, _| during(pid))
+}
+
+/// As [`demo_while_flying`], `during` also given what the demo said on stderr until then (the
+/// ports it bound, for one).
+pub fn demo_while_flying_saying(args: &[&str], during: impl FnOnce(u32, &str)) -> Run {
     use std::io::{BufRead, Read};
     let mut child = Command::new(env!("CARGO_BIN_EXE_handover"))
         .arg("demo")
@@ -59,17 +65,19 @@ pub fn demo_while_flying(args: &[&str], during: impl FnOnce(u32)) -> Run {
         let mut all = String::new();
         for line in std::io::BufReader::new(stderr).lines() {
             let line = line.expect("utf-8 stderr");
-            if line.contains("mission time 0") {
-                let _ = tx.send(());
-            }
+            let started = line.contains("mission time 0");
             all.push_str(&line);
             all.push('\n');
+            if started {
+                let _ = tx.send(all.clone());
+            }
         }
         all
     });
-    rx.recv_timeout(std::time::Duration::from_secs(60))
+    let said = rx
+        .recv_timeout(std::time::Duration::from_secs(60))
         .expect("the plan starts");
-    during(child.id());
+    during(child.id(), &said);
     let mut stdout = String::new();
     child
         .stdout
