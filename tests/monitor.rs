@@ -246,22 +246,26 @@ fn bad_updates_are_rejected_with_a_reason_and_the_flight_goes_on() {
     );
     // In flight, over UDP: garbage, an unknown operator and a box out of the workspace are
     // rejected, each with its reason; the mission flies on.
-    let port = std::net::UdpSocket::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port();
-    let port_arg = port.to_string();
-    let r = common::demo_while_flying(&["--speed", "5", "--updates-port", &port_arg], |_| {
-        let me = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
-        for msg in [
-            "this is not json",
-            r#"{"operator": "ho7", "position": [0, 0, 0]}"#,
-            r#"{"operator": "ho1", "position": [2, 2.9, 0]}"#,
-        ] {
-            me.send_to(msg.as_bytes(), ("127.0.0.1", port)).unwrap();
-        }
-    });
+    // Port 0: the flight binds any free port itself and says which, so nobody can take it
+    // first.
+    let said_port = "site updates: JSON lines on udp 127.0.0.1:";
+    let r =
+        common::demo_while_flying_saying(&["--speed", "5", "--updates-port", "0"], |_, said| {
+            let port: u16 = said
+                .split_once(said_port)
+                .and_then(|(_, rest)| rest.lines().next())
+                .and_then(|p| p.parse().ok())
+                .unwrap_or_else(|| panic!("the flight names its updates port: {said}"));
+            assert_ne!(port, 0, "the port bound, not the one asked for");
+            let me = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+            for msg in [
+                "this is not json",
+                r#"{"operator": "ho7", "position": [0, 0, 0]}"#,
+                r#"{"operator": "ho1", "position": [2, 2.9, 0]}"#,
+            ] {
+                me.send_to(msg.as_bytes(), ("127.0.0.1", port)).unwrap();
+            }
+        });
     let (stdout, stderr) = (&r.stdout, &r.stderr);
     assert_eq!(r.code, 0, "{stdout}\n{stderr}");
     assert_contains(

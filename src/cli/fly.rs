@@ -311,7 +311,8 @@ pub struct FlyArgs {
     /// [default: none]
     #[arg(help_heading = "Monitoring", long, value_name = "FILE")]
     updates: Option<PathBuf>,
-    /// Take site updates as JSON lines on this UDP port of 127.0.0.1 while flying. [default: none]
+    /// Take site updates as JSON lines on this UDP port of 127.0.0.1 while flying (0: any free
+    /// one, said when the flight connects). [default: none]
     #[arg(help_heading = "Monitoring", long, value_name = "PORT")]
     updates_port: Option<u16>,
     /// Write the flight log (MCAP: raw MAVLink both ways, telemetry, setpoints, plans, the

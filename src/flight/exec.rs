@@ -120,12 +120,14 @@ pub(crate) async fn fly_with(
             if let Some(port) = f.sess.s.updates_port {
                 match tokio::net::UdpSocket::bind(("127.0.0.1", port)).await {
                     Ok(sock) => {
+                        // The port bound: the one asked for, or the free one port 0 took.
+                        let bound = sock.local_addr().map_or(port, |a| a.port());
                         let (tx, rx) = mpsc::channel(64);
                         tasks.spawn(updates_task(sock, tx, shutdown.clone()));
                         f.replanning.listen(rx);
-                        f.sess
-                            .console
-                            .event(&format!("site updates: JSON lines on udp 127.0.0.1:{port}"));
+                        f.sess.console.event(&format!(
+                            "site updates: JSON lines on udp 127.0.0.1:{bound}"
+                        ));
                     }
                     Err(e) => {
                         report.outcome = Outcome::Refused(format!(

@@ -109,7 +109,8 @@ pub struct FlySettings {
     pub monitor: MonitorSettings,
     /// Site updates at given mission times (`--updates FILE`, `demo --move-operator`).
     pub updates: Vec<(f64, Update)>,
-    /// Take site updates as JSON lines on this local UDP port (127.0.0.1).
+    /// Take site updates as JSON lines on this local UDP port (127.0.0.1); 0 takes any free
+    /// one, which the flight says when it binds it.
     pub updates_port: Option<u16>,
     /// Where the flight's records go (the flight log). Default: nowhere.
     pub log: Recorder,
@@ -209,9 +210,6 @@ impl FlySettings {
         if self.component_id == 0 {
             return Err(SettingsError::Broadcast("component-id"));
         }
-        if self.updates_port == Some(0) {
-            return Err(SettingsError::NoPort);
-        }
         self.monitor.validate().map_err(SettingsError::Monitor)?;
         self.traj.validate().map_err(SettingsError::Planner)
     }
@@ -246,9 +244,6 @@ pub enum SettingsError {
     /// A MAVLink id of 0 (the flag named).
     #[error("--{0} 0 is the broadcast address; use 1..255")]
     Broadcast(&'static str),
-    /// Port 0 for site updates.
-    #[error("--updates-port 0 is no port; use 1..65535")]
-    NoPort,
     /// A monitor setting, as the monitor says it.
     #[error("{0}")]
     Monitor(crate::monitor::SettingsError),
