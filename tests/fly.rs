@@ -434,3 +434,19 @@ fn flies_a_plan_file_signed() {
     assert_eq!(r.code, 2, "{}\n{}", r.stdout, r.stderr);
     assert_contains(&r.stderr, "the plan is for mission \"mockup\"");
 }
+
+#[test]
+fn a_forward_endpoint_that_cannot_be_opened_is_refused_before_anything_flies() {
+    // The port is taken for the whole test: the endpoint cannot bind it.
+    let taken = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    let port = taken.local_addr().unwrap().port();
+    let r = demo(&["--no-log", "--forward", &format!("udpin:127.0.0.1:{port}")]);
+    assert_eq!(r.code, 1, "{}\n{}", r.stdout, r.stderr);
+    assert_contains(
+        &r.stdout,
+        &format!("did not fly: --forward: cannot open udpin:127.0.0.1:{port}:"),
+    );
+    assert_contains(&r.stdout, "vehicle: not armed by the companion");
+    assert_contains(sim_end(&r), "flew: no");
+    drop(taken);
+}

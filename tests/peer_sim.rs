@@ -93,6 +93,19 @@ fn script(name: &str, args: &[String]) -> (bool, String) {
 /// Runs a script that listens on a UDP port it binds itself (port 0) and says which; the sim
 /// (`sim_args`) starts once it has, sending there. Stops the sim when the script ends.
 fn script_with_sim(name: &str, args: &[String], sim_args: &[&str]) -> (bool, String) {
+    let (ok, text, vehicle) = script_with(name, args, |port| sim(sim_args, port));
+    drop(vehicle);
+    (ok, text)
+}
+
+/// Runs a script that listens on a UDP port it binds itself (port 0) and says which;
+/// `start` starts its MAVLink peer once it has, with that port. Returns whether the script
+/// passed, what it said, and the peer (`None` if the script never named a port).
+fn script_with<T>(
+    name: &str,
+    args: &[String],
+    start: impl FnOnce(u16) -> T,
+) -> (bool, String, Option<T>) {
     use std::io::BufRead;
     let mut child = Command::new("python3")
         .arg(common::at(&format!("tests/peer/{name}")))
@@ -113,11 +126,12 @@ fn script_with_sim(name: &str, args: &[String], sim_args: &[&str]) -> (bool, Str
     };
     let readers = [drain(Box::new(out), tx.clone()), drain(Box::new(err), tx)];
     let mut vehicle = None;
+    let mut start = Some(start);
     let mut text = String::new();
     for line in rx {
         if vehicle.is_none() {
-            if let Some(port) = listening_port(&line) {
-                vehicle = Some(sim(sim_args, port));
+            if let (Some(port), Some(f)) = (listening_port(&line), start.take()) {
+                vehicle = Some(f(port));
             }
         }
         text.push_str(&line);
@@ -127,8 +141,7 @@ fn script_with_sim(name: &str, args: &[String], sim_args: &[&str]) -> (bool, Str
         let _ = r.join();
     }
     let ok = child.wait().is_ok_and(|s| s.success());
-    drop(vehicle);
-    (ok, text)
+    (ok, text, vehicle)
 }
 
 fn fly_square(autopilot: &str) {
@@ -200,4 +213,53 @@ fn the_real_stacks_check_scripts_pass_on_the_sim() {
     assert!(ok, "verify_guided.py on the ArduPilot sim:\n{out}");
     let (ok, out) = px4.join().unwrap();
     assert!(ok, "verify_offboard.py on the PX4 sim:\n{out}");
+}
+
+/// A ground station (pymavlink, as QGroundControl would) on `demo --forward`'s endpoint sees
+/// the vehicle's heartbeats and telemetry while it flies, and its RTL is obeyed: the
+/// companion stands back, and the vehicle lands.
+#[test]
+fn a_ground_station_on_the_forward_endpoint_sees_the_flight_and_its_rtl_is_obeyed() {
+    if !pymavlink() {
+        return;
+    }
+    for ap in ["px4", "ardupilot"] {
+        let (ok, out, demo) = script_with(
+            "forward_gcs.py",
+            &["--autopilot".into(), ap.into()],
+            |port| {
+                Command::new(env!("CARGO_BIN_EXE_handover"))
+                    .args(["demo", "--quiet", "--no-log", "--speed", "5"])
+                    .args(["--autopilot", ap])
+                    .args(["--forward", &format!("udpout:127.0.0.1:{port}")])
+                    .stdout(Stdio::piped())
+                    .stderr(Stdio::piped())
+                    .spawn()
+                    .expect("the demo starts")
+            },
+        );
+        let demo = demo
+            .expect("the script names its port")
+            .wait_with_output()
+            .expect("the demo ends");
+        let (said, told) = (
+            String::from_utf8_lossy(&demo.stdout),
+            String::from_utf8_lossy(&demo.stderr),
+        );
+        assert!(
+            ok,
+            "{ap}: the ground station:\n{out}\nthe demo:\n{said}{told}"
+        );
+        assert!(out.contains("\"rtl_seen\": true"), "{ap}: {out}");
+        // The companion did not fight the pilot's RTL: it stood back, and the vehicle landed.
+        assert!(
+            said.contains("outcome: aborted: the vehicle"),
+            "{ap}: {said}"
+        );
+        let end = told
+            .lines()
+            .find(|l| l.starts_with("sim: at "))
+            .unwrap_or_else(|| panic!("{ap}: no sim report in\n{told}"));
+        assert!(end.contains("on the ground, disarmed"), "{ap}: {end}");
+    }
 }

@@ -202,7 +202,8 @@ handover fly missions/mockup.toml --connect tcpout:127.0.0.1:5760      # ArduPil
 handover fly missions/mockup.toml --connect serial:/dev/ttyACM0:921600 --geofence\n  \
 handover plan missions/mockup.toml --out plan.json\n  \
 handover fly missions/mockup.toml --plan plan.json                     # a plan made beforehand\n  \
-handover fly missions/mockup.toml --connect udpin:0.0.0.0:14540 --log flight.mcap --live\n\n\
+handover fly missions/mockup.toml --connect udpin:0.0.0.0:14540 --log flight.mcap --live\n  \
+handover fly missions/mockup.toml --forward udpout:127.0.0.1:14550     # QGroundControl alongside\n\n\
 Every flight writes a log (MCAP; --log, default logs/<UTC time>-<mission>.mcap), checked \
 before take-off; open it in Foxglove or read it with `handover inspect` (docs/logs.md).\n\n\
 PX4: set COM_OBL_RC_ACT=5 (hold) when flying without RC. See docs/flying.md.";
@@ -210,6 +211,14 @@ PX4: set COM_OBL_RC_ACT=5 (hold) when flying without RC. See docs/flying.md.";
 /// How to fly (`fly` and `demo`).
 #[derive(clap::Args)]
 pub struct FlyArgs {
+    /// A ground station's endpoint, as MAVProxy's --out (same URL grammar as --connect;
+    /// `udpout:127.0.0.1:14550` for a QGroundControl on this machine); repeatable. Every
+    /// frame from the vehicle goes out there; what the station sends goes to the vehicle,
+    /// but for setpoints (SET_POSITION_TARGET_*, SET_ATTITUDE_TARGET), which would fight the
+    /// companion's. A mode the station commands (hold, RTL, land) is a pilot taking over.
+    /// [default: none]
+    #[arg(help_heading = "Connection", long, value_name = "URL")]
+    forward: Vec<handover::link::Address>,
     /// Fly this plan (from `handover plan --out`) instead of planning after connecting.
     /// [default: plan after connecting]
     #[arg(help_heading = "Planning", long, value_name = "PLAN.json")]
@@ -338,6 +347,7 @@ impl FlyArgs {
     fn settings(&self, address: handover::link::Address) -> Result<FlySettings, Failure> {
         let f = self;
         let mut s = FlySettings::new(address);
+        s.forward = f.forward.clone();
         s.placement = match f.frame {
             FrameArg::Depot => flight::Placement::Depot,
             FrameArg::Local => flight::Placement::Local,

@@ -6,12 +6,13 @@
 //! [`crate::autopilot::detect`]'s.
 
 use super::console::Console;
-use super::session::Inbound;
+use super::session::{Inbound, Stations};
 use super::FlySettings;
 use crate::autopilot::{self, Autopilot};
-use crate::link::{Address, Connection, LinkError};
+use crate::link::{forward, Address, Connection, LinkError};
 use std::collections::BTreeMap;
 use tokio::sync::mpsc;
+use tokio::task::JoinSet;
 use tokio::time::Instant;
 use tokio_util::sync::CancellationToken;
 
@@ -21,6 +22,15 @@ pub enum ConnectError {
     /// The transport could not be opened.
     #[error(transparent)]
     Open(LinkError),
+    /// A ground station's endpoint (`--forward`) could not be opened.
+    #[error("--forward: {source}")]
+    Forward {
+        /// The endpoint.
+        address: Address,
+        /// Why.
+        #[source]
+        source: LinkError,
+    },
     /// Nothing connected by the deadline (a `tcpin` with no client, a `tcpout` unanswered).
     #[error("nothing connected on {address} within {seconds} s")]
     NothingConnected {
@@ -48,6 +58,37 @@ pub enum ConnectError {
         /// What was heard instead, described.
         heard: String,
     },
+}
+
+/// Opens the ground stations' endpoints of `s` (`--forward`) and starts a task for each in
+/// `tasks`; they end with the link task (or at `stop`).
+///
+/// # Errors
+/// An endpoint that cannot be opened: nothing is flown.
+pub(super) async fn open_stations(
+    s: &FlySettings,
+    console: &mut Console,
+    tasks: &mut JoinSet<()>,
+    stop: &CancellationToken,
+) -> Result<Stations, ConnectError> {
+    let (from_tx, from) = mpsc::channel(256);
+    let mut to = Vec::new();
+    for address in &s.forward {
+        let ep =
+            forward::Endpoint::open(address)
+                .await
+                .map_err(|source| ConnectError::Forward {
+                    address: address.clone(),
+                    source,
+                })?;
+        let (tx, rx) = mpsc::channel(1024);
+        to.push(tx);
+        tasks.spawn(forward::run(ep, rx, from_tx.clone(), stop.clone()));
+        console.event(&format!(
+            "forward {address}: everything from the vehicle goes out there; what comes back goes to the vehicle, but for setpoints"
+        ));
+    }
+    Ok(Stations { to, from })
 }
 
 /// Opens the connection of `s`, by `deadline` and unless `cancel` fires first.

@@ -7,7 +7,7 @@
 //! the air in `safe.rs`.
 
 use super::clock::{seconds, Clock};
-use super::connect::{self, detect};
+use super::connect::{self, detect, open_stations};
 use super::console::Console;
 use super::course::Course;
 use super::link_loss;
@@ -99,11 +99,21 @@ pub(crate) async fn fly_with(
     let (in_tx, mut in_rx) = mpsc::channel(4096);
     // The flight's tasks, each awaited on the way out. The link task ends once every sender
     // is gone, after sending what was queued (the safe state goes through it, so no signal
-    // stops it before); the others stop at `shutdown`, a child of `cancel` that the way out
+    // stops it before), and the ground stations' endpoints with it (a station watches the
+    // safe state too). The others stop at `shutdown`, a child of `cancel` that the way out
     // cancels too.
     let mut tasks = JoinSet::new();
     let shutdown = cancel.child_token();
-    tasks.spawn(link_task(conn, out_rx, in_tx, s.log.clone()));
+    let way_out = CancellationToken::new();
+    let stations = match open_stations(&s, &mut console, &mut tasks, &way_out).await {
+        Ok(st) => st,
+        Err(e) => {
+            report.outcome = Outcome::Refused(e.to_string());
+            wind_down(&[&shutdown, &way_out], tasks).await;
+            return report;
+        }
+    };
+    tasks.spawn(link_task(conn, out_rx, in_tx, s.log.clone(), stations));
     match detect(&mut in_rx, &cancel, &s, deadline).await {
         Err(e) => {
             report.outcome = Outcome::Refused(e.to_string());
@@ -135,7 +145,7 @@ pub(crate) async fn fly_with(
                             "cannot listen for site updates on udp 127.0.0.1:{port}: {e}"
                         ));
                         drop(f);
-                        wind_down(&shutdown, tasks).await;
+                        wind_down(&[&shutdown, &way_out], tasks).await;
                         return report;
                     }
                 }
@@ -156,14 +166,16 @@ pub(crate) async fn fly_with(
             };
         }
     }
-    wind_down(&shutdown, tasks).await;
+    wind_down(&[&shutdown, &way_out], tasks).await;
     report
 }
 
-/// The way out: `shutdown` for the tasks that select on it, then each task awaited, two
+/// The way out: the tokens the tasks select on cancelled, then each task awaited, two
 /// seconds at most in all (the link's queue drains meanwhile); what is left is aborted.
-async fn wind_down(shutdown: &CancellationToken, mut tasks: JoinSet<()>) {
-    shutdown.cancel();
+async fn wind_down(tokens: &[&CancellationToken], mut tasks: JoinSet<()>) {
+    for t in tokens {
+        t.cancel();
+    }
     let all = async { while tasks.join_next().await.is_some() {} };
     let _ = tokio::time::timeout(Duration::from_secs(2), all).await;
     tasks.shutdown().await;

@@ -61,6 +61,10 @@ use crate::traj::{Plan, TrajSettings};
 pub struct FlySettings {
     /// Where the autopilot is.
     pub connect: Address,
+    /// Ground stations' endpoints (`--forward`): the vehicle's frames go out to each, and
+    /// what they send goes to the vehicle but for setpoints ([`crate::link::forward`]).
+    /// Default none.
+    pub forward: Vec<Address>,
     /// Our MAVLink system id. Default 1 (a companion on the vehicle).
     pub system_id: u8,
     /// Our component id. Default 191 (`MAV_COMP_ID_ONBOARD_COMPUTER`).
@@ -126,6 +130,7 @@ impl FlySettings {
     pub fn new(connect: Address) -> Self {
         FlySettings {
             connect,
+            forward: Vec::new(),
             system_id: 1,
             component_id: 191,
             signing_key: None,

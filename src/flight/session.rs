@@ -17,6 +17,7 @@ use crate::autopilot::{companion_heartbeat, Autopilot, Command};
 use crate::coord::Ned;
 use crate::flightlog::records::Telemetry;
 use crate::flightlog::{Record, Recorder};
+use crate::link::forward::{FromStation, Note, ToStation};
 use crate::link::{Connection, Header, LinkError, Message};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -33,12 +34,25 @@ pub enum LinkTrouble {
     /// A message could not be sent.
     #[error("send failed: {0}")]
     Send(LinkError),
+    /// News of a ground station's endpoint (`--forward`), which never stops the flight.
+    #[error(transparent)]
+    Station(Note),
+}
+
+/// The ground stations' endpoints (`--forward`) as the link task holds them: where the
+/// vehicle's frames go, and what the stations send.
+pub struct Stations {
+    /// One sender per endpoint.
+    pub to: Vec<ToStation>,
+    /// Frames for the vehicle and news, from every endpoint.
+    pub from: mpsc::Receiver<FromStation>,
 }
 
 /// What the link task forwards.
 pub type Inbound = Result<(Header, Message), LinkTrouble>;
 
-/// Owns the connection: sends what it is given, forwards what arrives, and sends the
+/// Owns the connection: sends what it is given, forwards what arrives (to the executor and
+/// to every ground station), passes the stations' frames to the vehicle, and sends the
 /// companion's heartbeat once a second. Ends when the executor drops its sender (after
 /// sending what was queued) or the link closes.
 pub async fn link_task(
@@ -46,6 +60,7 @@ pub async fn link_task(
     mut outbox: mpsc::Receiver<Message>,
     inbox: mpsc::Sender<Inbound>,
     log: Recorder,
+    mut stations: Stations,
 ) {
     let frame = |out: bool, m: &Message, bytes: Vec<u8>| Record::Frame {
         out,
@@ -54,6 +69,7 @@ pub async fn link_task(
     };
     let mut beat = tokio::time::interval(Duration::from_secs(1));
     beat.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    let mut from_stations = !stations.to.is_empty();
     loop {
         tokio::select! {
             m = outbox.recv() => {
@@ -69,6 +85,13 @@ pub async fn link_task(
             got = conn.recv_frame() => {
                 let item = match got {
                     Ok((h, m, bytes)) => {
+                        if !stations.to.is_empty() {
+                            // A station that is behind misses frames rather than hold the link.
+                            let shared: std::sync::Arc<[u8]> = bytes.as_slice().into();
+                            for s in &stations.to {
+                                let _ = s.try_send(shared.clone());
+                            }
+                        }
                         log.record(frame(false, &m, bytes));
                         Ok((h, m))
                     }
@@ -82,6 +105,19 @@ pub async fn link_task(
                 // than block the link (counted as rejected by nobody; the state catches up).
                 let _ = inbox.try_send(item);
             }
+            got = stations.from.recv(), if from_stations => match got {
+                None => from_stations = false,
+                Some(FromStation::Frame { name, bytes }) => match conn.send_raw(&bytes).await {
+                    Ok(true) => log.record(Record::Frame { out: true, name, bytes }),
+                    Ok(false) => {}
+                    Err(e) => {
+                        let _ = inbox.try_send(Err(LinkTrouble::Send(e)));
+                    }
+                },
+                Some(FromStation::Note(n)) => {
+                    let _ = inbox.try_send(Err(LinkTrouble::Station(n)));
+                }
+            },
             _ = beat.tick() => {
                 let hb = companion_heartbeat();
                 if let Ok(Some(bytes)) = conn.send(&hb).await {
@@ -286,6 +322,13 @@ impl Session {
                 } else if self.sends_failed.is_multiple_of(100) {
                     self.console
                         .warn(&format!("{e} ({} sends failed)", self.sends_failed));
+                }
+                Ok(None)
+            }
+            Some(Err(LinkTrouble::Station(n))) => {
+                match n {
+                    Note::Joined { .. } => self.console.event(&n.to_string()),
+                    _ => self.console.warn(&n.to_string()),
                 }
                 Ok(None)
             }

@@ -159,18 +159,36 @@ impl Connection {
     /// The socket or stream fails.
     pub async fn send(&mut self, msg: &Message) -> Result<Option<Vec<u8>>, LinkError> {
         let frame = self.codec.encode(msg);
+        Ok(self.send_raw(&frame).await?.then_some(frame))
+    }
+
+    /// Sends a frame as it is (another endpoint's, passed through). On `udpin:` before
+    /// anyone has talked to us there is no peer yet: nothing is sent and `false` comes back.
+    ///
+    /// # Errors
+    /// The socket or stream fails.
+    pub async fn send_raw(&mut self, frame: &[u8]) -> Result<bool, LinkError> {
         match &mut self.transport {
             Transport::Udp { sock, peer, .. } => match peer {
                 Some(p) => {
-                    sock.send_to(&frame, *p).await?;
-                    Ok(Some(frame))
+                    sock.send_to(frame, *p).await?;
+                    Ok(true)
                 }
-                None => Ok(None),
+                None => Ok(false),
             },
             Transport::Stream { write, .. } => {
-                write.write_all(&frame).await?;
-                Ok(Some(frame))
+                write.write_all(frame).await?;
+                Ok(true)
             }
+        }
+    }
+
+    /// Where a UDP connection sends: the fixed peer of `udpout:`, the last sender on
+    /// `udpin:` (`None` before anyone talked, and for streams).
+    pub fn peer_addr(&self) -> Option<SocketAddr> {
+        match &self.transport {
+            Transport::Udp { peer, .. } => *peer,
+            Transport::Stream { .. } => None,
         }
     }
 

@@ -5,6 +5,7 @@
 
 mod address;
 mod connection;
+pub mod forward;
 mod frame;
 mod modes;
 
