@@ -182,6 +182,16 @@ fn a_replan_in_flight_joins_the_flown_prefix_and_still_satisfies_the_mission() {
         (from.position, from.velocity)
     );
     let rest = m.remaining(k0, from.position, from.velocity, &done, 0);
+    // ho1, served, has no task left but still stands there: their body and behind regions
+    // stay keep-out for the replan.
+    assert_eq!(rest.operators.len(), 1);
+    let kept = rest.keep_out();
+    for (what, b) in m.operators[0].keep_out() {
+        assert!(
+            kept.iter().any(|(name, r)| r == b && name.contains(what)),
+            "ho1's {what} is not keep-out in the rest: {kept:?}"
+        );
+    }
     assert!(again.trajectory.violations(&rest).is_empty());
     assert!(again.score.rho > 0.19, "{}", again.score.rho);
     // The flown prefix and the new plan together satisfy the whole mission.

@@ -150,6 +150,10 @@ impl Mission {
     /// What is left of this mission at sample `k0`, at `p` moving at `v` with `tools` on board,
     /// the operators with `served[q]` already served: a mission over the remaining
     /// `N - k0` samples whose start is `p`. Used to replan in flight.
+    ///
+    /// A served operator has no task left but still stands there: their body and behind
+    /// regions stay keep-out, as obstacles named `NAME body` and `NAME behind`, so that no
+    /// replan trades their clearance away.
     pub fn remaining(&self, k0: usize, p: Enu, v: Enu, served: &[bool], tools: usize) -> Mission {
         let mut m = self.clone();
         let t = &mut m.timing;
@@ -158,13 +162,18 @@ impl Mission {
         m.vehicle.start = p;
         m.vehicle.start_velocity = v;
         m.vehicle.tools_at_start = tools.min(m.vehicle.capacity);
-        m.operators = self
+        let (done, left): (Vec<_>, Vec<_>) = self
             .operators
             .iter()
             .zip(served.iter().chain(std::iter::repeat(&false)))
-            .filter(|(_, s)| !**s)
-            .map(|(o, _)| o.clone())
-            .collect();
+            .partition(|(_, s)| **s);
+        m.operators = left.into_iter().map(|(o, _)| o.clone()).collect();
+        for (o, _) in done {
+            m.obstacles.extend(o.keep_out().map(|(what, b)| Region {
+                name: format!("{} {what}", o.name),
+                region: *b,
+            }));
+        }
         m
     }
 
