@@ -216,7 +216,11 @@ pub(super) async fn fly_to_start(
     }
     let yaw = setpoints.hold_yaw(&sess.state);
     setpoints.fly(Reference::Hold { p: start, yaw });
-    let a = course.anchor.clone().expect("anchored");
+    // The preparation placed the mission before anything flew; without a placement there is
+    // nothing to settle against (and no stream: the hold above is not flown).
+    let Some(a) = course.anchor.clone() else {
+        return Ok(());
+    };
     let settled = sess
         .wait("the vehicle to settle at the start", 10.0, move |s| {
             s.position.is_some_and(|p| {
