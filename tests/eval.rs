@@ -220,3 +220,25 @@ fn csv_round_trips() {
         spec::score(&m, &t.p).unwrap().rho
     );
 }
+
+#[test]
+fn eval_refuses_a_trace_sampled_at_another_period() {
+    // The mock-up's 461 samples, but 0.1 s apart instead of 0.05 s: a measured trace skips
+    // the vehicle model, not the clock the formula's windows count in.
+    let mut t = mockup_flight();
+    t.dt = 0.1;
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("slow.csv");
+    std::fs::write(&csv, t.to_csv()).unwrap();
+    let r = handover(&[
+        "eval".to_string(),
+        "missions/mockup.toml".into(),
+        arg(&csv),
+        "--trace".into(),
+    ]);
+    assert_eq!(r.code, 2, "{}\n{}", r.stdout, r.stderr);
+    assert_contains(
+        &r.stderr,
+        "slow.csv: the trajectory is sampled every 0.1 s; the mission's sample_time is 0.05 s",
+    );
+}

@@ -114,6 +114,14 @@ pub fn evaluate(
             want: m.timing.n + 1,
         });
     }
+    // A measured flight (`trace`) skips the vehicle model, never the clock: the formula's
+    // windows count samples of the mission's period.
+    if (traj.dt - m.timing.sample_time).abs() > 1e-6 * m.timing.sample_time {
+        return Err(ScoreError::SampleTime {
+            got: traj.dt,
+            want: m.timing.sample_time,
+        });
+    }
     let sc = score(m, &traj.p)?;
     let seq: Vec<Task> = sc.schedule.iter().map(|t| t.task).collect();
     let agm = super::smooth(m, &seq, &traj.p, Smooth::Agm).value;

@@ -180,6 +180,14 @@ pub enum ScoreError {
         /// Samples expected.
         want: usize,
     },
+    /// A trajectory sampled at another period than the mission's.
+    #[error("the trajectory is sampled every {got} s; the mission's sample_time is {want} s")]
+    SampleTime {
+        /// The trajectory's period, s.
+        got: f64,
+        /// The mission's, s.
+        want: f64,
+    },
 }
 
 /// Per-sample box values of a whole trajectory and each task's value `v_τ(s)`.
