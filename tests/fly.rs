@@ -70,6 +70,37 @@ fn tasks(r: &Run) -> Vec<(String, String, f64)> {
         .collect()
 }
 
+/// The summary's link round trip (TIMESYNC): median and max, ms; requests answered by the
+/// autopilot, requests sent; the autopilot's requests the companion answered.
+fn round_trip(r: &Run) -> (f64, f64, u64, u64, u64) {
+    let l = common::line_after(&r.stdout, "link round trip (TIMESYNC): median ");
+    let num = |s: &str| -> f64 { s.trim().parse().unwrap_or_else(|_| panic!("{s:?} in {l}")) };
+    let (median, rest) = l.split_once(" ms, max ").unwrap();
+    let (max, rest) = rest.split_once(" ms; ").unwrap();
+    let (answers, rest) = rest.split_once(" of ").unwrap();
+    let (requests, rest) = rest.split_once(" requests answered; ").unwrap();
+    let (answered, _) = rest.split_once(" of the autopilot's").unwrap();
+    (
+        num(median),
+        num(max),
+        num(answers) as u64,
+        num(requests) as u64,
+        num(answered) as u64,
+    )
+}
+
+/// The sim's TIMESYNC account: requests it answered; its own requests, and how many of them
+/// the companion answered.
+fn sim_timesync(r: &Run) -> (u64, u64, u64) {
+    let l = common::line_after(&r.stderr, "sim: TIMESYNC: ");
+    let n: Vec<u64> = l
+        .split(|c: char| !c.is_ascii_digit())
+        .filter(|w| !w.is_empty())
+        .map(|w| w.parse().unwrap())
+        .collect();
+    (n[0], n[2], n[1])
+}
+
 /// The arguments of README's first command (`cargo run --release -- ARGS`), the main job.
 fn readme_main_args() -> Vec<String> {
     let readme = std::fs::read_to_string(common::at("README.md")).unwrap();
@@ -144,6 +175,28 @@ fn flies_the_mockup(autopilot: &str) -> Vec<(f64, bool)> {
     };
     assert_contains(&i.stdout, &format!("vehicle: {name} firmware "));
     assert_eq!(i.stdout.lines().last(), r.stdout.lines().last());
+    // The link's round trip, timed with TIMESYNC: on loopback more than nothing and well
+    // under a second (the sim answers within its 10 ms tick). Each side answers the other's
+    // requests, as the sim counts them too.
+    let (median, max, answers, requests, answered) = round_trip(&r);
+    assert!(
+        median > 0.0 && median <= max && max < 1000.0,
+        "{}",
+        r.stdout
+    );
+    assert!(answers >= 1 && answers <= requests, "{}", r.stdout);
+    let (sim_answered, sim_asked, sim_got) = sim_timesync(&r);
+    assert!(sim_answered >= answers, "{}", r.stderr);
+    assert!(
+        answered >= 1 && sim_got >= 1 && sim_got <= sim_asked,
+        "{}",
+        r.stderr
+    );
+    // The status line's round trip is in the log's telemetry.
+    assert_contains(
+        &i.stdout,
+        "link round trip (TIMESYNC, in the telemetry): median ",
+    );
     entries(&r)
 }
 

@@ -685,3 +685,179 @@ fn inspect_and_plot_explain_themselves() {
         assert_contains(&fly.stdout, flag);
     }
 }
+
+/// The sim's account of where the vehicle ended, local NED, from its last line about it.
+fn sim_position(stderr: &str) -> [f64; 3] {
+    let end = line_after(stderr, "sim: at ");
+    let num = |key: &str| -> f64 {
+        end.split(key)
+            .nth(1)
+            .and_then(|s| s.split_whitespace().next())
+            .unwrap_or_else(|| panic!("no {key} in {end}"))
+            .parse()
+            .unwrap()
+    };
+    [num("north "), num("east "), num("down ")]
+}
+
+/// The events of `inspect --events`: (seconds since the log's start, mission time, text).
+fn event_lines(summary: &str) -> Vec<(f64, Option<f64>, String)> {
+    summary
+        .lines()
+        .skip_while(|l| !l.starts_with("events: "))
+        .skip(1)
+        .take_while(|l| l.starts_with("  +"))
+        .map(|l| {
+            let rest = l.trim_start().strip_prefix('+').unwrap().trim_start();
+            let (t, rest) = rest.split_once(" s  ").unwrap();
+            let rest = rest.trim_start();
+            let (m, text) = match rest.strip_prefix("t = ") {
+                Some(r) => {
+                    let (m, text) = r.split_once(" s").unwrap();
+                    (Some(m.parse().unwrap()), text.trim_start())
+                }
+                None => (None, rest),
+            };
+            (t.parse().unwrap(), m, text.to_string())
+        })
+        .collect()
+}
+
+#[test]
+fn inspect_says_how_a_flight_ended_where_the_vehicle_was_and_what_happened_when() {
+    let dir = tempfile::tempdir().unwrap();
+    // A completed flight and one a pilot takes over 5 s into the plan.
+    for (name, fault) in [("done", None), ("taken", Some("m+5"))] {
+        let log = dir.path().join(format!("{name}.mcap"));
+        let mut args = vec!["demo", "--speed", "10"];
+        let log_arg = arg(&log);
+        args.extend_from_slice(&["--log", &log_arg]);
+        if let Some(at) = fault {
+            args.extend_from_slice(&["--pilot-at", at]);
+        }
+        let r = handover(&args);
+        assert_eq!(r.code, if fault.is_some() { 3 } else { 0 }, "{}", r.stderr);
+        let i = handover(&["inspect", &log_arg, "--events"]);
+        assert_eq!(i.code, 0, "{}", i.stderr);
+        let j = inspect_json(&log);
+        // The outcome, as the flight's own summary gave it.
+        let outcome = line_after(&r.stdout, "outcome: ");
+        assert_eq!(line_after(&i.stdout, "outcome: "), outcome, "{}", i.stdout);
+        let safety = line_after(&r.stdout, "vehicle: ");
+        assert_eq!(line_after(&i.stdout, "safety: "), safety);
+        // The vehicle's final state: where the sim says it is (its estimate is the truth
+        // here), armed or not as the sim says.
+        let fs = &j["final_state"];
+        assert_eq!(fs["recorded_at_end"], true, "{j}");
+        let ned: Vec<f64> = serde_json::from_value(fs["ned"].clone()).unwrap();
+        let truth = sim_position(&r.stderr);
+        for k in 0..3 {
+            assert!(
+                (ned[k] - truth[k]).abs() < 0.1,
+                "{ned:?} vs the sim's {truth:?}"
+            );
+        }
+        let stop = &j["stopped"];
+        let t_stop = stop["t"].as_f64().unwrap();
+        match fault {
+            None => {
+                assert_eq!(outcome, "completed");
+                assert_eq!(j["outcome"]["outcome"], "completed");
+                assert_eq!(fs["armed"], false);
+                assert_contains(&i.stdout, ", disarmed, at (");
+                // The whole mission flown; it landed at the station rs1 (mission (0, -2)).
+                assert_eq!(stop["before_horizon"], false, "{j}");
+                assert!(t_stop >= 23.0 - 0.025, "{t_stop}");
+                let p: Vec<f64> = serde_json::from_value(fs["position"].clone()).unwrap();
+                assert!(
+                    p[0].abs() < 0.2 && (p[1] + 2.0).abs() < 0.2 && p[2] < 0.1,
+                    "{p:?}"
+                );
+                assert_contains(&i.stdout, "the whole mission flown");
+            }
+            Some(_) => {
+                assert!(outcome.starts_with("aborted: the vehicle left OFFBOARD for POSITION"));
+                assert_eq!(j["outcome"]["outcome"], "aborted");
+                assert_eq!(
+                    (&fs["mode"], &fs["armed"]),
+                    (&"POSITION".into(), &true.into())
+                );
+                assert_contains(&i.stdout, "final state: POSITION, armed, at (");
+                assert_contains(&r.stderr, "airborne in Position");
+                // Stopped 5 s into the 23 s mission.
+                assert_eq!(stop["before_horizon"], true, "{j}");
+                assert!((t_stop - 5.0).abs() < 0.5, "{t_stop}");
+                assert_contains(
+                    &i.stdout,
+                    &format!("stopped at mission time {t_stop:.2} s of 23.00 s"),
+                );
+                assert_contains(&i.stdout, "before the horizon");
+            }
+        }
+        // Every event, in order, with its time; the text and the JSON agree.
+        let ev = event_lines(&i.stdout);
+        let list = j["event_list"].as_array().unwrap();
+        assert_eq!(ev.len(), list.len(), "{}", i.stdout);
+        assert_eq!(ev.len() as u64, j["events"].as_u64().unwrap());
+        assert!(ev.windows(2).all(|w| w[0].0 <= w[1].0), "{ev:?}");
+        for (e, x) in ev.iter().zip(list) {
+            assert!((e.0 - x["t"].as_f64().unwrap()).abs() < 1e-3);
+            let text = x["text"].as_str().unwrap();
+            let shown = if x["warning"] == true {
+                format!("warning: {text}")
+            } else {
+                text.to_string()
+            };
+            assert_eq!(e.2, shown);
+        }
+        // The flight's own console lines, in the same order.
+        let find = |needle: &str| {
+            ev.iter()
+                .position(|e| e.2.contains(needle))
+                .unwrap_or_else(|| panic!("no event {needle:?} in\n{}", i.stdout))
+        };
+        let connected = find("connected to PX4 (system 1)");
+        let zero = find("mission time 0 (autopilot time");
+        assert!(connected < zero);
+        assert!(ev[zero].1.is_none_or(|t| t.abs() < 0.05), "{:?}", ev[zero]);
+        match fault {
+            None => assert!(find("mission complete: commanding land") > zero),
+            Some(_) => {
+                // The pilot's take-over, at its mission time.
+                let took = find("autopilot: Pilot took control");
+                let t = ev[took].1.expect("in flight: a mission time");
+                assert!((t - 5.0).abs() < 0.3, "{:?}", ev[took]);
+                assert!(find("warning: the vehicle left OFFBOARD") > took);
+            }
+        }
+
+        // Cut short anywhere, the log still inspects, and says the outcome is not in it.
+        let bytes = std::fs::read(&log).unwrap();
+        for pct in [2, 10, 35, 70, 95, 99] {
+            let cut = dir.path().join(format!("{name}-{pct}.mcap"));
+            std::fs::write(&cut, &bytes[..bytes.len() * pct / 100]).unwrap();
+            for extra in [None, Some("--events"), Some("--json")] {
+                let mut a = vec!["inspect".to_string(), arg(&cut)];
+                a.extend(extra.map(String::from));
+                let c = handover(&a);
+                assert_eq!(c.code, 0, "{pct} % {extra:?}: {}\n{}", c.stdout, c.stderr);
+                assert!(!c.stderr.contains("panicked"), "{}", c.stderr);
+            }
+            let c = handover(&["inspect", &arg(&cut)]);
+            let cj = inspect_json(&cut);
+            if cj["outcome"].is_null() {
+                assert_contains(
+                    &c.stdout,
+                    "outcome: not recorded (the log ends before the flight did",
+                );
+                if !cj["final_state"].is_null() {
+                    assert_eq!(cj["final_state"]["recorded_at_end"], false);
+                    assert_contains(&c.stdout, "final state (the last telemetry in the log): ");
+                }
+            } else {
+                // Only the index after the data is cut: the end is there.
+                assert_eq!(line_after(&c.stdout, "outcome: "), outcome);
+            }
+        }
+    }
+}

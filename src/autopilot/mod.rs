@@ -26,6 +26,7 @@ pub mod fence;
 pub mod offboard;
 mod px4;
 pub mod telemetry;
+pub mod timesync;
 
 pub use action::{arm, command, message_interval, request_message, Command};
 pub use ardupilot::ArduPilot;

@@ -74,6 +74,11 @@ pub struct InspectArgs {
     /// Print one JSON object instead of the text summary.
     #[arg(long)]
     json: bool,
+    /// List every event of the flight, in order, with its time (since the log's first
+    /// message, and in mission time while flying), not only the warnings. The JSON always has
+    /// them (`event_list`).
+    #[arg(long)]
+    events: bool,
 }
 
 /// `handover inspect`: the summary of a flight log, and its flown trajectory or raw MAVLink
@@ -97,6 +102,8 @@ pub fn inspect(a: InspectArgs) -> Result<Exit, Failure> {
     let mut out = std::io::stdout().lock();
     if a.json {
         writeln!(out, "{}", summary.to_json())?;
+    } else if a.events {
+        writeln!(out, "{}", summary.with_events())?;
     } else {
         writeln!(out, "{summary}")?;
     }

@@ -139,8 +139,10 @@ handover plot plan.json --mission missions/mockup.toml --compare w.json   # ener
     Plot(logs::PlotArgs),
     /// Summarize a flight log, recomputing the flight from what it recorded.
     ///
-    /// Duration, vehicle, topics and counts, plans and replans with their reasons, events,
-    /// setpoint jitter, tracking error, the monitor's lowest prediction, and the flown
+    /// Duration, vehicle, how the flight ended (its outcome, the safe state, the vehicle's
+    /// final mode, arming and position, where the flown samples stop), topics and counts,
+    /// plans and replans with their reasons, events (--events: all of them, with their
+    /// times), setpoint jitter, tracking error, the monitor's lowest prediction, and the flown
     /// trajectory's exact mission rho and energy E recomputed from the logged telemetry (the
     /// last line is `rho = VALUE`, as after the flight).
     ///
@@ -151,6 +153,7 @@ handover plot plan.json --mission missions/mockup.toml --compare w.json   # ener
     /// Exit 0; 2 when the file is not a readable log.
     #[command(
         after_help = "Examples:\n  handover inspect logs/20261212-101500-mockup.mcap\n  \
+handover inspect flight.mcap --events                         # every event, with its time\n  \
 handover inspect flight.mcap --csv flown.csv\n  \
 handover eval missions/mockup.toml flown.csv --trace\n  \
 handover inspect flight.mcap --tlog flight.tlog && mavproxy.py --master flight.tlog"

@@ -23,6 +23,7 @@ use super::stream::Reference;
 use super::supervise::{CatchPanic, InjectPanic, PanicPoint};
 use super::takeoff::{fly_to_start, take_off};
 use super::{FlightError, FlySettings, PlanSource};
+use crate::autopilot::timesync::Timesync;
 use crate::autopilot::SafeAction;
 use crate::flightlog::records::FlownSample;
 use crate::flightlog::Record;
@@ -76,6 +77,7 @@ pub(crate) async fn fly_with(
         triggers: Vec::new(),
         monitor: None,
         join_max: None,
+        link: None,
         events: Vec::new(),
         panic: None,
     };
@@ -102,7 +104,9 @@ pub(crate) async fn fly_with(
     // cancels too.
     let mut tasks = JoinSet::new();
     let shutdown = cancel.child_token();
-    tasks.spawn(link_task(conn, out_rx, in_tx, s.log.clone()));
+    let sync = Timesync::new((s.system_id, s.component_id), Instant::now());
+    let sync = Arc::new(Mutex::new(sync));
+    tasks.spawn(link_task(conn, out_rx, in_tx, s.log.clone(), sync.clone()));
     match detect(&mut in_rx, &cancel, &s, deadline).await {
         Err(e) => {
             report.outcome = Outcome::Refused(e.to_string());
@@ -115,7 +119,7 @@ pub(crate) async fn fly_with(
                 s.connect
             ));
             let clock = Arc::new(Mutex::new(Clock::default()));
-            let sess = Session::new(ap, system, clock, s, console, out_tx, in_rx, cancel);
+            let sess = Session::new(ap, system, clock, s, console, out_tx, in_rx, cancel, sync);
             let mut f = Flight::new(m.clone(), sess, replanner);
             if let Some(port) = f.sess.s.updates_port {
                 match tokio::net::UdpSocket::bind(("127.0.0.1", port)).await {
@@ -146,6 +150,7 @@ pub(crate) async fn fly_with(
             if let Err(msg) = CatchPanic::new(f.finish(&mut report)).await {
                 report.panic.get_or_insert(msg);
             }
+            f.sess.log_outcome(&report);
             report.events = std::mem::take(&mut f.sess.console.events);
         }
     }
@@ -472,9 +477,12 @@ impl Flight {
             .sess
             .state
             .heartbeat_at
-            .map_or(0, |h| h.elapsed().as_millis());
+            .map_or(0.0, |h| h.elapsed().as_secs_f64());
+        let rtt = self.sess.round_trip().map_or("-".into(), |d| {
+            format!("{:.0} ms", d.as_secs_f64() * 1000.0)
+        });
         let line = format!(
-            "flying t={t:5.1}/{:.0} s  pos ({:5.2}, {:5.2}, {:4.2})  err {err:.2} m{rob}{ops}  next {next}  tools {tools}  link {hb} ms",
+            "flying t={t:5.1}/{:.0} s  pos ({:5.2}, {:5.2}, {:4.2})  err {err:.2} m{rob}{ops}  next {next}  tools {tools}  link rtt {rtt}  hb {hb:.1} s ago",
             self.course.m.timing.horizon, p.x, p.y, p.z
         );
         self.sess.console.status(&line);
@@ -527,6 +535,7 @@ impl Flight {
             .with_stats(|s| s.join_max)
             .filter(|j| j.0 > 0.0);
         report.mission = self.course.m.clone();
+        report.link = self.sess.timesync.lock().ok().and_then(|t| t.summary());
         if self.trace.tracking.1 > 0 {
             report.tracking = Some((
                 (self.trace.tracking.0 / self.trace.tracking.1 as f64).sqrt(),

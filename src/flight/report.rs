@@ -1,6 +1,8 @@
 //! The flight summary: outcome, each task's time, the flown trajectory's exact `rho`,
 //! tracking error, setpoint jitter; its last line is `rho = VALUE`.
 
+use crate::autopilot::timesync::RoundTrips;
+use crate::flightlog::records::{OutcomeMsg, Telemetry};
 use crate::mission::Mission;
 use crate::monitor::flown::FlownPrefix;
 use crate::monitor::FlownScore;
@@ -72,6 +74,8 @@ pub struct FlightReport {
     pub monitor: Option<(f64, f64, f64)>,
     /// The largest setpoint speed and acceleration while a replan joined, m/s and m/s².
     pub join_max: Option<(f64, f64)>,
+    /// The link's round trips (MAVLink TIMESYNC), once the companion asked.
+    pub link: Option<RoundTrips>,
     /// Events in order.
     pub events: Vec<String>,
     /// A panic in the flight's own code, caught by the supervisor (exit 4 whatever the
@@ -88,6 +92,32 @@ impl FlightReport {
     /// The flown `rho` (NaN when nothing was flown).
     pub fn rho(&self) -> f64 {
         self.flown.as_ref().map_or(f64::NAN, |f| f.score.rho)
+    }
+
+    /// How the flight ended, as the log records it, with the vehicle's `last` state.
+    pub fn outcome_msg(&self, last: Option<Telemetry>) -> OutcomeMsg {
+        let (outcome, reason) = match &self.outcome {
+            Outcome::Completed => ("completed", None),
+            Outcome::Aborted(why) => ("aborted", Some(why.clone())),
+            Outcome::Refused(why) => ("did not fly", Some(why.clone())),
+            Outcome::Unsatisfiable(why) => (
+                "did not fly",
+                Some(format!("the plan does not satisfy the mission: {why}")),
+            ),
+        };
+        let (safety, vehicle) = match &self.safety {
+            Safety::Untouched => ("untouched", "not armed by the companion".to_string()),
+            Safety::Confirmed(s) => ("confirmed", s.clone()),
+            Safety::NotConfirmed(s) => ("not confirmed", s.clone()),
+        };
+        OutcomeMsg {
+            outcome: outcome.into(),
+            reason,
+            safety: safety.into(),
+            vehicle,
+            panic: self.panic.clone(),
+            last,
+        }
     }
 }
 
@@ -182,6 +212,9 @@ impl fmt::Display for FlightReport {
                 "replan joins: setpoint speed up to {v:.2} m/s, acceleration up to {a:.2} m/s² on any axis (the plans' limits {:.2} m/s, {:.2} m/s²; a join adds at most as much again)",
                 m.max_velocity[0], m.max_acceleration[0]
             )?;
+        }
+        if let Some(l) = &self.link {
+            writeln!(f, "{l}")?;
         }
         if let Some(p) = &self.panic {
             writeln!(f, "internal error (a bug in the companion, caught): {p}")?;

@@ -13,6 +13,7 @@ use super::console::Console;
 use super::state::{Event, VehicleState};
 use super::{FlightError, FlySettings, Interrupt};
 use crate::autopilot::telemetry::{AckResult, CommandAck, Severity};
+use crate::autopilot::timesync::Timesync;
 use crate::autopilot::{companion_heartbeat, Autopilot, Command};
 use crate::coord::Ned;
 use crate::flightlog::records::Telemetry;
@@ -39,13 +40,15 @@ pub enum LinkTrouble {
 pub type Inbound = Result<(Header, Message), LinkTrouble>;
 
 /// Owns the connection: sends what it is given, forwards what arrives, and sends the
-/// companion's heartbeat once a second. Ends when the executor drops its sender (after
-/// sending what was queued) or the link closes.
+/// companion's heartbeat and a TIMESYNC request once a second, answering the autopilot's
+/// TIMESYNC requests at once and timing the answers to ours (`sync`, which the session reads).
+/// Ends when the executor drops its sender (after sending what was queued) or the link closes.
 pub async fn link_task(
     mut conn: Connection,
     mut outbox: mpsc::Receiver<Message>,
     inbox: mpsc::Sender<Inbound>,
     log: Recorder,
+    sync: Arc<Mutex<Timesync>>,
 ) {
     let frame = |out: bool, m: &Message, bytes: Vec<u8>| Record::Frame {
         out,
@@ -70,6 +73,13 @@ pub async fn link_task(
                 let item = match got {
                     Ok((h, m, bytes)) => {
                         log.record(frame(false, &m, bytes));
+                        let now = Instant::now();
+                        let answer = sync.lock().ok().and_then(|mut t| t.take(&h, &m, now));
+                        if let Some(a) = answer {
+                            if let Ok(Some(bytes)) = conn.send(&a).await {
+                                log.record(frame(true, &a, bytes));
+                            }
+                        }
                         Ok((h, m))
                     }
                     Err(LinkError::Closed) => {
@@ -86,6 +96,15 @@ pub async fn link_task(
                 let hb = companion_heartbeat();
                 if let Ok(Some(bytes)) = conn.send(&hb).await {
                     log.record(frame(true, &hb, bytes));
+                }
+                let ask = sync.lock().ok().map(|t| t.request(Instant::now()));
+                if let Some(ask) = ask {
+                    if let Ok(Some(bytes)) = conn.send(&ask).await {
+                        log.record(frame(true, &ask, bytes));
+                        if let Ok(mut t) = sync.lock() {
+                            t.sent(&ask);
+                        }
+                    }
                 }
             }
         }
@@ -136,6 +155,8 @@ pub struct Session {
     pub link_down_ok: bool,
     /// Where the mission is, once placed (for the log's poses).
     pub site: Option<super::anchor::Anchor>,
+    /// The link's round trips, as the link task times them.
+    pub timesync: Arc<Mutex<Timesync>>,
     out: mpsc::Sender<Message>,
     inbox: mpsc::Receiver<Inbound>,
     cancel: CancellationToken,
@@ -154,6 +175,7 @@ impl Session {
         out: mpsc::Sender<Message>,
         inbox: mpsc::Receiver<Inbound>,
         cancel: CancellationToken,
+        timesync: Arc<Mutex<Timesync>>,
     ) -> Self {
         Session {
             ap,
@@ -166,6 +188,7 @@ impl Session {
             sends_failed: 0,
             link_down_ok: false,
             site: None,
+            timesync,
             out,
             inbox,
             cancel,
@@ -189,6 +212,11 @@ impl Session {
             .lock()
             .map(|c| c.wall(seconds))
             .unwrap_or_else(|_| super::clock::seconds(seconds))
+    }
+
+    /// The link's latest round trip (TIMESYNC), when one was measured.
+    pub fn round_trip(&self) -> Option<Duration> {
+        self.timesync.lock().ok().and_then(|t| t.latest())
     }
 
     /// The link's sender (for the setpoint stream).
@@ -324,11 +352,25 @@ impl Session {
     }
 
     fn log_telemetry(&self, p: &super::state::Position) {
-        if !self.s.log.is_on() {
-            return;
+        if self.s.log.is_on() {
+            self.s.log.record(Record::Telemetry(self.telemetry(p)));
         }
+    }
+
+    /// Records how the flight ended: the report's outcome, and the vehicle as it is now.
+    pub fn log_outcome(&self, r: &super::FlightReport) {
+        if self.s.log.is_on() {
+            let last = self.state.position.as_ref().map(|p| self.telemetry(p));
+            self.s
+                .log
+                .record(Record::Outcome(Box::new(r.outcome_msg(last))));
+        }
+    }
+
+    /// The vehicle's state at position sample `p`, as the log records it.
+    fn telemetry(&self, p: &super::state::Position) -> Telemetry {
         let st = &self.state;
-        self.s.log.record(Record::Telemetry(Telemetry {
+        Telemetry {
             boot: p.boot,
             ned: [p.p.north, p.p.east, p.p.down],
             ned_velocity: [p.v.north, p.v.east, p.v.down],
@@ -346,7 +388,8 @@ impl Session {
             battery: st.battery,
             mode: super::state::mode_name(&*self.ap, st.mode).to_string(),
             armed: st.armed,
-        }));
+            link_rtt_ms: self.round_trip().map(|d| d.as_secs_f64() * 1000.0),
+        }
     }
 
     /// Waits until `pred` holds, at most `seconds` of autopilot time.

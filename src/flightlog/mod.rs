@@ -31,7 +31,7 @@ pub use writer::{FlightLog, LogError, LogHeader, LogStats};
 
 use crate::mission::Mission;
 use crate::traj::{Plan, SettingsRecord};
-use records::{FlownSample, MonitorMsg, Setpoint, SiteUpdate, Telemetry};
+use records::{FlownSample, MonitorMsg, OutcomeMsg, Setpoint, SiteUpdate, Telemetry};
 use std::collections::BTreeMap;
 use std::net::SocketAddr;
 use std::path::PathBuf;
@@ -121,9 +121,14 @@ pub enum Record {
     },
     /// A metadata record (for example the vehicle, once known).
     Metadata(String, BTreeMap<String, String>),
+    /// How the flight ended (once, at the end).
+    Outcome(Box<OutcomeMsg>),
 }
 
 /// What the writer's queue carries.
+// `Close` comes once per log: boxing every record to make it smaller would cost an allocation
+// per record instead.
+#[allow(clippy::large_enum_variant)]
 enum Entry {
     /// A record, stamped (ns since the Unix epoch).
     Record(u64, Record),

@@ -19,7 +19,9 @@
 //! records without a CRC of their own (metadata, schemas and channels outside chunks, the
 //! index at the end).
 
-use super::records::{topics, FlownSample, MonitorMsg, PlanMsg, Setpoint, SiteUpdate, Telemetry};
+use super::records::{
+    topics, FlownSample, MonitorMsg, OutcomeMsg, PlanMsg, Setpoint, SiteUpdate, Telemetry,
+};
 use super::walk::{all_channels, indexed, section_crcs, NotWhole, Step, Unindexed, Walk};
 use foxglove::messages::Log;
 use foxglove::Decode;
@@ -144,6 +146,8 @@ pub struct LogContents {
     pub telemetry: Vec<Telemetry>,
     /// The flown samples.
     pub flown: Vec<FlownSample>,
+    /// The log time of each flown sample, ns, in step with `flown`.
+    pub flown_at: Vec<u64>,
     /// Setpoints.
     pub setpoints: Vec<Setpoint>,
     /// Plans.
@@ -154,6 +158,8 @@ pub struct LogContents {
     pub updates: Vec<SiteUpdate>,
     /// Events: log time (ns), warning, text.
     pub events: Vec<(u64, bool, String)>,
+    /// How the flight ended, when the log got that far.
+    pub outcome: Option<OutcomeMsg>,
 }
 
 impl LogContents {
@@ -265,7 +271,11 @@ impl Decoder<'_> {
                         });
                     }
                     topics::TELEMETRY => c.telemetry.push(json(path, topic, d)?),
-                    topics::FLOWN => c.flown.push(json(path, topic, d)?),
+                    topics::FLOWN => {
+                        c.flown.push(json(path, topic, d)?);
+                        c.flown_at.push(ns);
+                    }
+                    topics::OUTCOME => c.outcome = Some(json(path, topic, d)?),
                     topics::SETPOINTS => c.setpoints.push(json(path, topic, d)?),
                     topics::PLANS => c.plans.push(json(path, topic, d)?),
                     topics::MONITOR => c.monitor.push(json(path, topic, d)?),

@@ -36,6 +36,8 @@ pub mod topics {
     pub const SCENE_SITE: &str = "/scene/site";
     /// The planned and flown paths in 3D (`foxglove.SceneUpdate`).
     pub const SCENE_PATHS: &str = "/scene/paths";
+    /// How the flight ended: its outcome and the vehicle's last state (one message, at the end).
+    pub const OUTCOME: &str = "/outcome";
     /// Where the vehicle is on Earth (`foxglove.LocationFix`), for the Map panel: from the
     /// autopilot's home and local position, or from the mission's geodetic `[frame]`.
     pub const LOCATION: &str = "/vehicle/location";
@@ -91,6 +93,29 @@ pub struct Telemetry {
     pub mode: String,
     /// Armed.
     pub armed: bool,
+    /// The link's latest round trip (MAVLink TIMESYNC), ms, once one was measured.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub link_rtt_ms: Option<f64>,
+}
+
+/// How the flight ended, recorded once when its summary is made.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct OutcomeMsg {
+    /// `completed`, `aborted` or `did not fly`.
+    pub outcome: String,
+    /// Why it was aborted or did not fly.
+    pub reason: Option<String>,
+    /// Whether the vehicle was left safe: `untouched` (never armed by the companion),
+    /// `confirmed` or `not confirmed`.
+    pub safety: String,
+    /// The vehicle's end, in words (the summary's `vehicle:` line).
+    pub vehicle: String,
+    /// An internal error of the companion's, caught by its supervisor.
+    pub panic: Option<String>,
+    /// The vehicle's state at the end: its last position sample, with the mode and armed
+    /// state shown then (`null` when no position was ever received).
+    pub last: Option<Telemetry>,
 }
 
 /// One sample of the flown trajectory: exactly what the flight scored.

@@ -2,7 +2,7 @@
 //! from the queue, and flushes at most every `flush_interval`.
 
 use super::records::{topics, FlownSample, Frame, MonitorMsg, PlanMsg};
-use super::records::{Setpoint, SiteUpdate, Telemetry};
+use super::records::{OutcomeMsg, Setpoint, SiteUpdate, Telemetry};
 use super::{now_ns, scene, Entry, LogSettings, Record, Recorder};
 use crate::coord::Enu;
 use crate::mission::Mission;
@@ -352,6 +352,7 @@ struct Channels {
     events: Channel<Log>,
     scene_site: Channel<SceneUpdate>,
     scene_paths: Channel<SceneUpdate>,
+    outcome: Channel<OutcomeMsg>,
 }
 
 impl Channels {
@@ -372,6 +373,7 @@ impl Channels {
             events: ctx.channel_builder(t::EVENTS).build(),
             scene_site: ctx.channel_builder(t::SCENE_SITE).build(),
             scene_paths: ctx.channel_builder(t::SCENE_PATHS).build(),
+            outcome: ctx.channel_builder(t::OUTCOME).build(),
         }
     }
 }
@@ -579,6 +581,7 @@ impl Writer {
                 };
                 put(st, &self.ch.events, &log, ns);
             }
+            Record::Outcome(o) => put(st, &self.ch.outcome, &*o, ns),
             Record::Metadata(name, entries) => {
                 if let Some(m) = &self.mcap {
                     if let Err(e) = m.write_metadata(&name, entries) {

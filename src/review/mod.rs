@@ -5,7 +5,8 @@
 //! reads the file, [`crate::plot`] draws; this module computes what they show.
 
 mod compare;
+mod ending;
 mod summary;
 
 pub use compare::{other_weight, Comparison, LogReview, LoggedPlan, PlanReview, ReviewError};
-pub use summary::{FlownPart, LogSummary, SummaryError, Unscored};
+pub use summary::{FlownPart, LogSummary, SummaryError, Unscored, WithEvents};

@@ -1,4 +1,5 @@
-//! What a log says about its flight, recomputed from what it recorded: the flown trajectory
+//! What a log says about its flight, recomputed from what it recorded: how it ended (the
+//! outcome, the vehicle's final state, the events: `ending`), the flown trajectory
 //! and its exact mission `rho` (the mission attachment, with the site updates applied in
 //! order), energy, tracking error, setpoint jitter, replans, the monitor's lowest prediction;
 //! and the exports: the flown trajectory as the trajectory CSV (docs/trajectory-csv.md), the raw MAVLink stream
@@ -11,6 +12,7 @@
 //! Samples after a damaged stretch of the log follow a gap in the trajectory and are not
 //! scored.
 
+use super::ending;
 use crate::flightlog::{Jitter, LogContents, LoggedFrame};
 use crate::mission::{self, Mission, Update};
 use crate::monitor::flown::FlownPrefix;
@@ -318,7 +320,7 @@ impl LogSummary {
             }
             o
         });
-        json!({
+        let mut o = json!({
             "log": l.path.display().to_string(),
             "truncated": l.truncated.as_ref().map(|t| json!({
                 "message": t.to_string(),
@@ -362,7 +364,11 @@ impl LogSummary {
                 let (lo, hi) = f.interval();
                 [number(lo), number(hi)]
             }),
-        })
+        });
+        for (k, v) in ending::json(l, m.timing.horizon, dt) {
+            o[k] = v;
+        }
+        o
     }
 
     /// The flown trajectory as the trajectory CSV (docs/trajectory-csv.md) (what `eval --trace` reads): its flown
@@ -401,8 +407,30 @@ impl LogSummary {
     }
 }
 
+/// The text summary with every event listed ([`LogSummary::with_events`]).
+pub struct WithEvents<'a>(&'a LogSummary);
+
+impl fmt::Display for WithEvents<'_> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        self.0.write(f, true)
+    }
+}
+
 impl fmt::Display for LogSummary {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        self.write(f, false)
+    }
+}
+
+impl LogSummary {
+    /// The text summary with every event, in order, with its time since the log's first
+    /// message and its mission time while flying (`inspect --events`), instead of the
+    /// warnings only.
+    pub fn with_events(&self) -> WithEvents<'_> {
+        WithEvents(self)
+    }
+
+    fn write(&self, f: &mut fmt::Formatter<'_>, all_events: bool) -> fmt::Result {
         let l = &self.log;
         let m = &self.mission;
         writeln!(f, "log: {}", l.path.display())?;
@@ -441,6 +469,16 @@ impl fmt::Display for LogSummary {
             )?,
             None => writeln!(f, "vehicle: never connected")?,
         }
+        for line in ending::lines(l, m.timing.horizon, m.timing.sample_time) {
+            writeln!(f, "{line}")?;
+        }
+        if let Some((n, median, max)) = ending::round_trips(l) {
+            writeln!(
+                f,
+                "link round trip (TIMESYNC, in the telemetry): median {median:.1} ms, max {max:.1} ms over {n} measurement{}",
+                if n == 1 { "" } else { "s" }
+            )?;
+        }
         writeln!(f, "topics:")?;
         for (t, n) in &l.counts {
             writeln!(f, "  {t:<20} {n:>7}")?;
@@ -465,9 +503,18 @@ impl fmt::Display for LogSummary {
             writeln!(f, "site update at {:.2} s: {}", u.t, u.what)?;
         }
         let warnings = l.events.iter().filter(|e| e.1).count();
-        writeln!(f, "events: {} ({warnings} warnings)", l.events.len())?;
-        for e in l.events.iter().filter(|e| e.1) {
-            writeln!(f, "  {}", e.2)?;
+        if all_events {
+            writeln!(
+                f,
+                "events: {} ({warnings} warnings), from the log's first message (+s) and in mission time (t) while flying:",
+                l.events.len()
+            )?;
+            write!(f, "{}", ending::event_lines(l, m.timing.sample_time))?;
+        } else {
+            writeln!(f, "events: {} ({warnings} warnings)", l.events.len())?;
+            for e in l.events.iter().filter(|e| e.1) {
+                writeln!(f, "  {}", e.2)?;
+            }
         }
         if let Some(j) = &self.jitter {
             writeln!(f, "{j}")?;

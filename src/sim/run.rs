@@ -10,7 +10,7 @@
 
 use super::autopilot::{Autopilot, AutopilotConfig};
 use super::scenario::{Scenario, ScenarioError};
-use crate::link::{read_stream, Codec, DecodeError, Message, Received};
+use crate::link::{read_stream, Codec, DecodeError, Header, Message, Received};
 use std::collections::VecDeque;
 use std::future::Future;
 use std::net::SocketAddr;
@@ -140,6 +140,10 @@ pub struct SimReport {
     pub speed: f64,
     /// Every entry into OFFBOARD / GUIDED.
     pub entries: Vec<super::autopilot::Entry>,
+    /// TIMESYNC requests the autopilot answered.
+    pub timesync_answered: u64,
+    /// The autopilot's own TIMESYNC requests, and how many of them were answered.
+    pub timesync_asked: (u64, u64),
 }
 
 impl SimReport {
@@ -154,6 +158,8 @@ impl SimReport {
             position: ap.vehicle.p,
             speed: (v.north * v.north + v.east * v.east + v.down * v.down).sqrt(),
             entries: ap.entries.clone(),
+            timesync_answered: ap.timesync.answered,
+            timesync_asked: (ap.timesync.requests, ap.timesync.answers),
         }
     }
 
@@ -194,7 +200,11 @@ impl std::fmt::Display for SimReport {
                 if e.armed { "armed" } else { "disarmed" }
             )?;
         }
-        Ok(())
+        write!(
+            f,
+            "\nsim: TIMESYNC: {} requests answered; {} of its own {} answered",
+            self.timesync_answered, self.timesync_asked.1, self.timesync_asked.0
+        )
     }
 }
 
@@ -335,7 +345,7 @@ async fn serve(
                 if link.pass(ap.now) {
                     peer = Some(from);
                     for m in codec.decode(&buf[..n]) {
-                        link.inbound.push_back((ap.now + scenario.latency, m.map(|(_, msg, _)| msg)));
+                        link.inbound.push_back((ap.now + scenario.latency, m.map(|(h, msg, _)| (h, msg))));
                     }
                 }
             }
@@ -350,7 +360,7 @@ async fn serve(
                 match got {
                     Some(m) => {
                         if link.pass(ap.now) {
-                            link.inbound.push_back((ap.now + scenario.latency, m.map(|(_, msg, _)| msg)));
+                            link.inbound.push_back((ap.now + scenario.latency, m.map(|(h, msg, _)| (h, msg))));
                         }
                     }
                     None => client = None,
@@ -360,7 +370,10 @@ async fn serve(
                 for _ in 0..steps {
                     while link.inbound.front().is_some_and(|(t, _)| *t <= ap.now) {
                         match link.inbound.pop_front().expect("checked non-empty").1 {
-                            Ok(msg) => ap.handle(&msg),
+                            Ok((h, msg)) => {
+                                let from = (u8::try_from(h.system_id).unwrap_or(0), h.component_id);
+                                ap.handle_from(from, &msg);
+                            }
                             Err(e) => ap.reject(&e.to_string()),
                         }
                     }
@@ -413,13 +426,17 @@ async fn next(c: &mut Option<Client>) -> Option<Result<Received, DecodeError>> {
     }
 }
 
+/// A frame received: its sender and message, or why it was rejected.
+type Arriving = Result<(Header, Message), DecodeError>;
+
 /// The link's faults: frames lost at random, held back by the latency, or all dropped
 /// during a blackout (sim time).
 struct LinkFaults {
     loss: f64,
     blackout: Option<[f64; 2]>,
     rng: rand::rngs::StdRng,
-    inbound: VecDeque<(f64, Result<Message, DecodeError>)>,
+    /// Frames received, each with its sender, and when they reach the autopilot.
+    inbound: VecDeque<(f64, Arriving)>,
     outbound: VecDeque<(f64, Vec<u8>)>,
 }
 

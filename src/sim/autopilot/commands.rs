@@ -290,8 +290,10 @@ mod tests {
     fn ardupilot_streams_only_when_asked_and_takes_off_in_guided() {
         let mut ap = Autopilot::new(AutopilotConfig::new(Personality::ArduPilot));
         let out = fly(&mut ap, 2.0, None);
+        // Its own TIMESYNC requests (every 10 s) are not telemetry.
         assert!(
-            out.iter().all(|m| matches!(m, Msg::HEARTBEAT(_))),
+            out.iter()
+                .all(|m| matches!(m, Msg::HEARTBEAT(_) | Msg::TIMESYNC(_))),
             "only heartbeats until asked"
         );
         ap.handle(&cmd(

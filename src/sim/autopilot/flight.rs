@@ -201,6 +201,7 @@ impl Autopilot {
             })
         .max(0.0);
         let mut out = std::mem::take(&mut self.outbox);
+        out.extend(self.timesync_due());
         let due: Vec<u32> = self
             .intervals
             .iter()

@@ -10,7 +10,8 @@
 //! The protocol, one file each: `commands` (COMMAND_LONG), `setpoints`
 //! (SET_POSITION_TARGET_LOCAL_NED), `flight` (stepping: failsafes, timers, what each mode
 //! flies), `telemetry` (the messages sent), `mission` (the geofence over the mission
-//! protocol), `params` (PARAM_*), `faults` (the scenario's faults and the estimate).
+//! protocol), `params` (PARAM_*), `timesync` (TIMESYNC), `faults` (the scenario's faults and
+//! the estimate).
 
 mod commands;
 mod faults;
@@ -22,6 +23,7 @@ mod setpoints;
 mod telemetry;
 #[cfg(test)]
 mod testkit;
+mod timesync;
 
 use super::vehicle::{Setpoint, Vehicle, VehicleParams};
 use crate::coord::Ned;
@@ -145,6 +147,8 @@ pub struct Autopilot {
     stream_since: f64,
     /// Whether the vehicle has flown since boot.
     pub flew: bool,
+    /// TIMESYNC: the requests answered, and the answers to the autopilot's own.
+    pub timesync: timesync::Timesync,
 }
 
 impl Autopilot {
@@ -197,6 +201,7 @@ impl Autopilot {
             entries: Vec::new(),
             stream_since: 0.0,
             flew: false,
+            timesync: timesync::Timesync::default(),
         }
     }
 
@@ -210,9 +215,16 @@ impl Autopilot {
                 .is_none_or(|t| self.now < t)
     }
 
-    /// Handles one message from the companion.
+    /// Handles one message from the companion, whose sender is not known (an answer to it
+    /// is addressed to nobody in particular).
     pub fn handle(&mut self, msg: &Msg) {
+        self.handle_from((0, 0), msg);
+    }
+
+    /// Handles one message from system `from.0`, component `from.1`.
+    pub fn handle_from(&mut self, from: (u8, u8), msg: &Msg) {
         match msg {
+            Msg::TIMESYNC(t) => self.timesync(from, t),
             Msg::COMMAND_LONG(c) => self.command(c),
             Msg::SET_POSITION_TARGET_LOCAL_NED(s) => self.setpoint(s),
             Msg::MISSION_COUNT(c) => self.mission_count(c),

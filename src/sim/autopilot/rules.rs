@@ -111,6 +111,16 @@ pub struct Rules {
     /// After landing and disarming, the heartbeat shows the companion's mode again when the
     /// vehicle flew in it (PX4 restores the last mode); ArduPilot stays in LAND.
     pub restore_mode_after_disarm: bool,
+    /// How often the autopilot sends a TIMESYNC request of its own, s: PX4 streams them at
+    /// 10 Hz on an onboard link (`configure_stream_local("TIMESYNC", 10.0f)`), ArduPilot every
+    /// 10 s (`GCS_MAVLINK::send_timesync`). Both answer a request at once.
+    pub timesync_interval: Option<f64>,
+    /// The request's `ts1` carries the system id in its last digits (ArduPilot's
+    /// `timesync_timestamp_ns`, to know the answers to its own requests).
+    pub timesync_tags_system_id: bool,
+    /// The answer to a request names the requester as its target (PX4); ArduPilot's
+    /// `handle_timesync` leaves the target 0.
+    pub timesync_reply_addressed: bool,
 }
 
 /// PX4 main branch, as its SIH simulation behaves.
@@ -155,6 +165,9 @@ pub const PX4: Rules = Rules {
     velocity_timeout_param: None,
     disarm_without_takeoff_param: Some("COM_DISARM_PRFLT"),
     restore_mode_after_disarm: true,
+    timesync_interval: Some(0.1),
+    timesync_tags_system_id: false,
+    timesync_reply_addressed: true,
 };
 
 /// ArduCopter, as its SITL behaves.
@@ -183,6 +196,9 @@ pub const ARDUPILOT: Rules = Rules {
     velocity_timeout_param: Some("GUID_TIMEOUT"),
     disarm_without_takeoff_param: None,
     restore_mode_after_disarm: false,
+    timesync_interval: Some(10.0),
+    timesync_tags_system_id: true,
+    timesync_reply_addressed: false,
 };
 
 impl Rules {
