@@ -120,7 +120,7 @@ def main():
                     log("RTL sent")
         elif t == "COMMAND_ACK" and phase == "sent":
             if (m.command == mavutil.mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH
-                    and m.target_system in (0, 255)):
+                    and m.target_system == 255):
                 ack = m.result
                 if ack != mavutil.mavlink.MAV_RESULT_ACCEPTED:
                     fail("RTL refused: result %d" % ack)

@@ -11,22 +11,27 @@ use crate::link::ids;
 use crate::sim::vehicle::Setpoint;
 
 impl Autopilot {
-    fn ack(&mut self, command: d::MavCmd, result: d::MavResult) {
+    /// The answer to a command from system `to.0`, component `to.1`, addressed to it as
+    /// both stacks address theirs (another sender's answer is not the companion's).
+    fn ack(&mut self, to: (u8, u8), command: d::MavCmd, result: d::MavResult) {
         self.outbox.push(Msg::COMMAND_ACK(d::COMMAND_ACK_DATA {
             command,
             result,
+            target_system: to.0,
+            target_component: to.1,
             ..Default::default()
         }));
     }
 
-    /// One command from the companion.
-    pub(super) fn command(&mut self, c: &d::COMMAND_LONG_DATA) {
+    /// One command from system `from.0`, component `from.1` (the companion, or a ground
+    /// station).
+    pub(super) fn command(&mut self, from: (u8, u8), c: &d::COMMAND_LONG_DATA) {
         use d::MavCmd as C;
         use d::MavResult as R;
         match c.command {
             C::MAV_CMD_COMPONENT_ARM_DISARM => {
                 if c.param1 >= 0.5 {
-                    self.arm(c.command)
+                    self.arm(from, c.command)
                 } else {
                     let force = (c.param2 - 21196.0).abs() < 0.5;
                     if self.vehicle.armed && !self.vehicle.on_the_ground() && !force {
@@ -34,15 +39,15 @@ impl Autopilot {
                             d::MavSeverity::MAV_SEVERITY_CRITICAL,
                             "Disarming denied: not landed",
                         );
-                        return self.ack(c.command, R::MAV_RESULT_DENIED);
+                        return self.ack(from, c.command, R::MAV_RESULT_DENIED);
                     }
                     self.disarm();
-                    self.ack(c.command, R::MAV_RESULT_ACCEPTED)
+                    self.ack(from, c.command, R::MAV_RESULT_ACCEPTED)
                 }
             }
             C::MAV_CMD_DO_SET_MODE => {
                 let Some(m) = self.rules.modes.decode(c.param2, c.param3) else {
-                    return self.ack(c.command, R::MAV_RESULT_UNSUPPORTED);
+                    return self.ack(from, c.command, R::MAV_RESULT_UNSUPPORTED);
                 };
                 if self.rules.companion_mode_needs_stream
                     && m == Mode::External
@@ -53,28 +58,28 @@ impl Autopilot {
                         d::MavSeverity::MAV_SEVERITY_CRITICAL,
                         "Switching to Offboard is currently not available",
                     );
-                    return self.ack(c.command, R::MAV_RESULT_TEMPORARILY_REJECTED);
+                    return self.ack(from, c.command, R::MAV_RESULT_TEMPORARILY_REJECTED);
                 }
                 self.failsafe = false;
                 self.set_mode(m);
-                self.ack(c.command, R::MAV_RESULT_ACCEPTED)
+                self.ack(from, c.command, R::MAV_RESULT_ACCEPTED)
             }
             C::MAV_CMD_NAV_TAKEOFF => {
                 let result = self.takeoff(c.param7);
-                self.ack(c.command, result)
+                self.ack(from, c.command, result)
             }
             C::MAV_CMD_NAV_LAND => {
                 self.set_mode(Mode::Land);
-                self.ack(c.command, R::MAV_RESULT_ACCEPTED)
+                self.ack(from, c.command, R::MAV_RESULT_ACCEPTED)
             }
             C::MAV_CMD_NAV_RETURN_TO_LAUNCH => {
                 self.set_mode(Mode::Rtl);
-                self.ack(c.command, R::MAV_RESULT_ACCEPTED)
+                self.ack(from, c.command, R::MAV_RESULT_ACCEPTED)
             }
             C::MAV_CMD_SET_MESSAGE_INTERVAL => {
                 let id = c.param1 as u32;
                 if self.rules.heartbeat_rate_fixed && id == ids::HEARTBEAT {
-                    return self.ack(c.command, R::MAV_RESULT_FAILED);
+                    return self.ack(from, c.command, R::MAV_RESULT_FAILED);
                 }
                 let us = c.param2;
                 if us < 0.0 {
@@ -84,54 +89,54 @@ impl Autopilot {
                 } else {
                     self.intervals.insert(id, f64::from(us) * 1e-6);
                 }
-                self.ack(c.command, R::MAV_RESULT_ACCEPTED)
+                self.ack(from, c.command, R::MAV_RESULT_ACCEPTED)
             }
             C::MAV_CMD_REQUEST_MESSAGE => {
                 let id = c.param1 as u32;
                 match self.message(id) {
                     Some(m) => {
-                        self.ack(c.command, R::MAV_RESULT_ACCEPTED);
+                        self.ack(from, c.command, R::MAV_RESULT_ACCEPTED);
                         self.outbox.push(m);
                     }
-                    None => self.ack(c.command, R::MAV_RESULT_DENIED),
+                    None => self.ack(from, c.command, R::MAV_RESULT_DENIED),
                 }
             }
-            other => self.ack(other, R::MAV_RESULT_UNSUPPORTED),
+            other => self.ack(from, other, R::MAV_RESULT_UNSUPPORTED),
         }
     }
 
     /// Arming: refused without a valid estimate, by the scenario's failing pre-arm check,
     /// and (where the rules say so) in the companion's mode without a live stream.
-    fn arm(&mut self, command: d::MavCmd) {
+    fn arm(&mut self, from: (u8, u8), command: d::MavCmd) {
         use d::MavResult as R;
         if self.vehicle.armed {
-            return self.ack(command, R::MAV_RESULT_ACCEPTED);
+            return self.ack(from, command, R::MAV_RESULT_ACCEPTED);
         }
         if !self.ready() {
             self.text(
                 d::MavSeverity::MAV_SEVERITY_CRITICAL,
                 "Arming denied: no valid position estimate",
             );
-            return self.ack(command, R::MAV_RESULT_DENIED);
+            return self.ack(from, command, R::MAV_RESULT_DENIED);
         }
         if let Some(why) = self.config.scenario.deny_arming.clone() {
             let t = format!("Arming denied: {why}");
             self.text(d::MavSeverity::MAV_SEVERITY_CRITICAL, &t[..t.len().min(50)]);
-            return self.ack(command, R::MAV_RESULT_DENIED);
+            return self.ack(from, command, R::MAV_RESULT_DENIED);
         }
         if self.rules.arm_needs_stream && self.mode == Mode::External && !self.stream_live() {
             self.text(
                 d::MavSeverity::MAV_SEVERITY_CRITICAL,
                 "Arming denied: offboard signal lost",
             );
-            return self.ack(command, R::MAV_RESULT_TEMPORARILY_REJECTED);
+            return self.ack(from, command, R::MAV_RESULT_TEMPORARILY_REJECTED);
         }
         self.vehicle.armed = true;
         self.armed_at = self.now;
         self.was_airborne = false;
         self.hold_at = self.vehicle.p;
         self.text(d::MavSeverity::MAV_SEVERITY_INFO, "Armed");
-        self.ack(command, R::MAV_RESULT_ACCEPTED)
+        self.ack(from, command, R::MAV_RESULT_ACCEPTED)
     }
 
     /// NAV_TAKEOFF to `param7` (AMSL or above home, as the rules say; none given:
@@ -290,8 +295,10 @@ mod tests {
     fn ardupilot_streams_only_when_asked_and_takes_off_in_guided() {
         let mut ap = Autopilot::new(AutopilotConfig::new(Personality::ArduPilot));
         let out = fly(&mut ap, 2.0, None);
+        // Its own TIMESYNC requests (every 10 s) are not telemetry.
         assert!(
-            out.iter().all(|m| matches!(m, Msg::HEARTBEAT(_))),
+            out.iter()
+                .all(|m| matches!(m, Msg::HEARTBEAT(_) | Msg::TIMESYNC(_))),
             "only heartbeats until asked"
         );
         ap.handle(&cmd(
