@@ -6,7 +6,7 @@
 //! [`crate::autopilot::detect`]'s.
 
 use super::console::Console;
-use super::session::{Inbound, Stations};
+use super::link_task::{Inbound, Stations};
 use super::FlySettings;
 use crate::autopilot::{self, Autopilot};
 use crate::link::{forward, Address, Connection, LinkError};

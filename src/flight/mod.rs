@@ -26,6 +26,7 @@ mod course;
 mod exec;
 mod fence;
 mod link_loss;
+mod link_task;
 mod logged;
 mod prepare;
 mod replanning;
