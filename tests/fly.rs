@@ -263,6 +263,7 @@ fn after_a_link_blackout_it_holds_replans_and_finishes() {
     for ap in ["px4", "ardupilot"] {
         // The blackout starts on the leg from ho1 to the station, at mission time 7.6 s.
         let at = if ap == "px4" { "14.5,18" } else { "33.0,36.5" };
+        let log = dir.path().join(format!("{ap}.mcap"));
         let r = handover(&[
             "demo",
             "--autopilot",
@@ -273,12 +274,31 @@ fn after_a_link_blackout_it_holds_replans_and_finishes() {
             &plan,
             "--blackout",
             at,
+            "--log",
+            &arg(&log),
         ]);
         assert_contains(&r.stderr, "link lost at mission time");
         assert_contains(&r.stderr, "link back: commanding hold before anything else");
         assert_contains(&r.stdout, "the link came back: after the link loss at");
         assert_contains(&r.stdout, "outcome: completed");
         assert_contains(&r.stdout, "vehicle: land: landed and disarmed");
+        // Its picture marks the hold where the mission clock stopped, and nothing else.
+        let lost = r
+            .stderr
+            .split("link lost at mission time ")
+            .nth(1)
+            .and_then(|s| s.split(' ').next())
+            .unwrap();
+        let s = handover::review::LogSummary::of(handover::flightlog::read(&log).unwrap());
+        let rv = handover::review::LogReview::of(s.as_ref().unwrap(), None).unwrap();
+        assert_eq!(rv.halts.len(), 1, "{:?}", rv.halts);
+        assert_eq!(rv.halts[0].kind, handover::review::HaltKind::Held);
+        assert_eq!(format!("{:.2}", rv.halts[0].t.unwrap()), lost);
+        let stem = dir.path().join(ap);
+        let p = handover(&["plot", &arg(&log), "--out", &arg(&stem)]);
+        assert_eq!(p.code, 0, "{}", p.stderr);
+        let svg = std::fs::read_to_string(stem.with_extension("svg")).unwrap();
+        assert_contains(&svg, &format!("held at {lost} s: the link was lost"));
         assert_contains(sim_end(&r), "on the ground, disarmed");
         // Back into the companion's mode only after the hold and a fresh pre-stream.
         let e = entries(&r);

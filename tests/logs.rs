@@ -141,12 +141,18 @@ fn a_demo_log_is_read_by_the_official_reader_and_inspect_recomputes_the_flight()
     let svg = std::fs::read_to_string(stem.with_extension("svg")).unwrap();
     // Unrounded (the summary's 4 decimals rounded again to 3 can differ from the title's).
     let flown_rho = j["rho"].as_f64().unwrap();
+    let flown_energy = j["flown"]["energy"].as_f64().unwrap();
     for needle in [
         &format!("flown rho = {flown_rho:.3} m"),
         "position error, flown vs plan",
         "live robust satisfaction interval",
         "energy profile",
         "flown x",
+        // The flown |a|² beside the plans', with the flight's energy figure.
+        &format!("flown: E = {flown_energy:.2}\n"),
+        // The key: the plan and the flown path.
+        ">\nplan 1\n<",
+        ">\nflown\n<",
     ] {
         assert_contains(&svg, needle);
     }
@@ -205,6 +211,50 @@ fn a_demo_log_is_read_by_the_official_reader_and_inspect_recomputes_the_flight()
             > 500
     );
     assert!(t["frames"]["HEARTBEAT"].as_u64().unwrap() > 10);
+}
+
+#[test]
+fn a_flight_a_pilot_took_is_drawn_with_where_it_was_aborted_and_its_flown_energy() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("taken.mcap");
+    let r = handover(&["demo", "--pilot-at", "m+5", "--log", &arg(&log)]);
+    assert_eq!(r.code, 3, "{}\n{}", r.stdout, r.stderr);
+    // The log says how the flight ended, as the summary does.
+    let j = inspect_json(&log);
+    let o = &j["metadata"]["outcome"];
+    assert_eq!(o["outcome"], "aborted", "{j}");
+    assert_eq!(o["action"], "none", "{j}");
+    let why = o["why"].as_str().unwrap();
+    assert_contains(&r.stdout, &format!("outcome: aborted: {why}"));
+    assert_contains(why, "the companion stands back");
+    // Where: the last flown sample, before the horizon.
+    let contents = handover::flightlog::read(&log).unwrap();
+    let last = *contents.flown.last().unwrap();
+    let s = handover::review::LogSummary::of(contents).unwrap();
+    let rv = handover::review::LogReview::of(&s, None).unwrap();
+    assert_eq!(rv.halts.len(), 1, "{:?}", rv.halts);
+    let h = &rv.halts[0];
+    assert_eq!(h.kind, handover::review::HaltKind::Aborted);
+    assert_eq!(h.t, Some(last.t));
+    assert_eq!(h.p.map(|p| p.to_array()), Some(last.p));
+    assert!(last.t > 4.0 && last.t < 8.0, "{}", last.t);
+    // The picture marks it, in the key and in every view and time plot, and draws the flown
+    // energy of the part flown.
+    let stem = dir.path().join("taken");
+    let p = handover(&["plot", &arg(&log), "--out", &arg(&stem)]);
+    assert_eq!(p.code, 0, "{}\n{}", p.stdout, p.stderr);
+    let svg = std::fs::read_to_string(dir.path().join("taken.svg")).unwrap();
+    let end = j["flown"]["span"][1].as_f64().unwrap();
+    let e = j["flown"]["energy"].as_f64().unwrap();
+    for needle in [
+        format!("aborted at {:.2} s: the vehicle left", last.t),
+        format!("flown: E = {e:.2} over 0–{end:.2} s"),
+        format!("the flown part ends ({end:.2} s)"),
+    ] {
+        assert_contains(&svg, &needle);
+    }
+    let png = std::fs::read(dir.path().join("taken.png")).unwrap();
+    assert_eq!(&png[..4], b"\x89PNG");
 }
 
 #[test]

@@ -277,7 +277,8 @@ fn plan_writes_csv_json_and_svg_that_the_rest_reads() {
             .contains("plan format version 9 is not supported"),
         "{e}"
     );
-    // The picture has the views and the plots.
+    // The picture has the views and the plots, every box named after its obstacle,
+    // operator or station, and the key of the colours.
     let s = std::fs::read_to_string(&svg).unwrap();
     for needle in [
         "<svg",
@@ -287,9 +288,87 @@ fn plan_writes_csv_json_and_svg_that_the_rest_reads() {
         "acceleration",
         "robustness",
         "handover ho1",
+        ">\nworkspace\n<",
+        ">\ntower\n<",
+        ">\nrs1\n<",
+        ">\nho1\n<",
+        ">\nho2\n<",
+        // In the front view the two operators stand one behind the other.
+        ">\nho1, ho2\n<",
+        ">\nobstacle\n<",
+        ">\nbody of an operator\n<",
+        ">\nbehind an operator\n<",
+        ">\nhandover box\n<",
+        ">\napproach box\n<",
+        ">\nrefill station\n<",
+        ">\nplan\n<",
     ] {
-        assert!(s.contains(needle), "the SVG lacks {needle}");
+        assert!(s.contains(needle), "the SVG lacks {needle:?}");
     }
+}
+
+#[test]
+fn a_picture_is_written_in_the_format_its_extension_names() {
+    let dir = tempfile::tempdir().unwrap();
+    let is_png = |p: &std::path::Path| std::fs::read(p).unwrap().starts_with(b"\x89PNG\r\n");
+    let is_svg = |p: &std::path::Path| std::fs::read_to_string(p).unwrap().contains("<svg");
+    // plan --svg: .png is a PNG, .svg an SVG (any case), no extension both beside it.
+    let (json, png, svg, both) = (
+        dir.path().join("p.json"),
+        dir.path().join("plan.PNG"),
+        dir.path().join("plan.svg"),
+        dir.path().join("both"),
+    );
+    for (out, extra) in [(&png, Some(&json)), (&svg, None), (&both, None)] {
+        let mut args = vec!["plan".to_string(), "missions/mockup.toml".into()];
+        args.extend(["--svg".into(), arg(out)]);
+        if let Some(j) = extra {
+            args.extend(["--out".into(), arg(j)]);
+        }
+        let r = handover(&args);
+        assert_eq!(r.code, 0, "{}", r.stderr);
+    }
+    assert!(is_png(&png), "{}", png.display());
+    assert!(is_svg(&svg));
+    assert!(is_svg(&dir.path().join("both.svg")) && is_png(&dir.path().join("both.png")));
+    assert!(!both.exists());
+    // Any other extension is refused before anything is planned, naming the file and the
+    // formats.
+    let bad = dir.path().join("plan.jpg");
+    let r = handover(&["plan", "missions/mockup.toml", "--svg", &arg(&bad)]);
+    assert_eq!(r.code, 2, "{}", r.stderr);
+    assert_contains(
+        &r.stderr,
+        &format!(
+            "{}: a picture is written as .svg or .png (no extension: both), not .jpg",
+            arg(&bad)
+        ),
+    );
+    assert!(r.stdout.is_empty(), "planned anyway: {}", r.stdout);
+    assert!(!bad.exists());
+    // plot --out: the one file it names, both without an extension, the same refusal.
+    let only = dir.path().join("only.png");
+    let plot = |out: &std::path::Path| {
+        handover(&[
+            "plot",
+            &arg(&json),
+            "--mission",
+            "missions/mockup.toml",
+            "--out",
+            &arg(out),
+        ])
+    };
+    let r = plot(&only);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    assert_eq!(r.stdout, format!("{}\n", arg(&only)));
+    assert!(is_png(&only));
+    assert!(!dir.path().join("only.svg").exists());
+    let only = dir.path().join("only.svg");
+    assert_eq!(plot(&only).stdout, format!("{}\n", arg(&only)));
+    assert!(is_svg(&only));
+    let r = plot(&dir.path().join("fig.gif"));
+    assert_eq!(r.code, 2);
+    assert_contains(&r.stderr, "fig.gif: a picture is written as .svg or .png");
 }
 
 #[test]
@@ -403,7 +482,10 @@ fn plot_draws_a_plan_with_its_energy_profile_against_one_without_the_energy_term
         &format!("with the energy term (W = 0.01): E = {e1:.2} ({saving:+.0}%)"),
     );
     assert!(!text.contains("position error"), "a plan has no flight");
-    assert_eq!(png_size(&png), (1500, 1500));
+    // Three rows of panels 500 pixels high, under the title and the key.
+    let (w, h) = png_size(&png);
+    assert_eq!(w, 1500);
+    assert!((1530..1600).contains(&h), "{h}");
     // A plan file needs its mission, and the right one.
     let r = handover(&["plot", &arg(&w0)]);
     assert_eq!(r.code, 2);

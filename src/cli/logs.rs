@@ -17,19 +17,25 @@ pub struct PlotArgs {
     /// The plan to compare the energy profile with.
     #[arg(long, value_name = "PLAN.json")]
     compare: Option<PathBuf>,
-    /// Write OUT.svg and OUT.png (default: next to the input, with its name).
+    /// Write OUT.svg and OUT.png; OUT.svg or OUT.png alone when OUT ends so (default: both,
+    /// next to the input, with its name).
     #[arg(long, short, value_name = "OUT")]
     out: Option<PathBuf>,
 }
 
-/// `handover plot`: a flight log or a plan file (with its mission) to SVG and PNG.
+/// `handover plot`: a flight log or a plan file (with its mission) to SVG and PNG, or to the
+/// one `--out` names.
 pub fn plot(a: PlotArgs) -> Result<Exit, Failure> {
     let PlotArgs {
         input,
         mission: mission_path,
         compare,
-        out: stem,
+        out,
     } = a;
+    if let Some(p) = &out {
+        // Before any reading or planning: a name that says no format is refused at once.
+        plot::Format::of(p).map_err(|e| bad_input(e.to_string()))?;
+    }
     let is_log =
         flightlog::is_log(&input).map_err(|e| bad_input(format!("{}: {e}", input.display())))?;
     let fig = if is_log {
@@ -51,8 +57,11 @@ pub fn plot(a: PlotArgs) -> Result<Exit, Failure> {
             .map(|r| plot::plan_figure(&m, &r))
     }
     .map_err(|e| bad_input(format!("{}: {e}", input.display())))?;
-    let stem = stem.unwrap_or_else(|| input.with_extension(""));
-    let written = plot::write(&fig, &stem).map_err(failure)?;
+    let written = match &out {
+        Some(p) => plot::write(&fig, p),
+        None => plot::write_both(&fig, &input.with_extension("")),
+    }
+    .map_err(failure)?;
     let mut out = std::io::stdout().lock();
     for p in written {
         writeln!(out, "{}", p.display())?;

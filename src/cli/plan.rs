@@ -1,7 +1,7 @@
 //! The commands that read a mission and answer from it: `check`, `spec`, `tour`, `plan` and
 //! `eval`.
 
-use super::exit::{self, bad_input, cannot_write, plan_failure, Exit, Failure};
+use super::exit::{self, bad_input, cannot_write, failure, plan_failure, Exit, Failure};
 use clap::ValueEnum;
 use handover::flight::say;
 use handover::{mission, plot, spec, tour, traj};
@@ -140,8 +140,9 @@ pub struct PlanArgs {
     /// Write the plan file (JSON, read by `fly --plan`) here.
     #[arg(long, value_name = "PLAN.json")]
     out: Option<PathBuf>,
-    /// Draw the plan (views of the site, speed, acceleration, robustness) to this SVG.
-    #[arg(long, value_name = "OUT.svg")]
+    /// Draw the plan (views of the site, velocity, acceleration, robustness) to this file:
+    /// SVG or PNG as its extension says (.svg, .png; none: both OUT.svg and OUT.png).
+    #[arg(long, value_name = "OUT.svg|OUT.png")]
     svg: Option<PathBuf>,
     /// Print one JSON object instead of the text report.
     #[arg(long)]
@@ -174,6 +175,10 @@ impl From<&PlanArgs> for traj::TrajSettings {
 pub fn plan(a: PlanArgs) -> Result<Exit, Failure> {
     let settings = traj::TrajSettings::from(&a);
     check_lse_k(a.lse_k)?;
+    if let Some(p) = &a.svg {
+        // Before planning: a name that says no format is refused at once.
+        plot::Format::of(p).map_err(|e| bad_input(e.to_string()))?;
+    }
     settings.validate().map_err(plan_failure)?;
     let (m, bytes) = mission::load_with_bytes(&a.mission)?;
     let plan = if a.guess_only {
@@ -193,7 +198,8 @@ pub fn plan(a: PlanArgs) -> Result<Exit, Failure> {
             .map_err(|e| cannot_write(p, e))?;
     }
     if let Some(p) = &a.svg {
-        plot::plan_svg(&m, &plan.trajectory, &plan.score, p).map_err(|e| cannot_write(p, e))?;
+        let fig = plot::planned_figure(&m, &plan.trajectory, &plan.score);
+        plot::write(&fig, p).map_err(failure)?;
     }
     let mut out = std::io::stdout().lock();
     if a.json {

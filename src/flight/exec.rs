@@ -24,6 +24,7 @@ use super::supervise::{CatchPanic, InjectPanic, PanicPoint};
 use super::takeoff::{fly_to_start, take_off};
 use super::{FlightError, FlySettings, PlanSource};
 use crate::autopilot::SafeAction;
+use crate::flightlog::records::said::OUTCOME;
 use crate::flightlog::records::FlownSample;
 use crate::flightlog::Record;
 use crate::link::Mode;
@@ -143,6 +144,11 @@ pub(crate) async fn fly_with(
             if let Err(msg) = ran {
                 f.after_panic(&msg, &mut report).await;
             }
+            let outcome = report.outcome_record(f.end_action);
+            f.sess
+                .s
+                .log
+                .record(Record::Metadata(OUTCOME.into(), outcome));
             if let Err(msg) = CatchPanic::new(f.finish(&mut report)).await {
                 report.panic.get_or_insert(msg);
             }
@@ -171,6 +177,8 @@ struct Flight {
     setpoints: Setpoints,
     replanning: Replanning,
     trace: Trace,
+    /// The safe action commanded first at the end, once the flight ends with one.
+    end_action: Option<SafeAction>,
 }
 
 /// What was flown: the trace the score is computed on, and the tracking error.
@@ -189,6 +197,7 @@ impl Flight {
             setpoints: Setpoints::new(),
             replanning: Replanning::new(replanner),
             trace: Trace::default(),
+            end_action: None,
         }
     }
 
@@ -226,6 +235,12 @@ impl Flight {
         let stop = match take_off(&mut self.sess, &self.course, &self.setpoints, report).await {
             Err(e) => Stop::aborted(self.sess.s.on_abort, format!("taking off: {e}")),
             Ok(()) => self.mission_loop(report).await,
+        };
+        self.end_action = match &stop {
+            Stop::Done => Some(self.sess.s.end),
+            Stop::Aborted { action, .. } => Some(*action),
+            Stop::Unsatisfiable(_) => Some(SafeAction::Hold),
+            Stop::Taken(_) | Stop::LinkGone { .. } | Stop::Panicked(_) => None,
         };
         let (outcome, safety) = match stop {
             Stop::Done => {
@@ -289,6 +304,7 @@ impl Flight {
             .warn(&format!("{why}; making the vehicle safe"));
         report.panic = Some(msg.to_string());
         report.outcome = Outcome::Aborted(why.clone());
+        self.end_action = Some(self.sess.s.on_abort);
         self.setpoints
             .restart_if_dead(&self.sess, &self.course)
             .await;

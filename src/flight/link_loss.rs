@@ -17,6 +17,7 @@ use super::setpoints::Setpoints;
 use super::stop::{Recovery, Stop};
 use super::stream::Reference;
 use super::{FlightError, Interrupt, SafeAction};
+use crate::flightlog::records::said::{LINK_BACK, LINK_LOST};
 use crate::link::Mode;
 use std::time::Instant;
 
@@ -65,7 +66,7 @@ async fn link_lost(
         "the autopilot keeps its last target"
     };
     sess.console.warn(&format!(
-        "link lost at mission time {t_loss:.2} s (no heartbeat for {} s): the mission clock and the setpoints stop; {failsafe}",
+        "{LINK_LOST}{t_loss:.2} s (no heartbeat for {} s): the mission clock and the setpoints stop; {failsafe}",
         sess.s.link_timeout
     ));
     // Wait for the link to return (wall time: the autopilot's clock is not visible).
@@ -108,8 +109,7 @@ async fn link_lost(
         }
     }
     sess.link_down_ok = false;
-    sess.console
-        .event("link back: commanding hold before anything else");
+    sess.console.event(LINK_BACK);
     // PX4 would re-enter OFFBOARD by itself as soon as setpoints flow: hold first.
     let hold = sess.ap.safe_action(SafeAction::Hold);
     let held = sess

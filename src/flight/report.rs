@@ -1,9 +1,11 @@
 //! The flight summary: outcome, each task's time, the flown trajectory's exact `rho`,
 //! tracking error, setpoint jitter; its last line is `rho = VALUE`.
 
+use super::SafeAction;
 use crate::mission::Mission;
 use crate::monitor::flown::FlownPrefix;
 use crate::monitor::FlownScore;
+use std::collections::BTreeMap;
 use std::fmt;
 
 /// How the flight went.
@@ -88,6 +90,34 @@ impl FlightReport {
     /// The flown `rho` (NaN when nothing was flown).
     pub fn rho(&self) -> f64 {
         self.flown.as_ref().map_or(f64::NAN, |f| f.score.rho)
+    }
+
+    /// How the flight ended, as the log's outcome record holds it
+    /// ([`crate::flightlog::records::said::OUTCOME`]); `action` is the safe action commanded
+    /// first at the end (`None`: a pilot, the autopilot's failsafe or a lost link had the
+    /// vehicle, or nothing flew).
+    pub fn outcome_record(&self, action: Option<SafeAction>) -> BTreeMap<String, String> {
+        let (outcome, why) = match &self.outcome {
+            Outcome::Completed => ("completed", ""),
+            Outcome::Aborted(why) => ("aborted", why.as_str()),
+            Outcome::Refused(why) => ("refused", why.as_str()),
+            Outcome::Unsatisfiable(why) => ("unsatisfiable", why.as_str()),
+        };
+        let vehicle = match &self.safety {
+            Safety::Untouched => "not armed by the companion".to_string(),
+            Safety::Confirmed(s) => s.clone(),
+            Safety::NotConfirmed(s) => format!("safe state not confirmed: {s}"),
+        };
+        let action = action.map_or_else(|| "none".to_string(), |a| a.to_string());
+        [
+            ("outcome", outcome.to_string()),
+            ("why", why.to_string()),
+            ("action", action),
+            ("vehicle", vehicle),
+        ]
+        .into_iter()
+        .map(|(k, v)| (k.to_string(), v))
+        .collect()
     }
 }
 

@@ -48,6 +48,22 @@ pub mod topics {
     pub const BODY_FRAME_ID: &str = "base_link";
 }
 
+/// What the flight writes in words that a reader of the log looks for, one place: the flight
+/// writes these, [`crate::review`] reads them back.
+pub mod said {
+    /// The metadata record of how the flight ended, written once at its end: `outcome`
+    /// (`completed`, `aborted`, `refused` or `unsatisfiable`), `why` (empty when completed),
+    /// `action` (the safe action commanded first at the end: `hold`, `land`, `rtl`, or `none`
+    /// when a pilot, the autopilot's failsafe or a lost link had the vehicle) and `vehicle`
+    /// (the state it was left in, as the summary says it).
+    pub const OUTCOME: &str = "outcome";
+    /// The warning at a lost link: this, the mission time the clock stopped at (seconds, two
+    /// decimals), ` s`, and the rest.
+    pub const LINK_LOST: &str = "link lost at mission time ";
+    /// The event when a lost link is back: the companion commands hold before anything else.
+    pub const LINK_BACK: &str = "link back: commanding hold before anything else";
+}
+
 /// One MAVLink 2 frame, as it went over the wire.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]

@@ -1,39 +1,38 @@
 //! Pictures of a plan or a flight, to SVG and PNG: top, side and front views of the site with
-//! every box, the planned and flown paths; time plots of velocity and acceleration against
-//! their limits, each task's robustness, the position error and the live robust satisfaction
-//! interval (from a log); and the energy profile of the seed's figure 2: `|a_k|²` over time,
-//! normalized, for a plan with the energy term and one without.
+//! every box (named after its obstacle, operator or station), the plans (each version in a
+//! colour of its own) and the flown path, and where the flight was aborted or held; time
+//! plots of velocity and acceleration against their limits, each task's robustness, the
+//! position error and the live robust satisfaction interval (from a log); and the energy
+//! profile of the seed's figure 2: `|a_k|²` over time, normalized, for a plan with the energy
+//! term and one without, and the flown one beside them. A key under the title says what each
+//! colour and mark means.
 //!
-//! A [`Figure`] holds what is drawn; [`plan_figure`] and [`log_figure`] make one from what
-//! [`crate::review`] computed (the scores, the plans a log took, the comparison plan), and
-//! [`write`] draws it to `STEM.svg` and `STEM.png`. A flight that stops before the horizon (a log cut
-//! short or damaged) is drawn as far as it went: its path, its curves and the log's error and
-//! monitor end there, a line marks the end in the time plots, and the title gives the span
-//! and the robust satisfaction interval instead of one `rho`.
+//! A [`Figure`] holds what is drawn; [`plan_figure`], [`log_figure`] and [`planned_figure`]
+//! make one from what [`crate::review`] computed (the scores, the plans a log took, the
+//! comparison plan, the halts), and [`write`] draws it to a file whose extension says the
+//! format (`.svg`, `.png`; both when it has none). A flight that stops before the horizon (a
+//! log cut short or damaged) is drawn as far as it went: its path, its curves and the log's
+//! error and monitor end there, a line marks the end in the time plots, and the title gives
+//! the span and the robust satisfaction interval instead of one `rho`.
+//!
+//! Nothing is drawn outside its panel: every line is cut to its panel's axis ranges, and a
+//! bitmap draws wide lines segment by segment (`clip.rs` says why).
 
+mod clip;
 mod draw;
+mod key;
+mod output;
+mod series;
+#[cfg(test)]
+mod tests;
+mod view;
 
 pub use draw::DrawError;
+pub use output::{write, write_both, Format, PlotError};
 
 use crate::mission::Mission;
-use crate::review::{LogReview, LogSummary, PlanReview};
+use crate::review::{Halt, LogReview, LogSummary, PlanReview};
 use crate::spec::{Score, Trajectory};
-use plotters::prelude::*;
-use std::path::{Path, PathBuf};
-
-/// Why a picture could not be made.
-#[derive(Debug, thiserror::Error)]
-pub enum PlotError {
-    /// The file could not be drawn (or written).
-    #[error("cannot draw {}: {source}", .path.display())]
-    Draw {
-        /// The file.
-        path: PathBuf,
-        /// What the backend said.
-        #[source]
-        source: DrawError,
-    },
-}
 
 /// A planned path: its label, its first sample's mission time, the trajectory.
 #[derive(Clone, Debug)]
@@ -68,6 +67,8 @@ pub struct FlownPath {
     pub rho: Option<f64>,
     /// The robust satisfaction interval of the mission over it (`[rho, rho]` when complete).
     pub interval: (f64, f64),
+    /// Its energy `E` (of the flown part, when it ends early).
+    pub energy: f64,
 }
 
 impl FlownPath {
@@ -112,6 +113,8 @@ pub struct Figure {
     pub monitor: Vec<MonitorPoint>,
     /// The energy profiles compared: (legend, trajectory, mission time of its first sample).
     pub energy: Option<[(String, Trajectory, f64); 2]>,
+    /// Where and when the flight was aborted or held.
+    pub halts: Vec<Halt>,
 }
 
 impl Figure {
@@ -125,7 +128,7 @@ impl Figure {
 
     /// Every curve of the time plots, as drawn.
     pub fn curves(&self) -> Vec<Curve> {
-        draw::time_panels(self)
+        series::time_panels(self)
             .into_iter()
             .flat_map(|p| {
                 let title = p.title;
@@ -198,6 +201,7 @@ pub fn plan_figure(m: &Mission, r: &PlanReview) -> Figure {
             (tr, r.energy_weight),
             (&c.trajectory, c.energy_weight),
         )),
+        halts: Vec::new(),
     }
 }
 
@@ -212,7 +216,7 @@ pub fn log_figure(s: &LogSummary, r: &LogReview) -> Figure {
         .iter()
         .map(|p| PlannedPath {
             label: if p.version == 1 {
-                "plan".into()
+                "plan 1".into()
             } else {
                 format!("replan {} at {:.2} s", p.version, p.taken)
             },
@@ -224,6 +228,7 @@ pub fn log_figure(s: &LogSummary, r: &LogReview) -> Figure {
         traj: f.trajectory().clone(),
         rho: f.rho(),
         interval: f.interval(),
+        energy: f.energy(),
     });
     let energy = match (r.plans.first(), &r.comparison) {
         (Some(first), Some(c)) => Some(energy_pair(
@@ -283,81 +288,14 @@ pub fn log_figure(s: &LogSummary, r: &LogReview) -> Figure {
             })
             .collect(),
         energy,
+        halts: r.halts.clone(),
     }
 }
 
-fn size(f: &Figure) -> (u32, u32) {
-    let panels = 6
-        + usize::from(!f.error.is_empty())
-        + usize::from(!f.monitor.is_empty())
-        + usize::from(f.energy.is_some());
-    (1500, 500 * panels.div_ceil(3) as u32)
-}
-
-fn err(path: &Path) -> impl Fn(DrawError) -> PlotError + '_ {
-    move |source| PlotError::Draw {
-        path: path.to_path_buf(),
-        source,
-    }
-}
-
-/// Draws `f` to an SVG file.
-///
-/// # Errors
-/// The file cannot be written.
-pub fn svg(f: &Figure, path: &Path) -> Result<(), PlotError> {
-    let root = SVGBackend::new(path, size(f)).into_drawing_area();
-    draw::figure(root, f).map_err(err(path))
-}
-
-/// Draws `f` to a PNG file.
-///
-/// # Errors
-/// The file cannot be written.
-pub fn png(f: &Figure, path: &Path) -> Result<(), PlotError> {
-    let (w, h) = size(f);
-    let mut rgb = vec![0u8; 3 * w as usize * h as usize];
-    {
-        let root = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
-        draw::figure(root, f).map_err(err(path))?;
-    }
-    encode_png(&rgb, (w, h), path).map_err(err(path))
-}
-
-/// Writes an 8-bit RGB buffer of `size` pixels as a PNG file.
-fn encode_png(rgb: &[u8], (w, h): (u32, u32), path: &Path) -> Result<(), DrawError> {
-    let file = std::fs::File::create(path).map_err(DrawError::new)?;
-    let mut enc = png::Encoder::new(std::io::BufWriter::new(file), w, h);
-    enc.set_color(png::ColorType::Rgb);
-    enc.set_depth(png::BitDepth::Eight);
-    let mut out = enc.write_header().map_err(DrawError::new)?;
-    out.write_image_data(rgb).map_err(DrawError::new)?;
-    out.finish().map_err(DrawError::new)
-}
-
-/// Draws `f` to `STEM.svg` and `STEM.png`; returns both paths.
-///
-/// # Errors
-/// A file cannot be written.
-pub fn write(f: &Figure, stem: &Path) -> Result<[PathBuf; 2], PlotError> {
-    let svg_path = stem.with_extension("svg");
-    let png_path = stem.with_extension("png");
-    svg(f, &svg_path)?;
-    png(f, &png_path)?;
-    Ok([svg_path, png_path])
-}
-
-/// Draws plan `traj` (scored `score`) of mission `m` to an SVG file (`plan --svg`).
-///
-/// # Errors
-/// The file cannot be written.
-pub fn plan_svg(
-    m: &Mission,
-    traj: &Trajectory,
-    score: &Score,
-    path: &Path,
-) -> Result<(), PlotError> {
-    let f = Figure {
+/// The picture of plan `traj` (scored `score`) of mission `m` alone (`plan --svg`): the views
+/// and the time plots, no energy comparison.
+pub fn planned_figure(m: &Mission, traj: &Trajectory, score: &Score) -> Figure {
+    Figure {
         title: format!("mission \"{}\": rho = {:.3} m", m.name, score.rho),
         mission: m.clone(),
         plans: vec![PlannedPath {
@@ -370,6 +308,6 @@ pub fn plan_svg(
         error: Vec::new(),
         monitor: Vec::new(),
         energy: None,
-    };
-    svg(&f, path)
+        halts: Vec::new(),
+    }
 }

@@ -6,7 +6,7 @@
 //! The comparison weight is [`other_weight`]: none when the plan has the energy term, else
 //! 0.01 (the planner guide's example: as robust, 15% less energy on the mock-up).
 
-use super::LogSummary;
+use super::{Halt, LogSummary};
 use crate::mission::Mission;
 use crate::spec::{self, Method, Score, ScoreError, Trajectory};
 use crate::traj::{self, PlanError, PlanFile, PlanFileError, TrajSettings};
@@ -168,6 +168,8 @@ pub struct LogReview {
     pub score: Score,
     /// The plan the first plan's energy is compared with (none without a first plan).
     pub comparison: Option<Comparison>,
+    /// Where and when the flight was aborted or held.
+    pub halts: Vec<Halt>,
 }
 
 impl LogReview {
@@ -225,6 +227,7 @@ impl LogReview {
             plans,
             score,
             comparison,
+            halts: super::halts(l),
         })
     }
 }

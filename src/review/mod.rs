@@ -5,7 +5,9 @@
 //! reads the file, [`crate::plot`] draws; this module computes what they show.
 
 mod compare;
+mod halts;
 mod summary;
 
 pub use compare::{other_weight, Comparison, LogReview, LoggedPlan, PlanReview, ReviewError};
+pub use halts::{halts, Halt, HaltKind};
 pub use summary::{FlownPart, LogSummary, SummaryError, Unscored};
