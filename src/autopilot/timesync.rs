@@ -138,10 +138,14 @@ impl Timesync {
         let for_us = (t.target_system == 0 || t.target_system == sys)
             && (t.target_component == 0 || t.target_component == comp);
         let ours = h.system_id == u32::from(sys) && h.component_id == comp;
-        if !for_us || ours {
+        if ours {
             return None;
         }
         if t.tc1 == 0 {
+            // A request: answered when it is addressed to us (or to everyone).
+            if !for_us {
+                return None;
+            }
             self.answered += 1;
             return Some(Message::TIMESYNC(d::TIMESYNC_DATA {
                 tc1: self.stamp(at),
@@ -150,6 +154,8 @@ impl Timesync {
                 target_component: h.component_id,
             }));
         }
+        // An answer is ours when it echoes one of our requests' times, whatever its target:
+        // PX4 (main, 2025) leaves the answer's target fields uninitialised.
         let i = self.outstanding.iter().position(|x| *x == t.ts1)?;
         self.outstanding.remove(i);
         let rtt = self.stamp(at).saturating_sub(t.ts1).max(0);
@@ -230,6 +236,18 @@ mod tests {
         assert_eq!((sum.requests, sum.answers), (1, 1));
         assert_eq!(sum.median, Some(Duration::from_millis(12)));
         assert!(sum.to_string().contains("median 12.0 ms"), "{sum}");
+        // PX4 leaves its answer's target fields as they happen to be: the echoed time is
+        // what makes it ours.
+        let m = s.request(t0 + Duration::from_millis(200));
+        s.sent(&m);
+        let garbled = Message::TIMESYNC(d::TIMESYNC_DATA {
+            tc1: 1,
+            ts1: data(&m).ts1,
+            target_system: 77,
+            target_component: 3,
+        });
+        s.take(&from(1, 1), &garbled, t0 + Duration::from_millis(205));
+        assert_eq!(s.latest(), Some(Duration::from_millis(5)));
     }
 
     #[test]

@@ -11,11 +11,11 @@ use super::connect::{self, detect, open_stations};
 use super::console::Console;
 use super::course::Course;
 use super::link_loss;
+use super::link_task::link_task;
 use super::prepare::prepare;
 use super::replanning::{updates_task, Replanner, Replanning, Step};
 use super::report::{FlightReport, Jitter, LinkCounts, Outcome, Safety};
 use super::safe::make_safe;
-use super::link_task::link_task;
 use super::session::Session;
 use super::setpoints::Setpoints;
 use super::state::{mode_name, Event};
@@ -171,7 +171,7 @@ pub(crate) async fn fly_with(
             if let Err(p) = CatchPanic::new(f.finish(&mut report)).await {
                 report.panic.get_or_insert(p.message);
             }
-            f.sess.log_outcome(&report);
+            f.sess.log_outcome(&report, f.end_action);
             report.events = std::mem::take(&mut f.sess.console.events);
             report.link = LinkCounts {
                 rejected: f.sess.rejected,
@@ -203,6 +203,8 @@ struct Flight {
     setpoints: Setpoints,
     replanning: Replanning,
     trace: Trace,
+    /// The safe action commanded first at the end, once the flight ends with one.
+    end_action: Option<SafeAction>,
 }
 
 /// What was flown: the trace the score is computed on, and the tracking error.
@@ -221,6 +223,7 @@ impl Flight {
             setpoints: Setpoints::new(),
             replanning: Replanning::new(replanner),
             trace: Trace::default(),
+            end_action: None,
         }
     }
 
@@ -258,6 +261,12 @@ impl Flight {
         let stop = match take_off(&mut self.sess, &self.course, &self.setpoints, report).await {
             Err(e) => Stop::aborted(self.sess.s.on_abort, format!("taking off: {e}")),
             Ok(()) => self.mission_loop(report).await,
+        };
+        self.end_action = match &stop {
+            Stop::Done => Some(self.sess.s.end),
+            Stop::Aborted { action, .. } => Some(*action),
+            Stop::Unsatisfiable(_) => Some(SafeAction::Hold),
+            Stop::Taken(_) | Stop::LinkGone { .. } | Stop::Panicked(_) => None,
         };
         let (outcome, safety) = match stop {
             Stop::Done => {
@@ -321,6 +330,7 @@ impl Flight {
             .warn(&format!("{why}; making the vehicle safe"));
         report.panic = Some(msg.to_string());
         report.outcome = Outcome::Aborted(why.clone());
+        self.end_action = Some(self.sess.s.on_abort);
         self.setpoints
             .restart_if_dead(&self.sess, &self.course)
             .await;

@@ -17,6 +17,7 @@ use super::setpoints::Setpoints;
 use super::stop::{Recovery, Stop};
 use super::stream::Reference;
 use super::{FlightError, Interrupt, SafeAction};
+use crate::flightlog::records::said::{LINK_BACK, LINK_LOST};
 use crate::link::Mode;
 use std::time::Instant;
 
@@ -58,10 +59,17 @@ async fn link_lost(
     // The mission clock stops at the last position heard: what the vehicle last did.
     let lost_at = sess.state.position.map_or_else(|| sess.now(), |p| p.boot);
     let t_loss = (lost_at - course.t0).max(0.0);
-    let when = if course.started {
-        format!("at mission time {t_loss:.2} s")
+    // The warning starts with LINK_LOST and the time, which the log's review reads back.
+    let (lost, when) = if course.started {
+        (
+            format!("{LINK_LOST}{t_loss:.2} s"),
+            format!("at mission time {t_loss:.2} s"),
+        )
     } else {
-        "before mission time 0".to_string()
+        (
+            "link lost before mission time 0".to_string(),
+            "before mission time 0".to_string(),
+        )
     };
     setpoints.fly(Reference::Off);
     let failsafe = if sess.ap.fails_safe_on_stream_loss() {
@@ -70,7 +78,7 @@ async fn link_lost(
         "the autopilot keeps its last target"
     };
     sess.console.warn(&format!(
-        "link lost {when} (no heartbeat for {} s): the mission clock and the setpoints stop; {failsafe}",
+        "{lost} (no heartbeat for {} s): the mission clock and the setpoints stop; {failsafe}",
         sess.s.link_timeout
     ));
     // Wait for the link to return (wall time: the autopilot's clock is not visible).
@@ -113,8 +121,7 @@ async fn link_lost(
         }
     }
     sess.link_down_ok = false;
-    sess.console
-        .event("link back: commanding hold before anything else");
+    sess.console.event(LINK_BACK);
     // PX4 would re-enter OFFBOARD by itself as soon as setpoints flow: hold first.
     let hold = sess.ap.safe_action(SafeAction::Hold);
     let held = sess

@@ -1,6 +1,7 @@
 //! The flight summary: outcome, each task's time, the flown trajectory's exact `rho`,
 //! tracking error, setpoint jitter; its last line is `rho = VALUE`.
 
+use super::SafeAction;
 use crate::autopilot::timesync::RoundTrips;
 use crate::flightlog::records::{OutcomeMsg, Telemetry};
 use crate::mission::Mission;
@@ -117,8 +118,9 @@ impl FlightReport {
         self.flown.as_ref().map_or(f64::NAN, |f| f.score.rho)
     }
 
-    /// How the flight ended, as the log records it, with the vehicle's `last` state.
-    pub fn outcome_msg(&self, last: Option<Telemetry>) -> OutcomeMsg {
+    /// How the flight ended, as the log records it, with the vehicle's `last` state and the
+    /// safe `action` commanded first at the end.
+    pub fn outcome_msg(&self, last: Option<Telemetry>, action: Option<SafeAction>) -> OutcomeMsg {
         let (outcome, reason) = match &self.outcome {
             Outcome::Completed => ("completed", None),
             Outcome::Aborted(why) => ("aborted", Some(why.clone())),
@@ -139,6 +141,7 @@ impl FlightReport {
             safety: safety.into(),
             vehicle,
             panic: self.panic.clone(),
+            action: action.map(|a| a.to_string()),
             last,
         }
     }

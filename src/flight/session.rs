@@ -10,6 +10,7 @@
 use super::anchor::Anchor;
 use super::clock::Clock;
 use super::console::Console;
+use super::link_task::{Inbound, LinkTrouble};
 use super::state::{Event, VehicleState};
 use super::{Closure, FlightError, FlySettings, Interrupt};
 use crate::autopilot::telemetry::{AckResult, CommandAck, Severity};
@@ -17,8 +18,7 @@ use crate::autopilot::timesync::Timesync;
 use crate::autopilot::{Autopilot, Command};
 use crate::coord::Ned;
 use crate::flightlog::records::Telemetry;
-use crate::flightlog::{Record, Recorder};
-use super::link_task::{Inbound, LinkTrouble};
+use crate::flightlog::Record;
 use crate::link::forward::Note;
 use crate::link::{LinkError, Message};
 use std::sync::{Arc, Mutex};
@@ -279,13 +279,14 @@ impl Session {
         }
     }
 
-    /// Records how the flight ended: the report's outcome, and the vehicle as it is now.
-    pub fn log_outcome(&self, r: &super::FlightReport) {
+    /// Records how the flight ended: the report's outcome, the safe `action` commanded first
+    /// at the end, and the vehicle as it is now.
+    pub fn log_outcome(&self, r: &super::FlightReport, action: Option<super::SafeAction>) {
         if self.s.log.is_on() {
             let last = self.state.position.as_ref().map(|p| self.telemetry(p));
             self.s
                 .log
-                .record(Record::Outcome(Box::new(r.outcome_msg(last))));
+                .record(Record::Outcome(Box::new(r.outcome_msg(last, action))));
         }
     }
 

@@ -50,6 +50,16 @@ pub mod topics {
     pub const BODY_FRAME_ID: &str = "base_link";
 }
 
+/// What the flight writes in words that a reader of the log looks for, one place: the flight
+/// writes these, [`crate::review`] reads them back.
+pub mod said {
+    /// The warning at a lost link: this, the mission time the clock stopped at (seconds, two
+    /// decimals), ` s`, and the rest.
+    pub const LINK_LOST: &str = "link lost at mission time ";
+    /// The event when a lost link is back: the companion commands hold before anything else.
+    pub const LINK_BACK: &str = "link back: commanding hold before anything else";
+}
+
 /// One MAVLink 2 frame, as it went over the wire.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
@@ -113,6 +123,9 @@ pub struct OutcomeMsg {
     pub vehicle: String,
     /// An internal error of the companion's, caught by its supervisor.
     pub panic: Option<String>,
+    /// The safe action commanded first at the end: `hold`, `land`, `rtl`; `null` when a
+    /// pilot, the autopilot's failsafe or a lost link had the vehicle, or nothing flew.
+    pub action: Option<String>,
     /// The vehicle's state at the end: its last position sample, with the mode and armed
     /// state shown then (`null` when no position was ever received).
     pub last: Option<Telemetry>,
@@ -172,7 +185,10 @@ pub struct PlanMsg {
     pub reason: String,
     /// Mission time it starts at, s.
     pub t0: f64,
-    /// Its exact mission robustness, m (a lower bound when `rho_exact` is false).
+    /// Its exact mission robustness, m (a lower bound when `rho_exact` is false; `null`:
+    /// `-inf`, no sequence can be met).
+    #[serde(deserialize_with = "crate::traj::planfile::robustness::read")]
+    #[schemars(with = "Option<f64>")]
     pub rho: f64,
     /// Whether `rho` is exact or a sequence bound (`docs/planner.md`, "Scale").
     #[serde(default = "exact")]

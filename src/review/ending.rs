@@ -186,6 +186,7 @@ pub fn json(log: &LogContents, horizon: f64, dt: f64) -> Vec<(&'static str, Valu
             "safety": o.safety,
             "vehicle": o.vehicle,
             "panic": o.panic,
+            "action": o.action,
         })
     });
     let stopped = stopped(log, horizon, dt).map(|(s, before)| {

@@ -6,7 +6,9 @@
 
 mod compare;
 mod ending;
+mod halts;
 mod summary;
 
 pub use compare::{other_weight, Comparison, LogReview, LoggedPlan, PlanReview, ReviewError};
+pub use halts::{halts, Halt, HaltKind};
 pub use summary::{FlownPart, LogSummary, SummaryError, Unscored, WithEvents};

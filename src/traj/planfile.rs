@@ -42,7 +42,9 @@ pub struct PlanFile {
     pub mission: MissionRef,
     /// How it was planned.
     pub settings: SettingsRecord,
-    /// Exact mission robustness; a lower bound on it when `rho_exact` is false.
+    /// Exact mission robustness; a lower bound on it when `rho_exact` is false (`null`:
+    /// no sequence of tasks can be met, `-inf`).
+    #[serde(deserialize_with = "robustness::read")]
     pub rho: f64,
     /// Whether `rho` is the exact score (false: a sequence bound, on a site too large for the
     /// exact DP). Absent in older files, which were always exact.
@@ -94,8 +96,55 @@ pub struct TaskRecord {
     pub name: String,
     /// Start, seconds of mission time.
     pub start: f64,
-    /// The task's robustness at that start.
+    /// The task's robustness at that start (`null`: `-inf`).
+    #[serde(deserialize_with = "robustness::read")]
+    #[schemars(with = "Option<f64>")]
     pub robustness: f64,
+}
+
+/// A robustness as JSON holds it. JSON has no infinity: serde writes `-inf` (a task or a
+/// mission that no trajectory can meet) as `null`, and this reads `null` back as `-inf`, so
+/// that a plan file or a flight log with such a value stays readable.
+pub mod robustness {
+    use serde::{Deserialize, Deserializer};
+
+    /// Reads a number, or `null` as `-inf`.
+    ///
+    /// # Errors
+    /// Neither a number nor `null`.
+    pub fn read<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+        Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NEG_INFINITY))
+    }
+
+    #[cfg(test)]
+    mod tests {
+        use crate::traj::planfile::TaskRecord;
+
+        #[test]
+        fn a_task_no_trajectory_can_meet_reads_back_as_minus_infinity() {
+            let t = TaskRecord {
+                kind: "handover".into(),
+                name: "ho1".into(),
+                start: 1.5,
+                robustness: f64::NEG_INFINITY,
+            };
+            let json = serde_json::to_string(&t).unwrap();
+            assert!(json.contains("\"robustness\":null"), "{json}");
+            let back: TaskRecord = serde_json::from_str(&json).unwrap();
+            assert_eq!(back.robustness, f64::NEG_INFINITY);
+            let finite = TaskRecord {
+                robustness: 0.25,
+                ..back
+            };
+            let again: TaskRecord =
+                serde_json::from_str(&serde_json::to_string(&finite).unwrap()).unwrap();
+            assert_eq!(again, finite);
+            assert!(serde_json::from_str::<TaskRecord>(
+                r#"{"kind":"end","name":"rs1","start":0,"robustness":"x"}"#
+            )
+            .is_err());
+        }
+    }
 }
 
 /// The trajectory samples.
