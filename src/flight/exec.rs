@@ -599,13 +599,18 @@ mod tests {
         panic!("a bug in the planner")
     }
 
-    /// A panic in the replan after a lost link ends in the safe action, not in a vehicle
-    /// left to its failsafe.
-    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-    async fn a_panic_in_a_replan_ends_in_the_safe_action() {
+    /// The mock-up flown against a PX4 sim on loopback at 5x whose link is cut over sim
+    /// seconds `blackout`, with `replanner`; `tune` adjusts the flight's settings. The report
+    /// and the sim's account of the vehicle.
+    async fn fly_through_a_blackout(
+        blackout: [f64; 2],
+        source: PlanSource,
+        tune: impl FnOnce(&mut FlySettings),
+        replanner: Replanner,
+    ) -> (FlightReport, crate::sim::SimReport) {
         let m = crate::mission::load(std::path::Path::new("missions/mockup.toml")).unwrap();
         let mut ap = AutopilotConfig::new(Personality::Px4);
-        ap.scenario.blackout = Some([15.5, 19.0]);
+        ap.scenario.blackout = Some(blackout);
         let mut settings = SimSettings::new(ap);
         settings.speed = 5.0;
         let sim = crate::sim::Sim::on_loopback(settings).unwrap();
@@ -616,10 +621,18 @@ mod tests {
         }));
         let mut s = FlySettings::new(crate::link::Address::UdpOut(at));
         s.quiet = true;
-        let cancel = CancellationToken::new();
-        let r = fly_with(&m, PlanSource::Compute, s, cancel, panicking).await;
+        tune(&mut s);
+        let r = fly_with(&m, source, s, CancellationToken::new(), replanner).await;
         let _ = stop.send(());
-        let seen = vehicle.await.unwrap().unwrap();
+        (r, vehicle.await.unwrap().unwrap())
+    }
+
+    /// A panic in the replan after a lost link ends in the safe action, not in a vehicle
+    /// left to its failsafe.
+    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+    async fn a_panic_in_a_replan_ends_in_the_safe_action() {
+        let (r, seen) =
+            fly_through_a_blackout([15.5, 19.0], PlanSource::Compute, |_| {}, panicking).await;
         match &r.outcome {
             Outcome::Aborted(why) => assert!(why.contains("panicked"), "{why}"),
             other => panic!("{other:?}"),
@@ -638,24 +651,10 @@ mod tests {
     async fn a_link_lost_before_mission_time_0_flies_on_to_the_start() {
         let m = crate::mission::load(std::path::Path::new("missions/mockup.toml")).unwrap();
         let plan = traj::plan(&m, &traj::TrajSettings::default()).unwrap();
-        let mut ap = AutopilotConfig::new(Personality::Px4);
-        // The slow transit below runs from about 5.5 s to 13.5 s of sim time.
-        ap.scenario.blackout = Some([7.0, 10.0]);
-        let mut settings = SimSettings::new(ap);
-        settings.speed = 5.0;
-        let sim = crate::sim::Sim::on_loopback(settings).unwrap();
-        let at = sim.udp_addr().unwrap();
-        let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
-        let vehicle = tokio::spawn(sim.run(async {
-            let _ = stopped.await;
-        }));
-        let mut s = FlySettings::new(crate::link::Address::UdpOut(at));
-        s.quiet = true;
-        s.transit_speed = 0.01;
+        // The slow transit runs from about 5.5 s to 13.5 s of sim time.
         let source = PlanSource::Given(Box::new(plan));
-        let r = fly(&m, source, s, CancellationToken::new()).await;
-        let _ = stop.send(());
-        let seen = vehicle.await.unwrap().unwrap();
+        let slow = |s: &mut FlySettings| s.transit_speed = 0.01;
+        let (r, seen) = fly_through_a_blackout([7.0, 10.0], source, slow, traj::replan).await;
         let said = r.events.join("\n");
         assert!(said.contains("link lost before mission time 0"), "{said}");
         assert!(
