@@ -81,7 +81,7 @@ pub async fn link_task(
                     Ok((h, m, bytes)) => {
                         if !stations.to.is_empty() {
                             // A station that is behind misses frames rather than hold the link.
-                            let shared: std::sync::Arc<[u8]> = bytes.as_slice().into();
+                            let shared: Arc<[u8]> = bytes.as_slice().into();
                             for s in &stations.to {
                                 let _ = s.try_send(shared.clone());
                             }

@@ -22,6 +22,22 @@ pub enum Outcome {
     Unsatisfiable(String),
 }
 
+impl Outcome {
+    /// The outcome in words, `completed`, `aborted` or `did not fly`, and its reason: as the
+    /// summary's `outcome:` line and the log's `/outcome` both say it.
+    pub fn parts(&self) -> (&'static str, Option<String>) {
+        match self {
+            Outcome::Completed => ("completed", None),
+            Outcome::Aborted(why) => ("aborted", Some(why.clone())),
+            Outcome::Refused(why) => ("did not fly", Some(why.clone())),
+            Outcome::Unsatisfiable(why) => (
+                "did not fly",
+                Some(format!("the plan does not satisfy the mission: {why}")),
+            ),
+        }
+    }
+}
+
 /// Whether the vehicle was left safe.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Safety {
@@ -121,15 +137,7 @@ impl FlightReport {
     /// How the flight ended, as the log records it, with the vehicle's `last` state and the
     /// safe `action` commanded first at the end.
     pub fn outcome_msg(&self, last: Option<Telemetry>, action: Option<SafeAction>) -> OutcomeMsg {
-        let (outcome, reason) = match &self.outcome {
-            Outcome::Completed => ("completed", None),
-            Outcome::Aborted(why) => ("aborted", Some(why.clone())),
-            Outcome::Refused(why) => ("did not fly", Some(why.clone())),
-            Outcome::Unsatisfiable(why) => (
-                "did not fly",
-                Some(format!("the plan does not satisfy the mission: {why}")),
-            ),
-        };
+        let (outcome, reason) = self.outcome.parts();
         let (safety, vehicle) = match &self.safety {
             Safety::Untouched => ("untouched", "not armed by the companion".to_string()),
             Safety::Confirmed(s) => ("confirmed", s.clone()),
@@ -160,14 +168,9 @@ impl fmt::Display for FlightReport {
         if let Some(a) = &self.anchor {
             writeln!(f, "frame: {a}")?;
         }
-        match &self.outcome {
-            Outcome::Completed => writeln!(f, "outcome: completed")?,
-            Outcome::Aborted(why) => writeln!(f, "outcome: aborted: {why}")?,
-            Outcome::Refused(why) => writeln!(f, "outcome: did not fly: {why}")?,
-            Outcome::Unsatisfiable(why) => writeln!(
-                f,
-                "outcome: did not fly: the plan does not satisfy the mission: {why}"
-            )?,
+        match self.outcome.parts() {
+            (kind, Some(why)) => writeln!(f, "outcome: {kind}: {why}")?,
+            (kind, None) => writeln!(f, "outcome: {kind}")?,
         }
         match &self.safety {
             Safety::Untouched => writeln!(f, "vehicle: not armed by the companion")?,
