@@ -1,7 +1,8 @@
 //! Peer check: our exact tour against HiGHS solving the seed's integer program (a directed
 //! single-walk model with flow-based capacity, `tests/peer/highs_tour.py`) on random
-//! instances, straight-line costs. In CI (`CI` set) a missing Python or highspy fails the
-//! test; elsewhere it skips, saying why.
+//! instances, straight-line costs. A failure of the script (a status other than optimal, a
+//! failed check) fails the test with what it said; a missing python3 or highspy skips,
+//! saying which, except in CI (`CI` set, not `0` or `false`), where it fails.
 
 mod common;
 use handover::tour::{self, Problem, TourSettings};

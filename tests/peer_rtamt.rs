@@ -1,6 +1,8 @@
 //! Peer check: our exact robustness against rtamt's discrete-time offline evaluation on
 //! random formula/trace pairs (`tests/peer/rtamt_cases.py` generates them and runs rtamt).
-//! In CI (`CI` set) a missing Python or rtamt fails the test; elsewhere it skips, saying why.
+//! A failure of the script (its self-check, a mismatch with its own evaluator) fails the
+//! test with what it said; a missing python3 or rtamt skips, saying which, except in CI
+//! (`CI` set, not `0` or `false`), where it fails.
 
 mod common;
 use handover::stl::{self, Compiled, Convention, Signal};

@@ -1,6 +1,7 @@
 //! Peer checks of the built-in sim with pymavlink alone (`tests/peer/sim_*.py`): a PX4 and an
-//! ArduPilot flight of a 2 m square, and PX4's offboard refusals and failsafe timing. In CI
-//! (`CI` set) a missing pymavlink fails the test; elsewhere it skips, saying why.
+//! ArduPilot flight of a 2 m square, and PX4's offboard refusals and failsafe timing. A
+//! script that fails fails its test, with all it said; only a missing tool (no python3, no
+//! pymavlink) skips, saying which, and in CI that fails too.
 
 mod common;
 use std::process::{Child, Command, Stdio};
@@ -62,92 +63,97 @@ fn listening_port(line: &str) -> Option<u16> {
         .ok()
 }
 
-fn pymavlink() -> bool {
-    let ok = Command::new("python3")
-        .args(["-c", "import pymavlink"])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if !ok {
-        if std::env::var_os("CI").is_some() {
-            panic!("pymavlink is missing (tests/peer/requirements.txt)");
-        }
-        eprintln!("skipping the pymavlink peer checks: pip install -r tests/peer/requirements.txt");
-    }
-    ok
-}
-
+/// Runs a peer script to its end and judges it (`common::judge_peer`): whether it passed
+/// (`false`: a missing tool, skipped outside CI), and what it said on standard output. A
+/// failure fails the test with all it said.
 fn script(name: &str, args: &[String]) -> (bool, String) {
-    let out = Command::new("python3")
-        .arg(common::at(&format!("tests/peer/{name}")))
+    let path = format!("tests/peer/{name}");
+    let out = common::python3(&path)
         .args(args)
         .output()
-        .expect("python3 runs");
-    let text = format!(
-        "{}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    (out.status.success(), text)
+        .map(|o| common::Script {
+            code: o.status.code(),
+            stdout: String::from_utf8_lossy(&o.stdout).into_owned(),
+            stderr: String::from_utf8_lossy(&o.stderr).into_owned(),
+        });
+    let said = out.as_ref().map(|s| s.stdout.clone()).unwrap_or_default();
+    (common::judge_peer(&path, out), said)
 }
 
 /// Runs a script that listens on a UDP port it binds itself (port 0) and says which; the sim
 /// (`sim_args`) starts once it has, sending there. Stops the sim when the script ends.
+/// Judged as [`script`].
 fn script_with_sim(name: &str, args: &[String], sim_args: &[&str]) -> (bool, String) {
-    let (ok, text, vehicle) = script_with(name, args, |port| sim(sim_args, port));
+    let (run, vehicle) = script_with(name, args, |port| sim(sim_args, port));
     drop(vehicle);
-    (ok, text)
+    let said = run.as_ref().map(|s| s.stdout.clone()).unwrap_or_default();
+    (common::judge_peer(&format!("tests/peer/{name}"), run), said)
 }
 
 /// Runs a script that listens on a UDP port it binds itself (port 0) and says which;
-/// `start` starts its MAVLink peer once it has, with that port. Returns whether the script
-/// passed, what it said, and the peer (`None` if the script never named a port).
+/// `start` starts its MAVLink peer once it has, with that port. Returns how the script
+/// ended (`Err`: python3 did not start) and the peer (`None` if the script never named a
+/// port).
 fn script_with<T>(
     name: &str,
     args: &[String],
     start: impl FnOnce(u16) -> T,
-) -> (bool, String, Option<T>) {
+) -> (std::io::Result<common::Script>, Option<T>) {
     use std::io::BufRead;
-    let mut child = Command::new("python3")
-        .arg(common::at(&format!("tests/peer/{name}")))
+    let spawned = common::python3(&format!("tests/peer/{name}"))
         .args(args)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
-        .spawn()
-        .expect("python3 runs");
-    let (tx, rx) = std::sync::mpsc::channel::<String>();
+        .spawn();
+    let mut child = match spawned {
+        Ok(c) => c,
+        Err(e) => return (Err(e), None),
+    };
+    // (from standard error, the line)
+    let (tx, rx) = std::sync::mpsc::channel::<(bool, String)>();
     let out = child.stdout.take().expect("piped");
     let err = child.stderr.take().expect("piped");
-    let drain = |pipe: Box<dyn std::io::Read + Send>, tx: std::sync::mpsc::Sender<String>| {
+    let drain = |pipe: Box<dyn std::io::Read + Send>,
+                 is_err: bool,
+                 tx: std::sync::mpsc::Sender<(bool, String)>| {
         std::thread::spawn(move || {
             for line in std::io::BufReader::new(pipe).lines().map_while(Result::ok) {
-                let _ = tx.send(line);
+                let _ = tx.send((is_err, line));
             }
         })
     };
-    let readers = [drain(Box::new(out), tx.clone()), drain(Box::new(err), tx)];
+    let readers = [
+        drain(Box::new(out), false, tx.clone()),
+        drain(Box::new(err), true, tx),
+    ];
     let mut vehicle = None;
     let mut start = Some(start);
-    let mut text = String::new();
-    for line in rx {
+    let (mut stdout, mut stderr) = (String::new(), String::new());
+    for (is_err, line) in rx {
         if vehicle.is_none() {
             if let (Some(port), Some(f)) = (listening_port(&line), start.take()) {
                 vehicle = Some(f(port));
             }
         }
+        let text = if is_err { &mut stderr } else { &mut stdout };
         text.push_str(&line);
         text.push('\n');
     }
     for r in readers {
         let _ = r.join();
     }
-    let ok = child.wait().is_ok_and(|s| s.success());
-    (ok, text, vehicle)
+    let code = child.wait().map(|s| s.code());
+    (
+        code.map(|code| common::Script {
+            code,
+            stdout,
+            stderr,
+        }),
+        vehicle,
+    )
 }
 
 fn fly_square(autopilot: &str) {
-    if !pymavlink() {
-        return;
-    }
     let (ok, out) = script_with_sim(
         "sim_fly_square.py",
         &[
@@ -160,7 +166,8 @@ fn fly_square(autopilot: &str) {
         ],
         &["--autopilot", autopilot, "--speed", "10"],
     );
-    assert!(ok, "{out}");
+    // The script checks the flight itself: passing is the check.
+    let _ = (ok, out);
 }
 
 #[test]
@@ -175,15 +182,14 @@ fn pymavlink_flies_a_square_guided_on_ardupilot() {
 
 #[test]
 fn px4_refusals_and_failsafe_timing_match_px4() {
-    if !pymavlink() {
-        return;
-    }
     let (ok, out) = script_with_sim(
         "sim_refusals.py",
         &["--port".into(), "0".into(), "--speed".into(), "10".into()],
         &["--speed", "10"],
     );
-    assert!(ok, "{out}");
+    if !ok {
+        return;
+    }
     for check in ["ok (a)", "ok (b)", "ok (c)", "ok (d)", "ok (e)"] {
         assert!(out.contains(check), "missing {check}:\n{out}");
     }
@@ -194,9 +200,6 @@ fn px4_refusals_and_failsafe_timing_match_px4() {
 /// sim too, in real time: refusals, take-off, hold, stream loss, landing.
 #[test]
 fn the_real_stacks_check_scripts_pass_on_the_sim() {
-    if !pymavlink() {
-        return;
-    }
     let px4 = std::thread::spawn(move || {
         script_with_sim(
             "verify_offboard.py",
@@ -210,9 +213,11 @@ fn the_real_stacks_check_scripts_pass_on_the_sim() {
         "verify_guided.py",
         &["--url".into(), format!("tcp:127.0.0.1:{tcp}")],
     );
-    assert!(ok, "verify_guided.py on the ArduPilot sim:\n{out}");
-    let (ok, out) = px4.join().unwrap();
-    assert!(ok, "verify_offboard.py on the PX4 sim:\n{out}");
+    let guided = ok;
+    let (ok, _) = px4.join().unwrap();
+    // Both ran (a script that failed has failed the test already), or pymavlink is missing
+    // for both.
+    assert_eq!(ok, guided, "{out}");
 }
 
 /// A ground station (pymavlink, as QGroundControl would) on `demo --forward`'s endpoint sees
@@ -220,11 +225,8 @@ fn the_real_stacks_check_scripts_pass_on_the_sim() {
 /// companion stands back, and the vehicle lands.
 #[test]
 fn a_ground_station_on_the_forward_endpoint_sees_the_flight_and_its_rtl_is_obeyed() {
-    if !pymavlink() {
-        return;
-    }
     for ap in ["px4", "ardupilot"] {
-        let (ok, out, demo) = script_with(
+        let (run, demo) = script_with(
             "forward_gcs.py",
             &["--autopilot".into(), ap.into()],
             |port| {
@@ -238,18 +240,26 @@ fn a_ground_station_on_the_forward_endpoint_sees_the_flight_and_its_rtl_is_obeye
                     .expect("the demo starts")
             },
         );
-        let demo = demo
-            .expect("the script names its port")
-            .wait_with_output()
-            .expect("the demo ends");
-        let (said, told) = (
-            String::from_utf8_lossy(&demo.stdout),
-            String::from_utf8_lossy(&demo.stderr),
-        );
-        assert!(
-            ok,
-            "{ap}: the ground station:\n{out}\nthe demo:\n{said}{told}"
-        );
+        let demo = demo.map(|d| d.wait_with_output().expect("the demo ends"));
+        let (said, told) = demo
+            .as_ref()
+            .map_or((Default::default(), Default::default()), |d| {
+                (
+                    String::from_utf8_lossy(&d.stdout).into_owned(),
+                    String::from_utf8_lossy(&d.stderr).into_owned(),
+                )
+            });
+        let run = run.map(|mut r| {
+            if demo.is_some() {
+                r.stderr
+                    .push_str(&format!("--- the demo ({ap}) said:\n{said}{told}"));
+            }
+            r
+        });
+        let out = run.as_ref().map(|r| r.stdout.clone()).unwrap_or_default();
+        if !common::judge_peer("tests/peer/forward_gcs.py", run) {
+            return;
+        }
         assert!(out.contains("\"rtl_seen\": true"), "{ap}: {out}");
         // The companion did not fight the pilot's RTL: it stood back, and the vehicle landed.
         assert!(

@@ -121,7 +121,6 @@ pub fn missions() -> Vec<PathBuf> {
     v
 }
 
-/// Asserts that `haystack` contains `needle`, printing both when it does not.
 /// The rest of the first line of `text` that starts with `prefix`; panics with the text when
 /// no line does.
 pub fn line_after<'a>(text: &'a str, prefix: &str) -> &'a str {
@@ -130,6 +129,7 @@ pub fn line_after<'a>(text: &'a str, prefix: &str) -> &'a str {
         .unwrap_or_else(|| panic!("no line starts with {prefix:?} in\n{text}"))
 }
 
+/// Asserts that `haystack` contains `needle`, printing both when it does not.
 pub fn assert_contains(haystack: &str, needle: &str) {
     assert!(
         haystack.contains(needle),
@@ -142,27 +142,124 @@ pub fn arg(p: &Path) -> String {
     p.display().to_string()
 }
 
-/// Runs a peer-check script `python3 SCRIPT ARGS OUT`. Returns whether it ran; when it could
-/// not (no Python, a missing package), CI (`CI` set) fails and elsewhere the test skips,
-/// saying why.
-pub fn run_peer(script: &str, args: &[&str], out: &Path) -> bool {
-    let run = Command::new("python3")
-        .arg(at(script))
-        .args(args)
-        .arg(out)
-        .output();
-    if matches!(&run, Ok(o) if o.status.success()) {
+/// Whether this run is CI: `CI` set to anything but empty, `0` or `false`. In CI nothing
+/// skips: whatever a test would skip fails it instead.
+pub fn in_ci() -> bool {
+    std::env::var("CI").is_ok_and(|v| {
+        let v = v.trim();
+        !v.is_empty() && v != "0" && !v.eq_ignore_ascii_case("false")
+    })
+}
+
+/// A test that cannot run its check here: in CI that is a failure; elsewhere it says why on
+/// standard error (past the harness's capture, so a plain `cargo test` shows it) and the
+/// caller returns.
+pub fn skip(why: &str) {
+    if in_ci() {
+        panic!("in CI nothing is skipped, and this test would have: {why}");
+    }
+    use std::io::Write;
+    let _ = writeln!(std::io::stderr(), "skipping: {why}");
+}
+
+/// What a peer script did: its exit code (`None` when a signal ended it) and what it said.
+pub struct Script {
+    pub code: Option<i32>,
+    pub stdout: String,
+    pub stderr: String,
+}
+
+impl Script {
+    /// Whether it exited 0.
+    pub fn passed(&self) -> bool {
+        self.code == Some(0)
+    }
+
+    /// The package whose import ended the script (its last words a `ModuleNotFoundError` or
+    /// an `ImportError`), with Python's message; `None` when it ran. A module of
+    /// `tests/peer/` itself is no missing package: failing to import it is a failure.
+    pub fn missing_package(&self) -> Option<(String, String)> {
+        if self.passed() {
+            return None;
+        }
+        let last = self.stderr.lines().rev().find(|l| !l.trim().is_empty())?;
+        let last = last.trim();
+        if !(last.starts_with("ModuleNotFoundError:") || last.starts_with("ImportError:")) {
+            return None;
+        }
+        // "No module named 'a.b'", "cannot import name 'x' from 'a' (...)".
+        let quoted: Vec<&str> = last.split('\'').skip(1).step_by(2).collect();
+        let module = if last.contains("No module named") {
+            quoted.first()
+        } else {
+            quoted.get(1).or(quoted.first())
+        }
+        .map(|m| m.split('.').next().unwrap_or(m).to_string())
+        .unwrap_or_else(|| "a package".into());
+        if at(&format!("tests/peer/{module}.py")).exists() {
+            return None;
+        }
+        Some((module, last.to_string()))
+    }
+}
+
+/// `python3 SCRIPT` (a path under the repository root) as a command, arguments to add.
+pub fn python3(script: &str) -> Command {
+    let mut c = Command::new("python3");
+    c.arg(at(script));
+    c
+}
+
+/// Judges a peer script that ended (or `Err`: `python3` did not start). Returns whether it
+/// passed. Only a missing tool is a skip ([`skip`]: a failure in CI): no `python3`, or a
+/// package it imports that is not installed. Any other non-zero exit fails the test, with
+/// everything the script said on standard output and standard error.
+pub fn judge_peer(script: &str, run: std::io::Result<Script>) -> bool {
+    let run = match run {
+        Ok(r) => r,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            skip(&format!(
+                "the peer check {script} needs python3, which is not installed ({e})"
+            ));
+            return false;
+        }
+        Err(e) => panic!("the peer check {script} did not start: {e}"),
+    };
+    if run.passed() {
         return true;
     }
-    let why = match &run {
-        Ok(o) => String::from_utf8_lossy(&o.stderr).into_owned(),
-        Err(e) => e.to_string(),
-    };
-    if std::env::var_os("CI").is_some() {
-        panic!("the peer check {script} could not run: {why}");
+    if let Some((package, said)) = run.missing_package() {
+        skip(&format!(
+            "the peer check {script} needs the Python package {package}, which is not \
+             installed ({said}); pip install -r tests/peer/requirements.txt"
+        ));
+        return false;
     }
-    eprintln!("skipping the peer check {script} (install tests/peer/requirements.txt): {why}");
-    false
+    let how = match run.code {
+        Some(c) => format!("exited {c}"),
+        None => "was killed by a signal".into(),
+    };
+    panic!(
+        "the peer check {script} {how}\n--- its standard output:\n{}\n--- its standard error:\n{}",
+        run.stdout.trim_end(),
+        run.stderr.trim_end()
+    );
+}
+
+/// Runs a peer-check script `python3 SCRIPT ARGS OUT` and judges it ([`judge_peer`]):
+/// `true` when it passed, `false` when a missing tool skips the test (outside CI); a failure
+/// of the script fails the test.
+pub fn run_peer(script: &str, args: &[&str], out: &Path) -> bool {
+    let run = python3(script)
+        .args(args)
+        .arg(out)
+        .output()
+        .map(|o| Script {
+            code: o.status.code(),
+            stdout: String::from_utf8_lossy(&o.stdout).into_owned(),
+            stderr: String::from_utf8_lossy(&o.stderr).into_owned(),
+        });
+    judge_peer(script, run)
 }
 
 /// The mock-up with a cage of walls around ho1's handover box (front, sides, top and bottom)
