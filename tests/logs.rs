@@ -3,10 +3,7 @@
 //! `websockets` client speaking the Foxglove WebSocket protocol).
 
 mod common;
-use common::{
-    arg, assert_contains, demo_while_flying, demo_while_flying_saying, handover, line_after,
-    run_peer, Run,
-};
+use common::{arg, assert_contains, demo_while_flying_saying, handover, line_after, run_peer, Run};
 use std::collections::BTreeMap;
 
 fn last_line(r: &Run) -> &str {
@@ -165,48 +162,50 @@ fn a_demo_log_is_read_by_the_official_reader_and_inspect_recomputes_the_flight()
     // The official reader decodes every message, protobuf and JSON, each JSON message valid
     // against its channel's schema; it counts what inspect counts.
     let peer = dir.path().join("mcap.json");
-    if !run_peer("tests/peer/mcap_check.py", &[&arg(&log)], &peer) {
-        return;
+    let mcap = run_peer("tests/peer/mcap_check.py", &[&arg(&log)], &peer).then(|| json(&peer));
+    if let Some(p) = &mcap {
+        let theirs: BTreeMap<String, u64> =
+            serde_json::from_value(p["topics"].clone()).expect("topic counts");
+        assert_eq!(theirs, counts);
+        let enc = |t: &str| p["encodings"][t].clone();
+        assert_eq!(
+            enc("/vehicle/pose"),
+            serde_json::json!(["protobuf", "protobuf", "foxglove.PoseInFrame"])
+        );
+        assert_eq!(enc("/scene/site")[2], "foxglove.SceneUpdate");
+        assert_eq!(enc("/vehicle/location")[2], "foxglove.LocationFix");
+        assert_eq!(enc("/tf")[2], "foxglove.FrameTransforms");
+        // The Map panel's track is where the sim's home is (PX4 SITL's, Zurich), and the body
+        // frame hangs from the site frame.
+        let fix = &p["location"];
+        assert!(
+            (fix["latitude"].as_f64().unwrap() - 47.3977).abs() < 0.001,
+            "{fix}"
+        );
+        assert!(
+            (fix["longitude"].as_f64().unwrap() - 8.5456).abs() < 0.001,
+            "{fix}"
+        );
+        assert_eq!(p["tf"], serde_json::json!(["site", "base_link"]));
+        assert_eq!(enc("/events")[2], "foxglove.Log");
+        assert_eq!(enc("/monitor")[1], "jsonschema");
+        assert_eq!(p["metadata"]["vehicle"]["autopilot"], "PX4");
+        assert_eq!(p["metadata"]["handover"]["mission"], "mockup");
     }
-    let p = json(&peer);
-    let theirs: BTreeMap<String, u64> =
-        serde_json::from_value(p["topics"].clone()).expect("topic counts");
-    assert_eq!(theirs, counts);
-    let enc = |t: &str| p["encodings"][t].clone();
-    assert_eq!(
-        enc("/vehicle/pose"),
-        serde_json::json!(["protobuf", "protobuf", "foxglove.PoseInFrame"])
-    );
-    assert_eq!(enc("/scene/site")[2], "foxglove.SceneUpdate");
-    assert_eq!(enc("/vehicle/location")[2], "foxglove.LocationFix");
-    assert_eq!(enc("/tf")[2], "foxglove.FrameTransforms");
-    // The Map panel's track is where the sim's home is (PX4 SITL's, Zurich), and the body
-    // frame hangs from the site frame.
-    let fix = &p["location"];
-    assert!(
-        (fix["latitude"].as_f64().unwrap() - 47.3977).abs() < 0.001,
-        "{fix}"
-    );
-    assert!(
-        (fix["longitude"].as_f64().unwrap() - 8.5456).abs() < 0.001,
-        "{fix}"
-    );
-    assert_eq!(p["tf"], serde_json::json!(["site", "base_link"]));
-    assert_eq!(enc("/events")[2], "foxglove.Log");
-    assert_eq!(enc("/monitor")[1], "jsonschema");
-    assert_eq!(p["metadata"]["vehicle"]["autopilot"], "PX4");
-    assert_eq!(p["metadata"]["handover"]["mission"], "mockup");
 
-    // pymavlink reads the tlog and finds as many messages of each type as the log holds.
+    // pymavlink reads the tlog and finds as many messages of each type as the log holds
+    // (whether or not the MCAP reader could run).
     let peer2 = dir.path().join("tlog.json");
     if !run_peer("tests/peer/tlog_check.py", &[&arg(&tlog)], &peer2) {
         return;
     }
     let t = json(&peer2);
-    assert_eq!(
-        t["frames"], p["frames"],
-        "pymavlink vs the log's raw channels"
-    );
+    if let Some(p) = &mcap {
+        assert_eq!(
+            t["frames"], p["frames"],
+            "pymavlink vs the log's raw channels"
+        );
+    }
     assert!(
         t["frames"]["SET_POSITION_TARGET_LOCAL_NED"]
             .as_u64()
@@ -261,25 +260,96 @@ fn a_flight_a_pilot_took_is_drawn_with_where_it_was_aborted_and_its_flown_energy
     assert_eq!(&png[..4], b"\x89PNG");
 }
 
+/// Listens as a ground station would on a loopback UDP port (`--forward udpout:` it), and
+/// keeps the latest autopilot time (`time_boot_ms` of LOCAL_POSITION_NED, s) of the frames
+/// forwarded to it: what the companion had received from the vehicle, in the sim's own clock.
+struct Station {
+    port: u16,
+    latest: std::sync::Arc<std::sync::Mutex<Option<f64>>>,
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    reader: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Station {
+    fn new() -> Self {
+        use handover::link::{Codec, Message};
+        use std::sync::atomic::Ordering;
+        let sock = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+        sock.set_read_timeout(Some(std::time::Duration::from_millis(20)))
+            .unwrap();
+        let port = sock.local_addr().unwrap().port();
+        let latest = std::sync::Arc::new(std::sync::Mutex::new(None));
+        let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let (l, st) = (latest.clone(), stop.clone());
+        let reader = std::thread::spawn(move || {
+            let codec = Codec::new(255, 190, None);
+            let mut buf = vec![0u8; 4096];
+            // Until told to stop, and then until what was sent before has been read.
+            loop {
+                match sock.recv_from(&mut buf) {
+                    Ok((n, _)) => {
+                        for (_, m, _) in codec.decode(&buf[..n]).into_iter().flatten() {
+                            if let Message::LOCAL_POSITION_NED(p) = m {
+                                let t = f64::from(p.time_boot_ms) / 1000.0;
+                                let mut g = l.lock().unwrap();
+                                *g = Some(g.map_or(t, |x: f64| x.max(t)));
+                            }
+                        }
+                    }
+                    Err(_) if st.load(Ordering::SeqCst) => return,
+                    Err(_) => {}
+                }
+            }
+        });
+        Station {
+            port,
+            latest,
+            stop,
+            reader: Some(reader),
+        }
+    }
+
+    /// Stops listening (after reading what had arrived) and returns the latest time.
+    fn finish(mut self) -> Option<f64> {
+        self.stop.store(true, std::sync::atomic::Ordering::SeqCst);
+        if let Some(r) = self.reader.take() {
+            r.join().unwrap();
+        }
+        *self.latest.lock().unwrap()
+    }
+}
+
 #[test]
 fn a_flight_killed_mid_flight_leaves_a_log_inspect_reads_and_calls_truncated() {
     let dir = tempfile::tempdir().unwrap();
     let log = dir.path().join("k.mcap");
-    let mut flying = std::time::Instant::now();
-    let r = demo_while_flying(&["--speed", "2", "--log", &arg(&log)], |pid| {
-        flying = std::time::Instant::now();
-        std::thread::sleep(std::time::Duration::from_secs(3));
-        common::signal(pid, "KILL");
-    });
-    let killed_after = flying.elapsed().as_secs_f64();
+    let station = Station::new();
+    let forward = format!("udpout:127.0.0.1:{}", station.port);
+    let mut t0 = None;
+    let r = demo_while_flying_saying(
+        &["--speed", "2", "--log", &arg(&log), "--forward", &forward],
+        |pid, said| {
+            // The autopilot time of mission time 0, as the flight says it.
+            t0 = line_after(said, "mission time 0 (autopilot time ")
+                .split(' ')
+                .next()
+                .and_then(|x| x.parse::<f64>().ok());
+            std::thread::sleep(std::time::Duration::from_secs(3));
+            common::signal(pid, "KILL");
+        },
+    );
+    let latest = station.finish();
     assert_eq!(r.code, -1, "killed by a signal: {}", r.stderr);
+    let t0 = t0.unwrap_or_else(|| panic!("no autopilot time of mission time 0 in {}", r.stderr));
+    let latest = latest.expect("the vehicle's telemetry was forwarded");
     let i = handover(&["inspect", &arg(&log)]);
     assert_eq!(i.code, 0, "{}\n{}", i.stdout, i.stderr);
     assert_contains(&i.stdout, "TRUNCATED: the file was not closed");
     assert_contains(&i.stdout, "attachments: mockup.toml, plan-1.json");
-    // At most a second of data is lost: at 2x, 3 s of flying is 6 s of mission time, and the
-    // log holds the flown samples up to at least (3 - 1) s of it, less a margin for the
-    // scheduling of the flushes.
+    // At most a second of data is lost: the log's flown samples reach to within the flush
+    // interval (1 s, at 2x 2 s of mission time, and a margin for the scheduling of the
+    // flushes) of the last mission time the companion had heard of from the vehicle when it
+    // was killed. Both in the sim's own clock, so a slow machine does not move them apart.
     let covered: f64 = i
         .stdout
         .lines()
@@ -288,10 +358,15 @@ fn a_flight_killed_mid_flight_leaves_a_log_inspect_reads_and_calls_truncated() {
         .unwrap_or_else(|| panic!("no flown samples in\n{}", i.stdout))
         .parse()
         .unwrap();
-    let lost = (killed_after.min(3.2)) * 2.0 - covered;
+    let reached = latest - t0;
+    assert!(
+        reached > 1.0,
+        "flown for {reached} s of mission time before the kill"
+    );
+    let lost = reached - covered;
     assert!(
         lost <= 2.0 * 1.3,
-        "{covered} s of mission time covered: {}",
+        "{covered} s of mission time covered of {reached} s flown: {}",
         i.stdout
     );
     let counts = topics(&i.stdout);
@@ -662,18 +737,22 @@ fn the_documented_foxglove_layout_names_only_topics_and_fields_the_log_has() {
     assert_eq!(panels["map!location"]["followTopic"], t::LOCATION);
 }
 
-/// A small tmpfs of `kib` KiB, unmounted when dropped (`None` where mounting is not allowed).
+/// A small tmpfs of `kib` KiB, unmounted when dropped (`Err` with what `mount` said where
+/// mounting is not allowed).
 struct SmallDisk(tempfile::TempDir);
 
 impl SmallDisk {
-    fn new(kib: u32) -> Option<Self> {
+    fn new(kib: u32) -> Result<Self, String> {
         let dir = tempfile::tempdir().unwrap();
-        let ok = std::process::Command::new("mount")
+        let out = std::process::Command::new("mount")
             .args(["-t", "tmpfs", "-o", &format!("size={kib}k"), "tmpfs"])
             .arg(dir.path())
             .output()
-            .is_ok_and(|o| o.status.success());
-        ok.then_some(SmallDisk(dir))
+            .map_err(|e| format!("mount: {e}"))?;
+        if !out.status.success() {
+            return Err(String::from_utf8_lossy(&out.stderr).trim().to_string());
+        }
+        Ok(SmallDisk(dir))
     }
 }
 
@@ -687,9 +766,14 @@ impl Drop for SmallDisk {
 
 #[test]
 fn a_full_disk_is_refused_before_take_off_and_one_that_fills_in_flight_stops_only_the_log() {
-    let Some(disk) = SmallDisk::new(400) else {
-        eprintln!("skipping: cannot mount a small tmpfs here (needs root)");
-        return;
+    let disk = match SmallDisk::new(400) {
+        Ok(d) => d,
+        Err(why) => {
+            return common::skip(&format!(
+                "the full-disk test cannot mount a small tmpfs here (mount -t tmpfs needs \
+                 root): {why}"
+            ))
+        }
     };
     // Less free than --log-min-free (64 MiB): refused, nothing flies.
     let a = disk.0.path().join("a.mcap");
