@@ -7,17 +7,63 @@ use handover::mission;
 use handover::spec::{self, Method};
 use handover::traj::{self, TrajSettings};
 
-/// The process's peak resident set so far, MiB (`getrusage`).
-fn peak_mib() -> f64 {
-    // SAFETY: getrusage writes into the struct it is given and nothing else.
-    let mut u: libc::rusage = unsafe { std::mem::zeroed() };
-    let rc = unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut u) };
-    assert_eq!(rc, 0, "getrusage");
-    u.ru_maxrss as f64 / 1024.0
+/// Set in the child that [`a_site_far_too_large_for_the_exact_score_is_bounded_in_memory`]
+/// runs its work in.
+const MEMORY_CHILD: &str = "HANDOVER_TEST_MEMORY_CHILD";
+
+/// Runs the test `name` of this binary alone, in a process of its own (the binary again,
+/// with [`MEMORY_CHILD`] set), and returns that process's peak resident set, MiB (`wait4`),
+/// and what it said. The other tests of this binary, running beside, are not counted in it.
+// The child is waited for with `wait4` (which gives its usage), not `Child::wait`.
+#[allow(clippy::zombie_processes)]
+fn peak_of_child(name: &str) -> (f64, String) {
+    use std::io::Read;
+    use std::process::{Command, Stdio};
+    let mut child = Command::new(std::env::current_exe().expect("the test binary"))
+        .args(["--exact", name, "--nocapture", "--test-threads", "1"])
+        .env(MEMORY_CHILD, "1")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("the test binary runs again");
+    let drain = |mut pipe: Box<dyn Read + Send>| {
+        std::thread::spawn(move || {
+            let mut text = String::new();
+            let _ = pipe.read_to_string(&mut text);
+            text
+        })
+    };
+    let out = drain(Box::new(child.stdout.take().expect("piped")));
+    let err = drain(Box::new(child.stderr.take().expect("piped")));
+    let pid = libc::pid_t::try_from(child.id()).expect("a pid");
+    let mut status = 0;
+    // SAFETY: wait4 writes the status and the usage into the values it is given; the child
+    // is ours and not waited for elsewhere.
+    let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
+    let rc = unsafe { libc::wait4(pid, &mut status, 0, &mut usage) };
+    assert_eq!(rc, pid, "wait4: {}", std::io::Error::last_os_error());
+    let said = format!(
+        "{}{}",
+        out.join().expect("stdout"),
+        err.join().expect("stderr")
+    );
+    assert!(
+        libc::WIFEXITED(status) && libc::WEXITSTATUS(status) == 0,
+        "the child running {name} failed (status {status}):\n{said}"
+    );
+    assert!(said.contains("1 passed"), "the child ran {name}:\n{said}");
+    (usage.ru_maxrss as f64 / 1024.0, said)
 }
 
 #[test]
 fn a_site_far_too_large_for_the_exact_score_is_bounded_in_memory() {
+    if std::env::var_os(MEMORY_CHILD).is_none() {
+        let (peak, said) =
+            peak_of_child("a_site_far_too_large_for_the_exact_score_is_bounded_in_memory");
+        assert!(peak < 768.0, "peak resident set {peak:.0} MiB\n{said}");
+        eprintln!("yard-20 scored in a process of its own, peak {peak:.0} MiB");
+        return;
+    }
     // yard-20: the exact DP would hold about 3.4e7 states × 12,001 samples (3 TB).
     let m = mission::load(&at("missions/yard-20.toml")).unwrap();
     let Method::Bound { states, .. } = spec::method_for(&m) else {
@@ -46,12 +92,7 @@ fn a_site_far_too_large_for_the_exact_score_is_bounded_in_memory() {
         "[{lo}, {hi}] and {}",
         s.rho
     );
-    let peak = peak_mib();
-    assert!(peak < 768.0, "peak resident set {peak:.0} MiB");
-    eprintln!(
-        "yard-20 scored as a bound, rho >= {:.4}, peak {peak:.0} MiB",
-        s.rho
-    );
+    eprintln!("yard-20 scored as a bound, rho >= {:.4}", s.rho);
 }
 
 #[test]
