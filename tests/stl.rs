@@ -192,7 +192,8 @@ fn smooth_gradients_match_finite_differences() {
         "always[0,1](x <= 1.9 implies once[0,0.4](y > -2.5))",
         "always[0.5,1](historically[0,0.5](x > -2.2)) and eventually(in_box([x, y], [-1, -1], [1, 1], 0.4))",
     ];
-    let mut checked = 0;
+    // (checked, skipped) for AGM and for LSE.
+    let (mut agm, mut lse) = ((0, 0), (0, 0));
     for text in formulas {
         let f = stl::parse(text).unwrap();
         for _ in 0..6 {
@@ -201,6 +202,11 @@ fn smooth_gradients_match_finite_differences() {
             for sm in [Smooth::Agm, Smooth::Lse { k: 5.0 }] {
                 let v = c.smooth(&s, sm);
                 assert!(v.value.is_finite(), "{text}: {}", v.value);
+                let count = if sm == Smooth::Agm {
+                    &mut agm
+                } else {
+                    &mut lse
+                };
                 for ch in 0..2 {
                     for k in 0..s.len() {
                         let h = 1e-6;
@@ -212,26 +218,39 @@ fn smooth_gradients_match_finite_differences() {
                             let s2 = Signal::new(s.dt(), cols).unwrap();
                             c.smooth(&s2, sm).value
                         };
-                        let fd = (bump(h) - bump(-h)) / (2.0 * h);
-                        let g = v.gradient[ch][k];
-                        let scale = g.abs().max(fd.abs()).max(1e-3);
-                        // AGM is piecewise smooth: skip the rare sample sitting on a branch switch.
-                        if sm == Smooth::Agm
-                            && (bump(h) - v.value - g * h).abs() > 1e-9 * scale.max(1.0) * 1e3
-                        {
+                        let (up, down) = (bump(h), bump(-h));
+                        let fd = (up - down) / (2.0 * h);
+                        // A sample on a kink (AGM is piecewise smooth: a branch switch between
+                        // x - h and x + h) has no derivative to check. Told from the values
+                        // alone, never from the gradient under test: the slopes on either side
+                        // disagree.
+                        let (right, left) = ((up - v.value) / h, (v.value - down) / h);
+                        if (right - left).abs() > 1e-4 * right.abs().max(left.abs()).max(1.0) {
+                            count.1 += 1;
                             continue;
                         }
+                        let g = v.gradient[ch][k];
+                        let scale = g.abs().max(fd.abs()).max(1e-3);
                         assert!(
                             (g - fd).abs() <= 1e-6 * scale,
                             "{text} {sm:?} ch {ch} k {k}: analytic {g} vs fd {fd}"
                         );
-                        checked += 1;
+                        count.0 += 1;
                     }
                 }
             }
         }
     }
-    assert!(checked > 1000, "checked {checked} partial derivatives");
+    // Each smoothing has its own count: the kinks are rare, and LSE has none.
+    let all = formulas.len() * 6 * 2 * 24;
+    eprintln!("checked AGM {agm:?}, LSE {lse:?} (checked, skipped) of {all} each");
+    assert_eq!(lse, (all, 0), "LSE is smooth everywhere");
+    assert!(
+        agm.0 + agm.1 == all && agm.0 * 100 >= all * 99,
+        "AGM: {} partial derivatives checked, {} skipped as kinks, of {all}",
+        agm.0,
+        agm.1
+    );
 }
 
 #[test]
