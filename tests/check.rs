@@ -23,12 +23,17 @@ fn every_shipped_mission_is_valid_and_summarized() {
 #[test]
 fn shipped_mockup_is_the_shared_reference_verbatim() {
     let ours = std::fs::read(at("missions/mockup.toml")).unwrap();
+    // The reference lies beside the repository (`../shared`), where CI puts it too.
     let shared = at("../shared/missions/mockup.toml");
-    if let Ok(theirs) = std::fs::read(&shared) {
-        assert_eq!(
+    match std::fs::read(&shared) {
+        Ok(theirs) => assert_eq!(
             ours, theirs,
             "missions/mockup.toml differs from shared/missions/mockup.toml"
-        );
+        ),
+        Err(e) => common::skip(&format!(
+            "no reference to compare missions/mockup.toml with: {}: {e}",
+            shared.display()
+        )),
     }
 }
 

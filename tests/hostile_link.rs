@@ -14,7 +14,8 @@
 //! estimate or a reboot ends the flight in the safe state with a reason, while another
 //! system's traffic changes nothing. `HANDOVER_HOSTILE_CASES=N` adds N random cases (mixed
 //! attacks, random onsets, seeds) to `random_attacks_never_crash_or_leave_the_workspace`;
-//! CI runs 3, `HANDOVER_HOSTILE_CASES=200` is a longer local run.
+//! CI runs 3, `HANDOVER_HOSTILE_CASES=200` is a longer local run; anything but a whole
+//! number of at least 1 fails the test.
 
 use handover::autopilot::{self, Autopilot};
 use handover::coord::Ned;
@@ -396,20 +397,27 @@ fn a_ground_station_taking_over_is_obeyed() {
             other => panic!("{other:?}\n{r}"),
         }
     }
-    let (r, _) = run(Attack::GcsDisarm, Personality::Px4, 4);
-    assert!(
-        matches!(&r.outcome, Outcome::Aborted(w) if w.contains("disarmed"))
-            || r.outcome == Outcome::Completed,
-        "{r}"
-    );
+    // A forced disarm in flight is obeyed: the companion sees the vehicle disarmed and stands
+    // back (nothing to command: the motors are off), and does not fly on.
+    let (r, seen) = run(Attack::GcsDisarm, Personality::Px4, 4);
+    assert_eq!(seen.injected, 1, "the disarm was sent once");
+    match &r.outcome {
+        Outcome::Aborted(why) => assert!(why.contains("disarmed in flight"), "{why}\n{r}"),
+        other => panic!("a forced disarm in flight, yet the flight ended {other:?}\n{r}"),
+    }
 }
 
 #[test]
 fn random_attacks_never_crash_or_leave_the_workspace() {
-    let n: u64 = std::env::var("HANDOVER_HOSTILE_CASES")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(3);
+    // A value that is not a count of at least one case is an error, not a quiet default.
+    let n: u64 = match std::env::var("HANDOVER_HOSTILE_CASES") {
+        Err(std::env::VarError::NotPresent) => 3,
+        Ok(v) => match v.trim().parse::<u64>() {
+            Ok(n) if n >= 1 => n,
+            _ => panic!("HANDOVER_HOSTILE_CASES={v:?}: give a number of cases, 1 or more"),
+        },
+        Err(e) => panic!("HANDOVER_HOSTILE_CASES: {e}"),
+    };
     let mut rng = rand::rngs::StdRng::seed_from_u64(0x5EED);
     for i in 0..n {
         let attack = ALL[rng.random_range(0..ALL.len())];
