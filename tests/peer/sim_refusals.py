@@ -28,7 +28,10 @@ stdout; the first failure prints `FAIL: reason` and exits 1 (the vehicle is stil
 disarmed). Exit 0 after all of them.
 
 Timing of (d): sim time is the time_boot_ms of ATTITUDE / LOCAL_POSITION_NED (50 Hz); a
-heartbeat's time is the sim time at which it arrives. The stream is stopped 0.75 s after a
+heartbeat's time is the sim time at which it arrives. The end of the stream is the sim's own
+time when it read a TIMESYNC request sent right after the last setpoint (its answer's tc1),
+so a script that fell behind the sim on a loaded machine still dates it in the sim's clock;
+without an answer, the telemetry's time when the last setpoint went out. The stream is stopped 0.75 s after a
 heartbeat, so that heartbeats come 0.25 s and 1.25 s after the last setpoint: a failsafe at
 COM_OF_LOSS_T (1.0 s) shows in the second. From COM_OF_LOSS_T - 0.5 s on, the script also
 asks for a heartbeat (MAV_CMD_REQUEST_MESSAGE 0) every 0.1 s of sim time; if the sim answers,
@@ -39,6 +42,7 @@ refuses, only the periodic heartbeats count. A sim that advances its clock in co
 
 import argparse
 import sys
+import time
 
 sys.dont_write_bytecode = True  # importing the shared Link leaves no __pycache__ behind
 
@@ -120,6 +124,27 @@ def check_c(link):
        % (result_name(refused), px4_mode_name(heartbeat_mode(hb)), refused_in))
 
 
+def sim_time_of_request(link, timeout=2.0):
+    """Sends a TIMESYNC request now and returns the sim's time when it read it (its answer's
+    tc1, on the link's clock), or None if it does not answer within `timeout` s of sim time."""
+    ts1 = time.monotonic_ns() & 0x3FFFFFFFFFFFFFFF
+    answers = []
+
+    def hook(m, t):
+        if m.get_type() == "TIMESYNC" and m.tc1 != 0 and m.ts1 == ts1:
+            answers.append(m.tc1 / 1e9)
+
+    link.hooks.append(hook)
+    try:
+        link.conn.mav.timesync_send(0, ts1)
+        link.wait(lambda: answers, timeout, "the TIMESYNC answer")
+    except Fail:
+        return None
+    finally:
+        link.hooks.remove(hook)
+    return answers[0] + (link.now() - link.boot_time(link.now()))
+
+
 def check_d(link, start, loss_t, fail_mode):
     x0, y0, z0 = start
     hover = (x0, y0, z0 - 2.0)
@@ -159,12 +184,20 @@ def check_d(link, start, loss_t, fail_mode):
     link.wait(lambda: link.now() >= t_cut, 3.0, "the moment to stop the stream")
     link.stream(None)
     t_stop = link.sp_last_t
-    log("  stream stopped at boot time %.3f s (%d setpoints sent)"
-        % (link.boot_time(t_stop), link.sp_count))
-
-    observed = []  # (seconds after t_stop, (main, sub), armed) of each heartbeat from now on
     next_hb = [len(link.heartbeats)]
     ack_mark = len(link.acks)
+    # The script's clock is the latest telemetry it has read: on a loaded machine it may be
+    # behind the sim when the last setpoint goes out. The sim's own time when it read a
+    # TIMESYNC sent right after that setpoint dates the end of the stream in the sim's clock.
+    read_at = sim_time_of_request(link)
+    if read_at is not None and read_at > t_stop:
+        t_stop = read_at
+    log("  stream stopped at boot time %.3f s (%d setpoints sent; %s)"
+        % (link.boot_time(t_stop), link.sp_count,
+           "dated by the sim's TIMESYNC answer" if read_at is not None
+           else "no TIMESYNC answer: dated by the telemetry"))
+
+    observed = []  # (seconds after t_stop, (main, sub), armed) of each heartbeat from now on
     polling = [True]
     last_poll = [-1e9]
 
