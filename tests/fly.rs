@@ -523,3 +523,104 @@ fn a_forward_endpoint_that_cannot_be_opened_is_refused_before_anything_flies() {
     assert_contains(sim_end(&r), "flew: no");
     drop(taken);
 }
+
+/// The summary's `take-off:` line.
+fn takeoff_line(r: &Run) -> &str {
+    r.stdout
+        .lines()
+        .find(|l| l.starts_with("take-off: "))
+        .unwrap_or_else(|| panic!("no take-off line in\n{}", r.stdout))
+}
+
+#[test]
+fn an_estimate_that_drifts_on_the_ground_does_not_abort_the_takeoff() {
+    // As real PX4 SIH at start-up: the local estimate sits "up" on the ground (0.3 m here,
+    // of the mock-up's 1 m climb; 0.5 m of 2.5 m on SIH) and settles back to the truth once
+    // airborne. PX4's AMSL take-off then ends short of the start in the frame placed on the
+    // ground; it says so by leaving its take-off mode,
+    // and the transit closes the rest. A climb measured in the local frame waited for height
+    // that never came, and aborted.
+    let (_d, scenario) = temp_file("drift.toml", "ground_drift = [-0.3, 0.0]\n");
+    for (ap, by) in [
+        ("px4", "PX4 ended its take-off mode in the air"),
+        ("ardupilot", "the climb reached the start's height"),
+    ] {
+        let r = demo(&["--autopilot", ap, "--scenario", &arg(&scenario)]);
+        assert_eq!(r.code, 0, "{ap}:\n{}\n{}", r.stdout, r.stderr);
+        assert_contains(&r.stdout, "outcome: completed");
+        assert!(rho(&r) > 0.0, "{}", r.stdout);
+        let t = takeoff_line(&r);
+        assert_contains(t, by);
+        // PX4 climbed to its AMSL target, which the settling estimate puts lower: more than
+        // the 0.15 m a climb measured in the local frame allows was left to the transit.
+        // ArduCopter climbs in its own estimate, from where it armed, and reaches the start.
+        let left: f64 = t
+            .split("; ")
+            .nth(1)
+            .and_then(|x| x.split(" m to the start").next())
+            .unwrap()
+            .parse()
+            .unwrap();
+        if ap == "px4" {
+            assert!((0.15..0.4).contains(&left), "{t}");
+        } else {
+            assert!(left <= 0.16, "{t}");
+        }
+    }
+}
+
+#[test]
+fn a_takeoff_said_done_below_a_safe_height_is_refused_and_held() {
+    // An estimate 0.8 m off on the ground: PX4's 1 m take-off ends where the settled estimate
+    // says the vehicle is about 0.2 m above where it took off. The companion does not fly a
+    // mission from there: it says why and holds.
+    let (_d, scenario) = temp_file("drift.toml", "ground_drift = [-0.8, 0.0]\n");
+    let r = demo(&["--autopilot", "px4", "--scenario", &arg(&scenario)]);
+    assert_eq!(r.code, 3, "{}\n{}", r.stdout, r.stderr);
+    assert_contains(
+        &r.stdout,
+        "outcome: aborted: taking off: PX4 ended its take-off mode in the air, but the vehicle is only 0.",
+    );
+    // Half the mock-up's 1 m climb: the start is lower than 2 m.
+    assert_contains(&r.stdout, "below the 0.50 m it must reach");
+    assert_contains(&r.stdout, "vehicle: holding in HOLD");
+    assert_contains(sim_end(&r), "airborne in Hold");
+}
+
+#[test]
+fn the_ground_drift_between_placing_and_arming_is_measured_and_said() {
+    // 5 m over 600 s: 8.3 mm a second of autopilot time, still drifting when it arms.
+    let (_d, scenario) = temp_file("drift.toml", "ground_drift = [-5.0, 600.0]\n");
+    for ap in ["px4", "ardupilot"] {
+        let r = demo(&["--autopilot", ap, "--scenario", &arg(&scenario)]);
+        assert_eq!(r.code, 0, "{ap}:\n{}\n{}", r.stdout, r.stderr);
+        let line = r
+            .stdout
+            .lines()
+            .find(|l| l.starts_with("ground drift: "))
+            .unwrap_or_else(|| panic!("no ground drift in\n{}", r.stdout));
+        // "... moved D m (U m up) in S s on the ground ...": the move is the sim's rate over
+        // the time said, all of it up.
+        let num = |after: &str, before: &str| -> f64 {
+            line.split(after)
+                .nth(1)
+                .unwrap()
+                .split(before)
+                .next()
+                .unwrap()
+                .parse()
+                .unwrap()
+        };
+        let (moved, up, secs) = (
+            num("moved ", " m ("),
+            num(" m (", " m up"),
+            num(") in ", " s on"),
+        );
+        let expected = 5.0 / 600.0 * secs;
+        assert!(
+            secs > 0.0 && (up - expected).abs() < 0.01,
+            "{line}: expected {expected:.3} m up"
+        );
+        assert!((moved - up).abs() < 0.01, "{line}");
+    }
+}

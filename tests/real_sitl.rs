@@ -2,6 +2,10 @@
 //! `missions/`, PX4 SIH flies a field-scale mission (`tests/data/field-sih.toml`, boxes of
 //! 2 m and more, since SIH's position estimate wanders 0.3–0.7 m).
 //!
+//! PX4 flies it four times: twice as soon as the stack is ready and after 20 s and 45 s on the
+//! ground, since PX4's local estimate moves while the vehicle waits; each reaches mission
+//! time 0 and is satisfied, and the table gives the drift and the take-off's duration.
+//!
 //! Each flight is `handover fly` against a fresh start of the stack; its flown trajectory is
 //! scored from its log (`handover inspect --json`). Each must be satisfied (`rho > 0`), end
 //! landed and disarmed, with no failsafe (the companion kept the vehicle to the end), and on
@@ -82,7 +86,13 @@ struct Flown {
     rho: f64,
     tracking_rms: f64,
     tracking_max: f64,
-    replans: usize,
+    /// Replans taken (a new plan flown), and weighed in all.
+    replans: (usize, usize),
+    /// The local estimate's move on the ground between placing the mission and arming, m
+    /// (NED down: negative is up), from the summary.
+    drift: Option<f64>,
+    /// Seconds from the take-off command to its end, from the summary.
+    takeoff: Option<f64>,
     /// Seconds from the takeoff's ACK to the first 5 cm of climb, from the log's frames.
     first_climb: Option<f64>,
     /// What was wrong with the flight, if anything (asserted after the table is printed).
@@ -175,17 +185,36 @@ fn fly(mission: &Path, connect: &str, args: &[&str]) -> Flown {
         .or_else(|| flown["rho_interval"][1].as_f64())
         .unwrap_or(f64::NAN);
     let tracking = |k: &str| j["tracking"][k].as_f64().unwrap_or(f64::NAN);
-    let replans = r
+    let weighed: Vec<&str> = r
         .stdout
         .lines()
         .filter(|l| l.starts_with("replan: at "))
+        .collect();
+    let taken = weighed
+        .iter()
+        .filter(|l| l.contains("took over at"))
         .count();
+    // "ground drift: ... moved D m (U m up) in ..." and "take-off: H m of C m in S s (...)".
+    let number = |prefix: &str, after: &str, before: &str| -> Option<f64> {
+        let l = r.stdout.lines().find(|l| l.starts_with(prefix))?;
+        l.split(after).nth(1)?.split(before).next()?.parse().ok()
+    };
+    let drift = number("ground drift: ", " m (", " m ").map(|u| {
+        let down = r.stdout.contains(" m down) in ");
+        if down {
+            u
+        } else {
+            -u
+        }
+    });
     Flown {
         mission: name,
         rho,
         tracking_rms: tracking("rms"),
         tracking_max: tracking("max"),
-        replans,
+        replans: (taken, weighed.len()),
+        drift,
+        takeoff: number("take-off: ", " m in ", " s ("),
         first_climb: first_climb(&log),
         problem,
         summary: r.stdout,
@@ -193,15 +222,19 @@ fn fly(mission: &Path, connect: &str, args: &[&str]) -> Flown {
 }
 
 fn table(stack: &str, rows: &[Flown]) {
-    eprintln!("{stack}: mission, flown rho, tracking rms / max (m), replans, first 5 cm of climb after the takeoff (s)");
+    eprintln!("{stack}: mission, flown rho, tracking rms / max (m), replans taken / weighed, ground drift z (m, NED), take-off (s), first 5 cm of climb after the takeoff (s)");
+    let opt = |x: Option<f64>| x.map_or("-".into(), |t| format!("{t:+.2}"));
     for f in rows {
         eprintln!(
-            "  {:<22} {:+.3}  {:.3} / {:.3}  {}  {}",
+            "  {:<22} {:+.3}  {:.3} / {:.3}  {} / {}  {}  {}  {}",
             f.mission,
             f.rho,
             f.tracking_rms,
             f.tracking_max,
-            f.replans,
+            f.replans.0,
+            f.replans.1,
+            opt(f.drift),
+            f.takeoff.map_or("-".into(), |t| format!("{t:.1}")),
             f.first_climb.map_or("-".into(), |t| format!("{t:.2}"))
         );
     }
@@ -219,8 +252,9 @@ fn every_mission_flies_on_real_arducopter() {
     let mut rows = Vec::new();
     // yard-20, the large-site example of planning's scale, is a 10-minute flight: too long
     // for this test.
-    let short = |m: &std::path::PathBuf| {
-        handover::mission::load(m).is_ok_and(|m| m.timing.horizon <= 120.0)
+    let short = |m: &std::path::PathBuf| match handover::mission::load(m) {
+        Ok(mission) => mission.timing.horizon <= 120.0,
+        Err(e) => panic!("{}: every mission must load: {e:#}", m.display()),
     };
     for m in common::missions().into_iter().filter(short) {
         let _sitl = Sitl::start(&dir, &[]);
@@ -257,20 +291,32 @@ fn every_mission_flies_on_real_arducopter() {
 }
 
 #[test]
-fn a_field_mission_flies_on_real_px4_sih() {
+fn a_field_mission_flies_on_real_px4_sih_at_once_and_after_a_wait() {
     let Some(dir) = stack("HANDOVER_PX4_SITL") else {
         return;
     };
-    // Hold, not POSCTL, if the stream ever stopped: there is no RC to hold the altitude.
-    let _sitl = Sitl::start(&dir, &["COM_OBL_RC_ACT=5"]);
     let m = common::at("tests/data/field-sih.toml");
-    let f = fly(&m, "udpin:0.0.0.0:14540", &[]);
-    eprintln!("{}\n", f.summary);
-    table("PX4 SIH", std::slice::from_ref(&f));
-    assert!(
-        f.problem.is_none(),
-        "{}",
-        f.problem.as_deref().unwrap_or("")
-    );
-    assert!(f.rho > 0.0, "rho {}", f.rho);
+    let mut rows = Vec::new();
+    // Twice as soon as the stack is ready, then after 20 s and 45 s on the ground: the local
+    // estimate moves most in the first seconds after start-up, while the vehicle waits.
+    for wait in [0u64, 0, 20, 45] {
+        // Hold, not POSCTL, if the stream ever stopped: there is no RC to hold the altitude.
+        let _sitl = Sitl::start(&dir, &["COM_OBL_RC_ACT=5"]);
+        std::thread::sleep(std::time::Duration::from_secs(wait));
+        let mut f = fly(&m, "udpin:0.0.0.0:14540", &[]);
+        f.mission = format!("field-sih, {wait} s wait");
+        eprintln!("{}\n", f.summary);
+        rows.push(f);
+    }
+    table("PX4 SIH", &rows);
+    for f in &rows {
+        assert!(
+            f.problem.is_none(),
+            "{}: {}",
+            f.mission,
+            f.problem.as_deref().unwrap_or("")
+        );
+        assert!(f.rho > 0.0, "{}: rho {}", f.mission, f.rho);
+        assert!(f.takeoff.is_some(), "{}: no take-off line", f.mission);
+    }
 }

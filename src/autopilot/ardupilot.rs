@@ -6,7 +6,7 @@
 //! offboard-loss failsafe of its own for a companion, so the companion commands the safe
 //! action itself.
 
-use super::{command, Autopilot, EstimatorReport, Step};
+use super::{command, Autopilot, EstimatorReport, Step, TakeoffDone};
 use crate::link::dialect as d;
 use crate::link::{ids, Mode, Personality};
 
@@ -65,6 +65,10 @@ impl Autopilot for ArduPilot {
             d::MavCmd::MAV_CMD_NAV_TAKEOFF,
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, climb as f32],
         )
+    }
+
+    fn takeoff_done(&self) -> TakeoffDone {
+        TakeoffDone::Climbed
     }
 
     fn fails_safe_on_stream_loss(&self) -> bool {

@@ -89,6 +89,21 @@ pub enum Step {
     Climb,
 }
 
+/// How the take-off climb shows it is done: in the frame the take-off was asked in, or by
+/// the autopilot's own word, never by a height measured in another frame.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TakeoffDone {
+    /// The autopilot's own take-off mode hands over to its hold mode with the vehicle in the
+    /// air (PX4: AUTO.TAKEOFF, then AUTO.LOITER with `landed_state` IN_AIR). PX4 climbs to
+    /// an altitude AMSL and accepts it within its own tolerance, so a height in the local
+    /// frame, whose estimate may have moved on the ground, cannot tell it.
+    OwnMode,
+    /// The climb asked for, gained in the local frame (ArduCopter: its take-off altitude is
+    /// above home, which it sets where it arms, in the same estimate the local position
+    /// reports).
+    Climbed,
+}
+
 /// Which estimator report tells that the position estimate is good.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum EstimatorReport {
@@ -127,6 +142,9 @@ pub trait Autopilot: Send + Sync {
 
     /// The takeoff command, climbing `climb` metres above home (`home_amsl`, m AMSL).
     fn takeoff(&self, climb: f64, home_amsl: f64) -> d::COMMAND_LONG_DATA;
+
+    /// How the climb shows it is done.
+    fn takeoff_done(&self) -> TakeoffDone;
 
     /// Whether the autopilot acts by itself when the companion's setpoints stop.
     fn fails_safe_on_stream_loss(&self) -> bool;

@@ -5,7 +5,7 @@
 //! and accepts it silently while disarmed with no stream. On offboard loss PX4 acts after
 //! `COM_OF_LOSS_T` with `COM_OBL_RC_ACT` (5 = hold is the setting to use without RC).
 
-use super::{command, Autopilot, EstimatorReport, Step};
+use super::{command, Autopilot, EstimatorReport, Step, TakeoffDone};
 use crate::link::dialect as d;
 use crate::link::{ids, Mode, Personality};
 
@@ -74,6 +74,10 @@ impl Autopilot for Px4 {
                 (home_amsl + climb) as f32,
             ],
         )
+    }
+
+    fn takeoff_done(&self) -> TakeoffDone {
+        TakeoffDone::OwnMode
     }
 
     fn fails_safe_on_stream_loss(&self) -> bool {

@@ -257,6 +257,18 @@ pub struct VehicleState {
     last_boot_ms: Option<u32>,
 }
 
+/// The firmware version of `AUTOPILOT_VERSION.flight_sw_version` (major, minor, patch in its
+/// top three bytes), or "unknown" when all three are zero (PX4 SIH built from a source tree
+/// without release tags reports 0.0.0).
+pub fn firmware_version(x: u32) -> String {
+    let (major, minor, patch) = (x >> 24, (x >> 16) & 0xff, (x >> 8) & 0xff);
+    if (major, minor, patch) == (0, 0, 0) {
+        "unknown".into()
+    } else {
+        format!("{major}.{minor}.{patch}")
+    }
+}
+
 /// Beyond these the local estimate is not a vehicle's: metres from the local origin, m/s.
 const MAX_LOCAL_DISTANCE: f64 = 1e5;
 const MAX_SPEED: f64 = 100.0;
@@ -466,13 +478,7 @@ impl VehicleState {
                 None
             }
             Message::AUTOPILOT_VERSION(v) => {
-                let x = v.flight_sw_version;
-                self.version = Some(format!(
-                    "{}.{}.{}",
-                    x >> 24,
-                    (x >> 16) & 0xff,
-                    (x >> 8) & 0xff
-                ));
+                self.version = Some(firmware_version(v.flight_sw_version));
                 None
             }
             Message::COMMAND_ACK(a) => Some(Event::Ack(CommandAck::of(a))),
@@ -523,6 +529,18 @@ mod tests {
             component_id: component,
             ..Default::default()
         }
+    }
+
+    #[test]
+    fn a_firmware_version_of_zeros_is_unknown() {
+        assert_eq!(
+            firmware_version((1 << 24) | (16 << 16) | (2 << 8) | 255),
+            "1.16.2"
+        );
+        assert_eq!(firmware_version(0), "unknown");
+        // The type byte alone (FIRMWARE_VERSION_TYPE_DEV is 0) says nothing of the version.
+        assert_eq!(firmware_version(0xff), "unknown");
+        assert_eq!(firmware_version(4 << 24), "4.0.0");
     }
 
     fn take(s: &mut VehicleState, ap: &dyn Autopilot, h: &Header, m: &Message) -> Option<Event> {

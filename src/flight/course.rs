@@ -9,7 +9,7 @@
 use super::anchor::Anchor;
 use super::state::VehicleState;
 use super::track::Track;
-use crate::coord::Enu;
+use crate::coord::{Enu, Ned};
 use crate::flightlog::{Record, Recorder};
 use crate::mission::Mission;
 use crate::monitor::{Live, TaskState};
@@ -21,6 +21,8 @@ pub(super) struct Course {
     pub(super) m: Mission,
     /// Where the mission is in the autopilot's frame (from the preparation on).
     pub(super) anchor: Option<Anchor>,
+    /// The vehicle's local position when the mission was placed, and the autopilot time.
+    pub(super) placed: Option<(Ned, f64)>,
     /// The plan being flown, as setpoints.
     pub(super) track: Option<Track>,
     /// The plan being flown.
@@ -42,6 +44,7 @@ impl Course {
         Course {
             m,
             anchor: None,
+            placed: None,
             track: None,
             plan: None,
             t0: 0.0,

@@ -73,6 +73,8 @@ pub(crate) async fn fly_with(
         tracking: None,
         jitter: None,
         prestreamed: Vec::new(),
+        ground_drift: None,
+        takeoff: None,
         replans: Vec::new(),
         replan_latency_ms: Vec::new(),
         triggers: Vec::new(),

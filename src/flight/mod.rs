@@ -48,7 +48,7 @@ pub use console::say;
 pub use exec::fly;
 pub use logged::with_log;
 pub use replanning::ReplanRecord;
-pub use report::{FlightReport, Jitter, LinkCounts, Outcome, Safety};
+pub use report::{FlightReport, GroundDrift, Jitter, LinkCounts, Outcome, Safety, Takeoff};
 pub use supervise::{InjectPanic, InjectPanicError, PanicPoint};
 
 use crate::flightlog::Recorder;
@@ -313,8 +313,18 @@ pub enum FlightError {
         /// Tries.
         attempts: u32,
     },
+    /// The autopilot said its take-off was done with the vehicle below a safe height.
+    #[error("{by}, but the vehicle is only {} where it took off, below the {floor:.2} m it must reach before the companion flies it; check the take-off altitude the autopilot accepts (PX4: its altitude acceptance, MIS_TAKEOFF_ALT) and its height estimate", above_or_below(*.height))]
+    TakeoffLow {
+        /// What said the take-off was done.
+        by: String,
+        /// The height gained, m.
+        height: f64,
+        /// The least safe height, m.
+        floor: f64,
+    },
     /// A wait ran out.
-    #[error("timed out after {seconds} s waiting for {what}")]
+    #[error("timed out after {seconds:.1} s waiting for {what}")]
     Timeout {
         /// What was awaited.
         what: String,
@@ -324,6 +334,15 @@ pub enum FlightError {
     /// Interrupted.
     #[error("{}", match .0 { Interrupt::Cancelled => "interrupted (Ctrl-C)".to_string(), Interrupt::LinkLost => "the link was lost".to_string(), Interrupt::Closed(e) => e.to_string(), Interrupt::Fault(e) => format!("the vehicle reported {e}") })]
     Interrupted(Interrupt),
+}
+
+/// A height against a reference: "0.40 m above" or "0.30 m below".
+fn above_or_below(h: f64) -> String {
+    if h >= 0.0 {
+        format!("{h:.2} m above")
+    } else {
+        format!("{:.2} m below", -h)
+    }
 }
 
 fn reasons_text(r: &[String]) -> String {

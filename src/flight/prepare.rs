@@ -128,6 +128,11 @@ pub(super) async fn prepare(
         .collect(),
     ));
     if let Some(v) = &sess.state.version {
+        let v = if v == "unknown" {
+            "(firmware version unknown)"
+        } else {
+            v
+        };
         report.autopilot = Some(format!(
             "{} {v} (system {})",
             sess.ap.name(),
@@ -171,6 +176,7 @@ pub(super) async fn prepare(
     }
     sess.site = Some(anchor.clone());
     course.anchor = Some(anchor);
+    course.placed = Some((pos.p, sess.now()));
     // The plan.
     let given = matches!(source, PlanSource::Given(_));
     let plan = match source {

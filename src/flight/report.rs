@@ -80,6 +80,11 @@ pub struct FlightReport {
     pub jitter: Option<Jitter>,
     /// Seconds of setpoints before each entry into OFFBOARD (PX4).
     pub prestreamed: Vec<f64>,
+    /// How far the local estimate moved on the ground between placing the mission and
+    /// arming.
+    pub ground_drift: Option<GroundDrift>,
+    /// How the take-off went.
+    pub takeoff: Option<Takeoff>,
     /// Replans, each with its reason and what came of it.
     pub replans: Vec<String>,
     /// Trigger to new setpoints on the wire, per replan taken, ms.
@@ -100,6 +105,66 @@ pub struct FlightReport {
     pub panic: Option<String>,
     /// What the link dropped during the flight.
     pub link: LinkCounts,
+}
+
+/// How far the autopilot's local position estimate moved while the vehicle stood on the
+/// ground, from the moment the mission was placed (the anchor) to arming. The vehicle did not
+/// move: this is the estimate settling or wandering. The mission frame stays where it was
+/// placed, so a drift that persists in the air is an offset of the whole mission by that
+/// much (and one that settles back is none).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GroundDrift {
+    /// The estimate's move, local NED, m.
+    pub moved: crate::coord::Ned,
+    /// Over how long, autopilot seconds.
+    pub seconds: f64,
+}
+
+impl GroundDrift {
+    /// Its length, m.
+    pub fn norm(&self) -> f64 {
+        self.moved.to_enu().norm()
+    }
+}
+
+impl fmt::Display for GroundDrift {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let up = -self.moved.down;
+        write!(
+            f,
+            "ground drift: the position estimate moved {:.2} m ({:.2} m {}) in {:.1} s on the ground between placing the mission and arming; the mission frame stays where it was placed",
+            self.norm(),
+            up.abs(),
+            if up >= 0.0 { "up" } else { "down" },
+            self.seconds
+        )
+    }
+}
+
+/// How the take-off ended: the climb from the take-off command until the autopilot's word
+/// (or the climb in the local frame) said it was done.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Takeoff {
+    /// Autopilot seconds from the take-off command to done.
+    pub seconds: f64,
+    /// The height gained, local frame, m.
+    pub height: f64,
+    /// What was asked, m.
+    pub climb: f64,
+    /// What said it was done.
+    pub by: String,
+    /// Left for the transit to the start to close, m (positive: below the start).
+    pub short: f64,
+}
+
+impl fmt::Display for Takeoff {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "take-off: {:.2} m of {:.2} m in {:.1} s ({}); {:.2} m to the start's height left to the transit",
+            self.height, self.climb, self.seconds, self.by, self.short
+        )
+    }
 }
 
 /// What the link dropped: frames that could not be decoded or read, and messages it could not
@@ -215,6 +280,12 @@ impl fmt::Display for FlightReport {
         }
         if let Some(j) = &self.jitter {
             writeln!(f, "{j}")?;
+        }
+        if let Some(d) = &self.ground_drift {
+            writeln!(f, "{d}")?;
+        }
+        if let Some(t) = &self.takeoff {
+            writeln!(f, "{t}")?;
         }
         for p in &self.prestreamed {
             writeln!(f, "offboard/guided entered after {p:.2} s of setpoints")?;

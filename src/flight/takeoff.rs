@@ -6,16 +6,18 @@
 //! never trusting an ACK alone; a climb that stalls ends the wait before its bound.
 
 use super::course::Course;
-use super::report::FlightReport;
+use super::report::{FlightReport, GroundDrift, Takeoff};
 use super::session::{altitude, Progress, Session};
 use super::setpoints::{heading, Setpoints};
 use super::state::{mode_name, VehicleState};
 use super::stream::Reference;
 use super::track::Line;
 use super::FlightError;
-use crate::autopilot::{self, Step};
-use crate::coord::Enu;
+use crate::autopilot::telemetry::Landed;
+use crate::autopilot::{self, Step, TakeoffDone};
+use crate::coord::{Enu, Ned};
 use crate::link::Mode;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// The longest a healthy vehicle takes from an accepted takeoff to 0.1 m up, autopilot
 /// seconds: ArduCopter's spool-up takes 2.8–3.4 s (4.7 SITL), PX4 SIH none; 15 s is past
@@ -38,6 +40,8 @@ pub(super) async fn take_off(
 ) -> Result<(), FlightError> {
     let climb_to = course.m.vehicle.start.z;
     let steps: Vec<Step> = sess.ap.takeoff_steps().to_vec();
+    // Where the take-off began (mission frame), the climb asked and when.
+    let mut began: Option<(Enu, f64, f64)> = None;
     for step in steps {
         match step {
             Step::Arm => {
@@ -45,12 +49,19 @@ pub(super) async fn take_off(
                 sess.command_shown(autopilot::arm(true), "arming", 5.0, |s| s.armed)
                     .await?;
                 sess.console.event("armed");
+                // Still on the ground, and the state fresh from the wait (planning took
+                // the time before it without reading the link).
+                report.ground_drift = ground_drift(sess, course);
+                if let Some(d) = report.ground_drift.filter(|d| d.norm() > DRIFT_WARN) {
+                    sess.console.warn(&d.to_string());
+                }
             }
             Step::Mode(mode) => switch_mode(sess, setpoints, mode, report).await?,
             Step::Takeoff => {
                 let (at, _) = course.here(&sess.state).unwrap_or_default();
                 let home = sess.state.home.map_or(0.0, |h| h.geo.alt);
                 let climb = climb_to - at.z;
+                began = Some((at, climb, sess.now()));
                 sess.console
                     .event(&format!("taking off to {climb_to:.2} m"));
                 let c = sess.ap.takeoff(climb, home);
@@ -82,8 +93,15 @@ pub(super) async fn take_off(
                 .await?;
             }
             Step::Climb => {
+                let (at, climb, asked) = began.unwrap_or((Enu::default(), climb_to, sess.now()));
                 let alt = altitude(course.anchor.clone());
                 let secs = climb_to / 0.3 + 15.0;
+                let done = climb_done(
+                    sess.ap.takeoff_done(),
+                    altitude(course.anchor.clone()),
+                    climb_to,
+                    sess.state.mode,
+                );
                 sess.wait_progress(
                     &format!("the climb to {climb_to:.2} m"),
                     secs,
@@ -95,9 +113,30 @@ pub(super) async fn take_off(
                         armed: true,
                     },
                     &alt,
-                    |s| alt(s).is_some_and(|z| z >= climb_to - 0.15),
+                    |s| done(s).is_some(),
                 )
                 .await?;
+                let by = match done(&sess.state) {
+                    Some(Done::OwnMode) => {
+                        format!("{} ended its take-off mode in the air", sess.ap.name())
+                    }
+                    Some(Done::Height) | None => "the climb reached the start's height".into(),
+                };
+                let z = alt(&sess.state).unwrap_or(at.z);
+                let height = z - at.z;
+                let floor = SAFE_HEIGHT.min(climb / 2.0);
+                if height < floor {
+                    return Err(FlightError::TakeoffLow { by, height, floor });
+                }
+                let t = Takeoff {
+                    seconds: sess.now() - asked,
+                    height,
+                    climb,
+                    by,
+                    short: climb_to - z,
+                };
+                sess.console.event(&t.to_string());
+                report.takeoff = Some(t);
             }
             Step::Prestream => prestream(sess, course, setpoints).await?,
         }
@@ -111,6 +150,70 @@ pub(super) async fn take_off(
         });
     }
     Ok(())
+}
+
+/// Within this of the start's height the climb is done by height alone, m.
+const CLIMB_TOLERANCE: f64 = 0.15;
+
+/// A take-off said done below this height above where it began is refused, m (or below half
+/// the climb asked, when the start is lower than twice this).
+const SAFE_HEIGHT: f64 = 1.0;
+
+/// A ground drift past this is warned of when it is measured, m.
+const DRIFT_WARN: f64 = 0.1;
+
+/// The test of a finished climb, by the adapter's rule ([`TakeoffDone`]): `Some(what said
+/// so)` once done. Under either rule, reaching the start's height less [`CLIMB_TOLERANCE`]
+/// in the mission frame is done. Under [`TakeoffDone::OwnMode`] the autopilot's word is done
+/// too: its take-off mode seen (now, `mode`, or in a later state), then its hold mode with
+/// the vehicle in the air; the height it stopped at may be short of the start, in a frame of
+/// its own (PX4: AMSL), and the transit to the start closes what is left.
+fn climb_done(
+    rule: TakeoffDone,
+    alt: impl Fn(&VehicleState) -> Option<f64>,
+    climb_to: f64,
+    mode: Option<Mode>,
+) -> impl Fn(&VehicleState) -> Option<Done> {
+    let seen = AtomicBool::new(mode == Some(Mode::Takeoff));
+    move |s| {
+        if alt(s).is_some_and(|z| z >= climb_to - CLIMB_TOLERANCE) {
+            return Some(Done::Height);
+        }
+        match rule {
+            TakeoffDone::Climbed => None,
+            TakeoffDone::OwnMode => {
+                if s.mode == Some(Mode::Takeoff) {
+                    seen.store(true, Ordering::Relaxed);
+                }
+                let handed_over = s.mode == Some(Mode::Hold) && s.landed == Some(Landed::InAir);
+                (seen.load(Ordering::Relaxed) && handed_over).then_some(Done::OwnMode)
+            }
+        }
+    }
+}
+
+/// What said the climb was done.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Done {
+    /// The start's height, less the tolerance, reached in the mission frame.
+    Height,
+    /// The autopilot's take-off mode handed over to its hold in the air.
+    OwnMode,
+}
+
+/// How far the local estimate moved since the mission was placed, the vehicle still on the
+/// ground (`None` without a placement or a position).
+fn ground_drift(sess: &Session, course: &Course) -> Option<GroundDrift> {
+    let (p0, t0) = course.placed?;
+    let p = sess.state.position?.p;
+    Some(GroundDrift {
+        moved: Ned {
+            north: p.north - p0.north,
+            east: p.east - p0.east,
+            down: p.down - p0.down,
+        },
+        seconds: sess.now() - t0,
+    })
 }
 
 /// Streams a hold where the vehicle is for the pre-stream time, counted from the later of
@@ -236,5 +339,64 @@ pub(super) async fn fly_to_start(
             Ok(())
         }
         Err(e) => Err(e),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::autopilot::telemetry::Position;
+
+    fn at(z: f64, mode: Mode, landed: Landed) -> VehicleState {
+        let mut s = VehicleState::new(1);
+        s.position = Some(Position {
+            boot: 0.0,
+            p: Ned {
+                north: 0.0,
+                east: 0.0,
+                down: -z,
+            },
+            v: Ned::default(),
+        });
+        s.mode = Some(mode);
+        s.landed = Some(landed);
+        s
+    }
+
+    /// The local NED `z` as the mission height (the local frame as the mission's).
+    fn height(s: &VehicleState) -> Option<f64> {
+        s.position.map(|p| -p.p.down)
+    }
+
+    #[test]
+    fn px4s_climb_ends_on_its_word_after_its_takeoff_mode_and_not_before() {
+        let done = climb_done(TakeoffDone::OwnMode, height, 2.5, Some(Mode::Hold));
+        // HOLD in the air, but the take-off mode never shown: the heartbeat's HOLD is the one
+        // from before the take-off (PX4 arms in AUTO.LOITER), so it says nothing yet.
+        assert_eq!(done(&at(0.5, Mode::Hold, Landed::InAir)), None);
+        assert_eq!(done(&at(1.0, Mode::Takeoff, Landed::InAir)), None);
+        // Still landing-gear-on-the-ground: not done either.
+        assert_eq!(done(&at(2.0, Mode::Hold, Landed::Takeoff)), None);
+        assert_eq!(
+            done(&at(2.0, Mode::Hold, Landed::InAir)),
+            Some(Done::OwnMode)
+        );
+        // The start's height is done whatever the mode says.
+        let fresh = climb_done(TakeoffDone::OwnMode, height, 2.5, Some(Mode::Hold));
+        assert_eq!(
+            fresh(&at(2.36, Mode::Hold, Landed::Takeoff)),
+            Some(Done::Height)
+        );
+    }
+
+    #[test]
+    fn ardupilots_climb_ends_on_the_height_in_its_own_frame() {
+        let done = climb_done(TakeoffDone::Climbed, height, 2.5, Some(Mode::External));
+        assert_eq!(done(&at(2.0, Mode::Takeoff, Landed::InAir)), None);
+        assert_eq!(done(&at(2.0, Mode::Hold, Landed::InAir)), None);
+        assert_eq!(
+            done(&at(2.35, Mode::External, Landed::InAir)),
+            Some(Done::Height)
+        );
     }
 }

@@ -116,6 +116,13 @@ pub struct Scenario {
     /// m. PX4 SIH's estimate wanders 0.3–0.7 m from the truth; `position_wander = 0.3` gives
     /// about 0.5 m of 3-D error, as SIH does. Default 0.
     pub position_wander: f64,
+    /// The local estimate's drift on the ground, `[down, seconds]`, as PX4 SIH's at start-up:
+    /// from boot, while the vehicle has not yet flown, the local position's `z` moves `down`
+    /// metres (NED: negative is up) at an even rate over `seconds` (0: at once), then stays;
+    /// once airborne it settles back to the truth (time constant [`GROUND_DRIFT_SETTLE`]).
+    /// The altitude AMSL and above home (GLOBAL_POSITION_INT, HOME_POSITION, PX4's take-off
+    /// target) do not drift. Real PX4 SIH: `[-0.5, 12.0]`. Default: none.
+    pub ground_drift: Option<[f64; 2]>,
     /// Fraction of frames lost, each direction, 0..1.
     pub loss: f64,
     /// Added one-way latency, s.
@@ -197,6 +204,10 @@ pub enum Deferred {
     Pilot(f64),
 }
 
+/// The time constant of the ground drift's settling once airborne, s: PX4 SIH's local
+/// estimate agrees with its AMSL altitude again by the end of its take-off.
+pub const GROUND_DRIFT_SETTLE: f64 = 0.5;
+
 /// The time constant of the estimate's wander, s: slow, as an estimator's bias is.
 pub const WANDER_TIME: f64 = 5.0;
 
@@ -241,6 +252,17 @@ impl Scenario {
         within("latency", self.latency, 10.0, "seconds")?;
         within("position_noise", self.position_noise, 100.0, "metres")?;
         within("position_wander", self.position_wander, 100.0, "metres")?;
+        if let Some([down, seconds]) = self.ground_drift {
+            if !(down.is_finite() && down.abs() <= 100.0) {
+                return Err(ScenarioError::OutOfRange {
+                    name: "ground_drift's drift",
+                    value: down.abs(),
+                    max: 100.0,
+                    unit: "metres",
+                });
+            }
+            within("ground_drift's time", seconds, 3600.0, "seconds")?;
+        }
         // Speeds of wind and drift: finite and below what any multirotor flies in.
         let speeds = |name: &'static str, value: &[f64; 3]| {
             if value.iter().all(|x| x.is_finite() && x.abs() <= 100.0) {

@@ -159,12 +159,15 @@ impl Autopilot {
                 if self.mode != Mode::External {
                     return R::MAV_RESULT_TEMPORARILY_REJECTED;
                 }
-                // Spool up, climb, then hold (still in the companion's mode).
+                // Spool up, climb, then hold (still in the companion's mode). Above home,
+                // which ArduCopter sets where it armed, in its own estimate: a target in the
+                // local frame the controller flies.
                 self.spool_until = self.now + self.config.takeoff_delay;
+                let ground = self.vehicle.p.down + self.estimate_error().down;
                 self.target = Target {
                     sp: Setpoint {
                         position: Some(Ned {
-                            down: self.config.ground_z - alt,
+                            down: ground - alt,
                             ..self.vehicle.p
                         }),
                         ..Setpoint::default()

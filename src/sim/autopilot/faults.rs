@@ -15,7 +15,27 @@ impl Autopilot {
         Ned {
             north: d[0] * self.now + w[0],
             east: d[1] * self.now + w[1],
-            down: d[2] * self.now + w[2],
+            down: d[2] * self.now + w[2] + self.ground_drift,
+        }
+    }
+
+    /// Advances the ground drift by `dt` (`ground_drift`): on an even ramp from boot until
+    /// the vehicle first flies, then settling back with time constant
+    /// [`GROUND_DRIFT_SETTLE`](crate::sim::scenario::GROUND_DRIFT_SETTLE):
+    /// `g += -g dt / tau` once airborne.
+    pub(super) fn ground_drift_step(&mut self, dt: f64) {
+        let Some([down, seconds]) = self.config.scenario.ground_drift else {
+            return;
+        };
+        if self.flew {
+            self.ground_drift -= self.ground_drift * dt / crate::sim::scenario::GROUND_DRIFT_SETTLE;
+        } else {
+            let share = if seconds > 0.0 {
+                (self.now / seconds).min(1.0)
+            } else {
+                1.0
+            };
+            self.ground_drift = down * share;
         }
     }
 
@@ -109,6 +129,48 @@ mod tests {
     use crate::link::dialect::MavMessage as Msg;
     use crate::link::ids;
     use crate::sim::Mode;
+
+    #[test]
+    fn the_ground_drift_ramps_on_the_ground_and_settles_in_the_air() {
+        use super::super::{Autopilot, AutopilotConfig};
+        use crate::link::dialect as d;
+        use crate::sim::{Personality, Scenario};
+        let mut c = AutopilotConfig::new(Personality::Px4);
+        c.scenario = Scenario {
+            ground_drift: Some([-0.5, 10.0]),
+            ..Scenario::default()
+        };
+        let ground = c.ground_z;
+        let mut ap = Autopilot::new(c);
+        fly(&mut ap, 4.0, None);
+        // 4 s of 10 on the ground: 0.2 m "up", the truth where it was.
+        assert!((ap.estimate().down - (ground - 0.2)).abs() < 1e-3);
+        assert_eq!(ap.vehicle.p.down, ground);
+        fly(&mut ap, 8.0, None);
+        assert!(
+            (ap.estimate().down - (ground - 0.5)).abs() < 1e-9,
+            "it stays"
+        );
+        // A 2 m take-off (AMSL): the truth climbs 2 m, and once airborne the estimate comes
+        // back to it, so the estimate gains 1.5 m.
+        ap.handle(&cmd(
+            d::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+            [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        ));
+        let amsl = (ap.config.origin.2 + 2.0) as f32;
+        ap.handle(&cmd(
+            d::MavCmd::MAV_CMD_NAV_TAKEOFF,
+            [0.0, 0.0, 0.0, f32::NAN, 0.0, 0.0, amsl],
+        ));
+        fly(&mut ap, 10.0, None);
+        assert_eq!(ap.mode, Mode::Hold, "the take-off is done");
+        let truth = ap.vehicle.p.down - ground;
+        assert!((truth + 2.0).abs() < 0.15, "2 m up: {truth}");
+        assert!(
+            (ap.estimate().down - ap.vehicle.p.down).abs() < 0.01,
+            "settled"
+        );
+    }
 
     #[test]
     fn every_fault_acts_at_its_time() {

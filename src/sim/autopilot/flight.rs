@@ -51,14 +51,17 @@ impl Autopilot {
                 }
             }
             Mode::Takeoff => {
+                // The target is AMSL (true height above the ground); the controller flies
+                // the local estimate, which is off by the ground drift: the target in the
+                // local frame moves with it. Done, PX4 holds where its estimate then is.
                 let top = self.config.ground_z - self.takeoff_alt;
+                let local_top = top + self.ground_drift;
                 if here.down <= top + 0.1 {
-                    self.hold_at = Ned { down: top, ..here };
                     self.set_mode(Mode::Hold);
                 }
                 Setpoint {
                     position: Some(Ned {
-                        down: top,
+                        down: local_top,
                         ..self.hold_at
                     }),
                     ..Setpoint::default()
@@ -109,6 +112,7 @@ impl Autopilot {
     pub fn step(&mut self, dt: f64) -> Vec<Msg> {
         self.now += dt;
         self.wander_step(dt);
+        self.ground_drift_step(dt);
         if !self.config.scenario.deferred.is_empty() {
             if let Some(t0) = self.config.mission_start.0.get().copied() {
                 self.config.scenario.resolve(t0);

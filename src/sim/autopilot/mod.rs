@@ -138,6 +138,8 @@ pub struct Autopilot {
     rng: rand::rngs::StdRng,
     /// The estimate's wander now, NED m (`position_wander`).
     wander: [f64; 3],
+    /// The estimate's ground drift now, NED down, m (`ground_drift`).
+    ground_drift: f64,
     fence: mission::Fence,
     /// Heading, NED yaw, radians.
     pub yaw: f64,
@@ -195,6 +197,7 @@ impl Autopilot {
             faults_done: [false; 3],
             rng,
             wander: [0.0; 3],
+            ground_drift: 0.0,
             fence: mission::Fence::default(),
             yaw: 0.0,
             outbox: Vec::new(),
@@ -277,8 +280,15 @@ impl Autopilot {
             });
         }
         if m != self.mode {
-            // Every mode that holds starts from where the vehicle is.
-            self.hold_at = self.vehicle.p;
+            // Every mode that holds starts from where the vehicle is, as its estimate (which
+            // the controller flies) has it.
+            let e = self.estimate_error();
+            let p = self.vehicle.p;
+            self.hold_at = Ned {
+                north: p.north + e.north,
+                east: p.east + e.east,
+                down: p.down + e.down,
+            };
             self.mode = m;
         }
     }
