@@ -551,6 +551,12 @@ fn an_estimate_that_drifts_on_the_ground_does_not_abort_the_takeoff() {
         assert!(rho(&r) > 0.0, "{}", r.stdout);
         let t = takeoff_line(&r);
         assert_contains(t, by);
+        // The drift before the mission was placed shows against home, which the autopilot set
+        // on the ground before it.
+        assert_contains(
+            &r.stdout,
+            "ground drift: the local estimate had the vehicle 0.30 m above home when the mission was placed",
+        );
         // PX4 climbed to its AMSL target, which the settling estimate puts lower: more than
         // the 0.15 m a climb measured in the local frame allows was left to the transit.
         // ArduCopter climbs in its own estimate, from where it armed, and reaches the start.

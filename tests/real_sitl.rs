@@ -91,8 +91,12 @@ struct Flown {
     /// The local estimate's move on the ground between placing the mission and arming, m
     /// (NED down: negative is up), from the summary.
     drift: Option<f64>,
+    /// The vehicle's height above home in the local estimate when the mission was placed, m.
+    above_home: Option<f64>,
     /// Seconds from the take-off command to its end, from the summary.
     takeoff: Option<f64>,
+    /// The height the take-off gained in the local frame, m, and what was asked.
+    climbed: Option<(f64, f64)>,
     /// Seconds from the takeoff's ACK to the first 5 cm of climb, from the log's frames.
     first_climb: Option<f64>,
     /// What was wrong with the flight, if anything (asserted after the table is printed).
@@ -214,7 +218,19 @@ fn fly(mission: &Path, connect: &str, args: &[&str]) -> Flown {
         tracking_max: tracking("max"),
         replans: (taken, weighed.len()),
         drift,
+        above_home: number("ground drift: ", "had the vehicle ", " m ").map(|h| {
+            if r.stdout.contains(" m below home when") {
+                -h
+            } else {
+                h
+            }
+        }),
         takeoff: number("take-off: ", " m in ", " s ("),
+        climbed: number("take-off: ", "take-off: ", " m of ").zip(number(
+            "take-off: ",
+            " m of ",
+            " m in ",
+        )),
         first_climb: first_climb(&log),
         problem,
         summary: r.stdout,
@@ -222,19 +238,22 @@ fn fly(mission: &Path, connect: &str, args: &[&str]) -> Flown {
 }
 
 fn table(stack: &str, rows: &[Flown]) {
-    eprintln!("{stack}: mission, flown rho, tracking rms / max (m), replans taken / weighed, ground drift z (m, NED), take-off (s), first 5 cm of climb after the takeoff (s)");
+    eprintln!("{stack}: mission, flown rho, tracking rms / max (m), replans taken / weighed, above home when placed (m), ground drift z to arming (m, NED), take-off (s), climbed of asked (m, local frame), first 5 cm of climb after the takeoff (s)");
     let opt = |x: Option<f64>| x.map_or("-".into(), |t| format!("{t:+.2}"));
     for f in rows {
         eprintln!(
-            "  {:<22} {:+.3}  {:.3} / {:.3}  {} / {}  {}  {}  {}",
+            "  {:<22} {:+.3}  {:.3} / {:.3}  {} / {}  {}  {}  {}  {}  {}",
             f.mission,
             f.rho,
             f.tracking_rms,
             f.tracking_max,
             f.replans.0,
             f.replans.1,
+            opt(f.above_home),
             opt(f.drift),
             f.takeoff.map_or("-".into(), |t| format!("{t:.1}")),
+            f.climbed
+                .map_or("-".into(), |(h, c)| format!("{h:.2} of {c:.2}")),
             f.first_climb.map_or("-".into(), |t| format!("{t:.2}"))
         );
     }

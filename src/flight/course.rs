@@ -21,8 +21,9 @@ pub(super) struct Course {
     pub(super) m: Mission,
     /// Where the mission is in the autopilot's frame (from the preparation on).
     pub(super) anchor: Option<Anchor>,
-    /// The vehicle's local position when the mission was placed, and the autopilot time.
-    pub(super) placed: Option<(Ned, f64)>,
+    /// The vehicle's local position when the mission was placed, the autopilot time, and its
+    /// height above home then (see [`GroundDrift`](super::GroundDrift)).
+    pub(super) placed: Option<(Ned, f64, Option<f64>)>,
     /// The plan being flown, as setpoints.
     pub(super) track: Option<Track>,
     /// The plan being flown.

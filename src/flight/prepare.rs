@@ -128,16 +128,12 @@ pub(super) async fn prepare(
         .collect(),
     ));
     if let Some(v) = &sess.state.version {
-        let v = if v == "unknown" {
-            "(firmware version unknown)"
+        let (name, system) = (sess.ap.name(), sess.state.system);
+        report.autopilot = Some(if v == "unknown" {
+            format!("{name} (firmware version unknown, system {system})")
         } else {
-            v
-        };
-        report.autopilot = Some(format!(
-            "{} {v} (system {})",
-            sess.ap.name(),
-            sess.state.system
-        ));
+            format!("{name} {v} (system {system})")
+        });
     }
     // Preflight.
     let st = &sess.state;
@@ -176,7 +172,13 @@ pub(super) async fn prepare(
     }
     sess.site = Some(anchor.clone());
     course.anchor = Some(anchor);
-    course.placed = Some((pos.p, sess.now()));
+    // Home, where the estimate first held (PX4) or the last arming was, is on the ground: a
+    // vehicle standing beside it at another height is the estimate's drift since.
+    let above_home = st.home.and_then(|h| {
+        let across = (pos.p.north - h.local.north).hypot(pos.p.east - h.local.east);
+        (across <= 1.0).then_some(h.local.down - pos.p.down)
+    });
+    course.placed = Some((pos.p, sess.now(), above_home));
     // The plan.
     let given = matches!(source, PlanSource::Given(_));
     let plan = match source {

@@ -107,32 +107,52 @@ pub struct FlightReport {
     pub link: LinkCounts,
 }
 
-/// How far the autopilot's local position estimate moved while the vehicle stood on the
-/// ground, from the moment the mission was placed (the anchor) to arming. The vehicle did not
-/// move: this is the estimate settling or wandering. The mission frame stays where it was
-/// placed, so a drift that persists in the air is an offset of the whole mission by that
-/// much (and one that settles back is none).
+/// What the autopilot's local position estimate did while the vehicle stood on the ground:
+/// where it had the vehicle against home when the mission was placed (the anchor), and how
+/// far it moved from then to arming. The vehicle did not move: both are the estimate settling
+/// or wandering (PX4 SIH's local `z` moves 0.5 m "up" in the seconds after start-up, and comes
+/// back in the air). The mission frame stays where it was placed, on the vehicle's estimate
+/// then; an estimate that settles back in the air lifts the whole mission by as much.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct GroundDrift {
-    /// The estimate's move, local NED, m.
+    /// The vehicle's height above home in the local estimate when the mission was placed, m
+    /// (`None`: no home, or home more than 1 m away across: a vehicle carried since).
+    pub above_home: Option<f64>,
+    /// The estimate's move from placing the mission to arming, local NED, m.
     pub moved: crate::coord::Ned,
     /// Over how long, autopilot seconds.
     pub seconds: f64,
 }
 
 impl GroundDrift {
-    /// Its length, m.
+    /// The length of the move, m.
     pub fn norm(&self) -> f64 {
         self.moved.to_enu().norm()
+    }
+
+    /// The largest height the frame may be off by, m: above home, then the move on.
+    pub fn worst(&self) -> f64 {
+        (self.above_home.unwrap_or(0.0) - self.moved.down)
+            .abs()
+            .max(self.norm())
     }
 }
 
 impl fmt::Display for GroundDrift {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let up = -self.moved.down;
+        write!(f, "ground drift: ")?;
+        if let Some(h) = self.above_home {
+            write!(
+                f,
+                "the local estimate had the vehicle {:.2} m {} home when the mission was placed; ",
+                h.abs(),
+                if h >= 0.0 { "above" } else { "below" }
+            )?;
+        }
         write!(
             f,
-            "ground drift: the position estimate moved {:.2} m ({:.2} m {}) in {:.1} s on the ground between placing the mission and arming; the mission frame stays where it was placed",
+            "it moved {:.2} m ({:.2} m {}) in {:.1} s on the ground between placing the mission and arming; the mission frame stays where it was placed",
             self.norm(),
             up.abs(),
             if up >= 0.0 { "up" } else { "down" },

@@ -52,7 +52,7 @@ pub(super) async fn take_off(
                 // Still on the ground, and the state fresh from the wait (planning took
                 // the time before it without reading the link).
                 report.ground_drift = ground_drift(sess, course);
-                if let Some(d) = report.ground_drift.filter(|d| d.norm() > DRIFT_WARN) {
+                if let Some(d) = report.ground_drift.filter(|d| d.worst() > DRIFT_WARN) {
                     sess.console.warn(&d.to_string());
                 }
             }
@@ -204,9 +204,10 @@ enum Done {
 /// How far the local estimate moved since the mission was placed, the vehicle still on the
 /// ground (`None` without a placement or a position).
 fn ground_drift(sess: &Session, course: &Course) -> Option<GroundDrift> {
-    let (p0, t0) = course.placed?;
+    let (p0, t0, above_home) = course.placed?;
     let p = sess.state.position?.p;
     Some(GroundDrift {
+        above_home,
         moved: Ned {
             north: p.north - p0.north,
             east: p.east - p0.east,
