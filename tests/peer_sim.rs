@@ -63,26 +63,10 @@ fn listening_port(line: &str) -> Option<u16> {
         .ok()
 }
 
-/// Runs a peer script to its end and judges it (`common::judge_peer`): whether it passed
-/// (`false`: a missing tool, skipped outside CI), and what it said on standard output. A
-/// failure fails the test with all it said.
-fn script(name: &str, args: &[String]) -> (bool, String) {
-    let path = format!("tests/peer/{name}");
-    let out = common::python3(&path)
-        .args(args)
-        .output()
-        .map(|o| common::Script {
-            code: o.status.code(),
-            stdout: String::from_utf8_lossy(&o.stdout).into_owned(),
-            stderr: String::from_utf8_lossy(&o.stderr).into_owned(),
-        });
-    let said = out.as_ref().map(|s| s.stdout.clone()).unwrap_or_default();
-    (common::judge_peer(&path, out), said)
-}
-
 /// Runs a script that listens on a UDP port it binds itself (port 0) and says which; the sim
 /// (`sim_args`) starts once it has, sending there. Stops the sim when the script ends.
-/// Judged as [`script`].
+/// Judged by `common::judge_peer`: whether it passed (`false`: a missing tool, skipped
+/// outside CI), and what it said on standard output; a failure fails the test.
 fn script_with_sim(name: &str, args: &[String], sim_args: &[&str]) -> (bool, String) {
     let (run, vehicle) = script_with(name, args, |port| sim(sim_args, port));
     drop(vehicle);
@@ -200,24 +184,34 @@ fn px4_refusals_and_failsafe_timing_match_px4() {
 /// sim too, in real time: refusals, take-off, hold, stream loss, landing.
 #[test]
 fn the_real_stacks_check_scripts_pass_on_the_sim() {
+    // Judged only once both have ended, so that a failure of one leaves no sim running for
+    // the other.
     let px4 = std::thread::spawn(move || {
-        script_with_sim(
+        let (run, vehicle) = script_with(
             "verify_offboard.py",
             &["--url".into(), "udpin:127.0.0.1:0".into()],
-            &[],
-        )
+            |port| sim(&[], port),
+        );
+        drop(vehicle);
+        run
     });
     // The sim has bound its TCP port before it says it: it can be connected to at once.
-    let (_ap, tcp) = ardupilot_on_tcp();
-    let (ok, out) = script(
-        "verify_guided.py",
-        &["--url".into(), format!("tcp:127.0.0.1:{tcp}")],
-    );
-    let guided = ok;
-    let (ok, _) = px4.join().unwrap();
+    let (ap, tcp) = ardupilot_on_tcp();
+    let guided = common::python3("tests/peer/verify_guided.py")
+        .args(["--url", &format!("tcp:127.0.0.1:{tcp}")])
+        .output()
+        .map(|o| common::Script {
+            code: o.status.code(),
+            stdout: String::from_utf8_lossy(&o.stdout).into_owned(),
+            stderr: String::from_utf8_lossy(&o.stderr).into_owned(),
+        });
+    drop(ap);
+    let offboard = px4.join().expect("the PX4 side ends");
+    let guided = common::judge_peer("tests/peer/verify_guided.py", guided);
+    let offboard = common::judge_peer("tests/peer/verify_offboard.py", offboard);
     // Both ran (a script that failed has failed the test already), or pymavlink is missing
     // for both.
-    assert_eq!(ok, guided, "{out}");
+    assert_eq!(guided, offboard);
 }
 
 /// A ground station (pymavlink, as QGroundControl would) on `demo --forward`'s endpoint sees
