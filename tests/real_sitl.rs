@@ -104,6 +104,19 @@ struct Flown {
     summary: String,
 }
 
+impl Flown {
+    /// Completed, landed and disarmed with no failsafe, and satisfied.
+    fn assert_kept_and_satisfied(&self) {
+        assert!(
+            self.problem.is_none(),
+            "{}: {}",
+            self.mission,
+            self.problem.as_deref().unwrap_or("")
+        );
+        assert!(self.rho > 0.0, "{}: rho {}", self.mission, self.rho);
+    }
+}
+
 /// Seconds from the accepted NAV_TAKEOFF to the first LOCAL_POSITION_NED 5 cm above the
 /// first one after it, in log (wall) time: the stack's spool-up as the companion saw it.
 fn first_climb(log: &Path) -> Option<f64> {
@@ -293,13 +306,7 @@ fn every_mission_flies_on_real_arducopter() {
         "real ArduCopter climbs {mean:.2} s after the takeoff; the sim 3.1 s"
     );
     for f in &rows {
-        assert!(
-            f.problem.is_none(),
-            "{}: {}",
-            f.mission,
-            f.problem.as_deref().unwrap_or("")
-        );
-        assert!(f.rho > 0.0, "{}: rho {}", f.mission, f.rho);
+        f.assert_kept_and_satisfied();
         assert!(
             f.tracking_rms <= 2.0 * ARDUCOPTER_HOLD_ERROR,
             "{}: tracking rms {} m",
@@ -329,13 +336,7 @@ fn a_field_mission_flies_on_real_px4_sih_at_once_and_after_a_wait() {
     }
     table("PX4 SIH", &rows);
     for f in &rows {
-        assert!(
-            f.problem.is_none(),
-            "{}: {}",
-            f.mission,
-            f.problem.as_deref().unwrap_or("")
-        );
-        assert!(f.rho > 0.0, "{}: rho {}", f.mission, f.rho);
+        f.assert_kept_and_satisfied();
         assert!(f.takeoff.is_some(), "{}: no take-off line", f.mission);
     }
 }
