@@ -26,6 +26,16 @@ pub enum ScenarioError {
         /// Its unit, as said.
         unit: &'static str,
     },
+    /// A ground drift whose move or time is out of range.
+    #[error(
+        "ground_drift = [{down}, {seconds}] must be a move of at most 100 m (NED down, negative is up) over 0..3600 seconds"
+    )]
+    GroundDrift {
+        /// The move given, m.
+        down: f64,
+        /// Over how long, s.
+        seconds: f64,
+    },
     /// A velocity not finite or over 100 m/s on an axis.
     #[error(
         "{} = {value:?} must be finite and at most 100 m/s on each axis",
@@ -253,15 +263,13 @@ impl Scenario {
         within("position_noise", self.position_noise, 100.0, "metres")?;
         within("position_wander", self.position_wander, 100.0, "metres")?;
         if let Some([down, seconds]) = self.ground_drift {
-            if !(down.is_finite() && down.abs() <= 100.0) {
-                return Err(ScenarioError::OutOfRange {
-                    name: "ground_drift's drift",
-                    value: down.abs(),
-                    max: 100.0,
-                    unit: "metres",
-                });
+            let fine = down.is_finite()
+                && down.abs() <= 100.0
+                && seconds.is_finite()
+                && (0.0..=3600.0).contains(&seconds);
+            if !fine {
+                return Err(ScenarioError::GroundDrift { down, seconds });
             }
-            within("ground_drift's time", seconds, 3600.0, "seconds")?;
         }
         // Speeds of wind and drift: finite and below what any multirotor flies in.
         let speeds = |name: &'static str, value: &[f64; 3]| {
@@ -425,6 +433,15 @@ mod tests {
             e.contains("s.toml:1:1") && e.contains("unknown field `los`"),
             "{e}"
         );
+        std::fs::write(&p, "ground_drift = [-0.5, -1.0]\n").unwrap();
+        let e = Scenario::read(&p).unwrap_err().to_string();
+        assert!(
+            e.contains("ground_drift = [-0.5, -1] must be a move of at most 100 m"),
+            "{e}"
+        );
+        std::fs::write(&p, "ground_drift = [-0.5]\n").unwrap();
+        let e = Scenario::read(&p).unwrap_err().to_string();
+        assert!(e.contains("s.toml:1:"), "{e}");
         std::fs::write(&p, "loss = 2.0\n").unwrap();
         assert!(Scenario::read(&p)
             .unwrap_err()
