@@ -135,6 +135,18 @@ impl Track {
             .find(|p| p.start + p.dwell > k)
     }
 
+    /// Samples `from..until` as `other` has them (a replan spliced in at `from` that takes
+    /// over only at `until`: the current plan flies on until then).
+    pub fn keep_until(&mut self, from: usize, until: usize, other: &Track) {
+        let (t, o) = (&mut self.trajectory, &other.trajectory);
+        let end = until.min(t.p.len()).min(o.p.len());
+        for k in from..end {
+            t.p[k] = o.p[k];
+            t.v[k] = o.v[k];
+            t.a[k] = o.a[k];
+        }
+    }
+
     /// Splices in a replan of the remaining mission that starts at sample `k0`. `served` is
     /// what was done by `k0`: the replan's operator `i` is the `i`-th operator not served.
     pub fn splice(&mut self, m: &Mission, k0: usize, served: &[bool], replan: &Plan) {

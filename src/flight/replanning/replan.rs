@@ -248,7 +248,10 @@ impl Replanning {
         setpoints: &Setpoints,
     ) -> Option<Stop> {
         let dt = course.m.timing.sample_time;
-        let takeover = p.k0 as f64 * dt;
+        // Where the plan of the rest begins (its samples and tasks count from there), and
+        // when it takes over from the current plan: then, or later if it came in late.
+        let planned_from = p.k0 as f64 * dt;
+        let mut takeover = planned_from;
         let now = sess.now() - course.t0;
         let ms = p.at.elapsed().as_secs_f64() * 1000.0;
         self.replan_wall = self.replan_wall.max(p.at.elapsed());
@@ -288,23 +291,24 @@ impl Replanning {
             self.replans.push(record);
             return None;
         }
+        // The join needs one setpoint period before the takeover. A plan ready later than
+        // that is not thrown away: it takes over at the first sample it still can, joined
+        // from where the current plan then is, and the prediction below judges it so.
+        let mut late = None;
         if now > takeover - 1.0 / sess.s.rate {
-            // The join needs one setpoint period before the takeover.
-            record.outcome = if now > takeover {
-                format!(
-                    "discarded: ready {:.0} ms after its takeover at {takeover:.2} s",
+            let k1 = ((now + 2.0 / sess.s.rate) / dt).ceil() as usize;
+            let end = course.m.timing.n;
+            if k1 + 1 >= end {
+                record.outcome = format!(
+                    "discarded: ready at {now:.2} s, {:.0} ms after its takeover at {takeover:.2} s, too near the end to join",
                     (now - takeover) * 1000.0
-                )
-            } else {
-                format!(
-                    "discarded: ready only {:.0} ms before its takeover at {takeover:.2} s, \
-                     less than one setpoint period",
-                    (takeover - now) * 1000.0
-                )
-            };
-            sess.console.warn(&format!("replan {}", record.outcome));
-            self.replans.push(record);
-            return None;
+                );
+                sess.console.warn(&format!("replan {}", record.outcome));
+                self.replans.push(record);
+                return None;
+            }
+            late = Some(now - takeover);
+            takeover = k1 as f64 * dt;
         }
         if let (Some(b), Some(live)) = (p.continued, course.live.as_ref()) {
             if live.inside_for(&b) == 0 {
@@ -353,7 +357,7 @@ impl Replanning {
                         "{} {} at {:.2} s by {:.3} m",
                         task.kind(),
                         task.name(&course.m),
-                        takeover + x.start as f64 * dt,
+                        planned_from + x.start as f64 * dt,
                         -x.value
                     )
                 })
@@ -398,6 +402,11 @@ impl Replanning {
         let (current, theirs_rho) = (current.0, new.0);
         let mut track = old.clone();
         track.splice(&course.m, p.k0, &p.served, &plan);
+        if late.is_some() {
+            // Until a late takeover the current plan is still what is flown.
+            let k1 = (takeover / dt).round() as usize;
+            track.keep_until(p.k0, k1, &old);
+        }
         let (new, was) = (track.sample(takeover), old.sample(takeover));
         let gap = (new.p - was.p).norm();
         let duration = join_time(
@@ -420,8 +429,15 @@ impl Replanning {
             .map(|x| x.task.name(&course.m).to_string())
             .collect();
         record.version = Some(self.version);
+        let late = late.map_or(String::new(), |l| {
+            format!(
+                " (ready {:.0} ms {} its takeover at {planned_from:.2} s: joined at the next sample it could)",
+                l.abs() * 1000.0,
+                if l > 0.0 { "after" } else { "too close before" }
+            )
+        });
         record.outcome = format!(
-            "{best_effort}took over at {takeover:.2} s (rest: {}), rest rho {:.3}, predicted rho {:.3} against {current:.3} flying on, planned in {ms:.0} ms, joined over {duration:.2} s from a {gap:.2} m gap",
+            "{best_effort}took over at {takeover:.2} s{late} (rest: {}), rest rho {:.3}, predicted rho {:.3} against {current:.3} flying on, planned in {ms:.0} ms, joined over {duration:.2} s from a {gap:.2} m gap",
             order.join(", "),
             plan.score.rho,
             theirs_rho
