@@ -307,7 +307,7 @@ impl Replanning {
                 self.replans.push(record);
                 return None;
             }
-            late = Some(now - takeover);
+            late = Some((now - takeover, k1));
             takeover = k1 as f64 * dt;
         }
         if let (Some(b), Some(live)) = (p.continued, course.live.as_ref()) {
@@ -402,9 +402,8 @@ impl Replanning {
         let (current, theirs_rho) = (current.0, new.0);
         let mut track = old.clone();
         track.splice(&course.m, p.k0, &p.served, &plan);
-        if late.is_some() {
+        if let Some((_, k1)) = late {
             // Until a late takeover the current plan is still what is flown.
-            let k1 = (takeover / dt).round() as usize;
             track.keep_until(p.k0, k1, &old);
         }
         let (new, was) = (track.sample(takeover), old.sample(takeover));
@@ -429,7 +428,7 @@ impl Replanning {
             .map(|x| x.task.name(&course.m).to_string())
             .collect();
         record.version = Some(self.version);
-        let late = late.map_or(String::new(), |l| {
+        let late = late.map_or(String::new(), |(l, _)| {
             format!(
                 " (ready {:.0} ms {} its takeover at {planned_from:.2} s: joined at the next sample it could)",
                 l.abs() * 1000.0,
