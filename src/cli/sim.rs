@@ -125,6 +125,11 @@ pub struct VehicleArgs {
     /// Seed of the random faults (noise, loss). [default: 0, or the scenario's]
     #[arg(help_heading = "Faults", long, value_name = "N")]
     seed: Option<u64>,
+    /// Run sim time on the wall clock alone. By default the sim is in lockstep with a
+    /// companion streaming setpoints: it waits (up to 1 s of wall time) for one kept off the
+    /// CPU, so a busy machine slows the flight down instead of breaking it.
+    #[arg(help_heading = "Sim vehicle", long)]
+    free_run: bool,
     /// The vehicle's physics and controller gains (TOML, as sitl/vehicle.toml).
     /// [default: the built-in quadrotor, as sitl/vehicle.toml]
     #[arg(help_heading = "Sim vehicle", long = "vehicle", value_name = "FILE")]
@@ -194,6 +199,7 @@ impl From<&VehicleArgs> for handover::sim::Overrides {
             pilot_at: v.pilot_at.clone(),
             deny_arming: v.deny_arming.clone(),
             seed: v.seed,
+            free_run: v.free_run,
         }
     }
 }

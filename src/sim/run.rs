@@ -7,6 +7,16 @@
 //! binds the sockets before the sim runs, so their ports are known and never change hands. Every 10 ms of wall time the autopilot advances
 //! `10 ms × speed` of sim time in physics steps of 4 ms; the messages due in those steps go
 //! out at once.
+//!
+//! The sim's clock is its own: a tick it could not run in time (the machine busy) is skipped,
+//! not made up in a burst, so a busy machine slows the sim down rather than making its time
+//! jump. And in lockstep (the default) it waits for a companion that streams setpoints: while
+//! setpoints are coming and the companion's mode (offboard, guided) flies the armed vehicle, sim
+//! time runs at most [`LOCKSTEP_LEAD`] ahead of the last one, so a
+//! companion kept off the CPU for a moment is not seen as one that stopped streaming. A
+//! companion silent for [`LOCKSTEP_WAIT`] of wall time has stopped: the sim runs on and its
+//! failsafes see the gap, in sim time exactly as they would have. A command from the companion
+//! (a mode, a land) ends the wait at once: it has stopped streaming on purpose.
 
 use super::autopilot::{Autopilot, AutopilotConfig};
 use super::scenario::{Scenario, ScenarioError};
@@ -38,6 +48,51 @@ pub struct SimSettings {
     pub signing_key: Option<[u8; 32]>,
     /// Physics step, sim seconds. Default 0.004.
     pub physics_dt: f64,
+    /// Whether sim time waits for a companion streaming setpoints (module docs). Default
+    /// true.
+    pub lockstep: bool,
+}
+
+/// In lockstep, the most sim time runs ahead of the last setpoint heard while setpoints are
+/// coming, s: five periods of a 50 Hz stream.
+pub const LOCKSTEP_LEAD: f64 = 0.1;
+
+/// In lockstep, the wall time without a setpoint after which the companion has stopped
+/// streaming and the sim runs on.
+pub const LOCKSTEP_WAIT: Duration = Duration::from_millis(1000);
+
+/// When the companion's last setpoint came: sim time and wall time.
+#[derive(Clone, Copy, Debug)]
+struct Heard {
+    sim: f64,
+    wall: std::time::Instant,
+}
+
+/// Whether the sim holds its time now: in lockstep, when sim time `now` is more than
+/// [`LOCKSTEP_LEAD`] past the last setpoint heard and that setpoint is less than
+/// [`LOCKSTEP_WAIT`] old in wall time.
+fn holds(lockstep: bool, last: Option<Heard>, now: f64, wall: std::time::Instant) -> bool {
+    lockstep
+        && last.is_some_and(|h| {
+            now - h.sim > LOCKSTEP_LEAD && wall.saturating_duration_since(h.wall) < LOCKSTEP_WAIT
+        })
+}
+
+/// What lockstep makes of a message from the companion: a setpoint is heard now; a command
+/// (a mode, a land, a disarm) means the companion is not waiting to stream but asks for
+/// something, and nothing is waited for until its next setpoint.
+fn lockstep_hears(heard: &mut Option<Heard>, m: &Arriving, now: f64) {
+    match m {
+        Ok((_, Message::SET_POSITION_TARGET_LOCAL_NED(_)))
+        | Ok((_, Message::SET_POSITION_TARGET_GLOBAL_INT(_))) => {
+            *heard = Some(Heard {
+                sim: now,
+                wall: std::time::Instant::now(),
+            });
+        }
+        Ok((_, Message::COMMAND_LONG(_))) | Ok((_, Message::COMMAND_INT(_))) => *heard = None,
+        _ => {}
+    }
 }
 
 impl SimSettings {
@@ -77,6 +132,7 @@ impl SimSettings {
             speed: 1.0,
             signing_key: None,
             physics_dt: 0.004,
+            lockstep: true,
         }
     }
 }
@@ -332,7 +388,9 @@ async fn serve(
     let steps = ((per_tick / s.physics_dt).round() as usize).max(1);
     let dt = per_tick / steps as f64;
     let mut tick = interval(wall);
-    tick.set_missed_tick_behavior(MissedTickBehavior::Burst);
+    // The sim's own clock: a late tick is not made up.
+    tick.set_missed_tick_behavior(MissedTickBehavior::Skip);
+    let mut heard: Option<Heard> = None;
     let mut buf = vec![0u8; 2048];
     tokio::pin!(shutdown);
     loop {
@@ -345,7 +403,9 @@ async fn serve(
                 if link.pass(ap.now) {
                     peer = Some(from);
                     for m in codec.decode(&buf[..n]) {
-                        link.inbound.push_back((ap.now + scenario.latency, m.map(|(h, msg, _)| (h, msg))));
+                        let m = m.map(|(h, msg, _)| (h, msg));
+                        lockstep_hears(&mut heard, &m, ap.now);
+                        link.inbound.push_back((ap.now + scenario.latency, m));
                     }
                 }
             }
@@ -360,13 +420,21 @@ async fn serve(
                 match got {
                     Some(m) => {
                         if link.pass(ap.now) {
-                            link.inbound.push_back((ap.now + scenario.latency, m.map(|(h, msg, _)| (h, msg))));
+                            let m = m.map(|(h, msg, _)| (h, msg));
+                            lockstep_hears(&mut heard, &m, ap.now);
+                            link.inbound.push_back((ap.now + scenario.latency, m));
                         }
                     }
                     None => client = None,
                 }
             }
             _ = tick.tick() => {
+                // Only the companion's own mode waits for it: once the autopilot flies on
+                // its own (land, hold, return), the companion may stop streaming.
+                let streamed = ap.vehicle.armed && ap.mode == super::Mode::External;
+                if holds(s.lockstep && streamed, heard, ap.now, std::time::Instant::now()) {
+                    continue;
+                }
                 for _ in 0..steps {
                     while link.inbound.front().is_some_and(|(t, _)| *t <= ap.now) {
                         match link.inbound.pop_front().expect("checked non-empty").1 {
@@ -464,6 +532,21 @@ impl LinkFaults {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn lockstep_waits_for_a_late_setpoint_but_not_for_a_companion_that_stopped() {
+        let w = std::time::Instant::now();
+        let heard = Some(Heard { sim: 10.0, wall: w });
+        // Within the lead: runs.
+        assert!(!holds(true, heard, 10.0 + LOCKSTEP_LEAD, w));
+        // Past it, the setpoint fresh in wall time: waits.
+        assert!(holds(true, heard, 10.2, w + Duration::from_millis(50)));
+        // Silent for the wait: the companion stopped, the sim runs on.
+        assert!(!holds(true, heard, 10.2, w + LOCKSTEP_WAIT));
+        // Free-running, or no setpoint ever: never waits.
+        assert!(!holds(false, heard, 10.2, w));
+        assert!(!holds(true, None, 10.2, w));
+    }
 
     #[test]
     fn the_link_loses_what_the_scenario_says() {

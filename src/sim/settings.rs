@@ -52,6 +52,9 @@ pub struct Overrides {
     pub deny_arming: Option<String>,
     /// Seed of the random faults (`--seed`).
     pub seed: Option<u64>,
+    /// Sim time runs on the wall clock alone, not waiting for a companion's setpoints
+    /// (`--free-run`).
+    pub free_run: bool,
 }
 
 impl Overrides {
@@ -77,6 +80,7 @@ impl Overrides {
             pilot_at: None,
             deny_arming: None,
             seed: None,
+            free_run: false,
         }
     }
 }
@@ -162,6 +166,7 @@ pub fn merge(
     ap.params = params(o.personality, &o.params)?;
     let mut settings = SimSettings::new(ap);
     settings.speed = o.speed.unwrap_or(default_speed);
+    settings.lockstep = !o.free_run;
     settings.validate()?;
     Ok(settings)
 }
