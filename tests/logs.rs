@@ -922,9 +922,10 @@ fn inspect_says_how_a_flight_ended_where_the_vehicle_was_and_what_happened_when(
                 );
                 assert_contains(&i.stdout, "final state: POSITION, armed, at (");
                 assert_contains(&r.stderr, "airborne in Position");
-                // Stopped 5 s into the 23 s mission.
+                // Stopped 5 s into the 23 s mission: the pilot's mode shows in the next
+                // heartbeat, which comes once a second of sim time.
                 assert_eq!(stop["before_horizon"], true, "{j}");
-                assert!((t_stop - 5.0).abs() < 0.5, "{t_stop}");
+                assert!((4.95..6.1).contains(&t_stop), "{t_stop}");
                 assert_contains(
                     &i.stdout,
                     &format!("stopped at mission time {t_stop:.2} s of 23.00 s"),

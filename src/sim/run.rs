@@ -16,7 +16,9 @@
 //! companion kept off the CPU for a moment is not seen as one that stopped streaming. A
 //! companion silent for [`LOCKSTEP_WAIT`] of wall time has stopped: the sim runs on and its
 //! failsafes see the gap, in sim time exactly as they would have. A command from the companion
-//! (a mode, a land) ends the wait at once: it has stopped streaming on purpose.
+//! (a mode, a land) ends the wait at once: it has stopped streaming on purpose. While it waits
+//! the sim sends a heartbeat every [`KEEP_ALIVE`] of wall time, so the companion does not take
+//! the wait for a lost link.
 
 use super::autopilot::{Autopilot, AutopilotConfig};
 use super::scenario::{Scenario, ScenarioError};
@@ -60,6 +62,9 @@ pub const LOCKSTEP_LEAD: f64 = 0.1;
 /// In lockstep, the wall time without a setpoint after which the companion has stopped
 /// streaming and the sim runs on.
 pub const LOCKSTEP_WAIT: Duration = Duration::from_millis(1000);
+
+/// In lockstep, how often the sim sends a heartbeat while it waits, wall time.
+const KEEP_ALIVE: Duration = Duration::from_millis(100);
 
 /// When the companion's last setpoint came: sim time and wall time.
 #[derive(Clone, Copy, Debug)]
@@ -391,6 +396,7 @@ async fn serve(
     // The sim's own clock: a late tick is not made up.
     tick.set_missed_tick_behavior(MissedTickBehavior::Skip);
     let mut heard: Option<Heard> = None;
+    let mut kept_alive = std::time::Instant::now();
     let mut buf = vec![0u8; 2048];
     tokio::pin!(shutdown);
     loop {
@@ -433,6 +439,22 @@ async fn serve(
                 // its own (land, hold, return), the companion may stop streaming.
                 let streamed = ap.vehicle.armed && ap.mode == super::Mode::External;
                 if holds(s.lockstep && streamed, heard, ap.now, std::time::Instant::now()) {
+                    // Waiting, the link stays alive: a heartbeat every so often of wall time
+                    // (the companion would take a silent autopilot for a lost link).
+                    if kept_alive.elapsed() >= KEEP_ALIVE && link.pass(ap.now) {
+                        kept_alive = std::time::Instant::now();
+                        if let Some(hb) = ap.message(crate::link::ids::HEARTBEAT) {
+                            let frame = codec.encode(&hb);
+                            if let Some(to) = peer {
+                                let _ = sock.send_to(&frame, to).await;
+                            }
+                            if let Some((w, _)) = client.as_mut() {
+                                if w.write_all(&frame).await.is_err() {
+                                    client = None;
+                                }
+                            }
+                        }
+                    }
                     continue;
                 }
                 for _ in 0..steps {
