@@ -74,6 +74,12 @@ impl Clock {
         }
     }
 
+    /// The newest autopilot timestamp heard, s (0 before any): a time the autopilot has
+    /// certainly reached, where [`Clock::now`] may run ahead of an autopilot that slowed down.
+    pub fn heard(&self) -> f64 {
+        self.last.map_or(0.0, |(b, _)| b)
+    }
+
     /// Autopilot time now.
     pub fn now(&self) -> f64 {
         self.at(Instant::now())
@@ -110,6 +116,8 @@ mod tests {
         assert!((c.rate() - 5.0).abs() < 1e-9, "rate {}", c.rate());
         let end = w0 + Duration::from_millis(1000);
         assert!((c.at(end) - 12.0).abs() < 1e-9);
+        // What was heard is the newest timestamp; now runs on from it at the rate.
+        assert_eq!(c.heard(), 12.0);
         assert!((c.at(end + Duration::from_millis(100)) - 12.5).abs() < 1e-9);
         assert_eq!(c.wall(1.0), Duration::from_millis(200));
         // An older timestamp (reordered) is ignored; a reboot restarts.

@@ -121,6 +121,11 @@ impl Session {
         self.clock.lock().map(|c| c.now()).unwrap_or(0.0)
     }
 
+    /// The newest autopilot time heard (see [`Clock::heard`]).
+    pub fn heard(&self) -> f64 {
+        self.clock.lock().map(|c| c.heard()).unwrap_or(0.0)
+    }
+
     /// Wall time of `seconds` of autopilot time.
     pub fn wall(&self, seconds: f64) -> Duration {
         self.clock

@@ -239,7 +239,10 @@ pub(super) async fn prestream(
         sess.step().await?;
         let now = sess.now();
         let since = setpoints.since();
-        if since.is_some_and(|t| now - t.max(started) >= need) {
+        // Counted to the newest time the autopilot has said, not the extrapolated one: an
+        // autopilot that slowed down (a busy machine, a lockstep sim) must see the whole
+        // pre-stream in its own time.
+        if since.is_some_and(|t| sess.heard() - t.max(started) >= need) {
             return Ok(());
         }
         if now - started > need + 5.0 {
