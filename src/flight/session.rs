@@ -139,6 +139,16 @@ impl Session {
         self.timesync.lock().ok().and_then(|t| t.latest())
     }
 
+    /// The link's round trip in autopilot seconds (0.1 s of wall time until one is measured):
+    /// how far the autopilot's receipt of a message sent now lies past [`Session::now`], which
+    /// runs one downlink latency behind the autopilot (it extrapolates from a timestamp sent
+    /// that long ago) and then the message takes one uplink latency to arrive.
+    pub fn lag(&self) -> f64 {
+        let rtt = self.round_trip().map_or(0.1, |d| d.as_secs_f64());
+        let rate = self.clock.lock().map(|c| c.rate()).unwrap_or(1.0);
+        rtt * rate
+    }
+
     /// The link's sender (for the setpoint stream).
     pub fn sender(&self) -> mpsc::Sender<Message> {
         self.out.clone()

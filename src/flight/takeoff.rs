@@ -239,10 +239,11 @@ pub(super) async fn prestream(
         sess.step().await?;
         let now = sess.now();
         let since = setpoints.since();
-        // Counted to the newest time the autopilot has said, not the extrapolated one: an
-        // autopilot that slowed down (a busy machine, a lockstep sim) must see the whole
-        // pre-stream in its own time.
-        if since.is_some_and(|t| sess.heard() - t.max(started) >= need) {
+        // Counted in the autopilot's own time, from when its first setpoint reached it (one
+        // round trip past the extrapolated time it was sent at) to the newest time it has said
+        // (not the extrapolated one): an autopilot that slowed down (a busy machine, a
+        // lockstep sim) or a slow link must not see less than the whole pre-stream.
+        if since.is_some_and(|t| sess.heard() - (t.max(started) + sess.lag()) >= need) {
             return Ok(());
         }
         if now - started > need + 5.0 {
