@@ -385,9 +385,8 @@ async fn serve(
 ) -> Result<SimReport, SimError> {
     let mut client: Option<Client> = None;
     let mut codec = Codec::new(s.autopilot.system_id, 1, s.signing_key);
-    let scenario = s.autopilot.scenario.clone();
     let mut ap = Autopilot::new(s.autopilot.clone());
-    let mut link = LinkFaults::new(&scenario);
+    let mut link = LinkFaults::new(&s.autopilot.scenario);
     let wall = Duration::from_millis(10);
     let per_tick = wall.as_secs_f64() * s.speed;
     let steps = ((per_tick / s.physics_dt).round() as usize).max(1);
@@ -409,9 +408,7 @@ async fn serve(
                 if link.pass(ap.now) {
                     peer = Some(from);
                     for m in codec.decode(&buf[..n]) {
-                        let m = m.map(|(h, msg, _)| (h, msg));
-                        lockstep_hears(&mut heard, &m, ap.now);
-                        link.inbound.push_back((ap.now + scenario.latency, m));
+                        arrive(&mut link, &mut heard, m.map(|(h, msg, _)| (h, msg)), ap.now);
                     }
                 }
             }
@@ -426,9 +423,7 @@ async fn serve(
                 match got {
                     Some(m) => {
                         if link.pass(ap.now) {
-                            let m = m.map(|(h, msg, _)| (h, msg));
-                            lockstep_hears(&mut heard, &m, ap.now);
-                            link.inbound.push_back((ap.now + scenario.latency, m));
+                            arrive(&mut link, &mut heard, m.map(|(h, msg, _)| (h, msg)), ap.now);
                         }
                     }
                     None => client = None,
@@ -444,15 +439,7 @@ async fn serve(
                     if kept_alive.elapsed() >= KEEP_ALIVE && link.pass(ap.now) {
                         kept_alive = std::time::Instant::now();
                         if let Some(hb) = ap.message(crate::link::ids::HEARTBEAT) {
-                            let frame = codec.encode(&hb);
-                            if let Some(to) = peer {
-                                let _ = sock.send_to(&frame, to).await;
-                            }
-                            if let Some((w, _)) = client.as_mut() {
-                                if w.write_all(&frame).await.is_err() {
-                                    client = None;
-                                }
-                            }
+                            send(&sock, peer, &mut client, &codec.encode(&hb)).await;
                         }
                     }
                     continue;
@@ -473,23 +460,40 @@ async fn serve(
                     for msg in sent {
                         let frame = codec.encode(&msg);
                         if link.pass(ap.now) {
-                            link.outbound.push_back((ap.now + scenario.latency, frame));
+                            link.outbound.push_back((ap.now + link.latency, frame));
                         }
                     }
                     while link.outbound.front().is_some_and(|(t, _)| *t <= ap.now) {
                         let (_, frame) = link.outbound.pop_front().expect("checked non-empty");
-                        // Sending is best effort, like a radio link.
-                        if let Some(to) = peer {
-                            let _ = sock.send_to(&frame, to).await;
-                        }
-                        if let Some((w, _)) = client.as_mut() {
-                            if w.write_all(&frame).await.is_err() {
-                                client = None;
-                            }
-                        }
+                        send(&sock, peer, &mut client, &frame).await;
                     }
                 }
             }
+        }
+    }
+}
+
+/// A message from the companion that passed the link: lockstep hears it now, the autopilot
+/// after the link's latency.
+fn arrive(link: &mut LinkFaults, heard: &mut Option<Heard>, m: Arriving, now: f64) {
+    lockstep_hears(heard, &m, now);
+    link.inbound.push_back((now + link.latency, m));
+}
+
+/// Sends a frame to the UDP peer and the TCP client, best effort like a radio link; a client
+/// that cannot be written to is dropped.
+async fn send(
+    sock: &UdpSocket,
+    peer: Option<SocketAddr>,
+    client: &mut Option<Client>,
+    frame: &[u8],
+) {
+    if let Some(to) = peer {
+        let _ = sock.send_to(frame, to).await;
+    }
+    if let Some((w, _)) = client.as_mut() {
+        if w.write_all(frame).await.is_err() {
+            *client = None;
         }
     }
 }
@@ -524,6 +528,8 @@ type Arriving = Result<(Header, Message), DecodeError>;
 struct LinkFaults {
     loss: f64,
     blackout: Option<[f64; 2]>,
+    /// Each way, sim seconds.
+    latency: f64,
     rng: rand::rngs::StdRng,
     /// Frames received, each with its sender, and when they reach the autopilot.
     inbound: VecDeque<(f64, Arriving)>,
@@ -535,6 +541,7 @@ impl LinkFaults {
         LinkFaults {
             loss: s.loss,
             blackout: s.blackout,
+            latency: s.latency,
             rng: rand::SeedableRng::seed_from_u64(s.seed.wrapping_add(1)),
             inbound: VecDeque::new(),
             outbound: VecDeque::new(),
