@@ -1,15 +1,16 @@
 //! Live monitoring and replanning in flight, against the built-in sim (`handover demo`).
 //!
-//! These flights run the sim at 2x: a replan takes tens of milliseconds of wall time, which a
-//! faster sim turns into a look-ahead too long for the mock-up's tight tour. The sim's times
-//! (`--gust`) are sim seconds; at 2x the plan starts at 6.84 s of sim time, so mission time
-//! `t` is sim time `t + 6.84`.
+//! These flights run the sim at 2x, and the sim waits for the planner
+//! (`--sim-waits-for-plans`): what they show is what the replans do, the same however busy
+//! the machine is; how fast replans are is measured in `benches/flight_replan.rs`. The sim's
+//! times (`--gust`) are sim seconds; at 2x the plan starts at 6.84 s of sim time, so mission
+//! time `t` is sim time `t + 6.84`.
 
 mod common;
 use common::{arg, assert_contains, handover, line_after, temp_file, Run};
 
 fn demo(args: &[&str]) -> Run {
-    let mut a = vec!["demo", "--speed", "2"];
+    let mut a = vec!["demo", "--speed", "2", "--sim-waits-for-plans"];
     a.extend_from_slice(args);
     handover(&a)
 }
@@ -71,15 +72,17 @@ fn a_replan_after_the_gust_saves_the_mission() {
     assert_contains(&r.stdout, "predicted rho");
     // A replan is taken only when it predicts better than flying on, by the same prediction.
     for l in r.stdout.lines().filter(|l| l.contains("took over")) {
-        let after = |key: &str| -> f64 {
-            l.split(key)
-                .nth(1)
-                .and_then(|x| x.split_whitespace().next())
+        // "... predicted rho NEW against OLD flying on": the last "predicted rho" of the line
+        // (its trigger may say one too).
+        let judged = l.rsplit("predicted rho ").next().unwrap();
+        let number = |x: Option<&str>| -> f64 {
+            x.and_then(|x| x.split_whitespace().next())
                 .unwrap()
                 .parse()
                 .unwrap()
         };
-        let (theirs, ours) = (after("predicted rho "), after(" against "));
+        let theirs = number(Some(judged));
+        let ours = number(judged.split(" against ").nth(1));
         assert!(theirs > ours, "{l}");
     }
     // The new setpoints join the old ones within what the vehicle can do: the join adds at
@@ -288,6 +291,7 @@ fn an_estimate_that_wanders_is_no_reason_to_replan() {
     let r = handover(&[
         "demo",
         "tests/data/field-sih.toml",
+        "--sim-waits-for-plans",
         "--speed",
         "10",
         "--position-noise",

@@ -76,6 +76,12 @@ pub struct DemoCommand {
         allow_negative_numbers = true
     )]
     move_operator: Vec<String>,
+    /// Sim time stands still while the companion replans, so the flight in sim time is the
+    /// same however long planning takes on this machine (a busy machine, a slow one). For
+    /// tests and comparisons: a real vehicle flies on while the companion plans, and by
+    /// default the sim does too.
+    #[arg(help_heading = "Sim vehicle", long)]
+    sim_waits_for_plans: bool,
     #[command(flatten)]
     vehicle: VehicleArgs,
     #[command(flatten)]
@@ -126,6 +132,7 @@ pub fn demo(a: DemoCommand) -> Result<Exit, Failure> {
         mission: path,
         signing_key,
         move_operator: moves,
+        sim_waits_for_plans,
         vehicle,
         fly,
     } = a;
@@ -150,7 +157,11 @@ pub fn demo(a: DemoCommand) -> Result<Exit, Failure> {
     read_update_files(&fly, &m, &mut settings)?;
     let source = plan_source(&m, &bytes, fly.plan.as_deref())?;
     let key = read_key(signing_key.as_deref())?;
-    let (sim, settings) = demo::on_loopback(sim_base, settings, key).map_err(exit::sim_failure)?;
+    let (sim, mut settings) =
+        demo::on_loopback(sim_base, settings, key).map_err(exit::sim_failure)?;
+    if sim_waits_for_plans {
+        settings.planning = Some(sim.settings().planning.0.clone());
+    }
     if !fly.quiet {
         say(format_args!(
             "demo: the built-in {} sim at {}x real time on 127.0.0.1, mission \"{}\"\n",

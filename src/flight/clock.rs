@@ -4,6 +4,10 @@
 //! Between telemetry messages the autopilot's time is extrapolated at the measured rate:
 //! `t_ap(now) = b_last + (now - w_last) · r`, where `r = (b_last - b_first) / (w_last -
 //! w_first)` over the whole connection (a long baseline: arrival jitter averages out).
+//!
+//! Against a sim that waits for the planner (`demo --sim-waits-for-plans`) the clock is
+//! paused while the companion plans: autopilot time stands still, and on resuming the wall
+//! time paused is taken out of both ends of the rate's baseline.
 
 use std::time::{Duration, Instant};
 
@@ -16,6 +20,8 @@ pub struct Clock {
     first: Option<(f64, Instant)>,
     last: Option<(f64, Instant)>,
     rate: f64,
+    /// Since when the clock stands still (wall time), while paused.
+    paused: Option<Instant>,
 }
 
 impl Default for Clock {
@@ -24,6 +30,7 @@ impl Default for Clock {
             first: None,
             last: None,
             rate: 1.0,
+            paused: None,
         }
     }
 }
@@ -32,10 +39,15 @@ impl Clock {
     /// Notes an autopilot timestamp received at wall time `at`. A timestamp that goes back
     /// by more than a second (the autopilot rebooted) restarts the measurement.
     pub fn observe(&mut self, boot_ms: u32, at: Instant) {
+        // Heard while paused: as if at the pause (the wall time after it is taken out).
+        let at = self.paused.map_or(at, |p| at.min(p));
         let b = f64::from(boot_ms) / 1000.0;
         if let Some((lb, _)) = self.last {
             if b + 1.0 < lb {
-                *self = Clock::default();
+                *self = Clock {
+                    paused: self.paused,
+                    ..Clock::default()
+                };
             } else if b < lb {
                 return;
             }
@@ -66,8 +78,23 @@ impl Clock {
         self.rate
     }
 
+    /// Stops the clock at wall time `at` (a sim that waits for the planner stops its own).
+    pub fn pause(&mut self, at: Instant) {
+        self.paused.get_or_insert(at);
+    }
+
+    /// Runs the clock on from where it stood, at wall time `at`.
+    pub fn resume(&mut self, at: Instant) {
+        let Some(p) = self.paused.take() else { return };
+        let gap = at.saturating_duration_since(p);
+        for (_, w) in self.first.iter_mut().chain(self.last.iter_mut()) {
+            *w += gap;
+        }
+    }
+
     /// Autopilot time at wall time `at`, s (0 before any timestamp).
     pub fn at(&self, at: Instant) -> f64 {
+        let at = self.paused.map_or(at, |p| at.min(p));
         match self.last {
             Some((b, w)) => b + at.saturating_duration_since(w).as_secs_f64() * self.rate,
             None => 0.0,
@@ -126,5 +153,26 @@ mod tests {
         c.observe(500, end);
         assert_eq!(c.rate(), 1.0);
         assert!((c.at(end) - 0.5).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_paused_clock_stands_still_and_runs_on_at_the_same_rate() {
+        let w0 = Instant::now();
+        let ms = |x: u64| w0 + Duration::from_millis(x);
+        let mut c = Clock::default();
+        for i in 0..=50u32 {
+            c.observe(100 * i, ms(20 * u64::from(i)));
+        }
+        // Paused at 1.0 s of wall time (5.0 s of autopilot time) for 2 s: it stands still,
+        // and what is heard meanwhile counts as heard at the pause.
+        c.pause(ms(1000));
+        assert!((c.at(ms(2500)) - 5.0).abs() < 1e-9);
+        c.observe(5000, ms(2000));
+        assert!((c.at(ms(2900)) - 5.0).abs() < 1e-9);
+        c.resume(ms(3000));
+        // On again from 5.0 s at 5x, and the rate is still 5 when the sim runs on.
+        assert!((c.at(ms(3100)) - 5.5).abs() < 1e-9);
+        c.observe(5500, ms(3100));
+        assert!((c.rate() - 5.0).abs() < 1e-9, "rate {}", c.rate());
     }
 }

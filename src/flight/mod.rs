@@ -124,6 +124,10 @@ pub struct FlySettings {
     /// Told the autopilot time at which the plan starts (mission time 0), once: how the demo's
     /// sim places faults given in mission time. Default none.
     pub mission_start: Option<std::sync::Arc<std::sync::OnceLock<f64>>>,
+    /// Set while a replan runs, and the flight's clock paused meanwhile: how the demo's sim
+    /// waits for the planner (`demo --sim-waits-for-plans`). Default none: the vehicle flies
+    /// on while the companion plans, as a real one does.
+    pub planning: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
 }
 
 impl FlySettings {
@@ -159,6 +163,7 @@ impl FlySettings {
             log: Recorder::off(),
             inject_panic: None,
             mission_start: None,
+            planning: None,
         }
     }
 

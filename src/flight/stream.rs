@@ -109,6 +109,12 @@ impl Join {
     }
 }
 
+/// A gap between two setpoints, autopilot seconds, after which the stream counts as begun
+/// anew: the autopilot may have seen it stop (the built-in sim after 0.5 s, PX4 after
+/// `COM_OF_LOSS_T`), so a pre-stream counts again from after it. A stream stalls so when its
+/// task is kept off the CPU, on a busy machine.
+pub const RESTART_GAP: f64 = 0.25;
+
 /// What the stream has done.
 #[derive(Clone, Debug, Default)]
 pub struct StreamStats {
@@ -118,7 +124,8 @@ pub struct StreamStats {
     pub dropped: u64,
     /// Intervals between consecutive setpoints of one stream, autopilot seconds.
     pub periods: Vec<f64>,
-    /// Autopilot time at which the current stream started (`None` while off).
+    /// Autopilot time at which the current stream started, or began anew after a gap over
+    /// [`RESTART_GAP`] (`None` while off).
     pub since: Option<f64>,
     /// Autopilot time of the last setpoint.
     pub last_at: Option<f64>,
@@ -131,6 +138,23 @@ pub struct StreamStats {
     /// The largest velocity and acceleration feed-forward on any axis of the setpoints sent
     /// while a replan joined, m/s and m/s².
     pub join_max: (f64, f64),
+}
+
+impl StreamStats {
+    /// A setpoint sent at autopilot time `now`: the period since the last one, and when the
+    /// stream started (now, after nothing or after a gap over [`RESTART_GAP`]).
+    fn count(&mut self, now: f64) {
+        match (self.since, self.last_at) {
+            (Some(_), Some(l)) => {
+                self.periods.push(now - l);
+                if now - l > RESTART_GAP {
+                    self.since = Some(now);
+                }
+            }
+            _ => self.since = Some(now),
+        }
+        self.last_at = Some(now);
+    }
 }
 
 /// The stream's fixed inputs.
@@ -314,10 +338,7 @@ pub async fn run(
                 yaw,
                 joining,
             }));
-            match (st.since, st.last_at) {
-                (Some(_), Some(l)) => st.periods.push(now - l),
-                _ => st.since = Some(now),
-            }
+            st.count(now);
             if joining {
                 // What was sent: the setpoint's own velocity and acceleration feed-forward
                 // (a difference of positions over a period would read a clock correction
@@ -331,7 +352,6 @@ pub async fn run(
                     st.first_sent.push((v, std::time::Instant::now()));
                 }
             }
-            st.last_at = Some(now);
             st.last = Some((s, yaw));
             if st.violation.is_none() {
                 st.violation = violation;
@@ -374,6 +394,21 @@ mod tests {
             let dd = (at(t + h).v - at(t - h).v) * (0.5 / h);
             assert!((dd - at(t).a).norm() < 1e-3, "{t}: {dd:?} vs {:?}", at(t).a);
         }
+    }
+
+    #[test]
+    fn a_stream_that_stalled_starts_its_count_again() {
+        let mut st = StreamStats::default();
+        for k in 0..=50 {
+            st.count(10.0 + f64::from(k) * 0.02);
+        }
+        assert_eq!(st.since, Some(10.0));
+        // Kept off the CPU for 0.3 s: the autopilot may have seen the stream stop.
+        st.count(11.3);
+        assert_eq!(st.since, Some(11.3));
+        st.count(11.32);
+        assert_eq!(st.since, Some(11.3));
+        assert_eq!(st.periods.len(), 52);
     }
 
     #[test]

@@ -14,7 +14,7 @@ pub mod vehicle;
 
 pub use autopilot::{Autopilot, AutopilotConfig, Mode, Personality};
 pub use file::FileError;
-pub use run::{run, SettingsError, Sim, SimError, SimReport, SimSettings};
+pub use run::{run, Planning, SettingsError, Sim, SimError, SimReport, SimSettings};
 pub use scenario::{FlagError, Gust, Scenario, ScenarioError};
 pub use settings::{OverrideError, Overrides};
 pub use vehicle::{Setpoint, Vehicle, VehicleParams};

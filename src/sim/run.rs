@@ -19,6 +19,10 @@
 //! (a mode, a land) ends the wait at once: it has stopped streaming on purpose. While it waits
 //! the sim sends a heartbeat every [`KEEP_ALIVE`] of wall time, so the companion does not take
 //! the wait for a lost link.
+//!
+//! In a demo whose sim waits for the planner (`demo --sim-waits-for-plans`), sim time also
+//! stands still while the companion replans ([`Planning`]): the flight in sim time is then the
+//! same however long the planner takes, as if it planned in no time.
 
 use super::autopilot::{Autopilot, AutopilotConfig};
 use super::scenario::{Scenario, ScenarioError};
@@ -53,6 +57,27 @@ pub struct SimSettings {
     /// Whether sim time waits for a companion streaming setpoints (module docs). Default
     /// true.
     pub lockstep: bool,
+    /// Set while the companion plans, when the demo wires it so: sim time stands still
+    /// meanwhile (module docs). Nobody sets it by default.
+    pub planning: Planning,
+}
+
+/// Whether the companion is planning now: shared by a demo's flight and its sim, so that sim
+/// time waits for the planner. Equal when shared.
+#[derive(Clone, Debug, Default)]
+pub struct Planning(pub std::sync::Arc<std::sync::atomic::AtomicBool>);
+
+impl Planning {
+    /// Whether the companion says it is planning.
+    pub fn now(&self) -> bool {
+        self.0.load(std::sync::atomic::Ordering::Acquire)
+    }
+}
+
+impl PartialEq for Planning {
+    fn eq(&self, other: &Self) -> bool {
+        std::sync::Arc::ptr_eq(&self.0, &other.0)
+    }
 }
 
 /// In lockstep, the most sim time runs ahead of the last setpoint heard while setpoints are
@@ -138,6 +163,7 @@ impl SimSettings {
             signing_key: None,
             physics_dt: 0.004,
             lockstep: true,
+            planning: Planning::default(),
         }
     }
 }
@@ -433,7 +459,8 @@ async fn serve(
                 // Only the companion's own mode waits for it: once the autopilot flies on
                 // its own (land, hold, return), the companion may stop streaming.
                 let streamed = ap.vehicle.armed && ap.mode == super::Mode::External;
-                if holds(s.lockstep && streamed, heard, ap.now, std::time::Instant::now()) {
+                let waits = holds(s.lockstep && streamed, heard, ap.now, std::time::Instant::now());
+                if waits || s.planning.now() {
                     // Waiting, the link stays alive: a heartbeat every so often of wall time
                     // (the companion would take a silent autopilot for a lost link).
                     if kept_alive.elapsed() >= KEEP_ALIVE && link.pass(ap.now) {

@@ -17,12 +17,15 @@ mod updates;
 pub(super) use replan::Step;
 pub(super) use updates::updates_task;
 
+use super::clock::Clock;
 use super::console::Console;
 use crate::mission::{Box3, Mission, Update};
 use crate::monitor::Trigger;
 use crate::traj::{self, Plan, ReplanFrom};
 use std::collections::VecDeque;
-use std::time::{Duration, Instant};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
 use tokio::sync::mpsc;
 
 /// The planner of replans in flight (`traj::replan`; tests put in one that fails).
@@ -42,6 +45,34 @@ pub struct ReplanRecord {
     pub version: Option<u64>,
     /// What came of it.
     pub outcome: String,
+}
+
+/// While a replan runs, against a sim that waits for the planner (`demo
+/// --sim-waits-for-plans`): the sim is told the companion plans and the flight's clock stands
+/// still, until the planner returns (dropped then, in the planner's thread, however it ends).
+pub(super) struct Thinking {
+    flag: Arc<AtomicBool>,
+    clock: Arc<Mutex<Clock>>,
+}
+
+impl Thinking {
+    /// Tells the sim and stops the clock.
+    pub(super) fn start(flag: Arc<AtomicBool>, clock: Arc<Mutex<Clock>>) -> Self {
+        flag.store(true, Ordering::Release);
+        if let Ok(mut c) = clock.lock() {
+            c.pause(Instant::now());
+        }
+        Thinking { flag, clock }
+    }
+}
+
+impl Drop for Thinking {
+    fn drop(&mut self) {
+        if let Ok(mut c) = self.clock.lock() {
+            c.resume(Instant::now());
+        }
+        self.flag.store(false, Ordering::Release);
+    }
 }
 
 /// A replan running in the background.
@@ -83,8 +114,9 @@ pub(in crate::flight) struct Replanning {
     updates: VecDeque<(f64, Update)>,
     /// Site updates from the updates port.
     updates_rx: Option<mpsc::Receiver<String>>,
-    /// The slowest replan so far (wall time).
-    replan_wall: Duration,
+    /// The slowest replan so far, in autopilot seconds (the time the vehicle flew on while
+    /// it ran), once one has run.
+    replan_cost: Option<f64>,
     /// The prediction a replan could not improve on (no new trigger until it drops).
     kept_at: f64,
     /// The first prediction after the current plan took over: what it promised.
@@ -106,7 +138,7 @@ impl Replanning {
             triggers: Vec::new(),
             updates: VecDeque::new(),
             updates_rx: None,
-            replan_wall: Duration::from_millis(60),
+            replan_cost: None,
             kept_at: f64::INFINITY,
             promised: None,
             best_effort: false,
@@ -185,5 +217,36 @@ mod tests {
         assert_eq!(at, vec![1.0, 5.0]);
         assert_eq!(r.version, 0);
         assert!(r.pending.is_none() && r.last_replan == f64::NEG_INFINITY);
+    }
+
+    #[test]
+    fn a_planner_that_panics_still_lets_the_sim_and_the_clock_run_on() {
+        let flag = Arc::new(AtomicBool::new(false));
+        let clock = Arc::new(Mutex::new(Clock::default()));
+        // Two seconds of telemetry at 1x, the last just now.
+        let w0 = Instant::now() - std::time::Duration::from_secs(2);
+        for i in 0..=20u32 {
+            clock.lock().unwrap().observe(
+                100 * i,
+                w0 + std::time::Duration::from_millis(100 * u64::from(i)),
+            );
+        }
+        let thinking = Thinking::start(flag.clone(), clock.clone());
+        assert!(flag.load(Ordering::Acquire));
+        let stood = clock.lock().unwrap().now();
+        std::thread::sleep(std::time::Duration::from_millis(30));
+        assert_eq!(clock.lock().unwrap().now(), stood);
+        let ran = std::thread::spawn(move || {
+            let _thinking = thinking;
+            panic!("a bug in the planner");
+        })
+        .join();
+        assert!(ran.is_err());
+        assert!(!flag.load(Ordering::Acquire), "the sim still waits");
+        std::thread::sleep(std::time::Duration::from_millis(30));
+        assert!(
+            clock.lock().unwrap().now() > stood,
+            "the clock still stands"
+        );
     }
 }

@@ -166,11 +166,11 @@ impl Replanning {
         let dt = course.m.timing.sample_time;
         // The new plan must be ready before it takes over: the look-ahead covers the
         // slowest replan so far (half as much again), in autopilot time (a sped-up sim
-        // runs the clock faster than the planner).
+        // runs the clock faster than the planner; one that waits for it, not at all). Before
+        // any, 60 ms of wall time.
         let rate = sess.clock.lock().map(|c| c.rate()).unwrap_or(1.0);
-        let lookahead = s
-            .lookahead
-            .max(1.5 * self.replan_wall.as_secs_f64() * rate + 2.0 / sess.s.rate);
+        let cost = self.replan_cost.unwrap_or(0.06 * rate);
+        let lookahead = s.lookahead.max(1.5 * cost + 2.0 / sess.s.rate);
         let mut k0 = live.samples() + (lookahead / dt).ceil() as usize;
         let (mut served, mut tools) = course.progress(k0);
         // A dwell in progress is continued, not begun again: while the vehicle has been inside
@@ -215,7 +215,15 @@ impl Replanning {
         };
         let (m, ts, prev) = (course.m.clone(), sess.s.traj.clone(), course.plan.clone());
         let replan = self.replanner;
-        let handle = tokio::task::spawn_blocking(move || replan(&m, &from, prev.as_ref(), &ts));
+        let thinking = sess
+            .s
+            .planning
+            .clone()
+            .map(|flag| super::Thinking::start(flag, sess.clock.clone()));
+        let handle = tokio::task::spawn_blocking(move || {
+            let _thinking = thinking;
+            replan(&m, &from, prev.as_ref(), &ts)
+        });
         sess.console.event(&format!(
             "at {t:.2} s: {trigger}; replanning, the new plan takes over at {:.2} s{}",
             k0 as f64 * dt,
@@ -254,7 +262,7 @@ impl Replanning {
         let mut takeover = planned_from;
         let now = sess.now() - course.t0;
         let ms = p.at.elapsed().as_secs_f64() * 1000.0;
-        self.replan_wall = self.replan_wall.max(p.at.elapsed());
+        self.replan_cost = Some(self.replan_cost.unwrap_or(0.0).max(now - p.t));
         let mut record = ReplanRecord {
             t: p.t,
             trigger: p.trigger.to_string(),
