@@ -144,9 +144,12 @@ impl Session {
     /// runs one downlink latency behind the autopilot (it extrapolates from a timestamp sent
     /// that long ago) and then the message takes one uplink latency to arrive.
     pub fn lag(&self) -> f64 {
-        let rtt = self.round_trip().map_or(0.1, |d| d.as_secs_f64());
-        let rate = self.clock.lock().map(|c| c.rate()).unwrap_or(1.0);
-        rtt * rate
+        self.round_trip().map_or(0.1, |d| d.as_secs_f64()) * self.rate()
+    }
+
+    /// Autopilot seconds per wall second (see [`Clock::rate`]).
+    pub fn rate(&self) -> f64 {
+        self.clock.lock().map(|c| c.rate()).unwrap_or(1.0)
     }
 
     /// The link's sender (for the setpoint stream).

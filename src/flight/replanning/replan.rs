@@ -168,8 +168,7 @@ impl Replanning {
         // slowest replan so far (half as much again), in autopilot time (a sped-up sim
         // runs the clock faster than the planner; one that waits for it, not at all). Before
         // any, 60 ms of wall time.
-        let rate = sess.clock.lock().map(|c| c.rate()).unwrap_or(1.0);
-        let cost = self.replan_cost.unwrap_or(0.06 * rate);
+        let cost = self.replan_cost.unwrap_or(0.06 * sess.rate());
         let lookahead = s.lookahead.max(1.5 * cost + 2.0 / sess.s.rate);
         let mut k0 = live.samples() + (lookahead / dt).ceil() as usize;
         let (mut served, mut tools) = course.progress(k0);
