@@ -3,8 +3,8 @@
 
 Usage:
     python3 benches/gust_sweep.py [--bin PATH] [--mission FILE] [--speed K]
-        [--autopilot px4 ardupilot] [--times T ...] [--gust N,E,D ...]
-        [--duration S] [--json]
+        [--autopilot px4 ardupilot] [--times T ...] [--no-dwells] [--gust N,E,D ...]
+        [--duration S] [--fly-args "ARGS"] [--latency MEDIAN_MS MAX_MS] [--json]
 
 Every case is one gust, aimed in mission time (`--gust m+T,DURATION,N,E,D`: T seconds after
 the plan starts, so it hits the same part of the plan on either autopilot), flown twice in
@@ -13,14 +13,17 @@ plan file (planned once, so that planning time cannot shift anything). Each flow
 is scored from its own flight log (`handover inspect LOG`, the exact mission robustness of the
 telemetry), and the replans' planning times are read from the flight's summary.
 
-Defaults: 6 mission times (3, 6, 9, 12, 15, 18 s) x 2 directions (6 m/s north or east, for
-2 s) = 12 cases per autopilot, on the mock-up, at 2x real time.
+Defaults: 6 mission times (3, 6, 9, 12, 15, 18 s), and one second into each dwell of the
+plan (read from the plan file: the gust breaks that dwell), x 2 directions (6 m/s north or
+east, for 2 s), on the mock-up, at 2x real time: 18 cases per autopilot. `--fly-args` adds
+flags to the replanning runs (e.g. `--replan-search 0.1`).
 
 Targets (docs/performance.md, "Gust sweep"):
-- in every case, rho with replanning >= rho without, minus 0.02;
+- in every case, rho with replanning >= rho without, minus 0.005;
 - strictly more cases satisfied with replanning;
+- no replan discarded for lateness;
 - no case ends with an operator unserved while the vehicle was safe to continue;
-- replan planning time: median under 50 ms, max under 150 ms.
+- replan planning time: median and max under `--latency` (50 ms, 150 ms by default).
 The script prints every case and the verdict on each target; it exits 1 if one is missed.
 """
 
@@ -49,10 +52,12 @@ def rho_of(text):
     return None
 
 
-def fly(bin_, mission, plan, ap, speed, gust, log, replan):
+def fly(bin_, mission, plan, ap, speed, gust, log, replan, extra):
     cmd = [bin_, "demo", mission, "--autopilot", ap, "--speed", str(speed),
            "--plan", plan, "--gust", gust, "--log", log, "--quiet"]
-    if not replan:
+    if replan:
+        cmd += extra
+    else:
         cmd.append("--no-replan")
     r = run(cmd)
     i = run([bin_, "inspect", log])
@@ -62,6 +67,8 @@ def fly(bin_, mission, plan, ap, speed, gust, log, replan):
     outcome = next((l[len("outcome: "):] for l in out.splitlines() if l.startswith("outcome: ")), "?")
     served = [l.split()[1] for l in out.splitlines()
               if l.startswith("  handover ")]
+    late = sum(1 for l in out.splitlines()
+               if l.startswith("replan: at ") and "too near the end to join" in l)
     return {
         "code": r.returncode,
         "rho": rho_of(i.stdout) if i.returncode == 0 else None,
@@ -69,6 +76,7 @@ def fly(bin_, mission, plan, ap, speed, gust, log, replan):
         "planned_ms": ms,
         "outcome": outcome,
         "served": served,
+        "discarded_late": late,
         "stderr": r.stderr[-400:] if r.returncode not in (0, 3) else "",
     }
 
@@ -80,6 +88,11 @@ def main():
     ap.add_argument("--speed", type=float, default=2.0)
     ap.add_argument("--autopilot", nargs="+", default=["px4", "ardupilot"])
     ap.add_argument("--times", nargs="+", type=float, default=[3, 6, 9, 12, 15, 18])
+    ap.add_argument("--no-dwells", action="store_true",
+                    help="leave out the gusts one second into each dwell of the plan")
+    ap.add_argument("--fly-args", default="", help="flags added to the replanning runs")
+    ap.add_argument("--latency", nargs=2, type=float, default=[50.0, 150.0],
+                    metavar=("MEDIAN_MS", "MAX_MS"))
     ap.add_argument("--gust", nargs="+", default=["6,0,0", "0,6,0"],
                     help="gust velocities N,E,D (m/s)")
     ap.add_argument("--duration", type=float, default=2.0)
@@ -92,17 +105,23 @@ def main():
     if p.returncode != 0:
         sys.exit(f"FAIL: `handover plan {a.mission}` exit {p.returncode}: {p.stderr}")
     operators = len(re.findall(r"^\[\[operators\]\]", open(a.mission).read(), re.M))
+    times = list(a.times)
+    if not a.no_dwells:
+        # One second into each dwell: handovers and refills (the end is no dwell).
+        seq = json.load(open(plan))["sequence"]
+        times += [round(x["start"] + 1.0, 2) for x in seq if x["kind"] != "end"]
+    extra = a.fly_args.split()
 
     cases = []
     for autopilot in a.autopilot:
-        for t in a.times:
+        for t in times:
             for g in a.gust:
                 gust = f"m+{t},{a.duration},{g}"
                 row = {"autopilot": autopilot, "gust": gust}
                 for replan in (True, False):
                     log = os.path.join(tmp, f"{autopilot}-{t}-{g.replace(',', '_')}-{replan}.mcap")
                     row["replan" if replan else "watch"] = fly(
-                        a.bin, a.mission, plan, autopilot, a.speed, gust, log, replan)
+                        a.bin, a.mission, plan, autopilot, a.speed, gust, log, replan, extra)
                 cases.append(row)
                 if not a.json:
                     r, w = row["replan"], row["watch"]
@@ -113,7 +132,8 @@ def main():
     def val(x):
         return x if x is not None else float("-inf")
 
-    worse = [c for c in cases if val(c["replan"]["rho"]) < val(c["watch"]["rho"]) - 0.02]
+    worse = [c for c in cases if val(c["replan"]["rho"]) < val(c["watch"]["rho"]) - 0.005]
+    late = sum(c["replan"]["discarded_late"] for c in cases)
     sat_r = sum(1 for c in cases if val(c["replan"]["rho"]) > 0)
     sat_w = sum(1 for c in cases if val(c["watch"]["rho"]) > 0)
     unserved = [c for c in cases
@@ -125,12 +145,14 @@ def main():
     verdict = {
         "never_worse": not worse,
         "more_satisfied": sat_r > sat_w,
+        "none_discarded_late": late == 0,
         "nobody_left_unserved": not unserved,
-        "latency": med < 50 and mx < 150,
+        "latency": med < a.latency[0] and mx < a.latency[1],
     }
     summary = {
         "cases": len(cases), "satisfied_with_replanning": sat_r, "satisfied_watching": sat_w,
-        "worse_by_more_than_0.02": [c["gust"] + " " + c["autopilot"] for c in worse],
+        "worse_by_more_than_0.005": [c["gust"] + " " + c["autopilot"] for c in worse],
+        "discarded_late": late,
         "unserved": [c["gust"] + " " + c["autopilot"] for c in unserved],
         "replans": len(ms), "planned_ms_median": med, "planned_ms_max": mx,
         "verdict": verdict,
@@ -139,7 +161,8 @@ def main():
         print(json.dumps({"cases": cases, "summary": summary}, indent=1))
     else:
         print(f"\n{len(cases)} cases: satisfied {sat_r} with replanning, {sat_w} watching only")
-        print(f"worse with replanning by more than 0.02: {len(worse)} {summary['worse_by_more_than_0.02']}")
+        print(f"worse with replanning by more than 0.005: {len(worse)} {summary['worse_by_more_than_0.005']}")
+        print(f"replans discarded for lateness: {late}")
         print(f"an operator unserved while safe: {len(unserved)} {summary['unserved']}")
         print(f"replans planned: {len(ms)}, median {med:.0f} ms, max {mx:.0f} ms")
         for k, v in verdict.items():

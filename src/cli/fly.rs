@@ -326,6 +326,18 @@ pub struct FlyArgs {
         value_name = "SECONDS"
     )]
     tracking_time: f64,
+    /// Re-time replans: the most time a replan spends searching the schedule of the rest (leg
+    /// lengths, approach leads), seconds of wall time, e.g. 0.1; the new plan takes over late
+    /// enough to cover it. A dwell broken by a gust needs it: the dwell is flown again and what
+    /// follows moves. 0 (the default) keeps the schedule the rest inherits: re-timed replans
+    /// have not yet been shown never to do worse than watching only (docs/monitoring.md).
+    #[arg(
+        help_heading = "Monitoring",
+        long,
+        default_value_t = 0.0,
+        value_name = "SECONDS"
+    )]
+    replan_search: f64,
     /// Site updates at given mission times: a file of JSON lines, each with "at" (seconds),
     /// e.g. {"at": 3, "operator": "ho1", "position": [2, 1, 0]} (docs/monitoring.md).
     /// [default: none]
@@ -376,6 +388,7 @@ impl FlyArgs {
         s.monitor.margin = f.replan_margin;
         s.monitor.tracking_tolerance = f.tracking_tolerance;
         s.monitor.tracking_time = f.tracking_time;
+        s.monitor.search_time = f.replan_search;
         s.updates_port = f.updates_port;
         s.ready_timeout = f.ready_timeout;
         s.inject_panic = injected_panic()?;

@@ -68,11 +68,6 @@ impl Clock {
         }
     }
 
-    /// Whether a timestamp has been seen.
-    pub fn started(&self) -> bool {
-        self.last.is_some()
-    }
-
     /// Autopilot seconds per wall second.
     pub fn rate(&self) -> f64 {
         self.rate

@@ -18,16 +18,16 @@ use crate::traj::{self, Plan};
 /// The mission, its placement, the plan along it, and the monitor of the flight.
 pub(super) struct Course {
     /// The mission as it stands now.
-    pub(super) m: Mission,
+    mission: Mission,
     /// Where the mission is in the autopilot's frame (from the preparation on).
     pub(super) anchor: Option<Anchor>,
     /// The vehicle's local position when the mission was placed, the autopilot time, and its
     /// height above home then (see [`GroundDrift`](super::GroundDrift)).
     pub(super) placed: Option<(Ned, f64, Option<f64>)>,
     /// The plan being flown, as setpoints.
-    pub(super) track: Option<Track>,
+    track: Option<Track>,
     /// The plan being flown.
-    pub(super) plan: Option<Plan>,
+    plan: Option<Plan>,
     /// Autopilot time of mission time 0 (meaningful once `started`).
     pub(super) t0: f64,
     /// Whether mission time 0 has begun (before it, the vehicle takes off and flies to the
@@ -43,7 +43,7 @@ impl Course {
     /// Mission `m`, not yet placed or planned.
     pub(super) fn new(m: Mission) -> Self {
         Course {
-            m,
+            mission: m,
             anchor: None,
             placed: None,
             track: None,
@@ -53,6 +53,40 @@ impl Course {
             live: None,
             predicted: None,
         }
+    }
+
+    /// The mission as it stands now.
+    pub(super) fn mission(&self) -> &Mission {
+        &self.mission
+    }
+
+    /// The plan being flown, as setpoints (from the preparation on).
+    pub(super) fn track(&self) -> Option<&Track> {
+        self.track.as_ref()
+    }
+
+    /// The plan being flown (from the preparation on).
+    pub(super) fn plan(&self) -> Option<&Plan> {
+        self.plan.as_ref()
+    }
+
+    /// The site changed: the mission is now `m`, and the plan's track aims at its boxes; the
+    /// live monitor watches the flight so far against it.
+    pub(super) fn change_site(&mut self, m: Mission) {
+        self.mission = m;
+        if let Some(track) = self.track.as_mut() {
+            track.retarget(&self.mission);
+        }
+        if let Some(live) = self.live.as_mut() {
+            let _ = live.rebuild(&self.mission);
+        }
+    }
+
+    /// The live monitor's prediction of the flight along the plan being flown (version
+    /// `version`, the error now decaying over `recovery` s).
+    pub(super) fn predict(&mut self, version: u64, recovery: f64) -> Option<f64> {
+        let (live, track) = (self.live.as_mut()?, self.track.as_ref()?);
+        live.predict(&track.trajectory, version, recovery)
     }
 
     /// The vehicle's position and velocity in the mission frame (needs the anchor).
@@ -75,22 +109,33 @@ impl Course {
                     .collect();
                 (served, st.tools_left)
             }
-            (None, Some(track)) => track.progress(&self.m, k),
+            (None, Some(track)) => track.progress(&self.mission, k),
             (None, None) => (
-                vec![false; self.m.operators.len()],
-                self.m.vehicle.tools_at_start,
+                vec![false; self.mission.operators.len()],
+                self.mission.vehicle.tools_at_start,
             ),
         }
     }
 
-    /// Records the plan being flown, `version` (0-based; 1-based in the log), to `log`.
-    pub(super) fn log_plan(
-        &self,
-        log: &Recorder,
-        settings: &traj::TrajSettings,
+    /// From now on the course flies `plan` along `track` (the plan as setpoints, spliced
+    /// onto what was flown), as version `version` (0 the first plan), adopted for `reason`:
+    /// recorded to `log` with the planner's `settings`.
+    pub(super) fn adopt(
+        &mut self,
+        track: Track,
+        plan: Plan,
         version: u64,
         reason: &str,
+        log: &Recorder,
+        settings: &traj::TrajSettings,
     ) {
+        self.track = Some(track);
+        self.plan = Some(plan);
+        self.log_plan(log, settings, version, reason);
+    }
+
+    /// Records the plan being flown, `version` (0-based; 1-based in the log), to `log`.
+    fn log_plan(&self, log: &Recorder, settings: &traj::TrajSettings, version: u64, reason: &str) {
         let (Some(plan), Some(track)) = (&self.plan, &self.track) else {
             return;
         };
@@ -102,7 +147,7 @@ impl Course {
             reason: reason.to_string(),
             plan: Box::new(plan.clone()),
             settings: traj::SettingsRecord::of(settings),
-            mission: Box::new(self.m.clone()),
+            mission: Box::new(self.mission.clone()),
             path: track.trajectory.p.iter().map(|p| p.to_array()).collect(),
         });
     }

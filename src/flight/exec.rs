@@ -13,7 +13,7 @@ use super::course::Course;
 use super::link_loss;
 use super::link_task::link_task;
 use super::prepare::prepare;
-use super::replanning::{updates_task, Replanner, Replanning, Step};
+use super::replanning::{updates_task, Cause, ReplanRecord, Replanner, Replanning, Step};
 use super::report::{FlightReport, Jitter, LinkCounts, Outcome, Safety};
 use super::safe::make_safe;
 use super::session::Session;
@@ -76,6 +76,7 @@ pub(crate) async fn fly_with(
         ground_drift: None,
         takeoff: None,
         replans: Vec::new(),
+        replan_tally: String::new(),
         replan_latency_ms: Vec::new(),
         triggers: Vec::new(),
         monitor: None,
@@ -142,7 +143,7 @@ pub(crate) async fn fly_with(
             let clock = Arc::new(Mutex::new(Clock::default()));
             let sess = Session::new(ap, system, clock, s, console, out_tx, in_rx, cancel, sync);
             let mut f = Flight::new(m.clone(), sess, replanner);
-            if let Some(port) = f.sess.s.updates_port {
+            if let Some(port) = f.sess.settings.updates_port {
                 match tokio::net::UdpSocket::bind(("127.0.0.1", port)).await {
                     Ok(sock) => {
                         // The port bound: the one asked for, or the free one port 0 took.
@@ -213,8 +214,32 @@ struct Flight {
 #[derive(Default)]
 struct Trace {
     flown: Flown,
-    /// Tracking error: sum of squares, count, max.
-    tracking: (f64, usize, f64),
+    tracking: TrackingError,
+}
+
+/// The tracking error against the plan over the samples within the mission.
+#[derive(Default)]
+struct TrackingError {
+    /// Sum of the squared errors, m².
+    squares: f64,
+    /// Samples.
+    count: usize,
+    /// The largest, m.
+    max: f64,
+}
+
+impl TrackingError {
+    /// One more sample's error `e`, m.
+    fn add(&mut self, e: f64) {
+        self.squares += e * e;
+        self.count += 1;
+        self.max = self.max.max(e);
+    }
+
+    /// RMS and max, m (`None` before a sample).
+    fn summary(&self) -> Option<(f64, f64)> {
+        (self.count > 0).then(|| ((self.squares / self.count as f64).sqrt(), self.max))
+    }
 }
 
 impl Flight {
@@ -261,18 +286,18 @@ impl Flight {
             return;
         }
         let stop = match take_off(&mut self.sess, &self.course, &self.setpoints, report).await {
-            Err(e) => Stop::aborted(self.sess.s.on_abort, format!("taking off: {e}")),
+            Err(e) => Stop::aborted(self.sess.settings.on_abort, format!("taking off: {e}")),
             Ok(()) => self.mission_loop(report).await,
         };
         self.end_action = match &stop {
-            Stop::Done => Some(self.sess.s.end),
+            Stop::Done => Some(self.sess.settings.end),
             Stop::Aborted { action, .. } => Some(*action),
             Stop::Unsatisfiable(_) => Some(SafeAction::Hold),
             Stop::Taken(_) | Stop::LinkGone { .. } | Stop::Panicked(_) => None,
         };
         let (outcome, safety) = match stop {
             Stop::Done => {
-                let end = self.sess.s.end;
+                let end = self.sess.settings.end;
                 (
                     Outcome::Completed,
                     self.make_safe(end, "mission complete").await,
@@ -290,7 +315,11 @@ impl Flight {
                 // Hold first (where the plan kept the vehicle clear of people), then the
                 // abort policy.
                 let held = self.make_safe(SafeAction::Hold, &why).await;
-                let a = self.sess.s.if_unsatisfiable.unwrap_or(self.sess.s.on_abort);
+                let a = self
+                    .sess
+                    .settings
+                    .if_unsatisfiable
+                    .unwrap_or(self.sess.settings.on_abort);
                 let safety = match held {
                     Safety::Confirmed(_) if a != SafeAction::Hold => {
                         self.make_safe(a, "after holding").await
@@ -332,11 +361,11 @@ impl Flight {
             .warn(&format!("{why}; making the vehicle safe"));
         report.panic = Some(msg.to_string());
         report.outcome = Outcome::Aborted(why.clone());
-        self.end_action = Some(self.sess.s.on_abort);
+        self.end_action = Some(self.sess.settings.on_abort);
         self.setpoints
             .restart_if_dead(&self.sess, &self.course)
             .await;
-        let a = self.sess.s.on_abort;
+        let a = self.sess.settings.on_abort;
         report.safety = match CatchPanic::new(self.make_safe(a, &why)).await {
             Ok(s) => s,
             Err(again) => {
@@ -364,17 +393,18 @@ impl Flight {
                 return stop;
             }
         }
-        let Some(track) = self.course.track.clone() else {
-            return Stop::aborted(self.sess.s.on_abort, "no plan");
+        let Some(track) = self.course.track().cloned() else {
+            return Stop::aborted(self.sess.settings.on_abort, "no plan");
         };
         self.course.t0 = self.sess.now();
         self.course.started = true;
-        if let Some(cell) = &self.sess.s.mission_start {
+        if let Some(cell) = &self.sess.settings.mission_start {
             let _ = cell.set(self.course.t0);
         }
         let order = crate::spec::handover_order(track.schedule.iter().map(|s| s.task));
-        self.course.live = Live::new(&self.course.m, order).ok();
-        self.replanning.schedule_updates(&self.sess.s.updates);
+        self.course.live = Live::new(self.course.mission(), order).ok();
+        self.replanning
+            .schedule_updates(&self.sess.settings.updates);
         self.setpoints.fly(Reference::Plan {
             track: Arc::new(track),
             t0: self.course.t0,
@@ -385,7 +415,7 @@ impl Flight {
             "mission time 0 (autopilot time {:.2} s): flying the plan",
             self.course.t0
         ));
-        let horizon = self.course.m.timing.horizon;
+        let horizon = self.course.mission().timing.horizon;
         let ext = mode_name(&*self.sess.ap, Some(Mode::External));
         loop {
             let step = self
@@ -399,7 +429,7 @@ impl Flight {
             match got {
                 Ok(Some(Event::Position(p))) => {
                     let t = p.boot - self.course.t0;
-                    let inject = self.sess.s.inject_panic;
+                    let inject = self.sess.settings.inject_panic;
                     InjectPanic::fire(inject.as_ref(), PanicPoint::Executor, t);
                     let error = self.record(t);
                     InjectPanic::fire(inject.as_ref(), PanicPoint::Monitor, t);
@@ -431,7 +461,7 @@ impl Flight {
                 ));
             }
             if let Some(v) = self.setpoints.violation() {
-                return Stop::aborted(self.sess.s.on_abort, v);
+                return Stop::aborted(self.sess.settings.on_abort, v);
             }
             if let Some(msg) = self.setpoints.panicked().await {
                 return Stop::Panicked(msg);
@@ -443,28 +473,24 @@ impl Flight {
     /// A position sample at mission time `t`: into the flown trace, against the plan.
     /// Returns the tracking error, when the sample is within the mission.
     fn record(&mut self, t: f64) -> Option<f64> {
-        let (Some((p, v)), Some(track)) = (
-            self.course.here(&self.sess.state),
-            self.course.track.as_ref(),
-        ) else {
+        let (Some((p, v)), Some(track)) = (self.course.here(&self.sess.state), self.course.track())
+        else {
             return None;
         };
-        if t < -self.course.m.timing.sample_time
-            || t > self.course.m.timing.horizon + self.course.m.timing.sample_time
+        if t < -self.course.mission().timing.sample_time
+            || t > self.course.mission().timing.horizon + self.course.mission().timing.sample_time
         {
             return None;
         }
         self.trace.flown.push(t, p, v);
         let e = (track.sample(t).p - p).norm();
-        self.sess.s.log.record(Record::Flown(FlownSample {
+        self.sess.settings.log.record(Record::Flown(FlownSample {
             t,
             p: p.to_array(),
             v: v.to_array(),
             error: e,
         }));
-        self.trace.tracking.0 += e * e;
-        self.trace.tracking.1 += 1;
-        self.trace.tracking.2 = self.trace.tracking.2.max(e);
+        self.trace.tracking.add(e);
         Some(e)
     }
 
@@ -473,14 +499,14 @@ impl Flight {
             return;
         };
         let t = self.sess.now() - self.course.t0;
-        let Some(track) = self.course.track.as_ref() else {
+        let Some(track) = self.course.track() else {
             return;
         };
-        let k = (t / self.course.m.timing.sample_time).max(0.0) as usize;
+        let k = (t / self.course.mission().timing.sample_time).max(0.0) as usize;
         let err = (track.sample(t).p - p).norm();
         let next = track
             .next_task(k)
-            .map(|n| format!("{} {}", n.task.kind(), n.task.name(&self.course.m)))
+            .map(|n| format!("{} {}", n.task.kind(), n.task.name(self.course.mission())))
             .unwrap_or_else(|| "end".into());
         let (_, tools) = self.course.progress(k);
         // Each operator: done, in progress (in the box now), pending.
@@ -489,7 +515,7 @@ impl Flight {
             let st = l.status();
             let each: Vec<String> = self
                 .course
-                .m
+                .mission()
                 .operators
                 .iter()
                 .zip(&st.operators)
@@ -523,7 +549,7 @@ impl Flight {
         });
         let line = format!(
             "flying t={t:5.1}/{:.0} s  pos ({:5.2}, {:5.2}, {:4.2})  err {err:.2} m{rob}{ops}  next {next}  tools {tools}  link rtt {rtt}  hb {hb:.1} s ago",
-            self.course.m.timing.horizon, p.x, p.y, p.z
+            self.course.mission().timing.horizon, p.x, p.y, p.z
         );
         self.sess.console.status(&line);
     }
@@ -531,7 +557,7 @@ impl Flight {
     /// Stops the stream and fills in the report's numbers.
     async fn finish(&mut self, report: &mut FlightReport) {
         self.setpoints.stop().await;
-        let rate = self.sess.s.rate;
+        let rate = self.sess.settings.rate;
         if let Some(j) = self
             .setpoints
             .with_stats(|st| Jitter::of(&st.periods, st.sent, rate))
@@ -539,9 +565,9 @@ impl Flight {
             report.jitter = j;
         }
         if !self.trace.flown.is_empty() {
-            report.flown = self.trace.flown.score(&self.course.m).ok();
-            if !self.trace.flown.covers(&self.course.m) {
-                report.partial = self.trace.flown.score_prefix(&self.course.m).ok();
+            report.flown = self.trace.flown.score(self.course.mission()).ok();
+            if !self.trace.flown.covers(self.course.mission()) {
+                report.partial = self.trace.flown.score_prefix(self.course.mission()).ok();
             }
         }
         if let Some(live) = self.course.live.as_ref() {
@@ -557,33 +583,46 @@ impl Flight {
             let line = match wire {
                 Some((_, at)) => {
                     let ms = at.saturating_duration_since(r.at).as_secs_f64() * 1000.0;
-                    if r.trigger != "the link came back" {
+                    if r.cause != Cause::LinkBack {
                         report.replan_latency_ms.push(ms);
                     }
                     format!(
                         "at {:.2} s, {}: {}; on the wire {ms:.0} ms after the trigger",
-                        r.t, r.trigger, r.outcome
+                        r.t, r.cause, r.outcome
                     )
                 }
-                None => format!("at {:.2} s, {}: {}", r.t, r.trigger, r.outcome),
+                None => format!("at {:.2} s, {}: {}", r.t, r.cause, r.outcome),
             };
             report.replans.push(line);
         }
-        report.triggers = self.replanning.triggers().to_vec();
+        report.replan_tally = tally(self.replanning.records());
+        report.triggers = self.replanning.triggers();
         report.join_max = self
             .setpoints
             .with_stats(|s| s.join_max)
             .filter(|j| j.0 > 0.0);
-        report.mission = self.course.m.clone();
+        report.mission = self.course.mission().clone();
         report.round_trips = self.sess.timesync.lock().ok().and_then(|t| t.summary());
-        if self.trace.tracking.1 > 0 {
-            report.tracking = Some((
-                (self.trace.tracking.0 / self.trace.tracking.1 as f64).sqrt(),
-                self.trace.tracking.2,
-            ));
-        }
+        report.tracking = self.trace.tracking.summary();
         self.sess.console.finish();
     }
+}
+
+/// How many of `records` came to each verdict, in the order first seen: "2 taken, 1 kept".
+fn tally(records: &[ReplanRecord]) -> String {
+    let mut counts: Vec<(String, usize)> = Vec::new();
+    for r in records {
+        let v = r.verdict.to_string();
+        match counts.iter_mut().find(|(k, _)| *k == v) {
+            Some((_, n)) => *n += 1,
+            None => counts.push((v, 1)),
+        }
+    }
+    counts
+        .iter()
+        .map(|(k, n)| format!("{n} {k}"))
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 #[cfg(test)]
@@ -591,6 +630,33 @@ mod tests {
     use super::*;
     use crate::sim::{AutopilotConfig, Personality, SimSettings};
     use crate::traj::{Plan, ReplanFrom};
+
+    #[test]
+    fn the_summary_counts_replans_by_verdict() {
+        use super::super::replanning::Verdict;
+        let r = |verdict: Verdict| ReplanRecord {
+            t: 1.0,
+            cause: Cause::LinkBack,
+            at: Instant::now(),
+            version: None,
+            verdict,
+            outcome: String::new(),
+        };
+        let taken = || Verdict::Taken {
+            at: 10,
+            late: None,
+            best_effort: false,
+        };
+        let records = [
+            r(taken()),
+            r(Verdict::Kept(super::super::replanning::Keep::Failed(
+                "x".into(),
+            ))),
+            r(taken()),
+        ];
+        assert_eq!(tally(&records), "2 taken, 1 kept");
+        assert_eq!(tally(&[]), "");
+    }
 
     fn panicking(
         _: &Mission,

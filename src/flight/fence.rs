@@ -50,7 +50,7 @@ pub enum FenceError {
 pub(super) async fn upload_fence(sess: &mut Session, course: &Course) -> Result<(), FenceError> {
     let home = sess.state.home.ok_or(FenceError::NoHome)?;
     let a = course.anchor.clone().ok_or(FenceError::NoAnchor)?;
-    let ws = course.m.workspace;
+    let ws = course.mission().workspace;
     let corners = [
         Enu::new(ws.min.x, ws.min.y, 0.0),
         Enu::new(ws.max.x, ws.min.y, 0.0),
@@ -70,9 +70,9 @@ pub(super) async fn upload_fence(sess: &mut Session, course: &Course) -> Result<
         .collect();
     let fence = FenceUpload::inclusion_polygon(&vertices, sess.state.system);
     let count = fence.count();
-    for attempt in 0..sess.s.command_attempts.max(1) {
+    for attempt in 0..sess.settings.command_attempts.max(1) {
         sess.send(count.clone()).await?;
-        let mut deadline = Instant::now() + sess.wall(sess.s.command_timeout);
+        let mut deadline = Instant::now() + sess.wall(sess.settings.command_timeout);
         while Instant::now() < deadline {
             match sess.step().await? {
                 Some(Event::MissionRequest(seq)) => {
@@ -81,7 +81,7 @@ pub(super) async fn upload_fence(sess: &mut Session, course: &Course) -> Result<
                         count: fence.len(),
                     })?;
                     sess.send(it).await?;
-                    deadline = Instant::now() + sess.wall(sess.s.command_timeout);
+                    deadline = Instant::now() + sess.wall(sess.settings.command_timeout);
                 }
                 Some(Event::MissionAck(r)) => {
                     if r.is_accepted() {
@@ -99,7 +99,7 @@ pub(super) async fn upload_fence(sess: &mut Session, course: &Course) -> Result<
         sess.console.event(&format!(
             "no answer to the fence upload (attempt {} of {})",
             attempt + 1,
-            sess.s.command_attempts
+            sess.settings.command_attempts
         ));
     }
     Err(FenceError::NoAnswer)

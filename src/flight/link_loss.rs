@@ -33,7 +33,7 @@ pub(super) async fn interrupted(
 ) -> Recovery {
     let stop = match e {
         FlightError::Interrupted(Interrupt::Cancelled) => {
-            Stop::aborted(sess.s.on_abort, "interrupted (Ctrl-C)")
+            Stop::aborted(sess.settings.on_abort, "interrupted (Ctrl-C)")
         }
         FlightError::Interrupted(Interrupt::LinkLost) => {
             match link_lost(sess, course, setpoints, replanning, report).await {
@@ -42,7 +42,7 @@ pub(super) async fn interrupted(
             }
         }
         FlightError::Interrupted(Interrupt::Closed(why)) => Stop::link_gone(why.to_string()),
-        other => Stop::aborted(sess.s.on_abort, other.to_string()),
+        other => Stop::aborted(sess.settings.on_abort, other.to_string()),
     };
     Recovery::Ended(stop)
 }
@@ -79,19 +79,19 @@ async fn link_lost(
     };
     sess.console.warn(&format!(
         "{lost} (no heartbeat for {} s): the mission clock and the setpoints stop; {failsafe}",
-        sess.s.link_timeout
+        sess.settings.link_timeout
     ));
     // Wait for the link to return (wall time: the autopilot's clock is not visible).
     sess.link_down_ok = true;
-    let wait = seconds(sess.s.link_return_timeout);
-    let deadline = Instant::now() + sess.wall(sess.s.link_return_timeout).max(wait / 10);
+    let wait = seconds(sess.settings.link_return_timeout);
+    let deadline = Instant::now() + sess.wall(sess.settings.link_return_timeout).max(wait / 10);
     let mut cancelled = false;
     while !sess.link_up() {
         if Instant::now() > deadline {
             sess.link_down_ok = false;
             let why = format!(
                 "the link did not come back within {} s",
-                sess.s.link_return_timeout
+                sess.settings.link_return_timeout
             );
             return Err(Stop::link_gone(why));
         }
@@ -129,7 +129,7 @@ async fn link_lost(
         .await;
     if let Err(e) = held {
         return Err(Stop::aborted(
-            sess.s.on_abort,
+            sess.settings.on_abort,
             format!("after the link loss: {e}"),
         ));
     }
@@ -142,19 +142,19 @@ async fn link_lost(
         .await
     {
         return Err(Stop::aborted(
-            sess.s.on_abort,
+            sess.settings.on_abort,
             format!("after the link loss: {e}"),
         ));
     }
     if cancelled || sess.cancelled() {
         return Err(Stop::aborted(
-            sess.s.on_abort,
+            sess.settings.on_abort,
             "interrupted (Ctrl-C) during a link loss",
         ));
     }
-    if !sess.s.resume {
+    if !sess.settings.resume {
         return Err(Stop::aborted(
-            sess.s.on_abort,
+            sess.settings.on_abort,
             format!("the link was lost {when}"),
         ));
     }
@@ -164,9 +164,9 @@ async fn link_lost(
             .event("link back before mission time 0: on to the start");
         return resume_transit(sess, course, setpoints, report)
             .await
-            .map_err(|why| Stop::aborted(sess.s.on_abort, why.to_string()));
+            .map_err(|why| Stop::aborted(sess.settings.on_abort, why.to_string()));
     }
     resume(t_loss, sess, course, setpoints, replanning, report)
         .await
-        .map_err(|why| Stop::aborted(sess.s.on_abort, why.to_string()))
+        .map_err(|why| Stop::aborted(sess.settings.on_abort, why.to_string()))
 }

@@ -18,8 +18,8 @@
 //! quirks ([`crate::autopilot`]), bytes on the wire ([`crate::link`]), planning
 //! ([`crate::traj`]).
 
-pub mod anchor;
-pub mod clock;
+mod anchor;
+mod clock;
 mod connect;
 mod console;
 mod course;
@@ -35,19 +35,18 @@ mod resume;
 mod safe;
 mod session;
 mod setpoints;
-pub mod state;
+mod state;
 mod stop;
-pub mod stream;
+mod stream;
 mod supervise;
 mod takeoff;
-pub mod track;
+mod track;
 
 pub use crate::autopilot::SafeAction;
 pub use anchor::{Anchor, Placement};
 pub use console::say;
 pub use exec::fly;
 pub use logged::with_log;
-pub use replanning::ReplanRecord;
 pub use report::{FlightReport, GroundDrift, Jitter, LinkCounts, Outcome, Safety, Takeoff};
 pub use supervise::{InjectPanic, InjectPanicError, PanicPoint};
 

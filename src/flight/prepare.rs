@@ -11,6 +11,7 @@ use super::fence::upload_fence;
 use super::report::{FlightReport, Outcome};
 use super::session::Session;
 use super::setpoints::Setpoints;
+use super::state::Position;
 use super::track::Track;
 use super::{FlightError, Interrupt, PlanSource};
 use crate::autopilot;
@@ -28,8 +29,41 @@ pub(super) async fn prepare(
     source: PlanSource,
     report: &mut FlightReport,
 ) -> Result<(), Outcome> {
-    let refused = |e: String| Outcome::Refused(e);
-    // Telemetry.
+    request_rates(sess).await?;
+    let pos = wait_ready(sess).await?;
+    record_vehicle(sess, report);
+    preflight(sess)?;
+    place(sess, course, pos, report)?;
+    let (plan, reason) = first_plan(sess, course, source, report).await?;
+    // The first plan, version 0.
+    let track = Track::new(course.mission(), &plan);
+    course.adopt(
+        track,
+        plan,
+        0,
+        reason,
+        &sess.settings.log,
+        &sess.settings.traj,
+    );
+    if sess.settings.geofence {
+        upload_fence(sess, course)
+            .await
+            .map_err(|e| refused(format!("geofence: {e}")))?;
+    }
+    setpoints.start(sess, course);
+    // From here on the companion commands the vehicle: every way out goes through the
+    // safe state.
+    Ok(())
+}
+
+/// A refusal before anything was commanded, for `why`.
+fn refused(why: String) -> Outcome {
+    Outcome::Refused(why)
+}
+
+/// Asks the autopilot for the telemetry the flight needs, at the personality's rates; a
+/// rate refused leaves the autopilot's own.
+async fn request_rates(sess: &mut Session) -> Result<(), Outcome> {
     let rates: Vec<(u32, f64)> = sess.ap.telemetry().to_vec();
     for (id, hz) in rates {
         let what = format!("a {hz} Hz stream of message {id}");
@@ -44,16 +78,22 @@ pub(super) async fn prepare(
                 .warn(&format!("{e}; flying with the autopilot's own rate")),
         }
     }
-    // Ready: position, home, estimator, and the autopilot's clock rate measured.
-    let deadline = Instant::now() + sess.wall(sess.s.ready_timeout);
+    Ok(())
+}
+
+/// Waits for the vehicle to be ready: a position, home, a good estimator, and the
+/// autopilot's clock rate measured, asking again for what is sent only on request; says
+/// what is awaited at once and every 10 s. Returns the position then.
+async fn wait_ready(sess: &mut Session) -> Result<Position, Outcome> {
+    let deadline = Instant::now() + sess.wall(sess.settings.ready_timeout);
     let mut asked: Option<Instant> = None;
     let mut told: Option<Instant> = None;
     loop {
         let st = &sess.state;
         let measured = sess.clock.lock().map(|c| c.measured()).unwrap_or(false);
-        let ready = st.position.is_some() && st.home.is_some() && st.estimator_ok == Some(true);
-        if ready && measured {
-            break;
+        let good = st.home.is_some() && st.estimator_ok == Some(true);
+        if let (Some(pos), true, true) = (st.position, good, measured) {
+            return Ok(pos);
         }
         let mut missing = Vec::new();
         if st.position.is_none() {
@@ -70,14 +110,13 @@ pub(super) async fn prepare(
         if !measured {
             missing.push("the autopilot's clock rate not yet measured");
         }
-        // Say what is awaited at once, then every 10 s.
         if told.is_none_or(|t| t.elapsed() > sess.wall(10.0)) {
             let first = told.is_none();
             told = Some(Instant::now());
             let text = format!(
                 "{} for the vehicle to be ready ({} s): {}",
                 if first { "waiting" } else { "still waiting" },
-                sess.s.ready_timeout,
+                sess.settings.ready_timeout,
                 missing.join(", ")
             );
             sess.console.event(&text);
@@ -85,7 +124,7 @@ pub(super) async fn prepare(
         if Instant::now() > deadline {
             return Err(refused(format!(
                 "the vehicle is not ready after {} s: {}",
-                sess.s.ready_timeout,
+                sess.settings.ready_timeout,
                 missing.join(", ")
             )));
         }
@@ -110,7 +149,11 @@ pub(super) async fn prepare(
             return Err(refused(interrupted(&i)));
         }
     }
-    sess.s.log.record(Record::Metadata(
+}
+
+/// Records which autopilot this is (name, system id, firmware) to the log and the report.
+fn record_vehicle(sess: &Session, report: &mut FlightReport) {
+    sess.settings.log.record(Record::Metadata(
         "vehicle".into(),
         [
             ("autopilot", sess.ap.name().to_string()),
@@ -135,7 +178,10 @@ pub(super) async fn prepare(
             format!("{name} {v} (system {system})")
         });
     }
-    // Preflight.
+}
+
+/// The preflight checks: disarmed, on the ground, the battery above the minimum.
+fn preflight(sess: &mut Session) -> Result<(), Outcome> {
     let st = &sess.state;
     if st.armed {
         return Err(refused("the vehicle is already armed: the companion flies only a vehicle it arms itself; disarm it first".into()));
@@ -147,44 +193,65 @@ pub(super) async fn prepare(
         )));
     }
     match st.battery {
-        Some(b) if b < sess.s.min_battery => {
-            return Err(refused(format!(
-                "the battery is at {b}%, below --min-battery {}%",
-                sess.s.min_battery
-            )))
+        Some(b) if b < sess.settings.min_battery => Err(refused(format!(
+            "the battery is at {b}%, below --min-battery {}%",
+            sess.settings.min_battery
+        ))),
+        Some(_) => Ok(()),
+        None => {
+            sess.console.warn("the autopilot reports no battery level");
+            Ok(())
         }
-        Some(_) => {}
-        None => sess.console.warn("the autopilot reports no battery level"),
     }
-    // Where the mission is.
-    let pos = st.position.expect("checked ready");
-    let anchor = Anchor::new(sess.s.placement, &course.m, pos.p, st.home)
+}
+
+/// Places the mission in the autopilot's frame from where the vehicle stands (`pos`): the
+/// anchor, checked for a clear climb to a start above the vehicle, and where the vehicle was
+/// then (with its height above home, see [`GroundDrift`](super::GroundDrift)).
+fn place(
+    sess: &mut Session,
+    course: &mut Course,
+    pos: Position,
+    report: &mut FlightReport,
+) -> Result<(), Outcome> {
+    let home = sess.state.home;
+    let anchor = Anchor::new(sess.settings.placement, course.mission(), pos.p, home)
         .map_err(|e| refused(e.to_string()))?;
     let at = anchor.to_mission(pos.p);
     sess.console.event(&format!("frame: {}", anchor.how));
     report.anchor = Some(anchor.how.clone());
-    check_start(&course.m, at, course.m.vehicle.start.z).map_err(|e| refused(e.to_string()))?;
-    if course.m.vehicle.start.z - at.z < 0.3 {
+    check_start(course.mission(), at, course.mission().vehicle.start.z)
+        .map_err(|e| refused(e.to_string()))?;
+    if course.mission().vehicle.start.z - at.z < 0.3 {
         return Err(refused(format!(
             "the start is {:.2} m above the vehicle; the takeoff needs at least 0.3 m",
-            course.m.vehicle.start.z - at.z
+            course.mission().vehicle.start.z - at.z
         )));
     }
     sess.site = Some(anchor.clone());
     course.anchor = Some(anchor);
     // Home, where the estimate first held (PX4) or the last arming was, is on the ground: a
     // vehicle standing beside it at another height is the estimate's drift since.
-    let above_home = st.home.and_then(|h| {
+    let above_home = home.and_then(|h| {
         let across = (pos.p.north - h.local.north).hypot(pos.p.east - h.local.east);
         (across <= 1.0).then_some(h.local.down - pos.p.down)
     });
     course.placed = Some((pos.p, sess.now(), above_home));
-    // The plan.
-    let given = matches!(source, PlanSource::Given(_));
-    let plan = match source {
-        PlanSource::Given(p) => *p,
+    Ok(())
+}
+
+/// The first plan: the one given, or planned now; refused when it does not satisfy the
+/// mission. Returns it with the reason it is flown.
+async fn first_plan(
+    sess: &mut Session,
+    course: &Course,
+    source: PlanSource,
+    report: &mut FlightReport,
+) -> Result<(traj::Plan, &'static str), Outcome> {
+    let (plan, reason) = match source {
+        PlanSource::Given(p) => (*p, "initial (from a plan file)"),
         PlanSource::Compute => {
-            let (m, ts) = (course.m.clone(), sess.s.traj.clone());
+            let (m, ts) = (course.mission().clone(), sess.settings.traj.clone());
             let t = Instant::now();
             match tokio::task::spawn_blocking(move || traj::plan(&m, &ts)).await {
                 Ok(Ok(p)) => {
@@ -194,7 +261,7 @@ pub(super) async fn prepare(
                         p.score.rho_line(4),
                         p.energy
                     ));
-                    p
+                    (p, "initial")
                 }
                 Ok(Err(e)) => return Err(refused(format!("planning failed: {e}"))),
                 Err(e) => return Err(refused(format!("planning failed: {e}"))),
@@ -212,28 +279,7 @@ pub(super) async fn prepare(
                 .unwrap_or_default()
         )));
     }
-    course.track = Some(Track::new(&course.m, &plan));
-    course.plan = Some(plan);
-    // The first plan, version 0.
-    course.log_plan(
-        &sess.s.log,
-        &sess.s.traj,
-        0,
-        if given {
-            "initial (from a plan file)"
-        } else {
-            "initial"
-        },
-    );
-    if sess.s.geofence {
-        upload_fence(sess, course)
-            .await
-            .map_err(|e| refused(format!("geofence: {e}")))?;
-    }
-    setpoints.start(sess, course);
-    // From here on the companion commands the vehicle: every way out goes through the
-    // safe state.
-    Ok(())
+    Ok((plan, reason))
 }
 
 fn interrupted(i: &Interrupt) -> String {

@@ -87,6 +87,8 @@ pub struct FlightReport {
     pub takeoff: Option<Takeoff>,
     /// Replans, each with its reason and what came of it.
     pub replans: Vec<String>,
+    /// How many replans came to each verdict, e.g. "2 taken, 1 kept".
+    pub replan_tally: String,
     /// Trigger to new setpoints on the wire, per replan taken, ms.
     pub replan_latency_ms: Vec<f64>,
     /// Triggers seen while replanning was off.
@@ -321,6 +323,8 @@ impl fmt::Display for FlightReport {
         }
         if self.replans.is_empty() {
             writeln!(f, "replans: none")?;
+        } else {
+            writeln!(f, "replans: {}", self.replan_tally)?;
         }
         for r in &self.replans {
             writeln!(f, "replan: {r}")?;

@@ -7,7 +7,7 @@
 //! flew meanwhile).
 
 use super::course::Course;
-use super::replanning::{ReplanRecord, Replanning};
+use super::replanning::{Cause, ReplanRecord, Replanning, Verdict};
 use super::report::FlightReport;
 use super::session::Session;
 use super::setpoints::Setpoints;
@@ -74,10 +74,10 @@ pub(super) async fn resume(
     replanning: &mut Replanning,
     report: &mut FlightReport,
 ) -> Result<(), ResumeError> {
-    let dt = course.m.timing.sample_time;
-    let k0 = ((t / dt).ceil() as usize).min(course.m.timing.n.saturating_sub(1));
+    let dt = course.mission().timing.sample_time;
+    let k0 = ((t / dt).ceil() as usize).min(course.mission().timing.n.saturating_sub(1));
     let (p, v) = course.here(&sess.state).ok_or(ResumeError::NoPosition)?;
-    let track = course.track.clone().ok_or(ResumeError::NoPlan)?;
+    let track = course.track().cloned().ok_or(ResumeError::NoPlan)?;
     let (served, tools) = course.progress(k0);
     if served.iter().all(|s| *s) && track.next_task(k0).is_none() {
         return Err(ResumeError::TasksDone);
@@ -89,7 +89,11 @@ pub(super) async fn resume(
         served: served.clone(),
         tools,
     };
-    let (m, ts, prev) = (course.m.clone(), sess.s.traj.clone(), course.plan.clone());
+    let (m, ts, prev) = (
+        course.mission().clone(),
+        sess.settings.traj.clone(),
+        course.plan().cloned(),
+    );
     let replan = replanning.replanner();
     let started = Instant::now();
     let got = tokio::task::spawn_blocking(move || replan(&m, &from, prev.as_ref(), &ts)).await;
@@ -99,7 +103,7 @@ pub(super) async fn resume(
         Ok(Err(e)) => return Err(ResumeError::Replan(e)),
         Err(e) => return Err(ResumeError::ReplanTask(e)),
     };
-    let keep_serving = sess.s.if_unsatisfiable.is_none() && plan.score.safety > 0.0;
+    let keep_serving = sess.settings.if_unsatisfiable.is_none() && plan.score.safety > 0.0;
     if plan.score.rho <= 0.0 && keep_serving {
         let why = format!(
             "the replan after the link loss has rho = {:.4}",
@@ -116,7 +120,7 @@ pub(super) async fn resume(
         });
     }
     let mut track = track;
-    track.splice(&course.m, k0, &served, &plan);
+    track.splice(course.mission(), k0, &served, &plan);
     let note = format!(
         "after the link loss at {t:.2} s: resumed at mission time {:.2} s from ({:.2}, {:.2}, {:.2}), rest rho {:.4}, planned in {ms:.0} ms",
         k0 as f64 * dt, p.x, p.y, p.z, plan.score.rho
@@ -124,18 +128,29 @@ pub(super) async fn resume(
     sess.console.event(&format!("replan {note}"));
     replanning.record(ReplanRecord {
         t,
-        trigger: "the link came back".into(),
+        cause: Cause::LinkBack,
         at: started,
         version: Some(replanning.version() + 1),
+        verdict: Verdict::Taken {
+            at: k0,
+            late: None,
+            best_effort: plan.score.rho <= 0.0,
+        },
         outcome: note,
     });
-    course.track = Some(track.clone());
-    course.plan = Some(plan);
     prestream(sess, course, setpoints).await?;
     switch_mode(sess, setpoints, Mode::External, report).await?;
     course.t0 = sess.now() - k0 as f64 * dt;
     let version = replanning.advance_version();
-    course.log_plan(&sess.s.log, &sess.s.traj, version, "the link came back");
+    let reason = Cause::LinkBack.to_string();
+    course.adopt(
+        track.clone(),
+        plan,
+        version,
+        &reason,
+        &sess.settings.log,
+        &sess.settings.traj,
+    );
     setpoints.fly(Reference::Plan {
         track: Arc::new(track),
         t0: course.t0,

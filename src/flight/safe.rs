@@ -65,10 +65,10 @@ pub(super) async fn make_safe(
     // Keep streaming: a hold where the vehicle is now.
     if let Some((p, _)) = course.here(&sess.state) {
         let yaw = setpoints.hold_yaw(&sess.state);
-        let p = if course.m.workspace.robustness(p) >= 0.0 {
+        let p = if course.mission().workspace.robustness(p) >= 0.0 {
             p
         } else {
-            course.m.workspace.nearest_point(p)
+            course.mission().workspace.nearest_point(p)
         };
         setpoints.fly(Reference::Hold { p, yaw });
     }
@@ -109,7 +109,7 @@ pub(super) async fn make_safe(
             // How far it holds from people: the nearest operator's body or behind region.
             let clear = course.here(&sess.state).and_then(|(p, _)| {
                 course
-                    .m
+                    .mission()
                     .operators
                     .iter()
                     .flat_map(|o| o.keep_out().map(move |(w, b)| (o, w, b)))

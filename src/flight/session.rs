@@ -57,7 +57,7 @@ pub struct Session {
     /// Autopilot time.
     pub clock: Arc<Mutex<Clock>>,
     /// Settings.
-    pub s: FlySettings,
+    pub settings: FlySettings,
     /// Messages for the user.
     pub console: Console,
     /// While making the vehicle safe, Ctrl-C no longer interrupts.
@@ -96,7 +96,7 @@ impl Session {
             ap,
             state: VehicleState::new(system),
             clock,
-            s,
+            settings: s,
             console,
             safe_mode: false,
             rejected: 0,
@@ -171,13 +171,13 @@ impl Session {
     /// Whether an ACK may answer our command: MAVLink 2 names its target, and one for
     /// another system or component is not ours (0 is an autopilot that does not fill it).
     fn for_us(&self, a: &CommandAck) -> bool {
-        (a.target_system == 0 || a.target_system == self.s.system_id)
-            && (a.target_component == 0 || a.target_component == self.s.component_id)
+        (a.target_system == 0 || a.target_system == self.settings.system_id)
+            && (a.target_component == 0 || a.target_component == self.settings.component_id)
     }
 
     /// How long without a heartbeat means the link is lost, in wall time.
     fn link_timeout(&self) -> Duration {
-        self.wall(self.s.link_timeout)
+        self.wall(self.settings.link_timeout)
             .max(Duration::from_millis(500))
     }
 
@@ -292,17 +292,19 @@ impl Session {
     }
 
     fn log_telemetry(&self, p: &super::state::Position) {
-        if self.s.log.is_on() {
-            self.s.log.record(Record::Telemetry(self.telemetry(p)));
+        if self.settings.log.is_on() {
+            self.settings
+                .log
+                .record(Record::Telemetry(self.telemetry(p)));
         }
     }
 
     /// Records how the flight ended: the report's outcome, the safe `action` commanded first
     /// at the end, and the vehicle as it is now.
     pub fn log_outcome(&self, r: &super::FlightReport, action: Option<super::SafeAction>) {
-        if self.s.log.is_on() {
+        if self.settings.log.is_on() {
             let last = self.state.position.as_ref().map(|p| self.telemetry(p));
-            self.s
+            self.settings
                 .log
                 .record(Record::Outcome(Box::new(r.outcome_msg(last, action))));
         }
@@ -495,13 +497,13 @@ impl Session {
         let c = c.into();
         let target = (self.state.system, 1);
         let since = Instant::now();
-        let attempts = self.s.command_attempts.max(1);
+        let attempts = self.settings.command_attempts.max(1);
         let mut events = Vec::new();
         for attempt in 0..attempts {
             self.send(c.message(target, attempt)).await?;
             let mut deadline = Instant::now()
                 + self
-                    .wall(self.s.command_timeout)
+                    .wall(self.settings.command_timeout)
                     .max(Duration::from_millis(100));
             while Instant::now() < deadline {
                 match self.step().await? {
@@ -516,7 +518,7 @@ impl Session {
                         AckResult::InProgress => {
                             deadline = Instant::now()
                                 + self
-                                    .wall(self.s.command_timeout)
+                                    .wall(self.settings.command_timeout)
                                     .max(Duration::from_millis(100));
                         }
                         AckResult::Refused(refusal) => {

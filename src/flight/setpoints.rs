@@ -78,14 +78,14 @@ impl Setpoints {
             return;
         };
         let c = StreamConfig {
-            rate: sess.s.rate,
+            rate: sess.settings.rate,
             anchor,
-            workspace: course.m.workspace,
+            workspace: course.mission().workspace,
             mask: sess.ap.full_setpoint_mask(),
             target: (sess.state.system, 1),
-            log: sess.s.log.clone(),
+            log: sess.settings.log.clone(),
             inject_panic: sess
-                .s
+                .settings
                 .inject_panic
                 .filter(|i| i.point == PanicPoint::Stream)
                 .map(|i| i.at),

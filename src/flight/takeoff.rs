@@ -38,7 +38,7 @@ pub(super) async fn take_off(
     setpoints: &Setpoints,
     report: &mut FlightReport,
 ) -> Result<(), FlightError> {
-    let climb_to = course.m.vehicle.start.z;
+    let climb_to = course.mission().vehicle.start.z;
     let steps: Vec<Step> = sess.ap.takeoff_steps().to_vec();
     // Where the take-off began (mission frame), the climb asked and when.
     let mut began: Option<(Enu, f64, f64)> = None;
@@ -233,7 +233,7 @@ pub(super) async fn prestream(
         p,
         yaw: heading(&sess.state),
     });
-    let need = sess.s.prestream;
+    let need = sess.settings.prestream;
     let started = sess.now();
     loop {
         sess.step().await?;
@@ -299,15 +299,15 @@ pub(super) async fn fly_to_start(
     course: &Course,
     setpoints: &Setpoints,
 ) -> Result<(), FlightError> {
-    let start = course.m.vehicle.start;
+    let start = course.mission().vehicle.start;
     let (here, _) = course.here(&sess.state).unwrap_or((start, Enu::default()));
-    let v = &course.m.vehicle;
+    let v = &course.mission().vehicle;
     if (here - start).norm() > 0.05 {
         let line = Line {
             from: here,
             to: start,
             vmax: sess
-                .s
+                .settings
                 .transit_speed
                 .min(v.max_velocity[0])
                 .min(v.max_velocity[1]),

@@ -34,6 +34,10 @@ pub struct MonitorSettings {
     /// The new plan takes over this long after its trigger (replan time and latency), s.
     /// Default 0.3.
     pub lookahead: f64,
+    /// The most wall time a replan spends searching the rest's schedule (re-timing it), s;
+    /// the take-over lead covers it. 0 keeps the schedule the rest inherits. Default 0 (see
+    /// docs/monitoring.md, "Re-timed").
+    pub search_time: f64,
     /// Replan at all. Default true.
     pub replan: bool,
 }
@@ -47,6 +51,7 @@ impl Default for MonitorSettings {
             recovery: 0.8,
             min_interval: 1.0,
             lookahead: 0.3,
+            search_time: 0.0,
             replan: true,
         }
     }
@@ -82,6 +87,7 @@ impl MonitorSettings {
             ("recovery", self.recovery),
             ("replan-interval", self.min_interval),
             ("lookahead", self.lookahead),
+            ("replan-search", self.search_time),
         ] {
             if !value.is_finite() || !(0.0..=1e4).contains(&value) {
                 return Err(SettingsError::OutOfRange { flag, value });
@@ -120,8 +126,17 @@ pub enum Trigger {
         /// Seconds left.
         left: f64,
     },
-    /// The site changed.
-    Update(String),
+}
+
+impl Trigger {
+    /// Whether `other` is the same kind of trigger: both of the prediction, both of the
+    /// tracking error, or both of the same task's window.
+    pub fn same_kind(&self, other: &Trigger) -> bool {
+        match (self, other) {
+            (Trigger::Window { task: a, .. }, Trigger::Window { task: b, .. }) => a == b,
+            _ => std::mem::discriminant(self) == std::mem::discriminant(other),
+        }
+    }
 }
 
 impl fmt::Display for Trigger {
@@ -137,7 +152,6 @@ impl fmt::Display for Trigger {
                 f,
                 "{task} cannot be reached in time ({needs:.1} s needed, {left:.1} s left)"
             ),
-            Trigger::Update(what) => write!(f, "site update: {what}"),
         }
     }
 }
@@ -386,6 +400,25 @@ fn at(traj: &Trajectory, t: f64) -> (Enu, Enu) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn triggers_of_one_kind_are_told_apart_only_by_their_task() {
+        let w = |task: &str| Trigger::Window {
+            task: task.into(),
+            needs: 2.0,
+            left: 1.0,
+        };
+        let p = |rho| Trigger::Predicted { rho, margin: 0.05 };
+        assert!(p(0.01).same_kind(&p(-0.2)));
+        assert!(w("handover ho1").same_kind(&w("handover ho1")));
+        assert!(!w("handover ho1").same_kind(&w("handover ho2")));
+        assert!(!p(0.01).same_kind(&w("handover ho1")));
+        let tr = Trigger::Tracking {
+            error: 0.4,
+            seconds: 1.0,
+        };
+        assert!(!tr.same_kind(&p(0.0)));
+    }
 
     #[test]
     fn a_setting_out_of_range_is_named_as_its_flag() {

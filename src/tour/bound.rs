@@ -11,7 +11,8 @@
 //!   `u(w, D) = sqrt(2 a w)` when `sqrt(2 a w) <= a D`, else `w / D + a D / 2` (it spent the
 //!   dwell inside, and no faster than that could it have covered less than `w`; `w` grows by
 //!   `a T_s² / 2` because only the samples are held inside), and the same at the start of a
-//!   dwell; at the mission's start the vehicle is at rest;
+//!   dwell; at the mission's start the vehicle is at rest (the rest of a mission in flight
+//!   starts at the vehicle's speed, `|v_j|` along each axis);
 //! - the fastest 1-D move over `d` from speed `u0` to speed `u1` under `|v| <= V`,
 //!   `|a| <= A` follows `v(x) = min(V, sqrt(u0² + 2 A x), sqrt(u1² + 2 A (d - x)))`
 //!   ([`fastest`]);
@@ -76,11 +77,13 @@ struct End {
 }
 
 impl End {
-    fn at_rest(p: Enu) -> End {
+    /// The vehicle at `p` moving at `v`: no faster than `|v_j|` along any axis towards
+    /// anything (at rest at a mission's start; in flight, the rest of a mission).
+    fn start(p: Enu, v: Enu) -> End {
         End {
             lo: p.to_array(),
             hi: p.to_array(),
-            speed: [0.0; 3],
+            speed: v.to_array().map(f64::abs),
         }
     }
 
@@ -139,7 +142,7 @@ pub fn time_lower_bound(m: &Mission) -> f64 {
     let t = &m.timing;
     let n = m.operators.len();
     // Nodes as in the tour: the start, the operators' handover boxes, the stations.
-    let mut ends = vec![End::at_rest(m.vehicle.start)];
+    let mut ends = vec![End::start(m.vehicle.start, m.vehicle.start_velocity)];
     ends.extend(
         m.operators
             .iter()
@@ -240,5 +243,18 @@ mod tests {
         assert!(b > 9.0 + cruise, "{b}");
         // A satisfying plan exists at 17 s (tests/plan.rs); the bound is below it.
         assert!(b < 17.0, "{b}");
+    }
+
+    #[test]
+    fn the_rest_of_a_flight_is_bounded_from_the_vehicles_speed() {
+        let m = crate::mission::parse(include_str!("../../missions/mockup.toml"), "mockup.toml")
+            .unwrap();
+        let (p, v) = (Enu::new(1.0, 0.5, 1.2), Enu::new(0.0, -0.8, 0.0));
+        let served = [false, false];
+        let still = time_lower_bound(&m.remaining(100, p, Enu::new(0.0, 0.0, 0.0), &served, 1));
+        let moving = time_lower_bound(&m.remaining(100, p, v, &served, 1));
+        // A moving start may save time, never cost it; the bound stays above the dwells.
+        assert!(moving <= still && moving > 9.0, "{moving} {still}");
+        assert!(still - moving > 0.1, "the speed counts: {moving} {still}");
     }
 }

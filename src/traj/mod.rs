@@ -20,6 +20,7 @@ pub use optimize::{
 };
 pub use planfile::{mission_hash, PlanFile, PlanFileError, SettingsRecord, TaskRecord};
 pub use report::PlanReport;
+pub use settings::REPLAN_RETIME;
 
 pub use crate::spec::{Scheduled, Score, Task, Trajectory};
 use crate::tour::Stop;

@@ -9,7 +9,7 @@ use super::scp::{
     FALLBACK_ITERATIONS, SERVE_ROUNDS,
 };
 use super::tasks_of;
-use super::timing;
+use super::timing::{self, Budget};
 use crate::coord::Enu;
 use crate::mission::{Box3, Mission};
 use crate::spec::{self, Scheduled, Score, Task, Trajectory};
@@ -134,7 +134,15 @@ pub fn plan(m: &Mission, s: &TrajSettings) -> Result<Plan, PlanError> {
     let moves = initial(m, &tour, &effort(Slack::Moves))?;
     let t2 = Instant::now();
     let seq = tasks_of(&tour.tour.stops);
-    let plan = optimize(m, s, &seq, vec![guess, moves], tour, s.retime_budget)?;
+    let plan = optimize(
+        m,
+        s,
+        &seq,
+        vec![guess, moves],
+        tour,
+        Budget::solves(s.retime_budget),
+        false,
+    )?;
     let t3 = Instant::now();
     Ok(Plan {
         times: StageTimes {
@@ -269,6 +277,24 @@ impl ReplanFrom {
             tools,
         })
     }
+
+    /// What remains of mission `m` from this state ([`Mission::remaining`]).
+    pub fn rest(&self, m: &Mission) -> Mission {
+        m.remaining(
+            self.sample,
+            self.position,
+            self.velocity,
+            &self.served,
+            self.tools,
+        )
+    }
+
+    /// A lower bound on the time the rest of `m` needs from this state, s
+    /// ([`tour::time_lower_bound`](crate::tour::time_lower_bound)): what a replan that cannot
+    /// meet the rest says of why.
+    pub fn needs(&self, m: &Mission) -> f64 {
+        crate::tour::time_lower_bound(&self.rest(m))
+    }
 }
 
 /// Replans the rest of mission `m` from a state in flight, warm-started from `previous` (a
@@ -285,13 +311,7 @@ pub fn replan(
     s: &TrajSettings,
 ) -> Result<Plan, PlanError> {
     s.validate()?;
-    let rest = m.remaining(
-        from.sample,
-        from.position,
-        from.velocity,
-        &from.served,
-        from.tools,
-    );
+    let rest = from.rest(m);
     let t0 = Instant::now();
     let tour = tour::plan(&rest, s.cost, &TourSettings::default())?;
     let t1 = Instant::now();
@@ -335,11 +355,24 @@ pub fn replan(
         },
         None => s.clone(),
     };
+    // In flight the vehicle flies on while the schedule is searched: the search stops at
+    // the time limit (counted from the replan's start) with the best found.
     let budget = match previous {
-        Some(_) => s.replan_retime,
-        None => s.retime_budget,
+        Some(_) => Budget {
+            solves: s.replan_retime,
+            by: s.time_limit.map(|l| t0 + Duration::from_secs_f64(l)),
+        },
+        None => Budget::solves(s.retime_budget),
     };
-    let plan = optimize(&rest, &quick, &seq, starts, tour, budget)?;
+    let plan = optimize(
+        &rest,
+        &quick,
+        &seq,
+        starts,
+        tour,
+        budget,
+        previous.is_some(),
+    )?;
     let t3 = Instant::now();
     Ok(Plan {
         times: StageTimes {
@@ -385,14 +418,17 @@ fn task_bound(m: &Mission, seq: &[Task]) -> f64 {
 }
 
 /// Optimizes from every starting trajectory; the first one is the "guess" reported. With a
-/// `retime` budget of QP solves, the schedule is searched too when it limits the plan.
+/// `retime` budget, the schedule is searched too when it limits the plan; with `warm`, also
+/// from the schedule of the best candidate so far (a replan's, which inherits a good one).
+#[allow(clippy::too_many_arguments)]
 fn optimize(
     m: &Mission,
     s: &TrajSettings,
     seq: &[Task],
     starts: Vec<Trajectory>,
     tour: SiteTour,
-    retime: usize,
+    retime: Budget,
+    warm: bool,
 ) -> Result<Plan, PlanError> {
     let mut cands: Vec<Candidate> = Vec::new();
     for t in &starts {
@@ -403,7 +439,7 @@ fn optimize(
     // the others stay as fallbacks.
     let from = starts.last().expect("at least one start").clone();
     let searchable =
-        s.robustness == Robustness::Exact && retime > 0 && m.timing.n <= RETIME_MAX_SAMPLES;
+        s.robustness == Robustness::Exact && retime.solves > 0 && m.timing.n <= RETIME_MAX_SAMPLES;
     // A tour that does not fit the horizon leaves the guess's schedule no chance, so the
     // schedule is searched whatever the first SCP finds, and (with threads to spare) beside it;
     // that SCP is then only a fallback, and gets `FALLBACK_ITERATIONS`.
@@ -421,10 +457,17 @@ fn optimize(
             _ => Ok(smooth_scp(m, s, seq, candidate(m, from.clone(), false)?)),
         }
     };
-    let search = || timing::search(m, s, seq, &tour, retime);
+    let search = |cands: &[Candidate]| {
+        let from = cands
+            .iter()
+            .filter(|c| warm && c.traj.violations(m).is_empty())
+            .reduce(|a, b| if better(s, b, a) { b } else { a });
+        timing::search(m, s, seq, &tour, retime, from)
+    };
     let ((more, mut solves), early) = if early && s.threads != 1 {
         std::thread::scope(|scope| {
-            let beside = scope.spawn(search);
+            let starts = &cands;
+            let beside = scope.spawn(move || search(starts));
             let more = first();
             let found = beside
                 .join()
@@ -432,7 +475,7 @@ fn optimize(
             more.map(|more| (more, Some(found)))
         })?
     } else {
-        (first()?, early.then(search))
+        (first()?, early.then(|| search(&cands)))
     };
     cands.extend(more);
     // When the best so far is short of what the boxes allow, the schedule is what limits it:
@@ -444,7 +487,7 @@ fn optimize(
         .fold(f64::NEG_INFINITY, f64::max);
     let searched = match early {
         Some(found) => Some(found),
-        None if searchable && top < task_bound(m, seq) - 1e-4 => Some(search()),
+        None if searchable && top < task_bound(m, seq) - 1e-4 => Some(search(&cands)),
         None => None,
     };
     if let Some((found, used)) = searched {

@@ -45,14 +45,24 @@ pub struct TrajSettings {
     /// The most QP solves of the schedule search (`docs/planner.md`, "Timing"); 0 keeps the
     /// guess's schedule. Default 120 for a plan (and 16 more on the mission's own grid); a replan uses `replan_retime`.
     pub retime_budget: usize,
-    /// The schedule search's budget in a replan, which must be quick (the search costs about
-    /// a second on a tight mock-up). Default 0: a replan keeps the schedule it inherits from
-    /// the previous plan and the guess.
+    /// The schedule search's budget of QP solves in a replan, which re-times the rest (a
+    /// broken dwell flown again needs the time of the tasks after it). 0 keeps the schedule
+    /// it inherits from the previous plan and the guess. Default 0; the flight sets
+    /// [`REPLAN_RETIME`] with `--replan-search`.
     pub replan_retime: usize,
+    /// The most wall time a replan's schedule search takes, seconds, counted from the
+    /// replan's start: the vehicle flies on meanwhile, so the search stops then with the best
+    /// schedule it has. `None`: only the solves bound it. Default `None`; the flight sets it
+    /// (`--replan-search`).
+    pub time_limit: Option<f64>,
     /// The threads the schedule search solves its candidate moves on; 0 means one per core.
     /// The plan does not depend on it. Default 0.
     pub threads: usize,
 }
+
+/// The schedule search's budget of a replan that re-times the rest: 60 QP solves (on the
+/// mock-up about 0.2 s on two cores, or the best found by the time limit).
+pub const REPLAN_RETIME: usize = 60;
 
 impl Default for TrajSettings {
     fn default() -> Self {
@@ -67,6 +77,7 @@ impl Default for TrajSettings {
             safety_margin: 0.1,
             retime_budget: 120,
             replan_retime: 0,
+            time_limit: None,
             threads: 0,
         }
     }
@@ -104,6 +115,14 @@ impl TrajSettings {
                 return bad(
                     "robustness",
                     format!("the LSE temperature must be positive, not {k}"),
+                );
+            }
+        }
+        if let Some(l) = self.time_limit {
+            if !(l.is_finite() && l >= 0.0) {
+                return bad(
+                    "time_limit",
+                    format!("must be a finite number of seconds >= 0, not {l}"),
                 );
             }
         }

@@ -35,6 +35,43 @@ use crate::coord::Enu;
 use crate::mission::{rest_to_rest_time, Mission};
 use crate::spec::{Scheduled, Task};
 use crate::tour::SiteTour;
+use std::time::Instant;
+
+/// What the schedule search may spend: QP solves, and a wall-clock deadline when the vehicle
+/// flies on meanwhile (a replan in flight). The search is anytime: when either runs out it
+/// returns the best schedule found so far, and a move begun after the deadline is not solved.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) struct Budget {
+    /// The most QP solves.
+    pub(super) solves: usize,
+    /// No new QP after this instant.
+    pub(super) by: Option<Instant>,
+}
+
+impl Budget {
+    /// `solves` solves, no deadline.
+    pub(super) fn solves(solves: usize) -> Self {
+        Budget { solves, by: None }
+    }
+
+    /// Whether a search that has used `used` solves must stop.
+    fn spent(&self, used: usize) -> bool {
+        used >= self.solves || self.late()
+    }
+
+    /// Whether the deadline has passed.
+    fn late(&self) -> bool {
+        self.by.is_some_and(|by| Instant::now() >= by)
+    }
+
+    /// The same deadline, with `solves` solves.
+    fn with_solves(&self, solves: usize) -> Self {
+        Budget {
+            solves,
+            by: self.by,
+        }
+    }
+}
 
 /// A schedule: the leg lengths, and per task the lead of its approach (the approach sample
 /// at least this many samples before the start; 0 for tasks without one).
@@ -51,12 +88,13 @@ pub(super) fn search(
     s: &TrajSettings,
     seq: &[Task],
     tour: &SiteTour,
-    budget: usize,
+    budget: Budget,
+    warm: Option<&Candidate>,
 ) -> (Vec<Candidate>, usize) {
     let n = m.timing.n;
     let dwells: Vec<usize> = seq.iter().map(|t| t.dwell(m)).collect();
     let free = n.saturating_sub(dwells.iter().sum());
-    if budget == 0 || seq.len() != tour.legs.len() || free < seq.len() {
+    if budget.spent(0) || seq.len() != tour.legs.len() || free < seq.len() {
         return (Vec::new(), 0);
     }
     let paths: Vec<Vec<Enu>> = tour.legs.iter().map(|l| l.points.clone()).collect();
@@ -72,9 +110,12 @@ pub(super) fn search(
     let cdwells: Vec<usize> = dwells.iter().map(|d| d / c).collect();
     let cfree = mc.timing.n.saturating_sub(cdwells.iter().sum());
     let found = if cfree >= seq.len() {
-        let (start, p) = first_timing(&mc, seq, &paths, &est, &cdwells);
+        // From the guess's shares, or from the schedule of the best plan so far (a replan's
+        // warm start) when that is better.
+        let mut starts = vec![first_timing(&mc, seq, &paths, &est, &cdwells)];
+        starts.extend(warm.and_then(|w| warm_timing(&mc, seq, &cdwells, w, c)));
         let delta = (cfree / 8).max(1);
-        pattern_search(&mc, s, seq, &cdwells, start, &p, delta, budget, &mut solves)
+        pattern_search(&mc, s, seq, &cdwells, starts, delta, budget, &mut solves)
     } else {
         None
     };
@@ -95,15 +136,14 @@ pub(super) fn search(
         None => first_timing(m, seq, &paths, &est, &dwells),
     };
     // A last search on the mission's own grid, in steps below the coarse one.
-    let (at, first) = if c > 1 {
-        let fine = solves + FINE_BUDGET.min(budget / 4);
+    let (at, first) = if c > 1 && !budget.late() {
+        let fine = budget.with_solves(solves + FINE_BUDGET.min(budget.solves / 4));
         match pattern_search(
             m,
             s,
             seq,
             &dwells,
-            at.clone(),
-            &first,
+            vec![(at.clone(), first.clone())],
             c / 2,
             fine,
             &mut solves,
@@ -119,32 +159,37 @@ pub(super) fn search(
     (cands, solves + used)
 }
 
-/// The pattern search over schedules on mission `m` from `start` (its branches read on `p`),
-/// with steps from `delta`: move `δ` samples from one leg to another, or an approach's lead by
+/// The pattern search over schedules on mission `m` from the best of `starts` (each with the
+/// iterate its branches are read on), with steps from `delta`: move `δ` samples from one leg to another, or an approach's lead by
 /// `δ`; keep the best move that improves the exact merit and repeat it while it pays; halve
-/// `δ` when none does; until the solves reach `budget`. Returns the best schedule and its
-/// candidate.
+/// `δ` when none does; until `budget` is spent. Returns the best schedule and its candidate.
 #[allow(clippy::too_many_arguments)]
 fn pattern_search(
     m: &Mission,
     s: &TrajSettings,
     seq: &[Task],
     dwells: &[usize],
-    start: Timing,
-    p: &[Enu],
+    starts: Vec<(Timing, Vec<Enu>)>,
     delta: usize,
-    budget: usize,
+    budget: Budget,
     solves: &mut usize,
 ) -> Option<(Timing, Candidate)> {
-    let mut at = start;
-    let mut best = value(m, s, seq, &at, dwells, p, solves)?;
+    let mut first: Option<(Timing, Candidate)> = None;
+    for (t, p) in starts {
+        if let Some(c) = value(m, s, seq, &t, dwells, &p, solves) {
+            if first.as_ref().is_none_or(|(_, b)| better(s, &c, b)) {
+                first = Some((t, c));
+            }
+        }
+    }
+    let (mut at, mut best) = first?;
     let mut delta = delta.max(1);
     let n_app = m.timing.n_app.max(1);
     let try_move = |from: &Timing, to: &Timing, best: &Candidate, solves: &mut usize| {
         let p = retimed(&best.traj.p, &from.legs, &to.legs, dwells);
         value(m, s, seq, to, dwells, &p, solves)
     };
-    while *solves < budget {
+    while !budget.spent(*solves) {
         let mut moves: Vec<Timing> = Vec::new();
         for from in 0..at.legs.len() {
             for to in 0..at.legs.len() {
@@ -170,9 +215,13 @@ fn pattern_search(
         }
         // Every move is its own QP: they are solved side by side, then compared in order, so
         // the winner does not depend on the threads.
-        moves.truncate(budget.saturating_sub(*solves));
+        // Past the deadline a move is left unsolved (it cannot win).
+        moves.truncate(budget.solves.saturating_sub(*solves));
         let tried = in_parallel(&moves, s.threads, |t| {
             let mut used = 0;
+            if budget.late() {
+                return (None, 0);
+            }
             (try_move(&at, t, &best, &mut used), used)
         });
         let mut found: Option<(Timing, Candidate)> = None;
@@ -197,7 +246,7 @@ fn pattern_search(
                 let (dl, dd) = (step(&t.legs, &at.legs), step(&t.leads, &at.leads));
                 at = t;
                 best = c;
-                while *solves < budget {
+                while !budget.spent(*solves) {
                     let add = |a: &[usize], d: &[isize]| -> Option<Vec<usize>> {
                         a.iter()
                             .zip(d)
@@ -285,6 +334,43 @@ fn first_timing(
     let leads = default_leads(m, &schedule(m, seq, &legs, dwells));
     let p = flown(m, paths, &legs, dwells);
     (Timing { legs, leads }, p)
+}
+
+/// The schedule of candidate `w` (a plan of mission `m` on its own grid, its tasks `seq`) on
+/// the grid `c` times coarser of `mc`, with its trajectory there: each start rounded to the
+/// coarse grid, the approaches at their default leads. `None` when its tasks are not `seq` or
+/// a leg would vanish.
+fn warm_timing(
+    mc: &Mission,
+    seq: &[Task],
+    cdwells: &[usize],
+    w: &Candidate,
+    c: usize,
+) -> Option<(Timing, Vec<Enu>)> {
+    let sched = &w.score.schedule;
+    if sched.len() != seq.len() || sched.iter().zip(seq).any(|(x, t)| x.task != *t) {
+        return None;
+    }
+    let n = mc.timing.n;
+    let mut legs = Vec::with_capacity(seq.len());
+    let mut free_from = 0usize;
+    for (i, x) in sched.iter().enumerate() {
+        let start = if i + 1 == sched.len() {
+            n
+        } else {
+            (x.start as f64 / c as f64).round() as usize
+        };
+        legs.push(start.checked_sub(free_from).filter(|l| *l >= 1)?);
+        free_from = start + cdwells[i];
+    }
+    if free_from > n {
+        return None;
+    }
+    let leads = default_leads(mc, &schedule(mc, seq, &legs, cdwells));
+    let p = (0..=n)
+        .map(|k| w.traj.p[(k * c).min(w.traj.p.len() - 1)])
+        .collect();
+    Some((Timing { legs, leads }, p))
 }
 
 /// Mission `m` on a grid `c` times coarser: every sample count divided by `c` (the horizon
@@ -508,5 +594,62 @@ mod tests {
         let q = retimed(&p, &legs, &[7, 5, 3], &d);
         assert_eq!(q[7], p[5]);
         assert_eq!(q[20], p[20]);
+    }
+
+    fn mockup() -> Mission {
+        crate::mission::parse(include_str!("../../missions/mockup.toml"), "mockup.toml").unwrap()
+    }
+
+    #[test]
+    fn a_search_past_its_deadline_solves_nothing() {
+        let m = mockup();
+        let tour = crate::tour::plan(&m, crate::tour::Cost::Time, &Default::default()).unwrap();
+        let seq = crate::traj::tasks_of(&tour.tour.stops);
+        let late = Budget {
+            solves: 60,
+            by: Some(Instant::now()),
+        };
+        let (cands, used) = search(&m, &TrajSettings::default(), &seq, &tour, late, None);
+        assert!(cands.is_empty() && used == 0);
+        // Without a deadline the same search solves QPs and returns candidates.
+        let (cands, used) = search(
+            &m,
+            &TrajSettings::default(),
+            &seq,
+            &tour,
+            Budget::solves(4),
+            None,
+        );
+        assert!(!cands.is_empty() && used >= 4, "{used}");
+    }
+
+    #[test]
+    fn a_plans_schedule_is_a_warm_start_on_the_coarse_grid() {
+        let m = mockup();
+        let plan = crate::traj::plan(&m, &TrajSettings::default()).unwrap();
+        let seq: Vec<Task> = plan.score.schedule.iter().map(|x| x.task).collect();
+        let w = candidate(&m, plan.trajectory.clone(), true).unwrap();
+        let mc = coarse(&m, 4);
+        let cdwells: Vec<usize> = seq.iter().map(|t| t.dwell(&m) / 4).collect();
+        let (t, p) = warm_timing(&mc, &seq, &cdwells, &w, 4).unwrap();
+        // The same starts, a quarter as many samples (rounded), the end at the coarse N.
+        let at = starts(&t.legs, &cdwells);
+        for (x, s) in plan.score.schedule.iter().zip(&at).take(seq.len() - 1) {
+            assert!(
+                (x.start as f64 / 4.0 - *s as f64).abs() <= 0.5,
+                "{} {s}",
+                x.start
+            );
+        }
+        assert_eq!(
+            t.legs.iter().sum::<usize>() + cdwells.iter().sum::<usize>(),
+            mc.timing.n
+        );
+        assert_eq!(p.len(), mc.timing.n + 1);
+        assert_eq!(p[1], plan.trajectory.p[4]);
+        // Another sequence is no warm start.
+        let mut other = seq.clone();
+        other.swap(0, 2);
+        assert!(warm_timing(&mc, &other, &cdwells, &w, 4).is_none());
     }
 }

@@ -11,11 +11,16 @@
 //! [`Course`]: super::course::Course
 //! [`Session`]: super::session::Session
 
+mod cost;
 mod replan;
 mod updates;
+mod verdict;
 
 pub(super) use replan::Step;
 pub(super) use updates::updates_task;
+#[cfg(test)]
+pub(super) use verdict::Keep;
+pub(super) use verdict::{Cause, Verdict};
 
 use super::clock::Clock;
 use super::console::Console;
@@ -38,12 +43,14 @@ pub struct ReplanRecord {
     /// Mission time of the trigger, s.
     pub t: f64,
     /// Why.
-    pub trigger: String,
+    pub cause: Cause,
     /// When the trigger fired (wall).
     pub at: Instant,
     /// The plan version it produced, when taken.
     pub version: Option<u64>,
     /// What came of it.
+    pub verdict: Verdict,
+    /// What came of it, in words, with its numbers.
     pub outcome: String,
 }
 
@@ -77,9 +84,9 @@ impl Drop for Thinking {
 
 /// A replan running in the background.
 struct Pending {
-    handle: tokio::task::JoinHandle<Result<Plan, traj::PlanError>>,
+    handle: tokio::task::JoinHandle<replan::Replanned>,
     /// Why it runs.
-    trigger: Trigger,
+    cause: Cause,
     /// When the trigger fired (wall).
     at: Instant,
     /// Mission time of the trigger, s.
@@ -92,6 +99,10 @@ struct Pending {
     mission: Mission,
     /// A dwell the replan counts on finishing under the current plan: its box.
     continued: Option<Box3>,
+    /// The samples of the rest when it started, and its search's time limit (autopilot
+    /// seconds): what its cost is measured against.
+    samples: usize,
+    search: f64,
 }
 
 /// The replanning state of one flight.
@@ -101,7 +112,7 @@ pub(in crate::flight) struct Replanning {
     /// The replan in progress.
     pending: Option<Pending>,
     /// A trigger that came while a replan ran.
-    retrigger: Option<Trigger>,
+    retrigger: Option<Cause>,
     /// Mission time of the last replan's trigger.
     last_replan: f64,
     /// The plan version being flown (0 for the first plan).
@@ -109,14 +120,14 @@ pub(in crate::flight) struct Replanning {
     /// Replans so far.
     replans: Vec<ReplanRecord>,
     /// Triggers seen with replanning off.
-    triggers: Vec<String>,
+    triggers: Vec<(f64, Trigger)>,
     /// Timed site updates not yet applied, by mission time.
     updates: VecDeque<(f64, Update)>,
     /// Site updates from the updates port.
     updates_rx: Option<mpsc::Receiver<String>>,
-    /// The slowest replan so far, in autopilot seconds (the time the vehicle flew on while
-    /// it ran), once one has run.
-    replan_cost: Option<f64>,
+    /// What replans of this flight cost, in autopilot seconds (the time the vehicle flew on
+    /// while they ran).
+    cost: cost::ReplanCost,
     /// The prediction a replan could not improve on (no new trigger until it drops).
     kept_at: f64,
     /// The first prediction after the current plan took over: what it promised.
@@ -138,7 +149,7 @@ impl Replanning {
             triggers: Vec::new(),
             updates: VecDeque::new(),
             updates_rx: None,
-            replan_cost: None,
+            cost: cost::ReplanCost::default(),
             kept_at: f64::INFINITY,
             promised: None,
             best_effort: false,
@@ -184,8 +195,11 @@ impl Replanning {
     }
 
     /// The triggers seen with replanning off, for the summary.
-    pub(in crate::flight) fn triggers(&self) -> &[String] {
-        &self.triggers
+    pub(in crate::flight) fn triggers(&self) -> Vec<String> {
+        self.triggers
+            .iter()
+            .map(|(t, x)| format!("at {t:.2} s: {x}"))
+            .collect()
     }
 
     /// The rest can no longer be satisfied, but the vehicle keeps clear: it flies on with the

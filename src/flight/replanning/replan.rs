@@ -11,6 +11,7 @@
 //! When neither the new plan nor the current one satisfies the mission any more, the flight
 //! ends with the reason and the safe action.
 
+use super::verdict::{judge, Abort, Cause, Discard, Facts, Keep, Verdict};
 use super::{Pending, ReplanRecord, Replanning};
 use crate::flight::course::Course;
 use crate::flight::session::Session;
@@ -21,10 +22,18 @@ use crate::flight::stream::{Join, Reference};
 use crate::flight::FlightError;
 use crate::flightlog::records::{MonitorMsg, TaskStatus};
 use crate::flightlog::Record;
-use crate::monitor::{TaskState, Trigger};
-use crate::traj::{Plan, PlanError, ReplanFrom};
+use crate::mission::Mission;
+use crate::monitor::TaskState;
+use crate::traj::{Plan, PlanError, ReplanFrom, Task};
 use std::sync::Arc;
 use std::time::Instant;
+
+/// What a replan returns: the plan of the rest, and when it does not satisfy the rest, the
+/// lower bound on the time the rest needs from where it starts (`tour::time_lower_bound`).
+pub(super) struct Replanned {
+    plan: Result<Plan, PlanError>,
+    needs: Option<f64>,
+}
 
 /// What came first in the mission loop: the vehicle, or the end of the replan running.
 pub(in crate::flight) enum Step {
@@ -78,22 +87,19 @@ impl Replanning {
         let (Some((p, v)), Some(error)) = (course.here(&sess.state), error) else {
             return;
         };
-        let Some(live) = course.live.as_mut() else {
-            return;
-        };
-        if live.push(t, p, v) == 0 {
+        if course.live.as_mut().map_or(0, |live| live.push(t, p, v)) == 0 {
             return;
         }
-        let Some(track) = course.track.as_ref() else {
+        let s = sess.settings.monitor.clone();
+        let predicted = course.predict(self.version, s.recovery);
+        course.predicted = predicted;
+        let (Some(live), Some(track)) = (course.live.as_ref(), course.track()) else {
             return;
         };
-        let s = sess.s.monitor.clone();
-        let predicted = live.predict(&track.trajectory, self.version, s.recovery);
-        course.predicted = predicted;
-        if sess.s.log.is_on() {
+        if sess.settings.log.is_on() {
             let (lo, hi) = live.interval();
             let st = live.status();
-            sess.s.log.record(Record::Monitor(MonitorMsg {
+            sess.settings.log.record(Record::Monitor(MonitorMsg {
                 t,
                 rho_lo: Some(lo).filter(|x| x.is_finite()),
                 rho_hi: Some(hi).filter(|x| x.is_finite()),
@@ -101,7 +107,7 @@ impl Replanning {
                 error,
                 tools_left: st.tools_left,
                 tasks: course
-                    .m
+                    .mission()
                     .operators
                     .iter()
                     .zip(&st.operators)
@@ -132,44 +138,52 @@ impl Replanning {
             .promised
             .get_or_insert(predicted.unwrap_or(f64::INFINITY));
         let threatened = gated.is_some_and(|p| p < promised - 0.01);
-        let Some(trigger) = live.check(&s, gated, threatened, error, next) else {
+        let Some(trigger) = course
+            .live
+            .as_mut()
+            .and_then(|live| live.check(&s, gated, threatened, error, next))
+        else {
             return;
         };
         if !s.replan {
-            let kind = trigger.to_string();
-            let kind = kind.split(' ').take(2).collect::<Vec<_>>().join(" ");
-            if !self.triggers.iter().any(|x| x.contains(&kind)) {
+            if !self.triggers.iter().any(|(_, x)| x.same_kind(&trigger)) {
                 sess.console
                     .warn(&format!("at {t:.2} s: {trigger} (replanning is off)"));
-                self.triggers.push(format!("at {t:.2} s: {trigger}"));
+                self.triggers.push((t, trigger));
             }
             return;
         }
         if self.pending.is_some() || t - self.last_replan < s.min_interval {
             return;
         }
-        self.start_replan(trigger, t, sess, course);
+        self.start_replan(Cause::Monitor(trigger), t, sess, course);
     }
 
-    /// Starts a replan in the background for `trigger` at mission time `t`.
+    /// Starts a replan in the background for `cause` at mission time `t`.
     pub(super) fn start_replan(
         &mut self,
-        trigger: Trigger,
+        cause: Cause,
         t: f64,
         sess: &mut Session,
         course: &Course,
     ) {
-        let (Some(live), Some(track)) = (course.live.as_ref(), course.track.as_ref()) else {
+        let (Some(live), Some(track)) = (course.live.as_ref(), course.track()) else {
             return;
         };
-        let s = &sess.s.monitor;
-        let dt = course.m.timing.sample_time;
-        // The new plan must be ready before it takes over: the look-ahead covers the
-        // slowest replan so far (half as much again), in autopilot time (a sped-up sim
-        // runs the clock faster than the planner; one that waits for it, not at all). Before
-        // any, 60 ms of wall time.
-        let cost = self.replan_cost.unwrap_or(0.06 * sess.rate());
-        let lookahead = s.lookahead.max(1.5 * cost + 2.0 / sess.s.rate);
+        let s = &sess.settings.monitor;
+        let dt = course.mission().timing.sample_time;
+        // The new plan must be ready before it takes over: the lead covers the replan's
+        // estimated cost (its search's time limit and what the rest's samples cost so far in
+        // this flight), in autopilot time. Against a sim that waits for the planner the
+        // search needs no time limit: the vehicle does not fly on meanwhile.
+        let rate = sess.rate();
+        let limit =
+            (sess.settings.planning.is_none() && s.search_time > 0.0).then_some(s.search_time);
+        let search = limit.unwrap_or(0.0) * rate;
+        let samples = course.mission().timing.n.saturating_sub(live.samples());
+        let lookahead = self
+            .cost
+            .lead(samples, search, rate, s.lookahead, sess.settings.rate);
         let mut k0 = live.samples() + (lookahead / dt).ceil() as usize;
         let (mut served, mut tools) = course.progress(k0);
         // A dwell in progress is continued, not begun again: while the vehicle has been inside
@@ -180,24 +194,24 @@ impl Replanning {
         if let Some(x) = track.schedule.iter().find(|x| {
             !matches!(x.task, crate::traj::Task::End(_))
                 && x.start <= now
-                && now < x.start + x.task.dwell(&course.m)
+                && now < x.start + x.task.dwell(course.mission())
         }) {
-            let b = x.task.region(&course.m);
+            let b = x.task.region(course.mission());
             if live.inside_for(&b) > now - x.start {
-                k0 = k0.max(x.start + x.task.dwell(&course.m) + 1);
+                k0 = k0.max(x.start + x.task.dwell(course.mission()) + 1);
                 match x.task {
                     crate::traj::Task::Handover(q) if !served[q] => {
                         served[q] = true;
                         tools = tools.saturating_sub(1);
                     }
-                    crate::traj::Task::Refill(_) => tools = course.m.vehicle.capacity,
+                    crate::traj::Task::Refill(_) => tools = course.mission().vehicle.capacity,
                     _ => {}
                 }
                 continued = Some(b);
             }
         }
         // Too close to the end for a plan to change anything.
-        if k0 as f64 * dt + 1.0 > course.m.timing.horizon {
+        if k0 as f64 * dt + 1.0 > course.mission().timing.horizon {
             return;
         }
         let Some((position, velocity)) =
@@ -212,19 +226,30 @@ impl Replanning {
             served: served.clone(),
             tools,
         };
-        let (m, ts, prev) = (course.m.clone(), sess.s.traj.clone(), course.plan.clone());
+        let (m, prev) = (course.mission().clone(), course.plan().cloned());
+        let mut ts = sess.settings.traj.clone();
+        ts.time_limit = limit;
+        if s.search_time > 0.0 {
+            ts.replan_retime = crate::traj::REPLAN_RETIME;
+        }
         let replan = self.replanner;
         let thinking = sess
-            .s
+            .settings
             .planning
             .clone()
             .map(|flag| super::Thinking::start(flag, sess.clock.clone()));
         let handle = tokio::task::spawn_blocking(move || {
             let _thinking = thinking;
-            replan(&m, &from, prev.as_ref(), &ts)
+            let plan = replan(&m, &from, prev.as_ref(), &ts);
+            // When the rest cannot be met: how long it needs at least, from where it starts.
+            let needs = match &plan {
+                Ok(p) if p.score.rho <= 0.0 => Some(from.needs(&m)),
+                _ => None,
+            };
+            Replanned { plan, needs }
         });
         sess.console.event(&format!(
-            "at {t:.2} s: {trigger}; replanning, the new plan takes over at {:.2} s{}",
+            "at {t:.2} s: {cause}; replanning, the new plan takes over at {:.2} s{}",
             k0 as f64 * dt,
             if continued.is_some() {
                 " (after the dwell in progress)"
@@ -234,104 +259,77 @@ impl Replanning {
         ));
         self.pending = Some(Pending {
             handle,
-            trigger,
+            cause,
             at: Instant::now(),
             t,
             k0,
             served,
-            mission: course.m.clone(),
+            mission: course.mission().clone(),
             continued,
+            samples,
+            search,
         });
         self.last_replan = t;
     }
 
-    /// A replan finished: take it, keep the current plan, or end the flight (returned).
+    /// A replan finished: judge it ([`judge`]), then take it, keep the current plan, or end
+    /// the flight (returned).
     fn replan_done(
         &mut self,
         p: Pending,
-        done: Result<Result<Plan, PlanError>, tokio::task::JoinError>,
+        done: Result<Replanned, tokio::task::JoinError>,
         sess: &mut Session,
         course: &mut Course,
         setpoints: &Setpoints,
     ) -> Option<Stop> {
-        let dt = course.m.timing.sample_time;
-        // Where the plan of the rest begins (its samples and tasks count from there), and
-        // when it takes over from the current plan: then, or later if it came in late.
+        let dt = course.mission().timing.sample_time;
+        // Where the plan of the rest begins (its samples and tasks count from there).
         let planned_from = p.k0 as f64 * dt;
-        let mut takeover = planned_from;
         let now = sess.now() - course.t0;
         let ms = p.at.elapsed().as_secs_f64() * 1000.0;
-        self.replan_cost = Some(self.replan_cost.unwrap_or(0.0).max(now - p.t));
-        let mut record = ReplanRecord {
+        self.cost.measured(p.samples, p.search, now - p.t);
+        let record = |verdict: Verdict, outcome: String| ReplanRecord {
             t: p.t,
-            trigger: p.trigger.to_string(),
+            cause: p.cause.clone(),
             at: p.at,
             version: None,
-            outcome: String::new(),
+            verdict,
+            outcome,
         };
         let result = match done {
             Err(e) => {
-                record.outcome = format!("failed: {e}");
-                self.replans.push(record);
+                let why = e.to_string();
+                self.replans.push(record(
+                    Verdict::Abort(Abort::Failed(why.clone())),
+                    format!("failed: {why}"),
+                ));
                 return Some(Stop::aborted(
-                    sess.s.on_abort,
-                    format!("the replan at {:.2} s failed: {e}", p.t),
+                    sess.settings.on_abort,
+                    format!("the replan at {:.2} s failed: {why}", p.t),
                 ));
             }
             Ok(r) => r,
         };
-        let plan = match result {
+        let plan = match result.plan {
             Ok(plan) => plan,
             Err(e) => {
                 sess.console.warn(&format!(
                     "the replan at {:.2} s failed: {e}; flying on",
                     p.t
                 ));
-                record.outcome = format!("failed: {e}; kept the current plan");
-                self.replans.push(record);
+                self.replans.push(record(
+                    Verdict::Kept(Keep::Failed(e.to_string())),
+                    format!("failed: {e}; kept the current plan"),
+                ));
                 return None;
             }
         };
-        if p.mission != course.m {
-            record.outcome = "discarded: the site changed meanwhile".into();
-            sess.console.note(&format!("replan {}", record.outcome));
-            self.replans.push(record);
-            return None;
-        }
-        // The join needs one setpoint period before the takeover. A plan ready later than
-        // that is not thrown away: it takes over at the first sample it still can, joined
-        // from where the current plan then is, and the prediction below judges it so.
-        let mut late = None;
-        if now > takeover - 1.0 / sess.s.rate {
-            let k1 = ((now + 2.0 / sess.s.rate) / dt).ceil() as usize;
-            let end = course.m.timing.n;
-            if k1 + 1 >= end {
-                record.outcome = format!(
-                    "discarded: ready at {now:.2} s, {:.0} ms after its takeover at {takeover:.2} s, too near the end to join",
-                    (now - takeover) * 1000.0
-                );
-                sess.console.warn(&format!("replan {}", record.outcome));
-                self.replans.push(record);
-                return None;
-            }
-            late = Some((now - takeover, k1));
-            takeover = k1 as f64 * dt;
-        }
-        if let (Some(b), Some(live)) = (p.continued, course.live.as_ref()) {
-            if live.inside_for(&b) == 0 {
-                record.outcome =
-                    "discarded: the dwell it counted on finishing was broken meanwhile".into();
-                sess.console.note(&format!("replan {}", record.outcome));
-                self.replans.push(record);
-                return None;
-            }
-        }
-        let old = course.track.clone()?;
+        let old = course.track().cloned()?;
         let mut track = old.clone();
-        track.splice(&course.m, p.k0, &p.served, &plan);
+        track.splice(course.mission(), p.k0, &p.served, &plan);
         // Both judged by the same prediction: the flight so far, then each plan with the
         // error now decaying (the recovery model).
-        let tau = sess.s.monitor.recovery;
+        let tau = sess.settings.monitor.recovery;
         let (ours, theirs) = match course.live.as_ref() {
             Some(l) => (
                 l.predict_parts(&old.trajectory, tau),
@@ -339,147 +337,202 @@ impl Replanning {
             ),
             None => (None, None),
         };
-        let current = ours.unwrap_or((f64::NEG_INFINITY, f64::NEG_INFINITY));
-        let new = theirs.unwrap_or((plan.score.rho, plan.score.safety));
-        let keep_serving = sess.s.if_unsatisfiable.is_none();
-        // When the rest cannot be met: the predicted shortfall of each failing task, for the
-        // summary's replan line (the task lines give the final ones).
-        let mut best_effort = String::new();
-        if plan.score.rho <= 0.0 && current.0 <= 0.0 {
-            // Every task the best plan of the rest still fails, by name.
-            let open: Vec<usize> = (0..course.m.operators.len())
-                .filter(|q| !p.served.get(*q).copied().unwrap_or(false))
-                .collect();
-            let failing: Vec<String> = plan
-                .score
-                .schedule
-                .iter()
-                .filter(|x| x.value <= 0.0)
-                .map(|x| {
-                    let task = match x.task {
-                        crate::traj::Task::Handover(i) => crate::traj::Task::Handover(open[i]),
-                        other => other,
-                    };
-                    format!(
-                        "{} {} at {:.2} s by {:.3} m",
-                        task.kind(),
-                        task.name(&course.m),
-                        planned_from + x.start as f64 * dt,
-                        -x.value
-                    )
-                })
-                .collect();
-            let why = if failing.is_empty() {
-                plan.weakest
-                    .clone()
-                    .unwrap_or_else(|| format!("rho = {:.3}", plan.score.rho))
-            } else {
-                format!(
-                    "the best plan of the rest still fails {}",
-                    failing.join(", ")
-                )
-            };
-            let safe = plan.score.safety > 0.0;
-            if !(keep_serving && safe) {
-                record.outcome = format!("the rest cannot be satisfied: {why}");
-                self.replans.push(record);
-                return Some(Stop::Unsatisfiable(format!(
+        let facts = Facts {
+            now,
+            k0: p.k0,
+            dt,
+            n: course.mission().timing.n,
+            period: 1.0 / sess.settings.rate,
+            site_changed: p.mission != *course.mission(),
+            dwell_broken: p
+                .continued
+                .zip(course.live.as_ref())
+                .is_some_and(|(b, live)| live.inside_for(&b) == 0),
+            rest: (plan.score.rho, plan.score.safety),
+            current: ours.unwrap_or((f64::NEG_INFINITY, f64::NEG_INFINITY)),
+            new: theirs.unwrap_or((plan.score.rho, plan.score.safety)),
+            keep_serving: sess.settings.if_unsatisfiable.is_none(),
+            margin: sess.settings.traj.safety_margin,
+        };
+        let verdict = judge(&facts);
+        // When the rest cannot be met: why, with the predicted shortfall of each failing
+        // task (the task lines of the summary give the final ones).
+        let best_effort = match &verdict {
+            Verdict::Taken { best_effort, .. }
+            | Verdict::Kept(Keep::NotBetter { best_effort, .. }) => *best_effort,
+            _ => false,
+        };
+        let why = (best_effort || matches!(verdict, Verdict::Abort(_))).then(|| {
+            unmet(
+                course.mission(),
+                &p.served,
+                &plan,
+                planned_from,
+                result.needs,
+            )
+        });
+        match verdict {
+            Verdict::Discarded(ref d) => {
+                let outcome = format!("discarded: {d}");
+                let say = format!("replan {outcome}");
+                if matches!(d, Discard::TooLate { .. }) {
+                    sess.console.warn(&say);
+                } else {
+                    sess.console.note(&say);
+                }
+                self.replans.push(record(verdict, outcome));
+                None
+            }
+            Verdict::Abort(Abort::Unsatisfiable { safe }) => {
+                let why = why.unwrap_or_default();
+                self.replans.push(record(
+                    verdict,
+                    format!("the rest cannot be satisfied: {why}"),
+                ));
+                Some(Stop::Unsatisfiable(format!(
                     "the mission can no longer be satisfied ({}): {why}{}",
-                    p.trigger,
+                    p.cause,
                     if safe {
                         ""
                     } else {
                         "; and no plan of the rest keeps clear of people and obstacles"
                     }
-                )));
+                )))
             }
-            best_effort = format!("best effort, {why}: ");
-            self.keep_serving(&mut sess.console, &why);
+            Verdict::Abort(Abort::Failed(_)) | Verdict::Kept(Keep::Failed(_)) => None,
+            Verdict::Kept(Keep::NotBetter { current, new, .. }) => {
+                let prefix = match &why {
+                    Some(why) => {
+                        self.keep_serving(&mut sess.console, why);
+                        format!("best effort, {why}: ")
+                    }
+                    None => String::new(),
+                };
+                self.kept_at = current;
+                let outcome = format!(
+                    "{prefix}kept the current plan (predicted rho {current:.3} >= the replan's {new:.3})"
+                );
+                sess.console.note(&format!("replan {outcome}"));
+                self.replans.push(record(verdict, outcome));
+                None
+            }
+            Verdict::Taken { at, late, .. } => {
+                let prefix = match &why {
+                    Some(why) => {
+                        self.keep_serving(&mut sess.console, why);
+                        format!("best effort, {why}: ")
+                    }
+                    None => String::new(),
+                };
+                let takeover = at as f64 * dt;
+                if late.is_some() {
+                    // Until a late takeover the current plan is still what is flown.
+                    track.keep_until(p.k0, at, &old);
+                }
+                let (new, was) = (track.sample(takeover), old.sample(takeover));
+                let gap = (new.p - was.p).norm();
+                let duration = join_time(
+                    gap,
+                    (new.v - was.v).norm(),
+                    min3(&course.mission().vehicle.max_velocity),
+                    min3(&course.mission().vehicle.max_acceleration),
+                );
+                self.version += 1;
+                setpoints.fly(Reference::Plan {
+                    track: Arc::new(track.clone()),
+                    t0: course.t0,
+                    join: Some(Join::between(&was, &new, takeover, duration)),
+                    version: self.version,
+                });
+                let order: Vec<String> = track
+                    .schedule
+                    .iter()
+                    .filter(|x| x.start >= p.k0)
+                    .map(|x| x.task.name(course.mission()).to_string())
+                    .collect();
+                let late = late.map_or(String::new(), |l| {
+                    format!(
+                        " (ready {:.0} ms {} its takeover at {planned_from:.2} s: joined at the next sample it could)",
+                        l.abs() * 1000.0,
+                        if l > 0.0 { "after" } else { "too close before" }
+                    )
+                });
+                let outcome = format!(
+                    "{prefix}took over at {takeover:.2} s{late} (rest: {}), rest rho {:.3}, predicted rho {:.3} against {:.3} flying on, planned in {ms:.0} ms, joined over {duration:.2} s from a {gap:.2} m gap",
+                    order.join(", "),
+                    plan.score.rho,
+                    facts.new.0,
+                    facts.current.0,
+                );
+                sess.console.event(&format!("replan {outcome}"));
+                let mut r = record(verdict, outcome);
+                r.version = Some(self.version);
+                self.replans.push(r);
+                course.adopt(
+                    track,
+                    plan,
+                    self.version,
+                    &p.cause.to_string(),
+                    &sess.settings.log,
+                    &sess.settings.traj,
+                );
+                self.kept_at = f64::INFINITY;
+                self.promised = None;
+                None
+            }
         }
-        if !prefer(new, current, sess.s.traj.safety_margin) {
-            self.kept_at = current.0;
-            record.outcome = format!(
-                "{best_effort}kept the current plan (predicted rho {:.3} >= the replan's {:.3})",
-                current.0, new.0
-            );
-            sess.console.note(&format!("replan {}", record.outcome));
-            self.replans.push(record);
-            return None;
-        }
-        let (current, theirs_rho) = (current.0, new.0);
-        let mut track = old.clone();
-        track.splice(&course.m, p.k0, &p.served, &plan);
-        if let Some((_, k1)) = late {
-            // Until a late takeover the current plan is still what is flown.
-            track.keep_until(p.k0, k1, &old);
-        }
-        let (new, was) = (track.sample(takeover), old.sample(takeover));
-        let gap = (new.p - was.p).norm();
-        let duration = join_time(
-            gap,
-            (new.v - was.v).norm(),
-            min3(&course.m.vehicle.max_velocity),
-            min3(&course.m.vehicle.max_acceleration),
-        );
-        self.version += 1;
-        setpoints.fly(Reference::Plan {
-            track: Arc::new(track.clone()),
-            t0: course.t0,
-            join: Some(Join::between(&was, &new, takeover, duration)),
-            version: self.version,
-        });
-        let order: Vec<String> = track
-            .schedule
-            .iter()
-            .filter(|x| x.start >= p.k0)
-            .map(|x| x.task.name(&course.m).to_string())
-            .collect();
-        record.version = Some(self.version);
-        let late = late.map_or(String::new(), |(l, _)| {
-            format!(
-                " (ready {:.0} ms {} its takeover at {planned_from:.2} s: joined at the next sample it could)",
-                l.abs() * 1000.0,
-                if l > 0.0 { "after" } else { "too close before" }
-            )
-        });
-        record.outcome = format!(
-            "{best_effort}took over at {takeover:.2} s{late} (rest: {}), rest rho {:.3}, predicted rho {:.3} against {current:.3} flying on, planned in {ms:.0} ms, joined over {duration:.2} s from a {gap:.2} m gap",
-            order.join(", "),
-            plan.score.rho,
-            theirs_rho
-        );
-        sess.console.event(&format!("replan {}", record.outcome));
-        self.replans.push(record);
-        course.track = Some(track);
-        course.plan = Some(plan);
-        let reason = self
-            .replans
-            .last()
-            .map_or(String::new(), |r| r.trigger.clone());
-        course.log_plan(&sess.s.log, &sess.s.traj, self.version, &reason);
-        self.kept_at = f64::INFINITY;
-        self.promised = None;
-        None
     }
 }
 
-/// Whether prediction `a` beats `b`, each `(rho, S)`, by the planner's rule: a satisfied
-/// one beats an unsatisfied one; between satisfied ones the higher `rho`; between unsatisfied
-/// ones safety first, up to the margin (`min(S, margin)`), then `rho`. A replan must win by
-/// more than a millimetre to be worth a join.
-fn prefer(a: (f64, f64), b: (f64, f64), margin: f64) -> bool {
-    const BY: f64 = 1e-3;
-    let (sa, sb) = (a.0 > 0.0, b.0 > 0.0);
-    if sa != sb {
-        return sa;
+/// Why the best plan `plan` of the rest (of mission `m` from sample time `from`, operators
+/// `served` done) does not meet it: each task it still fails, by name, with its shortfall,
+/// and the lower bound `needs` on the time the rest takes against the time left.
+fn unmet(m: &Mission, served: &[bool], plan: &Plan, from: f64, needs: Option<f64>) -> String {
+    let dt = m.timing.sample_time;
+    let open: Vec<usize> = (0..m.operators.len())
+        .filter(|q| !served.get(*q).copied().unwrap_or(false))
+        .collect();
+    let failing: Vec<String> = plan
+        .score
+        .schedule
+        .iter()
+        .filter(|x| x.value <= 0.0)
+        .map(|x| {
+            let task = match x.task {
+                Task::Handover(i) => Task::Handover(open[i]),
+                other => other,
+            };
+            format!(
+                "{} {} at {:.2} s by {:.3} m",
+                task.kind(),
+                task.name(m),
+                from + x.start as f64 * dt,
+                -x.value
+            )
+        })
+        .collect();
+    let mut why = if failing.is_empty() {
+        plan.weakest
+            .clone()
+            .unwrap_or_else(|| format!("rho = {:.3}", plan.score.rho))
+    } else {
+        format!(
+            "the best plan of the rest still fails {}",
+            failing.join(", ")
+        )
+    };
+    if let Some(b) = needs {
+        let left = m.timing.horizon - from;
+        why.push_str(&format!(
+            "; from {from:.2} s the rest needs at least {b:.2} s, {left:.2} s are left{}",
+            if b > left {
+                " (time does not allow it)"
+            } else {
+                ""
+            }
+        ));
     }
-    if !sa {
-        let (fa, fb) = (a.1.min(margin), b.1.min(margin));
-        if (fa - fb).abs() > BY {
-            return fa > fb;
-        }
-    }
-    a.0 > b.0 + BY
+    why
 }
 
 fn min3(v: &[f64; 3]) -> f64 {
@@ -502,18 +555,6 @@ fn join_time(gap: f64, dv: f64, vmax: f64, amax: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn a_replan_wins_only_by_the_planners_rule() {
-        // Satisfied beats unsatisfied; more robust beats less, by more than a millimetre.
-        assert!(prefer((0.01, 0.3), (-0.01, 0.5), 0.1));
-        assert!(prefer((0.12, 0.3), (0.11, 0.3), 0.1));
-        assert!(!prefer((0.1105, 0.3), (0.11, 0.3), 0.1));
-        // Unsatisfied: clearance up to the margin first, whatever the tasks.
-        assert!(prefer((-0.3, 0.2), (-0.05, -0.05), 0.1));
-        assert!(!prefer((-0.3, 0.2), (-0.05, 0.15), 0.1));
-        assert!(prefer((-0.05, 0.15), (-0.3, 0.2), 0.1));
-    }
 
     #[test]
     fn a_join_adds_no_more_than_the_limits() {

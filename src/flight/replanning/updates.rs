@@ -5,13 +5,14 @@
 //! starts a replan (or waits for the one running). A malformed line or an update the mission
 //! refuses is said and dropped; the flight flies on.
 
+use super::verdict::Cause;
 use super::Replanning;
 use crate::flight::course::Course;
 use crate::flight::session::Session;
 use crate::flightlog::records::SiteUpdate;
 use crate::flightlog::Record;
 use crate::mission::Update;
-use crate::monitor::{TaskState, Trigger};
+use crate::monitor::TaskState;
 use tokio::net::UdpSocket;
 use tokio::sync::mpsc;
 use tokio_util::sync::CancellationToken;
@@ -77,7 +78,7 @@ impl Replanning {
 
     fn apply_update(&mut self, u: Update, t: f64, sess: &mut Session, course: &mut Course) {
         let what = u.describe();
-        let m2 = match course.m.apply(&u) {
+        let m2 = match course.mission().apply(&u) {
             Ok(m2) => m2,
             Err(e) => {
                 sess.console.warn(&format!("update rejected ({what}): {e}"));
@@ -85,7 +86,11 @@ impl Replanning {
             }
         };
         if let (Update::Operator { name, .. }, Some(live)) = (&u, course.live.as_ref()) {
-            let q = course.m.operators.iter().position(|o| o.name == *name);
+            let q = course
+                .mission()
+                .operators
+                .iter()
+                .position(|o| o.name == *name);
             let st = live.status();
             if q.is_some_and(|q| st.operators[q] == TaskState::Served) {
                 sess.console
@@ -94,7 +99,7 @@ impl Replanning {
             }
         }
         sess.console.event(&format!("at {t:.2} s: {what}"));
-        sess.s.log.record(Record::Update(
+        sess.settings.log.record(Record::Update(
             SiteUpdate {
                 t,
                 what: what.clone(),
@@ -102,21 +107,15 @@ impl Replanning {
             },
             Box::new(m2.clone()),
         ));
-        course.m = m2;
-        if let Some(track) = course.track.as_mut() {
-            track.retarget(&course.m);
-        }
+        course.change_site(m2);
         // The prediction now is that of the current plan on the changed site.
-        if let (Some(live), Some(track)) = (course.live.as_mut(), course.track.as_ref()) {
-            let _ = live.rebuild(&course.m);
-            course.predicted =
-                live.predict(&track.trajectory, self.version, sess.s.monitor.recovery);
-        }
-        let trigger = Trigger::Update(what);
+        let recovery = sess.settings.monitor.recovery;
+        course.predicted = course.predict(self.version, recovery);
+        let cause = Cause::SiteUpdate(what);
         if self.pending.is_some() {
-            self.retrigger = Some(trigger);
+            self.retrigger = Some(cause);
         } else {
-            self.start_replan(trigger, t, sess, course);
+            self.start_replan(cause, t, sess, course);
         }
     }
 }
