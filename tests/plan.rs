@@ -649,5 +649,30 @@ fn the_bound_check_prints_is_below_every_horizon_a_plan_meets() {
             .map(|s| s.task.dwell(&m) as f64 * t.sample_time)
             .sum();
         assert!(bound > dwells, "{}: {bound} vs dwells {dwells}", m.name);
+        // Leg by leg too: the schedule a satisfied plan flies gives every leg at least the
+        // time its bound says (the schedule search starts from these), to within a sample.
+        let legs = handover::tour::leg_bounds(&m, &p.tour.tour.stops);
+        assert_eq!(legs.len(), p.score.schedule.len(), "{}", m.name);
+        let mut free_from = 0;
+        for (x, least) in p.score.schedule.iter().zip(&legs) {
+            // The last leg ends at rest, at `T_N`.
+            let to = match x.task {
+                spec::Task::End(_) => t.n,
+                _ => x.start,
+            };
+            let flown = (to - free_from) as f64 * t.sample_time;
+            assert!(
+                flown + t.sample_time >= *least - 1e-9,
+                "{}: the leg to {} takes {flown} s, its bound {least} s",
+                m.name,
+                x.task.name(&m)
+            );
+            free_from = x.start + x.task.dwell(&m);
+        }
+        assert!(
+            legs.iter().sum::<f64>() + dwells >= bound - 1e-9,
+            "{}",
+            m.name
+        );
     }
 }

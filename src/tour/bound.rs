@@ -23,7 +23,7 @@
 //! problem ([`super::solve`], its lower bound when the tour is heuristic), with each arrival
 //! carrying its dwell.
 
-use super::{solve, Problem, TourSettings};
+use super::{solve, Problem, Stop, TourSettings};
 use crate::coord::Enu;
 use crate::mission::{Box3, Mission};
 
@@ -135,6 +135,31 @@ fn leg(m: &Mission, a: &End, b: &End, rest: bool) -> f64 {
             )
         })
         .fold(0.0, f64::max)
+}
+
+/// The least time of each leg of the tour `stops` of `m`, seconds, as the bound counts them
+/// (module docs): from the vehicle's start, each stop's box entered and left no faster than
+/// its dwell allows, the last leg ending at rest. A schedule with a leg shorter than its bound
+/// cannot satisfy the mission.
+pub fn leg_bounds(m: &Mission, stops: &[Stop]) -> Vec<f64> {
+    let t = &m.timing;
+    let end_of = |s: &Stop| match *s {
+        Stop::Handover(q) => End::dwell(m, &m.operators[q].handover, t.handover_time),
+        Stop::Refill(r) => End::dwell(m, &m.stations[r].region, t.refill_time),
+        // The end is flown to rest; its dwell does not cap the speed of the arrival.
+        Stop::End(r) => End::dwell(m, &m.stations[r].region, 0.0),
+    };
+    let mut from = End::start(m.vehicle.start, m.vehicle.start_velocity);
+    stops
+        .iter()
+        .map(|s| {
+            let to = end_of(s);
+            let rest = matches!(s, Stop::End(_));
+            let time = leg(m, &from, &to, rest);
+            from = to;
+            time
+        })
+        .collect()
 }
 
 /// The lower bound on the mission time of `m`, seconds (module docs).

@@ -16,7 +16,7 @@ mod heuristic;
 pub mod paths;
 mod site;
 
-pub use bound::{dwell_speed, fastest, time_lower_bound};
+pub use bound::{dwell_speed, fastest, leg_bounds, time_lower_bound};
 pub use site::{plan, problem_for, unreachable, Cost, Leg, SiteError, SiteTour};
 
 use crate::coord::Enu;

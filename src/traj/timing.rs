@@ -113,6 +113,7 @@ pub(super) fn search(
         // From the guess's shares, or from the schedule of the best plan so far (a replan's
         // warm start) when that is better.
         let mut starts = vec![first_timing(&mc, seq, &paths, &est, &cdwells)];
+        starts.extend(bound_timings(&mc, seq, tour, &paths, &cdwells));
         starts.extend(warm.and_then(|w| warm_timing(&mc, seq, &cdwells, w, c)));
         let delta = (cfree / 8).max(1);
         pattern_search(&mc, s, seq, &cdwells, starts, delta, budget, &mut solves)
@@ -334,6 +335,45 @@ fn first_timing(
     let leads = default_leads(m, &schedule(m, seq, &legs, dwells));
     let p = flown(m, paths, &legs, dwells);
     (Timing { legs, leads }, p)
+}
+
+/// Schedules seeded from the legs' lower bounds ([`crate::tour::leg_bounds`]) on mission `m`:
+/// every leg at least its bound (in whole samples), the free samples left over shared in
+/// proportion to the bounds, or all given to the last leg (the rest flown at the bounds, the
+/// wait at the end); with the legs' paths flown on each. None when the bounds do not fit.
+fn bound_timings(
+    m: &Mission,
+    seq: &[Task],
+    tour: &SiteTour,
+    paths: &[Vec<Enu>],
+    dwells: &[usize],
+) -> Vec<(Timing, Vec<Enu>)> {
+    let bounds = crate::tour::leg_bounds(m, &tour.tour.stops);
+    let free = m.timing.n.saturating_sub(dwells.iter().sum());
+    if bounds.len() != seq.len() {
+        return Vec::new();
+    }
+    let least: Vec<usize> = bounds
+        .iter()
+        .map(|b| ((b / m.timing.sample_time - 1e-9).ceil() as usize).max(1))
+        .collect();
+    let Some(spare) = free.checked_sub(least.iter().sum()) else {
+        return Vec::new();
+    };
+    let mut shared = least.clone();
+    spread(&mut shared, spare);
+    let mut last = least;
+    if let Some(l) = last.last_mut() {
+        *l += spare;
+    }
+    [shared, last]
+        .into_iter()
+        .map(|legs| {
+            let leads = default_leads(m, &schedule(m, seq, &legs, dwells));
+            let p = flown(m, paths, &legs, dwells);
+            (Timing { legs, leads }, p)
+        })
+        .collect()
 }
 
 /// The schedule of candidate `w` (a plan of mission `m` on its own grid, its tasks `seq`) on
@@ -621,6 +661,36 @@ mod tests {
             None,
         );
         assert!(!cands.is_empty() && used >= 4, "{used}");
+    }
+
+    #[test]
+    fn the_bound_seeds_give_every_leg_its_bound_and_fill_the_horizon() {
+        let m = mockup();
+        let tour = crate::tour::plan(&m, crate::tour::Cost::Time, &Default::default()).unwrap();
+        let seq = crate::traj::tasks_of(&tour.tour.stops);
+        let paths: Vec<Vec<Enu>> = tour.legs.iter().map(|l| l.points.clone()).collect();
+        let dwells: Vec<usize> = seq.iter().map(|t| t.dwell(&m)).collect();
+        let bounds = crate::tour::leg_bounds(&m, &tour.tour.stops);
+        let seeds = bound_timings(&m, &seq, &tour, &paths, &dwells);
+        assert_eq!(seeds.len(), 2);
+        for (t, p) in &seeds {
+            assert_eq!(
+                t.legs.iter().sum::<usize>() + dwells.iter().sum::<usize>(),
+                m.timing.n
+            );
+            for (l, b) in t.legs.iter().zip(&bounds) {
+                assert!(*l as f64 * m.timing.sample_time >= b - 1e-9, "{l} {b}");
+            }
+            assert_eq!(p.len(), m.timing.n + 1);
+        }
+        // The second waits at the end: only its last leg is longer than the bound needs.
+        let (shared, last) = (&seeds[0].0.legs, &seeds[1].0.legs);
+        let k = last.len() - 1;
+        assert!(last[k] > shared[k] && last[..k].iter().zip(&shared[..k]).all(|(a, b)| a <= b));
+        // A horizon below the legs' bounds has no such seeds.
+        let mut tight = m.clone();
+        tight.timing.n = dwells.iter().sum::<usize>() + 4;
+        assert!(bound_timings(&tight, &seq, &tour, &paths, &dwells).is_empty());
     }
 
     #[test]
