@@ -331,7 +331,18 @@ fn first_timing(
     dwells: &[usize],
 ) -> (Timing, Vec<Enu>) {
     let free = m.timing.n.saturating_sub(dwells.iter().sum());
-    let legs = fit(est, free);
+    timing_of(m, seq, paths, fit(est, free), dwells)
+}
+
+/// The schedule of leg lengths `legs` on mission `m`, the approaches at their default leads,
+/// with the legs' paths flown on it.
+fn timing_of(
+    m: &Mission,
+    seq: &[Task],
+    paths: &[Vec<Enu>],
+    legs: Vec<usize>,
+    dwells: &[usize],
+) -> (Timing, Vec<Enu>) {
     let leads = default_leads(m, &schedule(m, seq, &legs, dwells));
     let p = flown(m, paths, &legs, dwells);
     (Timing { legs, leads }, p)
@@ -349,10 +360,10 @@ fn bound_timings(
     dwells: &[usize],
 ) -> Vec<(Timing, Vec<Enu>)> {
     let bounds = crate::tour::leg_bounds(m, &tour.tour.stops);
-    let free = m.timing.n.saturating_sub(dwells.iter().sum());
     if bounds.len() != seq.len() {
         return Vec::new();
     }
+    let free = m.timing.n.saturating_sub(dwells.iter().sum());
     let least: Vec<usize> = bounds
         .iter()
         .map(|b| ((b / m.timing.sample_time - 1e-9).ceil() as usize).max(1))
@@ -368,11 +379,7 @@ fn bound_timings(
     }
     [shared, last]
         .into_iter()
-        .map(|legs| {
-            let leads = default_leads(m, &schedule(m, seq, &legs, dwells));
-            let p = flown(m, paths, &legs, dwells);
-            (Timing { legs, leads }, p)
-        })
+        .map(|legs| timing_of(m, seq, paths, legs, dwells))
         .collect()
 }
 
