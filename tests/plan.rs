@@ -676,3 +676,34 @@ fn the_bound_check_prints_is_below_every_horizon_a_plan_meets() {
         );
     }
 }
+
+#[test]
+fn a_handover_redone_from_the_operators_side_of_its_box_counts_the_turn_back_through_the_approach()
+{
+    // A gust pushed the vehicle out of ho1's dwell: it is inside the handover box, on the
+    // operator's side, and the approach box (the front, x < 1.0) has to be passed again.
+    let m = mission::load(std::path::Path::new("missions/mockup.toml")).unwrap();
+    let at = |k0: usize| ReplanFrom {
+        sample: k0,
+        position: Enu::new(1.37, 0.0, 1.3),
+        velocity: Enu::new(0.0, 0.0, 0.0),
+        served: vec![false; m.operators.len()],
+        tools: m.vehicle.tools_at_start,
+    };
+    let needs = at(0).needs(&m);
+    // Without the approach the leg to ho1 would be nothing; it is at least the 0.37 m out to
+    // the approach box, stopping there to turn back.
+    let mut plain = m.clone();
+    plain.operators[0].approach.clear();
+    let without = at(0).needs(&plain);
+    let turn = handover::tour::fastest(0.37, 0.0, 0.0, 1.1, 1.1);
+    assert!(
+        needs >= without + turn - 1e-9,
+        "{needs} s against {without} s without the approach"
+    );
+    // Still a true lower bound: a plan meets the rest with 15.45 s left.
+    let k0 = m.timing.n - (15.45 / m.timing.sample_time).round() as usize;
+    let p = traj::replan(&m, &at(k0), None, &TrajSettings::default()).unwrap();
+    assert!(p.score.rho > 0.0, "rho {}", p.score.rho);
+    assert!(needs < 15.45, "{needs}");
+}

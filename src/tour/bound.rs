@@ -17,7 +17,17 @@
 //!   `|a| <= A` follows `v(x) = min(V, sqrt(u0² + 2 A x), sqrt(u1² + 2 A (d - x)))`
 //!   ([`fastest`]);
 //! - the last leg ends at rest (`v_N = 0`) in its station: it takes at least the fastest move
-//!   ending at rest at the station's near face.
+//!   ending at rest at the station's near face;
+//! - a leg to a handover with approach boxes passes through one of them first, at a sample of
+//!   the `n_app` samples up to the handover's first ([semantics](../../docs/semantics.md),
+//!   "Tasks"): at least the move to the approach box and on to the handover box
+//!   ([`to_handover`]). Along an axis where the approach box lies beyond both ends (the
+//!   vehicle inside the handover box on the operator's side, say), the vehicle turns back:
+//!   its speed along that axis is 0 at the turn, which lies in the approach box's span, so
+//!   that axis takes at least the fastest move to the turn ending at rest plus the fastest
+//!   from rest to the handover box. The approach is counted only where it cannot have been
+//!   passed during the previous task (its box clear of the approach box, its dwell no
+//!   shorter than the window).
 //!
 //! The legs' minimum over every valid sequence (refills where they serve best) is a tour
 //! problem ([`super::solve`], its lower bound when the tour is heuristic), with each arrival
@@ -124,10 +134,9 @@ fn bounds(b: &Box3) -> ([f64; 3], [f64; 3]) {
 fn leg(m: &Mission, a: &End, b: &End, rest: bool) -> f64 {
     (0..3)
         .map(|j| {
-            let d = (b.lo[j] - a.hi[j]).max(a.lo[j] - b.hi[j]).max(0.0);
             let u1 = if rest { 0.0 } else { b.speed[j] };
             fastest(
-                d,
+                gap(a, b, j),
                 a.speed[j],
                 u1,
                 m.vehicle.max_velocity[j],
@@ -137,29 +146,118 @@ fn leg(m: &Mission, a: &End, b: &End, rest: bool) -> f64 {
         .fold(0.0, f64::max)
 }
 
+/// The gap along axis `j` from `a` to `b` (0 where their spans overlap).
+fn gap(a: &End, b: &End, j: usize) -> f64 {
+    (b.lo[j] - a.hi[j]).max(a.lo[j] - b.hi[j]).max(0.0)
+}
+
+/// Whether the axis-aligned bounds of `a` and `b` touch or overlap.
+fn touches(a: &End, b: &End) -> bool {
+    (0..3).all(|j| a.lo[j] <= b.hi[j] && b.lo[j] <= a.hi[j])
+}
+
+/// The least time from `a` by way of `via` (passed at any speed) to `b`, arriving no
+/// faster than `b` allows: each part at least its slowest axis, and each axis at least its
+/// own moves, turning back (at rest along that axis) where `via` lies beyond both ends
+/// (module docs).
+fn by_way_of(m: &Mission, a: &End, via: &End, b: &End) -> f64 {
+    let (vmax, amax) = (&m.vehicle.max_velocity, &m.vehicle.max_acceleration);
+    let part = |x: &End, y: &End, j: usize, u1: f64| {
+        fastest(gap(x, y, j), x.speed[j], u1, vmax[j], amax[j])
+    };
+    let first = (0..3).map(|j| part(a, via, j, vmax[j])).fold(0.0, f64::max);
+    let second = (0..3)
+        .map(|j| part(via, b, j, b.speed[j]))
+        .fold(0.0, f64::max);
+    let axes = (0..3)
+        .map(|j| {
+            let turns = (a.lo[j] > via.hi[j] && b.lo[j] >= via.hi[j])
+                || (a.hi[j] < via.lo[j] && b.hi[j] <= via.lo[j]);
+            if turns {
+                fastest(gap(a, via, j), a.speed[j], 0.0, vmax[j], amax[j])
+                    + fastest(gap(via, b, j), 0.0, b.speed[j], vmax[j], amax[j])
+            } else {
+                part(a, via, j, vmax[j]) + part(via, b, j, b.speed[j])
+            }
+        })
+        .fold(0.0, f64::max);
+    (first + second).max(axes)
+}
+
+/// The least time from leaving `a` (after a dwell of `held` samples; `None` at the start,
+/// sample 0) to the first sample of operator `q`'s handover, arriving as `h`: by way of one
+/// of its approach boxes where the approach must come after `a` (module docs), else the
+/// plain leg.
+fn to_handover(m: &Mission, a: &End, held: Option<usize>, q: usize, h: &End) -> f64 {
+    let direct = leg(m, a, h, false);
+    let o = &m.operators[q];
+    // With a window longer than the previous dwell the approach may come before it.
+    if o.approach.is_empty() || held.is_some_and(|n| m.timing.n_app > n) {
+        return direct;
+    }
+    o.approach
+        .iter()
+        .map(|ap| {
+            let (lo, hi) = bounds(&ap.region);
+            let via = End {
+                lo,
+                hi,
+                speed: m.vehicle.max_velocity,
+            };
+            // Passed during the previous task's dwell, perhaps.
+            if held.is_some() && touches(a, &via) {
+                direct
+            } else {
+                by_way_of(m, a, &via, h).max(direct)
+            }
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
 /// The least time of each leg of the tour `stops` of `m`, seconds, as the bound counts them
 /// (module docs): from the vehicle's start, each stop's box entered and left no faster than
-/// its dwell allows, the last leg ending at rest. A schedule with a leg shorter than its bound
+/// its dwell allows, a handover's by way of an approach box, the last leg ending at rest. A schedule with a leg shorter than its bound
 /// cannot satisfy the mission.
 pub fn leg_bounds(m: &Mission, stops: &[Stop]) -> Vec<f64> {
+    let mut from = (End::start(m.vehicle.start, m.vehicle.start_velocity), None);
+    stops
+        .iter()
+        .map(|s| {
+            let to = at_stop(m, s);
+            let time = arrival(m, &from.0, from.1, s, &to);
+            from = (to, Some(held(m, s)));
+            time
+        })
+        .collect()
+}
+
+/// Where the vehicle is at stop `s` of `m`, and how fast it can leave or reach it.
+fn at_stop(m: &Mission, s: &Stop) -> End {
     let t = &m.timing;
-    let end_of = |s: &Stop| match *s {
+    match *s {
         Stop::Handover(q) => End::dwell(m, &m.operators[q].handover, t.handover_time),
         Stop::Refill(r) => End::dwell(m, &m.stations[r].region, t.refill_time),
         // The end is flown to rest; its dwell does not cap the speed of the arrival.
         Stop::End(r) => End::dwell(m, &m.stations[r].region, 0.0),
-    };
-    let mut from = End::start(m.vehicle.start, m.vehicle.start_velocity);
-    stops
-        .iter()
-        .map(|s| {
-            let to = end_of(s);
-            let rest = matches!(s, Stop::End(_));
-            let time = leg(m, &from, &to, rest);
-            from = to;
-            time
-        })
-        .collect()
+    }
+}
+
+/// The samples stop `s`'s dwell holds.
+fn held(m: &Mission, s: &Stop) -> usize {
+    match *s {
+        Stop::Handover(_) => m.timing.n_han,
+        Stop::Refill(_) | Stop::End(_) => m.timing.n_rs,
+    }
+}
+
+/// The least time from leaving `a` (after a dwell of `held` samples, `None` at the start) to
+/// stop `s`, reached as `to`: by way of an approach to a handover, to rest at the end.
+fn arrival(m: &Mission, a: &End, held: Option<usize>, s: &Stop, to: &End) -> f64 {
+    match *s {
+        Stop::Handover(q) => to_handover(m, a, held, q, to),
+        Stop::Refill(_) => leg(m, a, to, false),
+        Stop::End(_) => leg(m, a, to, true),
+    }
 }
 
 /// The lower bound on the mission time of `m`, seconds (module docs).
@@ -167,17 +265,17 @@ pub fn time_lower_bound(m: &Mission) -> f64 {
     let t = &m.timing;
     let n = m.operators.len();
     // Nodes as in the tour: the start, the operators' handover boxes, the stations.
-    let mut ends = vec![End::start(m.vehicle.start, m.vehicle.start_velocity)];
-    ends.extend(
-        m.operators
-            .iter()
-            .map(|o| End::dwell(m, &o.handover, t.handover_time)),
-    );
-    ends.extend(
-        m.stations
-            .iter()
-            .map(|s| End::dwell(m, &s.region, t.refill_time)),
-    );
+    let stops: Vec<Option<Stop>> = std::iter::once(None)
+        .chain((0..n).map(|q| Some(Stop::Handover(q))))
+        .chain((0..m.stations.len()).map(|r| Some(Stop::Refill(r))))
+        .collect();
+    let ends: Vec<End> = stops
+        .iter()
+        .map(|s| match s {
+            Some(s) => at_stop(m, s),
+            None => End::start(m.vehicle.start, m.vehicle.start_velocity),
+        })
+        .collect();
     let nodes = ends.len();
     // Each arrival carries its dwell: a refill's at every station, taken back once for the end.
     let dwell = |j: usize| {
@@ -190,9 +288,12 @@ pub fn time_lower_bound(m: &Mission) -> f64 {
     let mut cost = vec![0.0; nodes * nodes];
     for i in 0..nodes {
         for j in 1..nodes {
-            if i != j {
-                cost[i * nodes + j] = leg(m, &ends[i], &ends[j], false) + dwell(j);
-            }
+            // Every node but the start is a stop.
+            let Some(to) = stops[j].as_ref().filter(|_| i != j) else {
+                continue;
+            };
+            let from = stops[i].as_ref().map(|s| held(m, s));
+            cost[i * nodes + j] = arrival(m, &ends[i], from, to, &ends[j]) + dwell(j);
         }
     }
     // The end comes from a handover and stops at rest: at least this much longer than a
