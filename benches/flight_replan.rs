@@ -1,8 +1,9 @@
 //! Replan latency in flight: from the trigger to the new plan's first setpoint on the wire,
 //! over flights of the mock-up against the built-in sim (2x) with the disturbances of
 //! `tests/monitor.rs` (a gust into ho1's handover, ho1 stepping aside) and ho2 stepping
-//! 0.4 m aside at 10 s; three rounds. Not criterion: each sample is a whole flight. Prints every latency, the median and
-//! the max. Numbers: docs/performance.md.
+//! 0.4 m aside at 10 s; three rounds, each flown with the inherited schedule and re-timed
+//! (`--replan-search 0.1`). Not criterion: each sample is a whole flight. Prints every
+//! latency, the median and the max of each. Numbers: docs/performance.md.
 
 use handover::coord::Enu;
 use handover::flight::{self, FlySettings, PlanSource};
@@ -10,7 +11,12 @@ use handover::mission::{self, Update};
 use handover::sim::{AutopilotConfig, Gust, Personality, SimSettings};
 use std::path::Path;
 
-async fn one(m: &mission::Mission, gusts: Vec<Gust>, updates: Vec<(f64, Update)>) -> Vec<f64> {
+async fn one(
+    m: &mission::Mission,
+    search: f64,
+    gusts: Vec<Gust>,
+    updates: Vec<(f64, Update)>,
+) -> Vec<f64> {
     let mut ap = AutopilotConfig::new(Personality::Px4);
     ap.scenario.gusts = gusts;
     let mut settings = SimSettings::new(ap);
@@ -24,6 +30,7 @@ async fn one(m: &mission::Mission, gusts: Vec<Gust>, updates: Vec<(f64, Update)>
     let mut s = FlySettings::new(handover::link::Address::UdpOut(at));
     s.quiet = true;
     s.updates = updates;
+    s.monitor.search_time = search;
     let cancel = tokio_util::sync::CancellationToken::new();
     let r = flight::fly(m, PlanSource::Compute, s, cancel).await;
     let _ = stop.send(());
@@ -59,21 +66,29 @@ fn main() {
         position: Enu::new(-2.0, -0.4, 0.0),
         heading: None,
     };
-    let mut all = Vec::new();
-    for round in 0..3 {
-        eprintln!("round {}", round + 1);
-        all.extend(rt.block_on(one(&m, vec![gust(9.84, [8.0, 0.0, 0.0])], vec![])));
-        all.extend(rt.block_on(one(&m, vec![], vec![(1.0, move_ho1.clone())])));
-        all.extend(rt.block_on(one(&m, vec![], vec![(10.0, move_ho2.clone())])));
-    }
-    all.sort_by(f64::total_cmp);
-    println!("replan latencies (ms, trigger to first new setpoint sent): {all:.1?}");
-    if !all.is_empty() {
-        println!(
-            "n = {}, median {:.1} ms, max {:.1} ms",
-            all.len(),
-            all[all.len() / 2],
-            all[all.len() - 1]
-        );
+    for (what, search) in [
+        ("inherited schedule", 0.0),
+        ("re-timed, --replan-search 0.1", 0.1),
+    ] {
+        let mut all = Vec::new();
+        for round in 0..3 {
+            eprintln!("{what}: round {}", round + 1);
+            let gusts = vec![gust(9.84, [8.0, 0.0, 0.0])];
+            all.extend(rt.block_on(one(&m, search, gusts, vec![])));
+            let moved = vec![(1.0, move_ho1.clone())];
+            all.extend(rt.block_on(one(&m, search, vec![], moved)));
+            let moved = vec![(10.0, move_ho2.clone())];
+            all.extend(rt.block_on(one(&m, search, vec![], moved)));
+        }
+        all.sort_by(f64::total_cmp);
+        println!("{what}: replan latencies (ms, trigger to first new setpoint sent): {all:.1?}");
+        if !all.is_empty() {
+            println!(
+                "{what}: n = {}, median {:.1} ms, max {:.1} ms",
+                all.len(),
+                all[all.len() / 2],
+                all[all.len() - 1]
+            );
+        }
     }
 }

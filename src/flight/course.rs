@@ -15,28 +15,37 @@ use crate::mission::Mission;
 use crate::monitor::{Live, TaskState};
 use crate::traj::{self, Plan};
 
+/// Where the vehicle was when the mission was placed (see [`GroundDrift`](super::GroundDrift)).
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Placed {
+    /// Its local position.
+    pub(super) at: Ned,
+    /// The autopilot time, s.
+    pub(super) time: f64,
+    /// Its height above home in the local estimate, m (when home was beside it).
+    pub(super) above_home: Option<f64>,
+}
+
 /// The mission, its placement, the plan along it, and the monitor of the flight.
 pub(super) struct Course {
     /// The mission as it stands now.
     mission: Mission,
-    /// Where the mission is in the autopilot's frame (from the preparation on).
-    pub(super) anchor: Option<Anchor>,
-    /// The vehicle's local position when the mission was placed, the autopilot time, and its
-    /// height above home then (see [`GroundDrift`](super::GroundDrift)).
-    pub(super) placed: Option<(Ned, f64, Option<f64>)>,
+    /// Where the mission is in the autopilot's frame, and where the vehicle was then (from
+    /// the preparation on).
+    anchor: Option<(Anchor, Placed)>,
     /// The plan being flown, as setpoints.
     track: Option<Track>,
     /// The plan being flown.
     plan: Option<Plan>,
     /// Autopilot time of mission time 0 (meaningful once `started`).
-    pub(super) t0: f64,
+    t0: f64,
     /// Whether mission time 0 has begun (before it, the vehicle takes off and flies to the
     /// start).
-    pub(super) started: bool,
+    started: bool,
     /// The live monitor (from mission time 0).
-    pub(super) live: Option<Live>,
+    live: Option<Live>,
     /// The latest prediction of `rho`.
-    pub(super) predicted: Option<f64>,
+    predicted: Option<f64>,
 }
 
 impl Course {
@@ -45,7 +54,6 @@ impl Course {
         Course {
             mission: m,
             anchor: None,
-            placed: None,
             track: None,
             plan: None,
             t0: 0.0,
@@ -58,6 +66,59 @@ impl Course {
     /// The mission as it stands now.
     pub(super) fn mission(&self) -> &Mission {
         &self.mission
+    }
+
+    /// The mission is placed by `anchor`, the vehicle where `placed` says.
+    pub(super) fn place(&mut self, anchor: Anchor, placed: Placed) {
+        self.anchor = Some((anchor, placed));
+    }
+
+    /// Where the mission is in the autopilot's frame (from the preparation on).
+    pub(super) fn anchor(&self) -> Option<&Anchor> {
+        self.anchor.as_ref().map(|(a, _)| a)
+    }
+
+    /// Where the vehicle was when the mission was placed.
+    pub(super) fn placed(&self) -> Option<Placed> {
+        self.anchor.as_ref().map(|(_, p)| *p)
+    }
+
+    /// Mission time 0 begins at autopilot time `t0`, watched by `live` from now on.
+    pub(super) fn start(&mut self, t0: f64, live: Option<Live>) {
+        self.t0 = t0;
+        self.started = true;
+        self.live = live;
+    }
+
+    /// Mission time 0 is now autopilot time `t0` (a resume: the rest of the plan flown from
+    /// now).
+    pub(super) fn restart_clock(&mut self, t0: f64) {
+        self.t0 = t0;
+    }
+
+    /// Autopilot time of mission time 0, s (meaningful once [`started`](Self::started)).
+    pub(super) fn t0(&self) -> f64 {
+        self.t0
+    }
+
+    /// Whether mission time 0 has begun.
+    pub(super) fn started(&self) -> bool {
+        self.started
+    }
+
+    /// The live monitor (from mission time 0).
+    pub(super) fn live(&self) -> Option<&Live> {
+        self.live.as_ref()
+    }
+
+    /// The live monitor, to feed it (from mission time 0).
+    pub(super) fn live_mut(&mut self) -> Option<&mut Live> {
+        self.live.as_mut()
+    }
+
+    /// The latest prediction of `rho` ([`predict`](Self::predict)).
+    pub(super) fn predicted(&self) -> Option<f64> {
+        self.predicted
     }
 
     /// The plan being flown, as setpoints (from the preparation on).
@@ -83,15 +144,18 @@ impl Course {
     }
 
     /// The live monitor's prediction of the flight along the plan being flown (version
-    /// `version`, the error now decaying over `recovery` s).
+    /// `version`, the error now decaying over `recovery` s), kept as the latest.
     pub(super) fn predict(&mut self, version: u64, recovery: f64) -> Option<f64> {
-        let (live, track) = (self.live.as_mut()?, self.track.as_ref()?);
-        live.predict(&track.trajectory, version, recovery)
+        let (live, track) = (self.live.as_mut(), self.track.as_ref());
+        self.predicted = live
+            .zip(track)
+            .and_then(|(live, track)| live.predict(&track.trajectory, version, recovery));
+        self.predicted
     }
 
     /// The vehicle's position and velocity in the mission frame (needs the anchor).
     pub(super) fn here(&self, st: &VehicleState) -> Option<(Enu, Enu)> {
-        let a = self.anchor.as_ref()?;
+        let a = self.anchor()?;
         let p = st.position?;
         Some((a.to_mission(p.p), p.v.to_enu()))
     }

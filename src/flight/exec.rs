@@ -396,24 +396,23 @@ impl Flight {
         let Some(track) = self.course.track().cloned() else {
             return Stop::aborted(self.sess.settings.on_abort, "no plan");
         };
-        self.course.t0 = self.sess.now();
-        self.course.started = true;
-        if let Some(cell) = &self.sess.settings.mission_start {
-            let _ = cell.set(self.course.t0);
-        }
         let order = crate::spec::handover_order(track.schedule.iter().map(|s| s.task));
-        self.course.live = Live::new(self.course.mission(), order).ok();
+        let live = Live::new(self.course.mission(), order).ok();
+        self.course.start(self.sess.now(), live);
+        if let Some(cell) = &self.sess.settings.mission_start {
+            let _ = cell.set(self.course.t0());
+        }
         self.replanning
             .schedule_updates(&self.sess.settings.updates);
         self.setpoints.fly(Reference::Plan {
             track: Arc::new(track),
-            t0: self.course.t0,
+            t0: self.course.t0(),
             join: None,
             version: self.replanning.version(),
         });
         self.sess.console.event(&format!(
             "mission time 0 (autopilot time {:.2} s): flying the plan",
-            self.course.t0
+            self.course.t0()
         ));
         let horizon = self.course.mission().timing.horizon;
         let ext = mode_name(&*self.sess.ap, Some(Mode::External));
@@ -428,7 +427,7 @@ impl Flight {
             };
             match got {
                 Ok(Some(Event::Position(p))) => {
-                    let t = p.boot - self.course.t0;
+                    let t = p.boot - self.course.t0();
                     let inject = self.sess.settings.inject_panic;
                     InjectPanic::fire(inject.as_ref(), PanicPoint::Executor, t);
                     let error = self.record(t);
@@ -498,7 +497,7 @@ impl Flight {
         let Some((p, _)) = self.course.here(&self.sess.state) else {
             return;
         };
-        let t = self.sess.now() - self.course.t0;
+        let t = self.sess.now() - self.course.t0();
         let Some(track) = self.course.track() else {
             return;
         };
@@ -510,7 +509,7 @@ impl Flight {
             .unwrap_or_else(|| "end".into());
         let (_, tools) = self.course.progress(k);
         // Each operator: done, in progress (in the box now), pending.
-        let ops = self.course.live.as_ref().map_or_else(String::new, |l| {
+        let ops = self.course.live().map_or_else(String::new, |l| {
             use crate::monitor::TaskState as S;
             let st = l.status();
             let each: Vec<String> = self
@@ -531,8 +530,8 @@ impl Flight {
             format!("  [{}]", each.join(", "))
         });
         let rob = match (
-            self.course.live.as_ref().map(|l| l.interval()),
-            self.course.predicted,
+            self.course.live().map(|l| l.interval()),
+            self.course.predicted(),
         ) {
             (Some((lo, hi)), Some(p)) => {
                 format!("  rho in [{lo:.2}, {hi:.2}] pred {p:.2}")
@@ -570,7 +569,7 @@ impl Flight {
                 report.partial = self.trace.flown.score_prefix(self.course.mission()).ok();
             }
         }
-        if let Some(live) = self.course.live.as_ref() {
+        if let Some(live) = self.course.live() {
             let (lo, hi) = live.interval();
             report.monitor = Some((lo, hi, live.min_predicted));
         }

@@ -49,7 +49,7 @@ pub enum FenceError {
 /// No home or anchor yet, a link that fails, an autopilot that refuses or never answers.
 pub(super) async fn upload_fence(sess: &mut Session, course: &Course) -> Result<(), FenceError> {
     let home = sess.state.home.ok_or(FenceError::NoHome)?;
-    let a = course.anchor.clone().ok_or(FenceError::NoAnchor)?;
+    let a = course.anchor().cloned().ok_or(FenceError::NoAnchor)?;
     let ws = course.mission().workspace;
     let corners = [
         Enu::new(ws.min.x, ws.min.y, 0.0),

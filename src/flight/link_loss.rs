@@ -58,9 +58,9 @@ async fn link_lost(
 ) -> Result<(), Stop> {
     // The mission clock stops at the last position heard: what the vehicle last did.
     let lost_at = sess.state.position.map_or_else(|| sess.now(), |p| p.boot);
-    let t_loss = (lost_at - course.t0).max(0.0);
+    let t_loss = (lost_at - course.t0()).max(0.0);
     // The warning starts with LINK_LOST and the time, which the log's review reads back.
-    let (lost, when) = if course.started {
+    let (lost, when) = if course.started() {
         (
             format!("{LINK_LOST}{t_loss:.2} s"),
             format!("at mission time {t_loss:.2} s"),
@@ -158,7 +158,7 @@ async fn link_lost(
             format!("the link was lost {when}"),
         ));
     }
-    if !course.started {
+    if !course.started() {
         // Nothing of the mission was flown: the flight goes on to the start.
         sess.console
             .event("link back before mission time 0: on to the start");

@@ -6,7 +6,7 @@
 //! Any refusal here is the flight's outcome, with the reason; the vehicle is untouched.
 
 use super::anchor::{check_start, Anchor};
-use super::course::Course;
+use super::course::{Course, Placed};
 use super::fence::upload_fence;
 use super::report::{FlightReport, Outcome};
 use super::session::Session;
@@ -229,14 +229,20 @@ fn place(
         )));
     }
     sess.site = Some(anchor.clone());
-    course.anchor = Some(anchor);
     // Home, where the estimate first held (PX4) or the last arming was, is on the ground: a
     // vehicle standing beside it at another height is the estimate's drift since.
     let above_home = home.and_then(|h| {
         let across = (pos.p.north - h.local.north).hypot(pos.p.east - h.local.east);
         (across <= 1.0).then_some(h.local.down - pos.p.down)
     });
-    course.placed = Some((pos.p, sess.now(), above_home));
+    course.place(
+        anchor,
+        Placed {
+            at: pos.p,
+            time: sess.now(),
+            above_home,
+        },
+    );
     Ok(())
 }
 

@@ -140,7 +140,7 @@ pub(super) async fn resume(
     });
     prestream(sess, course, setpoints).await?;
     switch_mode(sess, setpoints, Mode::External, report).await?;
-    course.t0 = sess.now() - k0 as f64 * dt;
+    course.restart_clock(sess.now() - k0 as f64 * dt);
     let version = replanning.advance_version();
     let reason = Cause::LinkBack.to_string();
     course.adopt(
@@ -153,7 +153,7 @@ pub(super) async fn resume(
     );
     setpoints.fly(Reference::Plan {
         track: Arc::new(track),
-        t0: course.t0,
+        t0: course.t0(),
         join: None,
         version,
     });

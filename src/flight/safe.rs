@@ -129,7 +129,7 @@ pub(super) async fn make_safe(
             // 20 s before the disarm is a stall.
             let z = course.here(&sess.state).map_or(5.0, |(p, _)| p.z.abs());
             let secs = z / 0.3 + if a == SafeAction::Rtl { 60.0 } else { 15.0 };
-            let alt = altitude(course.anchor.clone());
+            let alt = altitude(course.anchor().cloned());
             let progress = Progress {
                 min: 0.05,
                 stall: 20.0,

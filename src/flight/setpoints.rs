@@ -74,7 +74,7 @@ impl Setpoints {
 
     /// Starts the stream task for `course` (nothing before the course is anchored).
     pub(super) fn start(&mut self, sess: &Session, course: &Course) {
-        let Some(anchor) = course.anchor.clone() else {
+        let Some(anchor) = course.anchor().cloned() else {
             return;
         };
         let c = StreamConfig {

@@ -5,7 +5,7 @@
 //! Every step waits until the vehicle shows it (the heartbeat's mode and arming, the climb),
 //! never trusting an ACK alone; a climb that stalls ends the wait before its bound.
 
-use super::course::Course;
+use super::course::{Course, Placed};
 use super::report::{FlightReport, GroundDrift, Takeoff};
 use super::session::{altitude, Progress, Session};
 use super::setpoints::{heading, Setpoints};
@@ -73,7 +73,7 @@ pub(super) async fn take_off(
                 // Shown by the climb: 0.1 m up (or PX4's takeoff mode). ArduCopter
                 // spools its motors up first: its first 5 cm of climb come 2.8–3.4 s
                 // after the takeoff is accepted (4.7 SITL); PX4 SIH climbs at once.
-                let alt = altitude(course.anchor.clone());
+                let alt = altitude(course.anchor().cloned());
                 let up = |s: &VehicleState| {
                     s.mode == Some(Mode::Takeoff) || alt(s).is_some_and(|z| z > at.z + 0.1)
                 };
@@ -94,11 +94,11 @@ pub(super) async fn take_off(
             }
             Step::Climb => {
                 let (at, climb, asked) = began.unwrap_or((Enu::default(), climb_to, sess.now()));
-                let alt = altitude(course.anchor.clone());
+                let alt = altitude(course.anchor().cloned());
                 let secs = climb_to / 0.3 + 15.0;
                 let done = climb_done(
                     sess.ap.takeoff_done(),
-                    altitude(course.anchor.clone()),
+                    altitude(course.anchor().cloned()),
                     climb_to,
                     sess.state.mode,
                 );
@@ -204,7 +204,11 @@ enum Done {
 /// How far the local estimate moved since the mission was placed, the vehicle still on the
 /// ground (`None` without a placement or a position).
 fn ground_drift(sess: &Session, course: &Course) -> Option<GroundDrift> {
-    let (p0, t0, above_home) = course.placed?;
+    let Placed {
+        at: p0,
+        time: t0,
+        above_home,
+    } = course.placed()?;
     let p = sess.state.position?.p;
     Some(GroundDrift {
         above_home,
@@ -326,7 +330,7 @@ pub(super) async fn fly_to_start(
     setpoints.fly(Reference::Hold { p: start, yaw });
     // The preparation placed the mission before anything flew; without a placement there is
     // nothing to settle against (and no stream: the hold above is not flown).
-    let Some(a) = course.anchor.clone() else {
+    let Some(a) = course.anchor().cloned() else {
         return Ok(());
     };
     let settled = sess

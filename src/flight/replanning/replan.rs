@@ -67,7 +67,7 @@ impl Replanning {
                     return Step::Ended(stop);
                 }
                 if let Some(tr) = self.retrigger.take() {
-                    let now = sess.now() - course.t0;
+                    let now = sess.now() - course.t0();
                     self.start_replan(tr, now, sess, course);
                 }
                 Step::Vehicle(Ok(None))
@@ -87,13 +87,12 @@ impl Replanning {
         let (Some((p, v)), Some(error)) = (course.here(&sess.state), error) else {
             return;
         };
-        if course.live.as_mut().map_or(0, |live| live.push(t, p, v)) == 0 {
+        if course.live_mut().map_or(0, |live| live.push(t, p, v)) == 0 {
             return;
         }
         let s = sess.settings.monitor.clone();
         let predicted = course.predict(self.version, s.recovery);
-        course.predicted = predicted;
-        let (Some(live), Some(track)) = (course.live.as_ref(), course.track()) else {
+        let (Some(live), Some(track)) = (course.live(), course.track()) else {
             return;
         };
         if sess.settings.log.is_on() {
@@ -139,8 +138,7 @@ impl Replanning {
             .get_or_insert(predicted.unwrap_or(f64::INFINITY));
         let threatened = gated.is_some_and(|p| p < promised - 0.01);
         let Some(trigger) = course
-            .live
-            .as_mut()
+            .live_mut()
             .and_then(|live| live.check(&s, gated, threatened, error, next))
         else {
             return;
@@ -167,7 +165,7 @@ impl Replanning {
         sess: &mut Session,
         course: &Course,
     ) {
-        let (Some(live), Some(track)) = (course.live.as_ref(), course.track()) else {
+        let (Some(live), Some(track)) = (course.live(), course.track()) else {
             return;
         };
         let s = &sess.settings.monitor;
@@ -285,7 +283,7 @@ impl Replanning {
         let dt = course.mission().timing.sample_time;
         // Where the plan of the rest begins (its samples and tasks count from there).
         let planned_from = p.k0 as f64 * dt;
-        let now = sess.now() - course.t0;
+        let now = sess.now() - course.t0();
         let ms = p.at.elapsed().as_secs_f64() * 1000.0;
         self.cost.measured(p.samples, p.search, now - p.t);
         let record = |verdict: Verdict, outcome: String| ReplanRecord {
@@ -330,7 +328,7 @@ impl Replanning {
         // Both judged by the same prediction: the flight so far, then each plan with the
         // error now decaying (the recovery model).
         let tau = sess.settings.monitor.recovery;
-        let (ours, theirs) = match course.live.as_ref() {
+        let (ours, theirs) = match course.live() {
             Some(l) => (
                 l.predict_parts(&old.trajectory, tau),
                 l.predict_parts(&track.trajectory, tau),
@@ -346,7 +344,7 @@ impl Replanning {
             site_changed: p.mission != *course.mission(),
             dwell_broken: p
                 .continued
-                .zip(course.live.as_ref())
+                .zip(course.live())
                 .is_some_and(|(b, live)| live.inside_for(&b) == 0),
             rest: (plan.score.rho, plan.score.safety),
             current: ours.unwrap_or((f64::NEG_INFINITY, f64::NEG_INFINITY)),
@@ -440,7 +438,7 @@ impl Replanning {
                 self.version += 1;
                 setpoints.fly(Reference::Plan {
                     track: Arc::new(track.clone()),
-                    t0: course.t0,
+                    t0: course.t0(),
                     join: Some(Join::between(&was, &new, takeover, duration)),
                     version: self.version,
                 });

@@ -85,7 +85,7 @@ impl Replanning {
                 return;
             }
         };
-        if let (Update::Operator { name, .. }, Some(live)) = (&u, course.live.as_ref()) {
+        if let (Update::Operator { name, .. }, Some(live)) = (&u, course.live()) {
             let q = course
                 .mission()
                 .operators
@@ -110,7 +110,7 @@ impl Replanning {
         course.change_site(m2);
         // The prediction now is that of the current plan on the changed site.
         let recovery = sess.settings.monitor.recovery;
-        course.predicted = course.predict(self.version, recovery);
+        course.predict(self.version, recovery);
         let cause = Cause::SiteUpdate(what);
         if self.pending.is_some() {
             self.retrigger = Some(cause);
