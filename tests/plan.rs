@@ -220,6 +220,64 @@ fn a_replan_in_flight_joins_the_flown_prefix_and_still_satisfies_the_mission() {
 }
 
 #[test]
+fn a_dwell_broken_by_a_gust_is_flown_again_when_the_replan_searches_the_schedule() {
+    // Where `demo --speed 2 --gust m+5.2,2,0,6,0` leaves the vehicle at 7.30 s: pushed out of
+    // ho1's dwell, 0.17 m inside its box on the operator's side; ho1 is pending again.
+    let m = load("mockup.toml");
+    let first = plan(&m, &TrajSettings::default());
+    let from = ReplanFrom {
+        sample: 146,
+        position: Enu::new(1.3738, -0.0105, 1.3011),
+        velocity: Enu::new(-0.0653, -0.1092, -0.0147),
+        served: vec![false, false],
+        tools: m.vehicle.tools_at_start,
+    };
+    let rest = from.rest(&m);
+    // On the inherited schedule there is no room for a whole new dwell.
+    let inherited = traj::replan(&m, &from, Some(&first), &TrajSettings::default()).unwrap();
+    assert!(inherited.score.rho <= 0.0, "{}", inherited.score.rho);
+    // Searching the schedule of the rest finds one: ho1 dwells again, from its approach.
+    let searched = TrajSettings {
+        replan_retime: traj::REPLAN_RETIME,
+        ..TrajSettings::default()
+    };
+    let again = traj::replan(&m, &from, Some(&first), &searched).unwrap();
+    assert!(
+        again.score.rho > 0.0 && again.violations.is_empty(),
+        "rho {}",
+        again.score.rho
+    );
+    let order: Vec<&str> = again
+        .score
+        .schedule
+        .iter()
+        .map(|x| x.task.name(&rest))
+        .collect();
+    assert_eq!(order, ["ho1", "rs1", "ho2", "rs1"]);
+    // Past its deadline a re-timed replan still returns a plan of the vehicle model, no
+    // worse than the inherited plan shifted to where the vehicle is.
+    let late = TrajSettings {
+        time_limit: Some(0.0),
+        ..searched
+    };
+    let hurried = traj::replan(&m, &from, Some(&first), &late).unwrap();
+    assert!(hurried.violations.is_empty());
+    let offset = m.timing.n + 1 - first.trajectory.len();
+    let shift = from.position - first.trajectory.p[from.sample - offset];
+    let shifted: Vec<Enu> = first.trajectory.p[from.sample - offset..]
+        .iter()
+        .map(|p| *p + shift)
+        .collect();
+    let as_was = spec::score(&rest, &shifted).unwrap();
+    assert!(
+        hurried.score.rho >= as_was.rho - 1e-9,
+        "{} against {}",
+        hurried.score.rho,
+        as_was.rho
+    );
+}
+
+#[test]
 fn plan_writes_csv_json_and_svg_that_the_rest_reads() {
     let dir = tempfile::tempdir().unwrap();
     let (csv, json, svg) = (

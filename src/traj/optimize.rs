@@ -444,8 +444,13 @@ fn optimize(
     // schedule is searched whatever the first SCP finds, and (with threads to spare) beside it;
     // that SCP is then only a fallback, and gets `FALLBACK_ITERATIONS`.
     let early = searchable && !tour.fits();
+    // In flight, under a time limit, the vehicle flies on while this runs: past the search's
+    // deadline only the search's own polish runs, and the fallback SCP beside an early search
+    // is left out (the search starts from the same schedule, and keeps the cores free).
+    let timed = searchable && retime.by.is_some();
     let first = || -> Result<(Vec<Candidate>, usize), PlanError> {
         match s.robustness {
+            Robustness::Exact if early && timed => Ok((Vec::new(), 0)),
             Robustness::Exact if early => Ok(exact_scp(
                 m,
                 s,
@@ -497,7 +502,10 @@ fn optimize(
         let top = found
             .iter()
             .reduce(|a, b| if better(s, b, a) { b } else { a });
-        if let Some(t) = top.map(|c| c.traj.clone()) {
+        if let Some(t) = top
+            .map(|c| c.traj.clone())
+            .filter(|_| !(timed && retime.late()))
+        {
             let (more, used) = exact_scp(m, s, seq, &t, 1);
             solves += used;
             cands.extend(more);
@@ -522,7 +530,11 @@ fn optimize(
     // A plan that cannot meet every task still serves every worker as well as it can: rounds
     // of raising the tasks that do not bind, each on the schedule that serves them best on
     // the round before (`spec::score`'s report of a mission not met).
-    if best.score.rho <= 0.0 && s.robustness == Robustness::Exact && s.min_rho.is_none() {
+    if best.score.rho <= 0.0
+        && s.robustness == Robustness::Exact
+        && s.min_rho.is_none()
+        && !(timed && retime.late())
+    {
         let mut from = best.clone();
         for _ in 0..SERVE_ROUNDS {
             if from

@@ -60,7 +60,7 @@ impl Budget {
     }
 
     /// Whether the deadline has passed.
-    fn late(&self) -> bool {
+    pub(super) fn late(&self) -> bool {
         self.by.is_some_and(|by| Instant::now() >= by)
     }
 
