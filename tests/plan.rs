@@ -740,7 +740,7 @@ fn a_handover_redone_from_the_operators_side_of_its_box_counts_the_turn_back_thr
 {
     // A gust pushed the vehicle out of ho1's dwell: it is inside the handover box, on the
     // operator's side, and the approach box (the front, x < 1.0) has to be passed again.
-    let m = mission::load(std::path::Path::new("missions/mockup.toml")).unwrap();
+    let m = load("mockup.toml");
     let at = |k0: usize| ReplanFrom {
         sample: k0,
         position: Enu::new(1.37, 0.0, 1.3),

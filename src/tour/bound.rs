@@ -162,26 +162,20 @@ fn touches(a: &End, b: &End) -> bool {
 /// (module docs).
 fn by_way_of(m: &Mission, a: &End, via: &End, b: &End) -> f64 {
     let (vmax, amax) = (&m.vehicle.max_velocity, &m.vehicle.max_acceleration);
-    let part = |x: &End, y: &End, j: usize, u1: f64| {
-        fastest(gap(x, y, j), x.speed[j], u1, vmax[j], amax[j])
-    };
-    let first = (0..3).map(|j| part(a, via, j, vmax[j])).fold(0.0, f64::max);
-    let second = (0..3)
-        .map(|j| part(via, b, j, b.speed[j]))
-        .fold(0.0, f64::max);
-    let axes = (0..3)
-        .map(|j| {
-            let turns = (a.lo[j] > via.hi[j] && b.lo[j] >= via.hi[j])
-                || (a.hi[j] < via.lo[j] && b.hi[j] <= via.lo[j]);
-            if turns {
-                fastest(gap(a, via, j), a.speed[j], 0.0, vmax[j], amax[j])
-                    + fastest(gap(via, b, j), 0.0, b.speed[j], vmax[j], amax[j])
-            } else {
-                part(a, via, j, vmax[j]) + part(via, b, j, b.speed[j])
-            }
-        })
-        .fold(0.0, f64::max);
-    (first + second).max(axes)
+    let fast = |j: usize, d: f64, u0: f64, u1: f64| fastest(d, u0, u1, vmax[j], amax[j]);
+    let first: [f64; 3] = std::array::from_fn(|j| fast(j, gap(a, via, j), a.speed[j], vmax[j]));
+    let second: [f64; 3] = std::array::from_fn(|j| fast(j, gap(via, b, j), vmax[j], b.speed[j]));
+    let max = |x: [f64; 3]| x.into_iter().fold(0.0, f64::max);
+    let axes: [f64; 3] = std::array::from_fn(|j| {
+        let turns = (a.lo[j] > via.hi[j] && b.lo[j] >= via.hi[j])
+            || (a.hi[j] < via.lo[j] && b.hi[j] <= via.lo[j]);
+        if turns {
+            fast(j, gap(a, via, j), a.speed[j], 0.0) + fast(j, gap(via, b, j), 0.0, b.speed[j])
+        } else {
+            first[j] + second[j]
+        }
+    });
+    (max(first) + max(second)).max(max(axes))
 }
 
 /// The least time from leaving `a` (after a dwell of `held` samples; `None` at the start,
@@ -288,8 +282,11 @@ pub fn time_lower_bound(m: &Mission) -> f64 {
     let mut cost = vec![0.0; nodes * nodes];
     for i in 0..nodes {
         for j in 1..nodes {
+            if i == j {
+                continue;
+            }
             // Every node but the start is a stop.
-            let Some(to) = stops[j].as_ref().filter(|_| i != j) else {
+            let Some(to) = stops[j].as_ref() else {
                 continue;
             };
             let from = stops[i].as_ref().map(|s| held(m, s));

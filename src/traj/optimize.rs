@@ -448,6 +448,7 @@ fn optimize(
     // deadline only the search's own polish runs, and the fallback SCP beside an early search
     // is left out (the search starts from the same schedule, and keeps the cores free).
     let timed = searchable && retime.by.is_some();
+    let past_deadline = || timed && retime.late();
     let first = || -> Result<(Vec<Candidate>, usize), PlanError> {
         match s.robustness {
             Robustness::Exact if early && timed => Ok((Vec::new(), 0)),
@@ -502,10 +503,7 @@ fn optimize(
         let top = found
             .iter()
             .reduce(|a, b| if better(s, b, a) { b } else { a });
-        if let Some(t) = top
-            .map(|c| c.traj.clone())
-            .filter(|_| !(timed && retime.late()))
-        {
+        if let Some(t) = top.map(|c| c.traj.clone()).filter(|_| !past_deadline()) {
             let (more, used) = exact_scp(m, s, seq, &t, 1);
             solves += used;
             cands.extend(more);
@@ -533,7 +531,7 @@ fn optimize(
     if best.score.rho <= 0.0
         && s.robustness == Robustness::Exact
         && s.min_rho.is_none()
-        && !(timed && retime.late())
+        && !past_deadline()
     {
         let mut from = best.clone();
         for _ in 0..SERVE_ROUNDS {
