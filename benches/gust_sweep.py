@@ -16,14 +16,15 @@ telemetry), and the replans' planning times are read from the flight's summary.
 Defaults: 6 mission times (3, 6, 9, 12, 15, 18 s), and one second into each dwell of the
 plan (read from the plan file: the gust breaks that dwell), x 2 directions (6 m/s north or
 east, for 2 s), on the mock-up, at 2x real time: 18 cases per autopilot. `--fly-args` adds
-flags to the replanning runs (e.g. `--replan-search 0.1`).
+flags to the replanning runs (e.g. `--replan-search 0` for the inherited schedule).
 
 Targets (docs/performance.md, "Gust sweep"):
 - in every case, rho with replanning >= rho without, minus 0.005;
 - strictly more cases satisfied with replanning;
 - no replan discarded for lateness;
 - no case ends with an operator unserved while the vehicle was safe to continue;
-- replan planning time: median and max under `--latency` (50 ms, 150 ms by default).
+- replan planning time: median and max under `--latency` (150 ms, 400 ms by default: a
+  re-timed replan searches for up to 0.08 s).
 The script prints every case and the verdict on each target; it exits 1 if one is missed.
 """
 
@@ -91,7 +92,7 @@ def main():
     ap.add_argument("--no-dwells", action="store_true",
                     help="leave out the gusts one second into each dwell of the plan")
     ap.add_argument("--fly-args", default="", help="flags added to the replanning runs")
-    ap.add_argument("--latency", nargs=2, type=float, default=[50.0, 150.0],
+    ap.add_argument("--latency", nargs=2, type=float, default=[150.0, 400.0],
                     metavar=("MEDIAN_MS", "MAX_MS"))
     ap.add_argument("--gust", nargs="+", default=["6,0,0", "0,6,0"],
                     help="gust velocities N,E,D (m/s)")

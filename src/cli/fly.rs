@@ -327,14 +327,15 @@ pub struct FlyArgs {
     )]
     tracking_time: f64,
     /// Re-time replans: the most time a replan spends searching the schedule of the rest (leg
-    /// lengths, approach leads), seconds of wall time, e.g. 0.1; the new plan takes over late
-    /// enough to cover it. A dwell broken by a gust needs it: the dwell is flown again and what
-    /// follows moves. 0 (the default) keeps the schedule the rest inherits: re-timed replans
-    /// have not yet been shown never to do worse than watching only (docs/monitoring.md).
+    /// lengths, approach leads), seconds of wall time; the new plan takes over late enough to
+    /// cover it. A dwell broken by a gust needs it: the dwell is flown again and what follows
+    /// moves. The search runs below the flight's priority, on the CPU the stream and the
+    /// autopilot leave. 0 keeps the schedule the rest inherits (quicker, and it cannot redo a
+    /// dwell); docs/monitoring.md, "Re-timed".
     #[arg(
         help_heading = "Monitoring",
         long,
-        default_value_t = 0.0,
+        default_value_t = 0.08,
         value_name = "SECONDS"
     )]
     replan_search: f64,

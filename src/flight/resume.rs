@@ -96,7 +96,10 @@ pub(super) async fn resume(
     );
     let replan = replanning.replanner();
     let started = Instant::now();
-    let got = tokio::task::spawn_blocking(move || replan(&m, &from, prev.as_ref(), &ts)).await;
+    let got = tokio::task::spawn_blocking(move || {
+        super::replanning::in_background(move || replan(&m, &from, prev.as_ref(), &ts))
+    })
+    .await;
     let ms = started.elapsed().as_secs_f64() * 1000.0;
     let plan = match got {
         Ok(Ok(p)) => p,

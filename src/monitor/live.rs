@@ -35,7 +35,7 @@ pub struct MonitorSettings {
     /// Default 0.3.
     pub lookahead: f64,
     /// The most wall time a replan spends searching the rest's schedule (re-timing it), s;
-    /// the take-over lead covers it. 0 keeps the schedule the rest inherits. Default 0 (see
+    /// the take-over lead covers it. 0 keeps the schedule the rest inherits. Default 0.08 (see
     /// docs/monitoring.md, "Re-timed").
     pub search_time: f64,
     /// Replan at all. Default true.
@@ -51,7 +51,7 @@ impl Default for MonitorSettings {
             recovery: 0.8,
             min_interval: 1.0,
             lookahead: 0.3,
-            search_time: 0.0,
+            search_time: 0.08,
             replan: true,
         }
     }

@@ -54,6 +54,56 @@ pub struct ReplanRecord {
     pub outcome: String,
 }
 
+/// How much lower than the flight's own threads a replan's threads run: the `nice` value
+/// they add (Linux: per thread, inherited by the schedule search's workers).
+const PLANNING_NICENESS: i32 = 10;
+
+/// `f` run on a thread of its own at a lower priority ([`PLANNING_NICENESS`]), its result
+/// returned here (a panic in it resumes here, as if `f` ran inline). Planning in flight is
+/// background work: the setpoint stream, the link and an autopilot or simulator sharing the
+/// cores come first, and a replan only takes the CPU they leave. Where no thread can be
+/// spawned, `f` runs here.
+pub(super) fn in_background<R: Send + 'static>(f: impl FnOnce() -> R + Send + 'static) -> R {
+    let f = std::sync::Arc::new(std::sync::Mutex::new(Some(f)));
+    let run = {
+        let f = f.clone();
+        move || {
+            lower_priority();
+            let f = f.lock().ok().and_then(|mut f| f.take());
+            f.map(|f| f())
+        }
+    };
+    let spawned = std::thread::Builder::new().name("replan".into()).spawn(run);
+    let ran = match spawned {
+        Ok(h) => h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)),
+        Err(_) => None,
+    };
+    match ran {
+        Some(r) => r,
+        None => {
+            let f = f.lock().ok().and_then(|mut f| f.take());
+            f.expect("the planner ran on neither thread")()
+        }
+    }
+}
+
+/// The calling thread's priority lowered by [`PLANNING_NICENESS`] (a no-op where threads have
+/// no priority of their own, or when the system refuses).
+fn lower_priority() {
+    #[cfg(target_os = "linux")]
+    // SAFETY: `gettid` and `setpriority` take and return plain integers; a refusal only
+    // leaves the priority as it was.
+    unsafe {
+        let tid = libc::gettid();
+        let now = libc::getpriority(libc::PRIO_PROCESS, tid as libc::id_t);
+        libc::setpriority(
+            libc::PRIO_PROCESS,
+            tid as libc::id_t,
+            (now + PLANNING_NICENESS).min(19),
+        );
+    }
+}
+
 /// While a replan runs, against a sim that waits for the planner (`demo
 /// --sim-waits-for-plans`): the sim is told the companion plans and the flight's clock stands
 /// still, until the planner returns (dropped then, in the planner's thread, however it ends).
@@ -231,6 +281,22 @@ mod tests {
         assert_eq!(at, vec![1.0, 5.0]);
         assert_eq!(r.version, 0);
         assert!(r.pending.is_none() && r.last_replan == f64::NEG_INFINITY);
+    }
+
+    #[test]
+    #[cfg(target_os = "linux")]
+    fn a_replan_runs_below_the_flights_priority_and_its_panic_comes_back() {
+        // SAFETY: plain integer calls on the calling thread.
+        let nice =
+            || unsafe { libc::getpriority(libc::PRIO_PROCESS, libc::gettid() as libc::id_t) };
+        let flight = nice();
+        let planner = in_background(nice);
+        assert_eq!(planner, (flight + PLANNING_NICENESS).min(19));
+        // The flight's own thread keeps its priority.
+        assert_eq!(nice(), flight);
+        let r = std::panic::catch_unwind(|| in_background(|| -> u8 { panic!("a planner bug") }));
+        assert!(r.is_err(), "the planner's panic is the caller's");
+        assert_eq!(in_background(|| 7), 7);
     }
 
     #[test]

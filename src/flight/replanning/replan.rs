@@ -238,13 +238,16 @@ impl Replanning {
             .map(|flag| super::Thinking::start(flag, sess.clock.clone()));
         let handle = tokio::task::spawn_blocking(move || {
             let _thinking = thinking;
-            let plan = replan(&m, &from, prev.as_ref(), &ts);
-            // When the rest cannot be met: how long it needs at least, from where it starts.
-            let needs = match &plan {
-                Ok(p) if p.score.rho <= 0.0 => Some(from.needs(&m)),
-                _ => None,
-            };
-            Replanned { plan, needs }
+            super::in_background(move || {
+                let plan = replan(&m, &from, prev.as_ref(), &ts);
+                // When the rest cannot be met: how long it needs at least, from where it
+                // starts.
+                let needs = match &plan {
+                    Ok(p) if p.score.rho <= 0.0 => Some(from.needs(&m)),
+                    _ => None,
+                };
+                Replanned { plan, needs }
+            })
         });
         sess.console.event(&format!(
             "at {t:.2} s: {cause}; replanning, the new plan takes over at {:.2} s{}",
