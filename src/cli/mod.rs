@@ -164,12 +164,16 @@ handover inspect flight.mcap --tlog flight.tlog && mavproxy.py --master flight.t
     /// Prints the exact mission robustness rho (docs/semantics.md), the safety
     /// margin S, the best sequence with its start times, the energy E, the seed's smooth AGM and
     /// LSE values, and every violation of the vehicle model. The last line is `rho = VALUE`.
+    /// For a fleet (`[[vehicles]]`), one trajectory per vehicle in the file's order: each
+    /// vehicle's report on the operators it serves in the best assignment, then the fleet's
+    /// separation Sep, safety, tasks, the summed energy and rho (docs/fleet.md).
     /// Exit 0 when satisfied (rho > 0 and feasible), 3 when not, 2 for bad input.
     #[command(
         after_help = "The trajectory CSV has the header t,x,y,z,vx,vy,vz,ax,ay,az, one row \
 per sample from t = 0 to the horizon, in the mission's ENU frame.\n\nExamples:\n  \
 handover eval missions/mockup.toml plan.csv\n  \
-handover eval missions/mockup.toml flown.csv --trace --json"
+handover eval missions/mockup.toml flown.csv --trace --json\n  \
+handover eval tests/data/fleet-mockup.toml uav1.csv uav2.csv   # a fleet: one per vehicle"
     )]
     Eval(plan::EvalArgs),
 }

@@ -22,15 +22,22 @@ pub struct CheckArgs {
 /// horizon cannot be met.
 pub fn check(a: CheckArgs) -> Result<Exit, Failure> {
     let mut out = std::io::stdout().lock();
-    let (m, bound, unsatisfiable) = mission::check(&a.mission, tour::time_lower_bound)?;
-    write!(out, "{}", mission::summary(&m, bound))?;
+    let (fleet, bound, unsatisfiable) = mission::check(&a.mission, tour::time_lower_bound)?;
+    write!(out, "{}", mission::fleet_summary(&fleet, bound))?;
     if a.explain {
         writeln!(out)?;
-        write!(out, "{}", mission::explain(&m))?;
+        write!(out, "{}", mission::explain(fleet.site()))?;
     }
     out.flush()?;
-    for u in tour::unreachable(&m) {
-        say(format_args!("{}: warning: {u}\n", a.mission.display()));
+    for v in &fleet.vehicles {
+        for u in tour::unreachable(&v.mission) {
+            let who = if fleet.vehicles.len() > 1 {
+                format!(" ({})", v.name)
+            } else {
+                String::new()
+            };
+            say(format_args!("{}: warning{who}: {u}\n", a.mission.display()));
+        }
     }
     if let Some(why) = unsatisfiable {
         say(format_args!("{why}\n"));
@@ -215,12 +222,14 @@ pub fn plan(a: PlanArgs) -> Result<Exit, Failure> {
 pub struct EvalArgs {
     /// The mission file.
     mission: PathBuf,
-    /// The trajectory (CSV).
-    trajectory: PathBuf,
+    /// The trajectory (CSV); for a fleet (`[[vehicles]]`, docs/fleet.md), one per vehicle, in
+    /// the file's order.
+    #[arg(required = true, num_args = 1.., value_name = "TRAJECTORY")]
+    trajectories: Vec<PathBuf>,
     /// Print one JSON object instead of the text report.
     #[arg(long)]
     json: bool,
-    /// The CSV is a measured flight: score rho and E, do not check the vehicle model.
+    /// The CSVs are measured flights: score rho and E, do not check the vehicle model.
     #[arg(long)]
     trace: bool,
     /// Temperature of the reported LSE smooth robustness.
@@ -228,17 +237,53 @@ pub struct EvalArgs {
     lse_k: f64,
 }
 
-/// `handover eval`: the exact score of a trajectory file, exit 3 when not satisfied.
+/// `handover eval`: the exact score of a trajectory file (one per vehicle of a fleet), exit 3
+/// when not satisfied.
 pub fn eval(a: EvalArgs) -> Result<Exit, Failure> {
     check_lse_k(a.lse_k)?;
-    let m = mission::load(&a.mission)?;
-    let traj = spec::Trajectory::read_csv(&a.trajectory)?;
+    let fleet = mission::load_fleet(&a.mission)?;
+    let names = fleet.names();
+    if a.trajectories.len() != names.len() {
+        return Err(bad_input(if names.len() == 1 {
+            format!(
+                "{}: one vehicle flies this mission; give one trajectory, not {}",
+                a.mission.display(),
+                a.trajectories.len()
+            )
+        } else {
+            format!(
+                "{}: a fleet of {} vehicles ({}); give one trajectory per vehicle, in that order, not {}",
+                a.mission.display(),
+                names.len(),
+                names.join(", "),
+                a.trajectories.len()
+            )
+        }));
+    }
     let settings = spec::EvalSettings {
         trace: a.trace,
         lse_k: a.lse_k,
     };
-    let ev = spec::evaluate(&m, &traj, &settings)
-        .map_err(|e| bad_input(format!("{}: {e}", a.trajectory.display())))?;
+    if fleet.vehicles.len() > 1 {
+        let mut trajs = Vec::new();
+        for t in &a.trajectories {
+            trajs.push(spec::Trajectory::read_csv(t)?);
+        }
+        let ev = spec::evaluate_fleet(&fleet, &trajs, &settings)
+            .map_err(|e| bad_input(format!("{}: {e}", a.mission.display())))?;
+        let mut out = std::io::stdout().lock();
+        if a.json {
+            writeln!(out, "{}", ev.to_json())?;
+        } else {
+            writeln!(out, "{ev}")?;
+        }
+        return Ok(exit::satisfied(ev.satisfied()));
+    }
+    let path = &a.trajectories[0];
+    let m = &fleet.vehicles[0].mission;
+    let traj = spec::Trajectory::read_csv(path)?;
+    let ev = spec::evaluate(m, &traj, &settings)
+        .map_err(|e| bad_input(format!("{}: {e}", path.display())))?;
     let mut out = std::io::stdout().lock();
     if a.json {
         writeln!(out, "{}", ev.to_json())?;

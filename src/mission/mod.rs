@@ -8,6 +8,7 @@
 //! This module owns the file model, validation, geometry ([`Box3`]) and frames ([`Enu`],
 //! [`Ned`]); it knows nothing of STL, tours or flight.
 
+pub mod fleet;
 pub mod geometry;
 mod raw;
 pub mod shorthand;
@@ -16,11 +17,12 @@ mod summary;
 pub mod update;
 mod validate;
 
+pub use fleet::{Fleet, FleetVehicle};
 pub use geometry::Box3;
 pub use raw::key_paths;
 pub use shorthand::{Shorthand, Side};
 pub use source::{Diagnostic, FieldPath};
-pub use summary::{explain, feasibility, rest_to_rest_time, summary, Summary};
+pub use summary::{explain, feasibility, fleet_summary, rest_to_rest_time, summary, Summary};
 pub use update::{Update, UpdateError};
 
 /// The most operators a mission may have: a partial sequence's set of served operators is a
@@ -259,23 +261,24 @@ pub fn load(path: &Path) -> Result<Mission, LoadError> {
     parse(&read(path)?, &path.display().to_string())
 }
 
-/// Reads and checks a mission file like [`load`], then looks for what makes the valid
-/// mission impossible to satisfy ([`feasibility`] against the lower bound on the mission time
-/// that `time_bound` gives, `tour::time_lower_bound`), located in the file.
+/// Reads and checks a mission file of one vehicle or a fleet ([`load_fleet`]), then looks
+/// for what makes the valid mission impossible to satisfy ([`feasibility`] against the lower
+/// bound on the mission time, [`Fleet::time_lower_bound`] of the one-vehicle bound
+/// `time_bound`, `tour::time_lower_bound`), located in the file.
 ///
 /// # Errors
-/// As [`load`].
+/// As [`load_fleet`].
 pub fn check(
     path: &Path,
     time_bound: impl Fn(&Mission) -> f64,
-) -> Result<(Mission, f64, Option<Unsatisfiable>), LoadError> {
+) -> Result<(Fleet, f64, Option<Unsatisfiable>), LoadError> {
     let text = read(path)?;
     let file = path.display().to_string();
-    let m = parse(&text, &file)?;
-    let bound = time_bound(&m);
-    let mut problems = feasibility(&m, bound);
+    let f = parse_fleet(&text, &file)?;
+    let bound = f.time_lower_bound(time_bound);
+    let mut problems = feasibility(f.site(), bound);
     if problems.is_empty() {
-        return Ok((m, bound, None));
+        return Ok((f, bound, None));
     }
     // The text parsed as a mission, so it parses as TOML: the lines are found.
     if let Ok(source) = source::Source::parse(&text) {
@@ -284,7 +287,54 @@ pub fn check(
         }
     }
     problems.sort_by_key(|d| d.at);
-    Ok((m, bound, Some(Unsatisfiable { file, problems })))
+    Ok((f, bound, Some(Unsatisfiable { file, problems })))
+}
+
+/// Reads and checks a mission file flown by one vehicle or by a fleet: `[vehicle]` (a fleet
+/// of one, named [`fleet::SINGLE_VEHICLE_NAME`]) or `[[vehicles]]` with `[fleet]`.
+///
+/// # Errors
+/// As [`load`], but a fleet of several vehicles is a fleet, not an error.
+pub fn load_fleet(path: &Path) -> Result<Fleet, LoadError> {
+    parse_fleet(&read(path)?, &path.display().to_string())
+}
+
+/// Checks the text of a mission of one vehicle or a fleet ([`load_fleet`]); `file` names it
+/// in messages.
+///
+/// # Errors
+/// [`LoadError::Invalid`] with every problem found.
+pub fn parse_fleet(text: &str, file: &str) -> Result<Fleet, LoadError> {
+    let p = validate::parse(text).map_err(|problems| LoadError::Invalid {
+        file: file.to_string(),
+        problems,
+    })?;
+    if p.fleet.is_empty() {
+        return Ok(Fleet {
+            vehicles: vec![FleetVehicle {
+                name: fleet::SINGLE_VEHICLE_NAME.to_string(),
+                system_id: None,
+                mission: p.mission,
+            }],
+            separation: 0.0,
+        });
+    }
+    let vehicles = p
+        .fleet
+        .into_iter()
+        .map(|v| FleetVehicle {
+            name: v.name,
+            system_id: v.system_id,
+            mission: Mission {
+                vehicle: v.vehicle,
+                ..p.mission.clone()
+            },
+        })
+        .collect();
+    Ok(Fleet {
+        vehicles,
+        separation: p.separation,
+    })
 }
 
 /// Reads and checks a mission file like [`load`], and returns its bytes too (a plan file
@@ -312,12 +362,14 @@ fn read(path: &Path) -> Result<String, LoadError> {
     })
 }
 
-/// Checks mission text; `file` names it in messages.
+/// Checks the text of a mission one vehicle flies (`[vehicle]`, or `[[vehicles]]` with one
+/// entry: the same mission); `file` names it in messages.
 ///
 /// # Errors
-/// [`LoadError::Invalid`] with every problem found.
+/// [`LoadError::Invalid`] with every problem found; a fleet of several vehicles is one
+/// ([`load_fleet`] reads those).
 pub fn parse(text: &str, file: &str) -> Result<Mission, LoadError> {
-    validate::parse(text).map_err(|problems| LoadError::Invalid {
+    validate::parse_one(text).map_err(|problems| LoadError::Invalid {
         file: file.to_string(),
         problems,
     })

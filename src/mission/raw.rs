@@ -13,7 +13,11 @@ use serde::Deserialize;
 pub struct RawMission {
     pub name: String,
     pub timing: RawTiming,
-    pub vehicle: RawVehicle,
+    /// One vehicle, or a fleet in `vehicles` (one of the two).
+    pub vehicle: Option<RawVehicle>,
+    #[serde(default)]
+    pub vehicles: Vec<RawFleetVehicle>,
+    pub fleet: Option<RawFleet>,
     pub workspace: RawBox,
     #[serde(default)]
     pub obstacles: Vec<RawNamedBox>,
@@ -54,6 +58,37 @@ pub struct RawVehicle {
     pub max_velocity: RawLimit,
     pub max_acceleration: RawLimit,
     pub capacity: i64,
+}
+
+/// `[[vehicles]]`: one vehicle of a fleet, `[vehicle]` with a name and a system id.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawFleetVehicle {
+    pub name: String,
+    pub start: [f64; 3],
+    pub max_velocity: RawLimit,
+    pub max_acceleration: RawLimit,
+    pub capacity: i64,
+    pub system_id: Option<i64>,
+}
+
+impl RawFleetVehicle {
+    /// Its `[vehicle]` part.
+    pub fn vehicle(&self) -> RawVehicle {
+        RawVehicle {
+            start: self.start,
+            max_velocity: self.max_velocity,
+            max_acceleration: self.max_acceleration,
+            capacity: self.capacity,
+        }
+    }
+}
+
+/// `[fleet]`.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawFleet {
+    pub separation: Option<f64>,
 }
 
 /// A limit given once for every axis or per axis.
@@ -186,6 +221,18 @@ pub const KEYS: Keys = Keys::Table(&[
             ("capacity", Keys::Leaf),
         ]),
     ),
+    (
+        "vehicles",
+        Keys::Array(&Keys::Table(&[
+            ("name", Keys::Leaf),
+            ("start", Keys::Leaf),
+            ("max_velocity", Keys::Leaf),
+            ("max_acceleration", Keys::Leaf),
+            ("capacity", Keys::Leaf),
+            ("system_id", Keys::Leaf),
+        ])),
+    ),
+    ("fleet", Keys::Table(&[("separation", Keys::Leaf)])),
     ("workspace", BOX),
     (
         "frame",

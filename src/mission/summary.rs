@@ -1,7 +1,7 @@
 //! What `handover check` prints: the mission at a glance and a first feasibility figure.
 
 use super::source::{Diagnostic, FieldPath};
-use super::{Box3, Mission};
+use super::{Box3, Fleet, Mission, Vehicle};
 use crate::coord::Enu;
 use std::fmt;
 
@@ -27,6 +27,9 @@ pub struct Summary<'m> {
     pub time_lower_bound: f64,
     /// Refills the shortest valid sequence needs: `ceil(operators / capacity) - 1`.
     pub min_refills: usize,
+    /// The fleet, for a mission of two vehicles or more: each vehicle is shown, and the
+    /// bound is the fleet's ([`Fleet::time_lower_bound`]).
+    pub fleet: Option<&'m Fleet>,
 }
 
 /// Builds the summary of a checked mission, with its lower bound on the mission time
@@ -38,7 +41,32 @@ pub fn summary(m: &Mission, time_lower_bound: f64) -> Summary<'_> {
         mission: m,
         time_lower_bound,
         min_refills,
+        fleet: None,
     }
+}
+
+/// [`summary`] of a fleet's mission, with its lower bound on the mission time
+/// ([`Fleet::time_lower_bound`]): every vehicle shown, and the separation.
+pub fn fleet_summary(f: &Fleet, time_lower_bound: f64) -> Summary<'_> {
+    if f.vehicles.len() == 1 {
+        return summary(f.site(), time_lower_bound);
+    }
+    Summary {
+        fleet: Some(f),
+        min_refills: 0,
+        ..summary(f.site(), time_lower_bound)
+    }
+}
+
+/// One vehicle's figures, as the summary shows them.
+fn vehicle_line(v: &Vehicle) -> String {
+    format!(
+        "start {}, max velocity {} m/s, max acceleration {} m/s², capacity {}",
+        p3(v.start),
+        per_axis(v.max_velocity),
+        per_axis(v.max_acceleration),
+        v.capacity
+    )
 }
 
 /// Why no trajectory can satisfy a checked mission, found without planning: the horizon is
@@ -94,14 +122,28 @@ impl fmt::Display for Summary<'_> {
             "  timing     horizon {} s = {} samples of {} s; handover {} s, refill {} s, approach window {} s",
             t.horizon, t.n, t.sample_time, t.handover_time, t.refill_time, t.approach_window
         )?;
-        writeln!(
-            f,
-            "  vehicle    start {}, max velocity {} m/s, max acceleration {} m/s², capacity {}",
-            p3(v.start),
-            per_axis(v.max_velocity),
-            per_axis(v.max_acceleration),
-            v.capacity
-        )?;
+        match self.fleet {
+            None => writeln!(f, "  vehicle    {}", vehicle_line(v))?,
+            Some(fleet) => {
+                writeln!(
+                    f,
+                    "  fleet      {} vehicles, separation {} m",
+                    fleet.vehicles.len(),
+                    fleet.separation
+                )?;
+                for fv in &fleet.vehicles {
+                    let id = fv
+                        .system_id
+                        .map_or(String::new(), |id| format!(" (system {id})"));
+                    writeln!(
+                        f,
+                        "  vehicle    {}{id}: {}",
+                        fv.name,
+                        vehicle_line(&fv.mission.vehicle)
+                    )?;
+                }
+            }
+        }
         writeln!(
             f,
             "  workspace  {} .. {}{}",
@@ -167,10 +209,17 @@ impl fmt::Display for Summary<'_> {
         }
         writeln!(f)?;
         let slack = t.horizon - self.time_lower_bound;
+        let why = match self.fleet {
+            None => format!(
+                "the best sequence's dwells, at least {} refill(s), and its legs straight at the vehicle's limits",
+                self.min_refills
+            ),
+            Some(_) => "the operator whose handover alone takes longest, by the vehicle quickest to serve it".to_string(),
+        };
         writeln!(
             f,
-            "  mission time >= {:.2} s (the best sequence's dwells, at least {} refill(s), and its legs straight at the vehicle's limits); horizon {} s, slack <= {:.2} s",
-            self.time_lower_bound, self.min_refills, t.horizon, slack
+            "  mission time >= {:.2} s ({why}); horizon {} s, slack <= {:.2} s",
+            self.time_lower_bound, t.horizon, slack
         )
     }
 }

@@ -8,6 +8,7 @@
 //! [`Trajectory`] is the vehicle model, the energy figure and the CSV file.
 
 mod evaluate;
+pub mod fleet;
 pub mod formula;
 pub mod online;
 mod regions;
@@ -16,6 +17,7 @@ pub mod tasks;
 pub mod trajectory;
 
 pub use evaluate::{evaluate, spec_text, EvalSettings, Evaluation};
+pub use fleet::{evaluate_fleet, fleet_score, FleetEvaluation, FleetScore};
 pub use online::{Monitor, Status, TaskState};
 pub use score::{
     method_for, orders_flown, rho_line, score, score_earliest, score_over, score_with, Method,

@@ -366,26 +366,12 @@ fn graph_for(
     orders_graph(m, &all)
 }
 
-fn score_as(
-    m: &Mission,
-    p: &[Enu],
-    orders: &[Vec<usize>],
-    which: Graphs,
-    served: bool,
-) -> Result<Score, ScoreError> {
-    let n = m.timing.n;
-    if p.len() != n + 1 {
-        return Err(ScoreError::Length {
-            got: p.len(),
-            want: n + 1,
-        });
-    }
-    let tv = TaskValues::new(m, &Regions::new(m), p);
-    let (g, method) = graph_for(m, &tv, orders, which);
-    let len = n + 1;
-    check_size(&g, len, 8.0)?;
-    // P_σ(u) only: 8 bytes per state and sample. The start and predecessor attaining each
-    // value are found again when the schedule is walked back.
+/// `P_σ(u)` of every state `σ` of graph `g` at every sample (module docs): the best value of a
+/// partial sequence that ends in `σ` and has finished by `u`. Only the values, 8 bytes per
+/// state and sample: the start and predecessor attaining each are found again when a
+/// schedule is walked back.
+fn partial_values(m: &Mission, tv: &TaskValues, g: &Graph) -> Vec<Vec<f64>> {
+    let len = m.timing.n + 1;
     let mut best: Vec<Vec<f64>> = Vec::with_capacity(g.states.len());
     best.push(vec![f64::INFINITY; len]);
     let mut pred = vec![0.0; len];
@@ -408,6 +394,67 @@ fn score_as(
         }
         best.push(pbest);
     }
+    best
+}
+
+/// The tasks' value of trajectory `p` for every set of operators it could serve: `R(U)`, the
+/// best valid sequence that serves exactly the operators of mask `U` and then stays in a
+/// station to `T_N`,
+///
+/// ```text
+/// R(U) = max_{σ: mask(σ) = U, m} min( r_{R_m}(p_N), P_σ(N) )
+/// ```
+///
+/// indexed by mask (`R(∅)` is the end alone). One DP over the whole graph
+/// ([`partial_values`]) gives every `R(U)`; `None` when [`method_for`] does not allow the
+/// whole graph.
+///
+/// # Errors
+/// A trajectory of the wrong length.
+pub(crate) fn served_values(m: &Mission, p: &[Enu]) -> Result<Option<Vec<f64>>, ScoreError> {
+    let n = m.timing.n;
+    if p.len() != n + 1 {
+        return Err(ScoreError::Length {
+            got: p.len(),
+            want: n + 1,
+        });
+    }
+    if !method_for(m).is_exact() || m.operators.len() >= 32 {
+        return Ok(None);
+    }
+    let tv = TaskValues::new(m, &Regions::new(m), p);
+    let g = Graph::of(m);
+    let best = partial_values(m, &tv, &g);
+    let mut by_set = vec![f64::NEG_INFINITY; 1usize << m.operators.len()];
+    for (i, st) in g.states.iter().enumerate() {
+        for r in &tv.station {
+            let v = r[n].min(best[i][n]);
+            let u = &mut by_set[st.mask as usize];
+            *u = u.max(v);
+        }
+    }
+    Ok(Some(by_set))
+}
+
+fn score_as(
+    m: &Mission,
+    p: &[Enu],
+    orders: &[Vec<usize>],
+    which: Graphs,
+    served: bool,
+) -> Result<Score, ScoreError> {
+    let n = m.timing.n;
+    if p.len() != n + 1 {
+        return Err(ScoreError::Length {
+            got: p.len(),
+            want: n + 1,
+        });
+    }
+    let tv = TaskValues::new(m, &Regions::new(m), p);
+    let (g, method) = graph_for(m, &tv, orders, which);
+    let len = n + 1;
+    check_size(&g, len, 8.0)?;
+    let best = partial_values(m, &tv, &g);
     // The end: stay in a station to T_N.
     let (mut tasks, mut at) = (f64::NEG_INFINITY, (0, 0));
     for i in (0..g.states.len()).filter(|&i| g.complete(i)) {

@@ -24,6 +24,7 @@
 //! table), `placement` (unique names, and where the start and the task boxes lie); the
 //! checks every part uses (numbers, boxes, names) in `values`.
 
+mod fleet;
 mod operators;
 mod placement;
 mod timing;
@@ -31,10 +32,47 @@ mod values;
 
 use super::raw::{RawMission, KEYS};
 use super::source::{Diagnostic, FieldPath, Source};
-use super::{Mission, Operator, Region};
+use super::{Mission, Operator, Region, Vehicle};
+pub(super) use fleet::NamedVehicle;
 use values::indexed;
 
-pub(super) fn parse(text: &str) -> Result<Mission, Vec<Diagnostic>> {
+/// A checked mission file: the site and the job with its first vehicle, and the fleet it
+/// names.
+#[derive(Clone, Debug, PartialEq)]
+pub(super) struct Parsed {
+    /// The mission, flown by the file's `[vehicle]` or its first `[[vehicles]]` entry.
+    pub mission: Mission,
+    /// Every `[[vehicles]]` entry, in file order; empty for a `[vehicle]` file.
+    pub fleet: Vec<NamedVehicle>,
+    /// `[fleet] separation`, metres; 0 for one vehicle.
+    pub separation: f64,
+}
+
+/// Checks mission text that one vehicle flies: `[vehicle]`, or `[[vehicles]]` with one
+/// entry (the same mission). A fleet of more is refused, at its second entry.
+pub(super) fn parse_one(text: &str) -> Result<Mission, Vec<Diagnostic>> {
+    let p = parse(text)?;
+    if p.fleet.len() <= 1 {
+        return Ok(p.mission);
+    }
+    let names: Vec<String> = p.fleet.iter().map(|v| format!("\"{}\"", v.name)).collect();
+    let path = FieldPath::root("vehicles").index(1);
+    let mut d = Diagnostic::new(
+        path.clone(),
+        format!(
+            "the mission is a fleet of {} vehicles ({}); this command takes one vehicle",
+            names.len(),
+            names.join(", ")
+        ),
+    )
+    .fix("`check` and `eval MISSION A.csv B.csv ...` take a fleet (docs/fleet.md); to plan or fly one vehicle's part, write it as a mission with [vehicle]");
+    if let Ok(source) = Source::parse(text) {
+        d.at = Some(source.locate(&path));
+    }
+    Err(vec![d])
+}
+
+pub(super) fn parse(text: &str) -> Result<Parsed, Vec<Diagnostic>> {
     let source = Source::parse(text).map_err(|d| vec![d])?;
     let unknown = source.unknown_keys(&KEYS);
     let raw = deserialize(text, &source, &unknown);
@@ -118,7 +156,7 @@ impl Checker {
     fn report(&mut self, d: Diagnostic) {
         self.problems.push(d);
     }
-    fn mission(&mut self, raw: &RawMission) -> Option<Mission> {
+    fn mission(&mut self, raw: &RawMission) -> Option<Parsed> {
         if raw.name.trim().is_empty() {
             self.report(
                 Diagnostic::new(FieldPath::root("name"), "the mission name is empty")
@@ -128,7 +166,10 @@ impl Checker {
         let shorthand = self.shorthand(&raw.shorthand);
         let timing = self.timing(raw);
         let workspace = self.boxed(&FieldPath::root("workspace"), &raw.workspace);
-        let vehicle = self.vehicle(raw);
+        let entries = self.vehicle_entries(raw);
+        let vehicles: Vec<Option<Vehicle>> =
+            entries.iter().map(|(p, v)| self.vehicle(v, p)).collect();
+        let (fleet, separation) = self.fleet(raw, &vehicles);
         let obstacles = self.regions(&raw.obstacles, "obstacles");
         let stations = self.regions(&raw.stations, "stations");
         let operators: Vec<Option<(Operator, bool)>> = raw
@@ -167,8 +208,14 @@ impl Checker {
 
         // Placement needs only the geometry: check it with every part that is well formed,
         // even when timing, limits or other parts are wrong.
-        let start = self.finite3(FieldPath::root("vehicle").key("start"), raw.vehicle.start);
-        if let (Some(ws), Some(start)) = (&workspace, start) {
+        let starts: Vec<(FieldPath, crate::coord::Enu)> = entries
+            .iter()
+            .filter_map(|(p, v)| {
+                let sp = p.key("start");
+                self.finite3(sp.clone(), v.start).map(|s| (sp, s))
+            })
+            .collect();
+        if let Some(ws) = &workspace {
             // Keep each part's index in the file: paths name the part as written.
             let obs: Vec<Region> = obstacles.iter().flatten().cloned().collect();
             let sts: Vec<(usize, Region)> = indexed(&stations);
@@ -176,7 +223,7 @@ impl Checker {
                 .into_iter()
                 .map(|(i, (op, _))| (i, op))
                 .collect();
-            self.placement(start, ws, &obs, &sts, &ops);
+            self.placement(&starts, ws, &obs, &sts, &ops);
         }
         let obstacles: Option<Vec<Region>> = obstacles.into_iter().collect();
         let stations: Option<Vec<Region>> = stations.into_iter().collect();
@@ -184,9 +231,12 @@ impl Checker {
             .into_iter()
             .map(|o| o.and_then(|(op, ok)| ok.then_some(op)))
             .collect();
-        let (timing, workspace, vehicle, obstacles, stations, operators) = (
-            timing?, workspace?, vehicle?, obstacles?, stations?, operators?,
+        let vehicles: Option<Vec<Vehicle>> = vehicles.into_iter().collect();
+        let fleet: Option<Vec<NamedVehicle>> = fleet.into_iter().collect();
+        let (timing, workspace, vehicles, fleet, obstacles, stations, operators) = (
+            timing?, workspace?, vehicles?, fleet?, obstacles?, stations?, operators?,
         );
+        let vehicle = vehicles.first()?.clone();
         let origin = raw.frame.as_ref().and_then(|f| self.origin(f));
         let m = Mission {
             name: raw.name.clone(),
@@ -199,8 +249,12 @@ impl Checker {
             operators,
             shorthand,
         };
-        self.dwells_fit(&m);
-        Some(m)
+        self.dwells_fit(&m, &vehicles);
+        Some(Parsed {
+            mission: m,
+            fleet,
+            separation,
+        })
     }
 }
 
@@ -235,5 +289,6 @@ mod tests {
     #[test]
     fn the_mockup_is_valid() {
         assert!(parse(MOCKUP).is_ok());
+        assert!(parse_one(MOCKUP).is_ok());
     }
 }

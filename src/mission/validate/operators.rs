@@ -217,7 +217,7 @@ impl Checker {
 
 #[cfg(test)]
 mod tests {
-    use super::super::parse;
+    use super::super::parse_one as parse;
     use super::super::tests::{mockup_with, only, problems, MOCKUP};
 
     #[test]

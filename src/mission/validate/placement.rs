@@ -51,17 +51,33 @@ impl Checker {
         }
     }
 
-    /// Where things are: the start is free; task boxes are reachable (inside the workspace,
-    /// clear of obstacles, and not wholly inside a region the vehicle must never enter).
+    /// Where things are: every vehicle's start (each at its path) is free; task boxes are
+    /// reachable (inside the workspace, clear of obstacles, and not wholly inside a region the
+    /// vehicle must never enter).
     pub(super) fn placement(
         &mut self,
-        start: Enu,
+        starts: &[(FieldPath, Enu)],
         workspace: &Box3,
         obstacles: &[Region],
         stations: &[(usize, Region)],
         operators: &[(usize, Operator)],
     ) {
-        let sp = FieldPath::root("vehicle").key("start");
+        for (sp, start) in starts {
+            self.start_placement(sp, *start, workspace, obstacles, operators);
+        }
+        self.task_boxes(workspace, obstacles, stations, operators);
+    }
+
+    /// A start strictly inside the workspace and outside every obstacle, body and behind
+    /// region (any operator's).
+    fn start_placement(
+        &mut self,
+        sp: &FieldPath,
+        start: Enu,
+        workspace: &Box3,
+        obstacles: &[Region],
+        operators: &[(usize, Operator)],
+    ) {
         let r_ws = workspace.robustness(start);
         if r_ws <= 0.0 {
             self.report(
@@ -78,21 +94,11 @@ impl Checker {
         }
         // Every region the vehicle must never enter: obstacles, and every operator's body and
         // behind region.
-        let people: Vec<(String, Box3)> = operators
-            .iter()
-            .flat_map(|(_, op)| {
-                let named = |what: &str, b: Option<Box3>| {
-                    b.map(|b| (format!("the {what} of \"{}\"", op.name), b))
-                };
-                named("body", op.body)
-                    .into_iter()
-                    .chain(named("behind region", op.behind))
-            })
-            .collect();
+        let people = people_of(operators);
         let keep_out = obstacles
             .iter()
             .map(|o| (format!("obstacle \"{}\"", o.name), o.region))
-            .chain(people.iter().cloned());
+            .chain(people);
         for (what, b) in keep_out {
             let r = b.robustness(start);
             if r >= 0.0 {
@@ -105,6 +111,18 @@ impl Checker {
                 );
             }
         }
+    }
+
+    /// Task boxes are reachable: inside the workspace, clear of obstacles, and not wholly
+    /// inside a region the vehicle must never enter.
+    fn task_boxes(
+        &mut self,
+        workspace: &Box3,
+        obstacles: &[Region],
+        stations: &[(usize, Region)],
+        operators: &[(usize, Operator)],
+    ) {
+        let people = people_of(operators);
         // Boxes the vehicle must dwell in (stations, handover boxes) and boxes it may pass
         // through (approach boxes: one of an operator's is enough, so one that cannot be
         // entered does not doom the mission on its own).
@@ -184,9 +202,24 @@ impl Checker {
     }
 }
 
+/// Every operator's body and behind region, named as messages name them.
+fn people_of(operators: &[(usize, Operator)]) -> Vec<(String, Box3)> {
+    operators
+        .iter()
+        .flat_map(|(_, op)| {
+            let named = |what: &str, b: Option<Box3>| {
+                b.map(|b| (format!("the {what} of \"{}\"", op.name), b))
+            };
+            named("body", op.body)
+                .into_iter()
+                .chain(named("behind region", op.behind))
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
-    use super::super::parse;
+    use super::super::parse_one as parse;
     use super::super::tests::{mockup_with, only, problems};
 
     const HO1_BODY: &str = "body = { min = [1.8, -0.25, 0.0], max = [2.2, 0.25, 1.9] }";

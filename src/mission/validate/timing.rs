@@ -4,7 +4,7 @@
 use super::values::AXES;
 use super::Checker;
 use crate::coord::{Enu, Geodetic};
-use crate::mission::raw::{RawFrame, RawMission};
+use crate::mission::raw::{RawFrame, RawMission, RawVehicle};
 use crate::mission::source::{Diagnostic, FieldPath};
 use crate::mission::{Mission, Timing, Vehicle};
 
@@ -79,9 +79,8 @@ impl Checker {
         })
     }
 
-    pub(super) fn vehicle(&mut self, raw: &RawMission) -> Option<Vehicle> {
-        let v = &raw.vehicle;
-        let p = FieldPath::root("vehicle");
+    /// `[vehicle]`, or one `[[vehicles]]` entry at `p`.
+    pub(super) fn vehicle(&mut self, v: &RawVehicle, p: &FieldPath) -> Option<Vehicle> {
         let start = v
             .start
             .iter()
@@ -128,24 +127,32 @@ impl Checker {
     }
 
     /// The shortest valid sequence — every handover, the fewest refills, the end — must fit:
-    /// `n_ops n_han + (ceil(n_ops / C) - 1) n_rs <= N`.
-    pub(super) fn dwells_fit(&mut self, m: &Mission) {
+    /// `n_ops n_han + (ceil(n_ops / C) - 1) n_rs <= N`. For a fleet of `V` vehicles, the
+    /// busiest serves at least `k = ceil(n_ops / V)` operators, with at most the largest
+    /// capacity: `k n_han + (ceil(k / C_max) - 1) n_rs <= N`.
+    pub(super) fn dwells_fit(&mut self, m: &Mission, fleet: &[Vehicle]) {
         let t = &m.timing;
-        let ops = m.operators.len();
+        let ops = m.operators.len().div_ceil(fleet.len().max(1));
         if ops == 0 {
             return;
         }
-        let refills = ops.div_ceil(m.vehicle.capacity) - 1;
+        let capacity = fleet.iter().map(|v| v.capacity).max().unwrap_or(1).max(1);
+        let refills = ops.div_ceil(capacity) - 1;
         let need = ops
             .saturating_mul(t.n_han)
             .saturating_add(refills.saturating_mul(t.n_rs));
+        let busiest = if fleet.len() > 1 {
+            format!(" on the busiest of {} vehicles", fleet.len())
+        } else {
+            String::new()
+        };
         if need > t.n {
             let secs = need as f64 * t.sample_time;
             self.report(
                 Diagnostic::new(
                     FieldPath::root("timing").key("horizon"),
                     format!(
-                        "the dwells alone need {secs:.2} s ({ops} handover(s) of {} s and {refills} refill(s) of {} s) but the horizon is {} s",
+                        "the dwells alone need {secs:.2} s ({ops} handover(s) of {} s and {refills} refill(s) of {} s{busiest}) but the horizon is {} s",
                         t.handover_time, t.refill_time, t.horizon
                     ),
                 )

@@ -1,0 +1,87 @@
+//! A mission flown by several vehicles: `[[vehicles]]` and `[fleet]` (`docs/fleet.md`).
+//!
+//! A [`Fleet`] holds one [`Mission`] per vehicle: the same site and job, each with its own
+//! vehicle (start, limits, capacity). Every single-vehicle part of the program (the score,
+//! the tour, the planner) then works on a vehicle's mission as it is; what is the fleet's own
+//! (who serves whom, the separation) is decided over them.
+
+use super::Mission;
+
+/// A checked fleet: every vehicle's mission and the separation they keep.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Fleet {
+    /// The vehicles, in file order.
+    pub vehicles: Vec<FleetVehicle>,
+    /// `[fleet] separation` `D`, metres: the least distance between any two vehicles at every
+    /// sample. 0 for a fleet of one.
+    pub separation: f64,
+}
+
+/// One vehicle of a fleet.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FleetVehicle {
+    /// Its name (`[[vehicles]] name`; `vehicle` for a `[vehicle]` file).
+    pub name: String,
+    /// The autopilot's MAVLink system id, when the file gives it.
+    pub system_id: Option<u8>,
+    /// The mission with this vehicle: the site and the job are every vehicle's.
+    pub mission: Mission,
+}
+
+/// The name of the one vehicle of a `[vehicle]` file.
+pub const SINGLE_VEHICLE_NAME: &str = "vehicle";
+
+impl Fleet {
+    /// The site and the job (the first vehicle's mission).
+    pub fn site(&self) -> &Mission {
+        &self.vehicles[0].mission
+    }
+
+    /// The vehicles' names, in file order.
+    pub fn names(&self) -> Vec<&str> {
+        self.vehicles.iter().map(|v| v.name.as_str()).collect()
+    }
+
+    /// A lower bound on the fleet's mission time: every operator is served by some vehicle,
+    /// which then needs at least the time of serving that operator alone,
+    ///
+    /// ```text
+    /// T >= max_q min_v bound(mission of v serving {q} alone)
+    /// ```
+    ///
+    /// with `bound` a lower bound on one vehicle's mission time (`tour::time_lower_bound`).
+    /// For one vehicle, `bound` of its whole mission.
+    pub fn time_lower_bound(&self, bound: impl Fn(&Mission) -> f64) -> f64 {
+        if self.vehicles.len() == 1 {
+            return bound(self.site());
+        }
+        let ops = self.site().operators.len();
+        (0..ops)
+            .map(|q| {
+                let alone: Vec<bool> = (0..ops).map(|i| i == q).collect();
+                self.vehicles
+                    .iter()
+                    .map(|v| bound(&v.mission.serving(&alone)))
+                    .fold(f64::INFINITY, f64::min)
+            })
+            .fold(0.0, f64::max)
+    }
+}
+
+impl Mission {
+    /// This mission with only the operators `u[q]` to serve: the others still stand where
+    /// they are, so their body and behind regions stay keep-out, as obstacles (as
+    /// [`Mission::remaining`] keeps those of operators served).
+    pub fn serving(&self, u: &[bool]) -> Mission {
+        let others: Vec<bool> = (0..self.operators.len())
+            .map(|q| !u.get(q).copied().unwrap_or(false))
+            .collect();
+        self.remaining(
+            0,
+            self.vehicle.start,
+            self.vehicle.start_velocity,
+            &others,
+            self.vehicle.tools_at_start,
+        )
+    }
+}
