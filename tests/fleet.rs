@@ -182,7 +182,7 @@ fn two_vehicles_meet_a_horizon_one_cannot_and_eval_scores_them() {
 
 #[test]
 fn a_fleet_is_refused_where_one_vehicle_is_taken_and_eval_wants_one_file_each() {
-    let r = handover(&["plan", PAIR]);
+    let r = handover(&["spec", PAIR]);
     assert_eq!(r.code, 2, "{}", r.stderr);
     assert_contains(
         &r.stderr,
@@ -217,4 +217,117 @@ fn check_reports_every_fleet_mistake_at_its_line() {
         &r.stderr,
         &format!("{f}:33:14: fleet.separation: must be a positive number of m, not 0"),
     );
+}
+
+#[test]
+fn plan_assigns_the_operators_keeps_the_vehicles_apart_and_writes_a_csv_each() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("pair.csv");
+    let r = handover(&["plan".to_string(), PAIR.into(), "--csv".into(), arg(&out)]);
+    assert_eq!(r.code, 0, "{}\n{}", r.stdout, r.stderr);
+    assert_contains(
+        &r.stdout,
+        "fleet tour of \"mockup-pair\" (2 vehicles, minimizing the makespan, optimal)",
+    );
+    assert_contains(&r.stdout, "uav1 serves ho1");
+    assert_contains(&r.stdout, "uav2 serves ho2");
+    assert_contains(&r.stdout, "verdict    satisfied");
+    let files = [
+        dir.path().join("pair-uav1.csv"),
+        dir.path().join("pair-uav2.csv"),
+    ];
+    // What plan wrote, eval scores the same: satisfied, apart at every sample.
+    let ev = handover(&[
+        "eval".to_string(),
+        PAIR.into(),
+        arg(&files[0]),
+        arg(&files[1]),
+        "--json".into(),
+    ]);
+    assert_eq!(ev.code, 0, "{}\n{}", ev.stdout, ev.stderr);
+    let v: serde_json::Value = serde_json::from_str(&ev.stdout).unwrap();
+    let rho = v["rho"].as_f64().unwrap();
+    let sep = v["separation"]["sep"].as_f64().unwrap();
+    assert!(rho > 0.0 && sep > 0.0, "rho {rho}, Sep {sep}");
+    assert_contains(&r.stdout, &format!("rho = {rho:.6}"));
+    // Each vehicle ends in a station of its own.
+    let ends: Vec<String> = v["vehicles"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| {
+            x["evaluation"]["sequence"]
+                .as_array()
+                .unwrap()
+                .last()
+                .unwrap()["name"]
+                .to_string()
+        })
+        .collect();
+    assert_ne!(ends[0], ends[1], "{ends:?}");
+    // A fleet's plan has no single picture or plan file yet, and says so.
+    let r = handover(&["plan", PAIR, "--svg", "x.svg"]);
+    assert_eq!(r.code, 2);
+    assert_contains(&r.stderr, "--svg is for one vehicle");
+}
+
+#[test]
+fn tour_of_a_fleet_gives_each_vehicle_its_operators_and_the_makespan() {
+    let r = handover(&["tour", PAIR, "--json"]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    let v: serde_json::Value = serde_json::from_str(&r.stdout).unwrap();
+    assert_eq!(v["optimal"], true);
+    let vehicles = v["vehicles"].as_array().unwrap();
+    assert_eq!(vehicles.len(), 2);
+    let times: Vec<f64> = vehicles
+        .iter()
+        .map(|x| x["time"].as_f64().unwrap())
+        .collect();
+    let makespan = v["makespan"].as_f64().unwrap();
+    assert_eq!(makespan, times.iter().copied().fold(0.0, f64::max));
+    // Below one vehicle's bound: sharing the operators is what buys the horizon.
+    let one = handover::tour::time_lower_bound(&pair().vehicles[0].mission);
+    assert!(makespan < v["horizon"].as_f64().unwrap() && makespan < one);
+    let mut served: Vec<String> = vehicles
+        .iter()
+        .flat_map(|x| {
+            x["serves"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|s| s.to_string())
+        })
+        .collect();
+    served.sort();
+    assert_eq!(served, ["\"ho1\"", "\"ho2\""]);
+}
+
+#[test]
+fn a_vehicle_planned_among_traffic_keeps_its_distance_at_every_sample() {
+    // Another vehicle hovers, for the whole mission, where the mock-up's plan passes half way
+    // along its first leg: planned with it as traffic, the plan goes round it by D.
+    let m = mission::load(&at("missions/mockup.toml")).unwrap();
+    let s = TrajSettings::default();
+    let free = traj::plan(&m, &s).unwrap();
+    let first = free.score.schedule[0].start;
+    let hover = free.trajectory.p[first / 2];
+    let d = 0.6;
+    let mut among = m.clone();
+    among.traffic = vec![mission::Traffic {
+        name: "other".into(),
+        p: vec![hover],
+        separation: d,
+    }];
+    assert!(spec::score(&among, &free.trajectory.p).unwrap().safety < 0.0);
+    let planned = traj::plan(&among, &s).unwrap();
+    let closest = planned
+        .trajectory
+        .p
+        .iter()
+        .map(|x| (*x - hover).norm())
+        .fold(f64::INFINITY, f64::min);
+    assert!(closest >= d, "closest {closest} m, separation {d} m");
+    assert!(planned.score.rho > 0.0, "rho {}", planned.score.rho);
+    // With no traffic the mission is the file's: the same score as before.
+    assert_eq!(spec::score(&m, &free.trajectory.p).unwrap(), free.score);
 }

@@ -6,7 +6,7 @@ use clap::ValueEnum;
 use handover::flight::say;
 use handover::{mission, plot, spec, tour, traj};
 use std::io::Write;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// `handover check`'s arguments.
 #[derive(clap::Args)]
@@ -105,6 +105,23 @@ pub struct TourArgs {
 
 /// `handover tour`: the order, each leg, the total against the horizon (exit 3 when over).
 pub fn tour(a: TourArgs) -> Result<Exit, Failure> {
+    let fleet = mission::load_fleet(&a.mission)?;
+    if fleet.vehicles.len() > 1 {
+        if a.cost != CostArg::Time {
+            return Err(bad_input(format!(
+                "{}: a fleet's tour minimizes its makespan in flight time; --cost distance is for one vehicle",
+                a.mission.display()
+            )));
+        }
+        let t = tour::plan_fleet(&fleet, &tour::TourSettings::default())?;
+        let mut out = std::io::stdout().lock();
+        if a.json {
+            writeln!(out, "{}", t.to_json())?;
+        } else {
+            writeln!(out, "{t}")?;
+        }
+        return Ok(exit::satisfied(t.fits()));
+    }
     let m = mission::load(&a.mission)?;
     let t = tour::plan(&m, a.cost.into(), &tour::TourSettings::default())?;
     let mut out = std::io::stdout().lock();
@@ -187,6 +204,10 @@ pub fn plan(a: PlanArgs) -> Result<Exit, Failure> {
         plot::Format::of(p).map_err(|e| bad_input(e.to_string()))?;
     }
     settings.validate().map_err(plan_failure)?;
+    let fleet = mission::load_fleet(&a.mission)?;
+    if fleet.vehicles.len() > 1 {
+        return plan_fleet(&a, &fleet, &settings);
+    }
     let (m, bytes) = mission::load_with_bytes(&a.mission)?;
     let plan = if a.guess_only {
         traj::plan_guess(&m, &settings)
@@ -215,6 +236,77 @@ pub fn plan(a: PlanArgs) -> Result<Exit, Failure> {
         writeln!(out, "{report}")?;
     }
     Ok(exit::satisfied(report.satisfied()))
+}
+
+/// `OUT.csv` for vehicle `name` of a fleet: `OUT-NAME.csv` (the extension kept, if any).
+pub fn per_vehicle(path: &Path, name: &str) -> PathBuf {
+    let stem = path
+        .file_stem()
+        .map_or_else(String::new, |s| s.to_string_lossy().into_owned());
+    let file = match path.extension() {
+        Some(ext) => format!("{stem}-{name}.{}", ext.to_string_lossy()),
+        None => format!("{stem}-{name}"),
+    };
+    path.with_file_name(file)
+}
+
+/// `handover plan` of a fleet: the joint tour, each vehicle's trajectory keeping apart from
+/// the others', the fleet's score as `eval` reports it, and one CSV per vehicle when asked.
+fn plan_fleet(
+    a: &PlanArgs,
+    fleet: &mission::Fleet,
+    s: &traj::TrajSettings,
+) -> Result<Exit, Failure> {
+    let refuse = |flag: &str| {
+        Err(bad_input(format!(
+            "{}: {flag} is for one vehicle; a fleet's plan writes one CSV per vehicle (--csv OUT.csv)",
+            a.mission.display()
+        )))
+    };
+    if a.guess_only {
+        return refuse("--guess-only");
+    }
+    if a.out.is_some() {
+        return refuse("--out");
+    }
+    if a.svg.is_some() {
+        return refuse("--svg");
+    }
+    if a.cost != CostArg::Time {
+        return refuse("--cost distance");
+    }
+    let plan = traj::plan_fleet(fleet, s).map_err(plan_failure)?;
+    let trajs: Vec<spec::Trajectory> = plan.trajectories().into_iter().cloned().collect();
+    let ev = spec::evaluate_fleet(fleet, &trajs, &spec::EvalSettings::default())
+        .map_err(|e| bad_input(format!("{}: {e}", a.mission.display())))?;
+    if let Some(p) = &a.csv {
+        for (v, t) in fleet.vehicles.iter().zip(&trajs) {
+            let out = per_vehicle(p, &v.name);
+            std::fs::write(&out, t.to_csv()).map_err(|e| cannot_write(&out, e))?;
+        }
+    }
+    let mut out = std::io::stdout().lock();
+    if a.json {
+        let mut j = ev.to_json();
+        j["tour"] = plan.tour.to_json();
+        j["rounds"] = plan.rounds.into();
+        j["tour_seconds"] = plan.tour_time.as_secs_f64().into();
+        j["trajectory_seconds"] = plan.trajectory_time.as_secs_f64().into();
+        writeln!(out, "{j}")?;
+    } else {
+        writeln!(out, "{}", plan.tour)?;
+        writeln!(
+            out,
+            "planned in {:.2} s: the joint tour {:.3} s, the trajectories {:.2} s ({} round{})",
+            (plan.tour_time + plan.trajectory_time).as_secs_f64(),
+            plan.tour_time.as_secs_f64(),
+            plan.trajectory_time.as_secs_f64(),
+            plan.rounds,
+            if plan.rounds == 1 { "" } else { "s" }
+        )?;
+        writeln!(out, "{ev}")?;
+    }
+    Ok(exit::satisfied(ev.satisfied()))
 }
 
 /// `handover eval`'s arguments.
@@ -316,7 +408,7 @@ pub enum RobustnessArg {
 }
 
 /// `--cost`.
-#[derive(Clone, Copy, ValueEnum)]
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum CostArg {
     /// Flight time along obstacle-free paths.
     Time,

@@ -6,6 +6,7 @@
 //! (who serves whom, the separation) is decided over them.
 
 use super::Mission;
+use crate::coord::Enu;
 
 /// A checked fleet: every vehicle's mission and the separation they keep.
 #[derive(Clone, Debug, PartialEq)]
@@ -83,5 +84,53 @@ impl Mission {
             &others,
             self.vehicle.tools_at_start,
         )
+    }
+}
+
+/// Another vehicle's planned path, which a vehicle keeps `separation` from at every sample:
+/// the separation of a fleet (docs/semantics.md, "Fleets") seen from one vehicle that plans
+/// while the others' plans stand. Its safety at sample `k` gains the term
+///
+/// ```text
+/// |p(k) - q(k)|_2 - D
+/// ```
+///
+/// with `q(k)` the other's position (held at its last beyond its end: a vehicle that has
+/// ended, or holds, stays where it is).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Traffic {
+    /// The other vehicle's name.
+    pub name: String,
+    /// Its positions at this mission's samples `0, 1, ...`; at least one.
+    pub p: Vec<Enu>,
+    /// `D`, metres.
+    pub separation: f64,
+}
+
+impl Traffic {
+    /// The other's position at sample `k`.
+    pub fn at(&self, k: usize) -> Enu {
+        self.p[k.min(self.p.len() - 1)]
+    }
+
+    /// `|x - q(k)|_2 - D`: how far position `x` at sample `k` keeps clear of the separation.
+    pub fn clearance(&self, k: usize, x: Enu) -> f64 {
+        (x - self.at(k)).norm() - self.separation
+    }
+
+    /// The same path seen from sample `k0` on (a mission's rest from `k0`).
+    pub fn from(&self, k0: usize) -> Traffic {
+        Traffic {
+            p: self.p[k0.min(self.p.len() - 1)..].to_vec(),
+            ..self.clone()
+        }
+    }
+
+    /// The same path on a grid `c` times coarser: every `c`-th sample.
+    pub fn every(&self, c: usize) -> Traffic {
+        Traffic {
+            p: self.p.iter().step_by(c.max(1)).copied().collect(),
+            ..self.clone()
+        }
     }
 }

@@ -17,7 +17,7 @@ mod summary;
 pub mod update;
 mod validate;
 
-pub use fleet::{Fleet, FleetVehicle};
+pub use fleet::{Fleet, FleetVehicle, Traffic};
 pub use geometry::Box3;
 pub use raw::key_paths;
 pub use shorthand::{Shorthand, Side};
@@ -55,6 +55,11 @@ pub struct Mission {
     pub operators: Vec<Operator>,
     /// The shorthand dimensions in force (defaults unless `[shorthand]` changed them).
     pub shorthand: Shorthand,
+    /// Other vehicles' planned paths that this vehicle keeps apart from at every sample: a
+    /// fleet's vehicles plan around each other with them (`docs/fleet.md`). Never in a file:
+    /// empty for every mission read, and then nothing here changes.
+    #[serde(skip)]
+    pub traffic: Vec<Traffic>,
 }
 
 /// `[timing]`, checked: every duration is a whole number of samples.
@@ -164,6 +169,9 @@ impl Mission {
         m.vehicle.start = p;
         m.vehicle.start_velocity = v;
         m.vehicle.tools_at_start = tools.min(m.vehicle.capacity);
+        for t in &mut m.traffic {
+            *t = t.from(k0);
+        }
         let (done, left): (Vec<_>, Vec<_>) = self
             .operators
             .iter()

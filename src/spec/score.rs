@@ -207,7 +207,10 @@ impl TaskValues {
         let t = &m.timing;
         let mut safety = (f64::INFINITY, 0);
         for (k, x) in p.iter().enumerate() {
-            let s = regions.safety(*x);
+            let s = m
+                .traffic
+                .iter()
+                .fold(regions.safety(*x), |s, o| s.min(o.clearance(k, *x)));
             if s < safety.0 {
                 safety = (s, k);
             }

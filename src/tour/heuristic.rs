@@ -10,8 +10,9 @@
 
 use super::{Problem, Stop, Tour};
 
-/// The best refills for serving operators in `order`, and the cost.
-fn split(p: &Problem, order: &[usize]) -> (f64, Vec<Stop>) {
+/// The best refills for serving operators in `order`, and the cost: ending at the best
+/// station, or at station `end` when given.
+pub(super) fn split(p: &Problem, order: &[usize], end: Option<usize>) -> (f64, Vec<Stop>) {
     let cap = p.capacity;
     let n = order.len();
     let inf = f64::INFINITY;
@@ -57,7 +58,10 @@ fn split(p: &Problem, order: &[usize]) -> (f64, Vec<Stop>) {
     } else {
         p.operator_node(order[n - 1])
     };
-    let (end_c, end_r) = best_station(last, None);
+    let (end_c, end_r) = match end {
+        Some(r) => (p.c(last, p.station_node(r)), r),
+        None => best_station(last, None),
+    };
     let (mut cost, mut t) = (inf, 0);
     for (tt, v) in h[n].iter().enumerate() {
         if v + end_c < cost {
@@ -111,7 +115,7 @@ pub fn solve(p: &Problem, rounds: usize) -> Tour {
         order.push(q);
         at = p.operator_node(q);
     }
-    let (mut best, mut stops) = split(p, &order);
+    let (mut best, mut stops) = split(p, &order, None);
     // First-improvement local search: move one operator, or reverse a run.
     for _ in 0..rounds {
         let mut improved = false;
@@ -123,7 +127,7 @@ pub fn solve(p: &Problem, rounds: usize) -> Tour {
                 let mut cand = order.clone();
                 let q = cand.remove(i);
                 cand.insert(j, q);
-                let (c, s) = split(p, &cand);
+                let (c, s) = split(p, &cand, None);
                 if c < best - 1e-12 {
                     (best, stops, order, improved) = (c, s, cand, true);
                 }
@@ -133,7 +137,7 @@ pub fn solve(p: &Problem, rounds: usize) -> Tour {
             for j in i + 2..=n {
                 let mut cand = order.clone();
                 cand[i..j].reverse();
-                let (c, s) = split(p, &cand);
+                let (c, s) = split(p, &cand, None);
                 if c < best - 1e-12 {
                     (best, stops, order, improved) = (c, s, cand, true);
                 }
@@ -214,7 +218,7 @@ mod tests {
     fn split_refills_optimally_for_a_fixed_order() {
         let p = random_problem(5, 2, 2, 7);
         let order: Vec<usize> = (0..5).collect();
-        let (c, stops) = split(&p, &order);
+        let (c, stops) = split(&p, &order, None);
         assert!(p.is_valid(&stops));
         // Brute force: refill or not (best station) after each of the first 4 handovers.
         let mut best = f64::INFINITY;

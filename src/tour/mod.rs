@@ -12,12 +12,16 @@
 
 mod bound;
 mod dp;
+pub mod fleet;
+mod fleet_site;
 mod heuristic;
 pub mod paths;
 mod site;
 
 pub use bound::{dwell_speed, fastest, leg_bounds, time_lower_bound};
-pub use site::{plan, problem_for, unreachable, Cost, Leg, SiteError, SiteTour};
+pub use fleet::{solve_fleet, FleetProblem, FleetTour};
+pub use fleet_site::{fleet_problem, plan_fleet, FleetSiteTour, VehicleTour};
+pub use site::{along, plan, problem_for, unreachable, Cost, Leg, SiteError, SiteTour};
 
 use crate::coord::Enu;
 use serde::Serialize;
@@ -237,6 +241,12 @@ impl Tour {
 /// Why a tour problem cannot be solved.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum TourError {
+    /// A fleet with no vehicle.
+    #[error("the fleet has no vehicle")]
+    NoVehicle,
+    /// A fleet whose vehicles' problems are not on the same operators and stations.
+    #[error("the fleet's vehicles have different numbers of operators or stations")]
+    Fleet,
     /// No station to refill or end at.
     #[error("the tour needs at least one station")]
     NoStation,

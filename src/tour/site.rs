@@ -357,6 +357,41 @@ fn build(m: &Mission, cost: Cost, clearance: f64) -> Result<(Problem, Moves, Poi
 pub fn plan(m: &Mission, cost: Cost, settings: &TourSettings) -> Result<SiteTour, SiteError> {
     let (p, mv, pts) = build(m, cost, DEFAULT_CLEARANCE)?;
     let tour = solve(&p, settings)?;
+    site_tour(m, cost, &p, &mv, pts, tour)
+}
+
+/// The tour of mission `m` through `stops` (valid for it), with its legs: a vehicle's part of
+/// a fleet's tour, on its own mission. `optimal` and `lower_bound` say what the stops' solver
+/// proved.
+///
+/// # Errors
+/// Unreachable task points.
+pub fn along(
+    m: &Mission,
+    cost: Cost,
+    stops: Vec<Stop>,
+    optimal: bool,
+    lower_bound: f64,
+) -> Result<SiteTour, SiteError> {
+    let (p, mv, pts) = build(m, cost, DEFAULT_CLEARANCE)?;
+    let cost_of = p.cost_of(&stops);
+    let tour = Tour {
+        cost: cost_of,
+        stops,
+        optimal,
+        lower_bound: if optimal { cost_of } else { lower_bound },
+    };
+    site_tour(m, cost, &p, &mv, pts, tour)
+}
+
+fn site_tour(
+    m: &Mission,
+    cost: Cost,
+    p: &Problem,
+    mv: &Moves,
+    pts: Points,
+    tour: Tour,
+) -> Result<SiteTour, SiteError> {
     let mut legs = Vec::new();
     let mut dwells = Vec::new();
     let mut names = Vec::new();

@@ -168,6 +168,25 @@ pub(super) fn margins(m: &Mission, p: &[Enu], br: &Branches) -> Rows {
             });
         }
     }
+    // Another vehicle's path, linearized about the iterate: `n · (p_k - q_k) - D` with `n` the
+    // unit vector from `q_k` to the iterate's `p_k`, below `|p_k - q_k| - D` everywhere (an
+    // inner approximation, as a face is).
+    for o in &m.traffic {
+        for (k, x) in p.iter().enumerate() {
+            let q = o.at(k);
+            let d = *x - q;
+            let c = if d.norm() > 1e-9 {
+                d * (1.0 / d.norm())
+            } else {
+                Enu::new(0.0, 0.0, 1.0)
+            };
+            rows.push(Margin {
+                k,
+                c,
+                d: -(c.x * q.x + c.y * q.y + c.z * q.z) - o.separation,
+            });
+        }
+    }
     let safety = rows.len();
     let mut tasks = Vec::with_capacity(br.schedule.len());
     for (t, app) in br.schedule.iter().zip(&br.approach) {

@@ -4,6 +4,7 @@
 //! [`crate::spec::Trajectory`]); the exact mission robustness is the score.
 
 mod branches;
+pub mod fleet;
 pub mod guess;
 pub mod optimize;
 pub mod planfile;
@@ -13,10 +14,11 @@ mod scp;
 mod settings;
 mod timing;
 
+pub use fleet::{plan_fleet, FleetPlan};
 pub use guess::{initial, GuessError, GuessSettings, Slack};
 pub use optimize::{
-    plan, plan_from_trajectory, plan_guess, replan, Plan, PlanError, ReplanFrom, Robustness,
-    StageTimes, TrajSettings,
+    plan, plan_from_trajectory, plan_guess, plan_tour, replan, Plan, PlanError, ReplanFrom,
+    Robustness, StageTimes, TrajSettings,
 };
 pub use planfile::{mission_hash, PlanFile, PlanFileError, SettingsRecord, TaskRecord};
 pub use report::PlanReport;

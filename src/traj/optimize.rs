@@ -122,6 +122,38 @@ pub fn plan(m: &Mission, s: &TrajSettings) -> Result<Plan, PlanError> {
     s.validate()?;
     let t0 = Instant::now();
     let tour = tour::plan(m, s.cost, &TourSettings::default())?;
+    let plan = plan_tour(m, s, tour)?;
+    Ok(Plan {
+        times: StageTimes {
+            tour: t0.elapsed() - plan.times.guess - plan.times.optimize,
+            ..plan.times.clone()
+        },
+        ..plan
+    })
+}
+
+/// Plans mission `m` along a given tour (a vehicle's part of a fleet's): the initial
+/// trajectory, then the optimizer, as [`plan`] does after its tour.
+///
+/// # Errors
+/// Bad settings, or a tour that the guess cannot fly.
+pub fn plan_tour(m: &Mission, s: &TrajSettings, tour: SiteTour) -> Result<Plan, PlanError> {
+    plan_tour_from(m, s, tour, None)
+}
+
+/// [`plan_tour`], the optimizer starting from trajectory `from` when given (a plan of the same
+/// tour made before, on a mission that has changed since: the others' paths of a fleet), with
+/// the tour's initial guess as its fallback.
+///
+/// # Errors
+/// As [`plan_tour`].
+pub fn plan_tour_from(
+    m: &Mission,
+    s: &TrajSettings,
+    tour: SiteTour,
+    from: Option<Trajectory>,
+) -> Result<Plan, PlanError> {
+    s.validate()?;
     let t1 = Instant::now();
     // A tour that does not fit still gets a plan, the best the optimizer finds, with the
     // reason beside it.
@@ -131,22 +163,26 @@ pub fn plan(m: &Mission, s: &TrajSettings) -> Result<Plan, PlanError> {
         best_effort: true,
     };
     let guess = initial(m, &tour, &effort(Slack::Dwells))?;
-    let moves = initial(m, &tour, &effort(Slack::Moves))?;
+    let warm = from.is_some();
+    let last = match from {
+        Some(t) => t,
+        None => initial(m, &tour, &effort(Slack::Moves))?,
+    };
     let t2 = Instant::now();
     let seq = tasks_of(&tour.tour.stops);
     let plan = optimize(
         m,
         s,
         &seq,
-        vec![guess, moves],
+        vec![guess, last],
         tour,
         Budget::solves(s.retime_budget),
-        false,
+        warm,
     )?;
     let t3 = Instant::now();
     Ok(Plan {
         times: StageTimes {
-            tour: t1 - t0,
+            tour: Duration::ZERO,
             guess: t2 - t1,
             optimize: t3 - t2,
         },
@@ -376,7 +412,7 @@ pub fn replan(
     let t3 = Instant::now();
     Ok(Plan {
         times: StageTimes {
-            tour: t1 - t0,
+            tour: Duration::ZERO,
             guess: t2 - t1,
             optimize: t3 - t2,
         },

@@ -285,7 +285,11 @@ fn pattern_search(
 
 /// `f` of every job, on up to `threads` threads (0: one per core), the results in the jobs'
 /// order.
-fn in_parallel<T: Sync, R: Send>(jobs: &[T], threads: usize, f: impl Fn(&T) -> R + Sync) -> Vec<R> {
+pub(super) fn in_parallel<T: Sync, R: Send>(
+    jobs: &[T],
+    threads: usize,
+    f: impl Fn(&T) -> R + Sync,
+) -> Vec<R> {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let threads = if threads == 0 { cores } else { threads }.clamp(1, jobs.len().max(1));
     if threads == 1 {
@@ -434,6 +438,9 @@ fn coarse(m: &Mission, c: usize) -> Mission {
     t.handover_time = t.n_han as f64 * t.sample_time;
     t.refill_time = t.n_rs as f64 * t.sample_time;
     t.approach_window = t.n_app as f64 * t.sample_time;
+    for o in &mut mc.traffic {
+        *o = o.every(c);
+    }
     mc
 }
 

@@ -248,6 +248,7 @@ impl Checker {
             stations,
             operators,
             shorthand,
+            traffic: Vec::new(),
         };
         self.dwells_fit(&m, &vehicles);
         Some(Parsed {
