@@ -331,3 +331,30 @@ fn a_vehicle_planned_among_traffic_keeps_its_distance_at_every_sample() {
     // With no traffic the mission is the file's: the same score as before.
     assert_eq!(spec::score(&m, &free.trajectory.p).unwrap(), free.score);
 }
+
+#[test]
+fn check_refuses_more_vehicles_than_the_stations_can_hold_at_the_end() {
+    // A third vehicle on the pair's site: three must end in two stations 0.6 m wide, 1 m apart.
+    let text = std::fs::read_to_string(at(PAIR)).unwrap().replacen(
+        "[fleet]",
+        "[[vehicles]]\nname = \"uav3\"\nstart = [2.5, -2.0, 1.0]\nmax_velocity = 1.1\n\
+         max_acceleration = 1.1\ncapacity = 1\n\n[fleet]",
+        1,
+    );
+    let (_d, p) = temp_file("trio.toml", &text);
+    let r = handover(&["check".to_string(), arg(&p)]);
+    assert_eq!(r.code, 3, "{}\n{}", r.stdout, r.stderr);
+    let line = text
+        .lines()
+        .position(|l| l.starts_with("separation"))
+        .unwrap()
+        + 1;
+    assert_contains(
+        &r.stderr,
+        &format!(
+            "{}:{line}:14: fleet.separation: the 3 vehicles must each end at rest in a station, 1 m apart, but the 2 station(s) hold one vehicle each",
+            arg(&p)
+        ),
+    );
+    assert_contains(&r.stderr, "add 1 station(s), fly 2 vehicle(s)");
+}

@@ -5,6 +5,7 @@
 //! the tour, the planner) then works on a vehicle's mission as it is; what is the fleet's own
 //! (who serves whom, the separation) is decided over them.
 
+use super::source::{Diagnostic, FieldPath};
 use super::Mission;
 use crate::coord::Enu;
 
@@ -66,6 +67,44 @@ impl Fleet {
                     .fold(f64::INFINITY, f64::min)
             })
             .fold(0.0, f64::max)
+    }
+}
+
+impl Fleet {
+    /// Why the fleet cannot end, when it cannot: every vehicle ends at rest in a station, at
+    /// least `D` from the others, and a station whose box diagonal is below `D` holds one of
+    /// them at most. With more vehicles than such stations can hold (and no station larger),
+    /// no trajectory satisfies the fleet.
+    pub fn ending_problem(&self) -> Option<Diagnostic> {
+        let nv = self.vehicles.len();
+        let stations = &self.site().stations;
+        let diagonal = |s: &super::Region| (s.region.max - s.region.min).norm();
+        if nv < 2 || stations.iter().any(|s| diagonal(s) >= self.separation) {
+            return None;
+        }
+        if stations.len() >= nv {
+            return None;
+        }
+        let widest = stations.iter().map(diagonal).fold(0.0, f64::max);
+        Some(
+            Diagnostic::new(
+                FieldPath::root("fleet").key("separation"),
+                format!(
+                    "the {nv} vehicles must each end at rest in a station, {} m apart, but the {} \
+                     station(s) hold one vehicle each (no station box is {} m across; the widest \
+                     is {widest:.2} m): the mission cannot be satisfied",
+                    self.separation,
+                    stations.len(),
+                    self.separation
+                ),
+            )
+            .fix(format!(
+                "add {} station(s), fly {} vehicle(s), or make a station box at least {} m across",
+                nv - stations.len(),
+                stations.len(),
+                self.separation
+            )),
+        )
     }
 }
 

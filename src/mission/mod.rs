@@ -285,6 +285,7 @@ pub fn check(
     let f = parse_fleet(&text, &file)?;
     let bound = f.time_lower_bound(time_bound);
     let mut problems = feasibility(f.site(), bound);
+    problems.extend(f.ending_problem());
     if problems.is_empty() {
         return Ok((f, bound, None));
     }
