@@ -25,11 +25,12 @@
 //! lower bound:
 //!
 //! ```text
-//! makespan >= max( max_q min_v T_v({q}),  (1/V) sum_q (T_han + min_{v, i} c_v(i, q)) )
+//! makespan >= max( max_q min_v T_v({q}),  L / V )
 //! ```
 //!
-//! (whoever serves `q` flies at least its tour of `q` alone; every handover is one arrival and
-//! one dwell of some vehicle, and the busiest vehicle carries at least the average).
+//! (whoever serves `q` flies at least its tour of `q` alone; `L` bounds the vehicles' summed
+//! time from below, every handover's arrival and dwell, every vehicle's last move, the refills
+//! that cannot be avoided ([`load`]), and the busiest vehicle carries at least the average).
 
 use super::dp::{self, Table};
 use super::heuristic::split;
@@ -594,22 +595,57 @@ fn lower_bound(p: &FleetProblem, folded: &[Problem]) -> f64 {
                 .fold(f64::INFINITY, f64::min)
         })
         .fold(0.0, f64::max);
-    let load: f64 = (0..n)
+    alone.max(load(p) / nv as f64)
+}
+
+/// A lower bound on the vehicles' summed time: every operator's arrival and dwell, every
+/// vehicle's last move to a station, and the refills the tools on board leave unavoidable,
+///
+/// ```text
+/// sum_q (T_han + min_{v, i} c_v(i, q)) + sum_v min_{x, r} c_v(x, r)
+///   + R (T_rs + min_{v, x, r} c_v(x, r)),   R = ceil((n - sum_v t_v) / max_v C_v)^+
+/// ```
+///
+/// (`x` the start or an operator, `t_v` the tools vehicle `v` starts with; a refill is an
+/// arrival at a station, the move on from it an operator's arrival).
+fn load(p: &FleetProblem) -> f64 {
+    let n = p.operators();
+    let min = |it: &mut dyn Iterator<Item = f64>| it.fold(f64::INFINITY, f64::min);
+    let arrivals: f64 = (0..n)
         .map(|q| {
-            let arrive = p
-                .vehicles
-                .iter()
-                .flat_map(|pv| {
-                    let to = pv.operator_node(q);
-                    (0..pv.nodes())
-                        .filter(move |&i| i != to)
-                        .map(move |i| pv.c(i, to))
-                })
-                .fold(f64::INFINITY, f64::min);
-            p.handover_dwell + arrive
+            min(&mut p.vehicles.iter().flat_map(|pv| {
+                let to = pv.operator_node(q);
+                (0..pv.nodes())
+                    .filter(move |&i| i != to)
+                    .map(move |i| pv.c(i, to))
+            })) + p.handover_dwell
         })
         .sum();
-    alone.max(load / nv as f64)
+    let ends: f64 = p
+        .vehicles
+        .iter()
+        .map(|pv| {
+            min(&mut (0..=n)
+                .flat_map(|x| (0..pv.stations).map(move |r| pv.c(x, pv.station_node(r)))))
+        })
+        .sum();
+    let tools: usize = p.vehicles.iter().map(|pv| pv.tools_at_start).sum();
+    let most = p
+        .vehicles
+        .iter()
+        .map(|pv| pv.capacity)
+        .max()
+        .unwrap_or(1)
+        .max(1);
+    let refills = n.saturating_sub(tools).div_ceil(most);
+    let to_station = if n == 0 {
+        0.0
+    } else {
+        min(&mut p.vehicles.iter().flat_map(|pv| {
+            (0..=n).flat_map(move |q| (0..pv.stations).map(move |r| pv.c(q, pv.station_node(r))))
+        }))
+    };
+    arrivals + ends + refills as f64 * (p.refill_dwell + to_station)
 }
 
 #[cfg(test)]
@@ -717,6 +753,12 @@ mod tests {
                 assert!((p.time_of(v, stops) - t.times[v]).abs() < 1e-9);
             }
             let want = brute_force(&p);
+            let folded: Vec<Problem> = (0..nv).map(|v| p.folded(v)).collect();
+            let lb = lower_bound(&p, &folded);
+            assert!(
+                lb <= want + 1e-9,
+                "seed {seed}: bound {lb} above the optimum {want}"
+            );
             assert!(
                 (t.makespan - want).abs() < 1e-9,
                 "seed {seed}: {} vs brute force {want}",
@@ -732,12 +774,13 @@ mod tests {
             max_exact_operators: 0,
             ..TourSettings::default()
         };
-        for seed in 0..16u64 {
+        for seed in 0..32u64 {
+            let cap = 1 + seed as usize % 3;
             let p = random_fleet(
                 2 + seed as usize % 2,
                 4 + seed as usize % 4,
                 2,
-                2,
+                cap,
                 100 + seed,
             );
             let e = solve_fleet(&p, &exact_only).unwrap();
