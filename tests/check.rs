@@ -311,3 +311,25 @@ fn a_box_no_path_enters_is_valid_but_warned_of() {
     let r = handover(&["check".to_string(), arg(&at("missions/mockup.toml"))]);
     assert!(!r.stderr.contains("warning"), "{}", r.stderr);
 }
+
+#[test]
+fn a_file_that_is_not_utf8_is_named_with_the_byte_where_it_stops_being() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("bad.toml");
+    std::fs::write(&p, b"name = \"x\xff\"\n").unwrap();
+    for cmd in ["check", "tour", "plan", "eval"] {
+        let mut args = vec![cmd.to_string(), arg(&p)];
+        if cmd == "eval" {
+            args.push("t.csv".into());
+        }
+        let r = handover(&args);
+        assert_eq!(r.code, 2, "{cmd}: {}", r.stderr);
+        assert_contains(
+            &r.stderr,
+            &format!(
+                "cannot read mission file {}: it is not UTF-8 text (byte 9 is not)",
+                arg(&p)
+            ),
+        );
+    }
+}

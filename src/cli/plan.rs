@@ -122,8 +122,7 @@ pub fn tour(a: TourArgs) -> Result<Exit, Failure> {
         }
         return Ok(exit::satisfied(t.fits()));
     }
-    let m = mission::load(&a.mission)?;
-    let t = tour::plan(&m, a.cost.into(), &tour::TourSettings::default())?;
+    let t = tour::plan(fleet.site(), a.cost.into(), &tour::TourSettings::default())?;
     let mut out = std::io::stdout().lock();
     if a.json {
         writeln!(out, "{}", t.to_json())?;
@@ -204,29 +203,29 @@ pub fn plan(a: PlanArgs) -> Result<Exit, Failure> {
         plot::Format::of(p).map_err(|e| bad_input(e.to_string()))?;
     }
     settings.validate().map_err(plan_failure)?;
-    let fleet = mission::load_fleet(&a.mission)?;
+    let (fleet, bytes) = mission::load_fleet_with_bytes(&a.mission)?;
     if fleet.vehicles.len() > 1 {
         return plan_fleet(&a, &fleet, &settings);
     }
-    let (m, bytes) = mission::load_with_bytes(&a.mission)?;
+    let m = fleet.site();
     let plan = if a.guess_only {
-        traj::plan_guess(&m, &settings)
+        traj::plan_guess(m, &settings)
     } else {
-        traj::plan(&m, &settings)
+        traj::plan(m, &settings)
     };
     let plan = plan.map_err(plan_failure)?;
     let report =
-        traj::PlanReport::new(&m, &plan, &settings).map_err(|e| bad_input(e.to_string()))?;
+        traj::PlanReport::new(m, &plan, &settings).map_err(|e| bad_input(e.to_string()))?;
     if let Some(p) = &a.csv {
         std::fs::write(p, plan.trajectory.to_csv()).map_err(|e| cannot_write(p, e))?;
     }
     if let Some(p) = &a.out {
-        traj::PlanFile::new(&m, &bytes, &plan, report.settings_record())
+        traj::PlanFile::new(m, &bytes, &plan, report.settings_record())
             .write(p)
             .map_err(|e| cannot_write(p, e))?;
     }
     if let Some(p) = &a.svg {
-        let fig = plot::planned_figure(&m, &plan.trajectory, &plan.score);
+        let fig = plot::planned_figure(m, &plan.trajectory, &plan.score);
         plot::write(&fig, p).map_err(failure)?;
     }
     let mut out = std::io::stdout().lock();

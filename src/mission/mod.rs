@@ -352,22 +352,30 @@ pub fn parse_fleet(text: &str, file: &str) -> Result<Fleet, LoadError> {
 /// # Errors
 /// As [`load`], and [`LoadError::NotUtf8`].
 pub fn load_with_bytes(path: &Path) -> Result<(Mission, Vec<u8>), LoadError> {
+    let text = read(path)?;
+    let m = parse(&text, &path.display().to_string())?;
+    Ok((m, text.into_bytes()))
+}
+
+/// [`load_fleet`], with the file's bytes (what a plan file hashes).
+///
+/// # Errors
+/// As [`load_fleet`].
+pub fn load_fleet_with_bytes(path: &Path) -> Result<(Fleet, Vec<u8>), LoadError> {
+    let text = read(path)?;
+    let f = parse_fleet(&text, &path.display().to_string())?;
+    Ok((f, text.into_bytes()))
+}
+
+/// The text of a mission file: its bytes, which must be UTF-8 (else where they stop being).
+fn read(path: &Path) -> Result<String, LoadError> {
     let bytes = std::fs::read(path).map_err(|source| LoadError::Io {
         path: path.to_path_buf(),
         source,
     })?;
-    let text = std::str::from_utf8(&bytes).map_err(|e| LoadError::NotUtf8 {
+    String::from_utf8(bytes).map_err(|e| LoadError::NotUtf8 {
         path: path.to_path_buf(),
-        at: e.valid_up_to(),
-    })?;
-    let m = parse(text, &path.display().to_string())?;
-    Ok((m, bytes))
-}
-
-fn read(path: &Path) -> Result<String, LoadError> {
-    std::fs::read_to_string(path).map_err(|source| LoadError::Io {
-        path: path.to_path_buf(),
-        source,
+        at: e.utf8_error().valid_up_to(),
     })
 }
 

@@ -70,11 +70,7 @@ pub struct FleetTour {
 impl FleetTour {
     /// `(makespan - lower_bound) / makespan`, 0 when optimal.
     pub fn gap(&self) -> f64 {
-        if self.makespan > 0.0 {
-            (self.makespan - self.lower_bound).max(0.0) / self.makespan
-        } else {
-            0.0
-        }
+        super::relative_gap(self.makespan, self.lower_bound)
     }
 
     /// Which vehicle serves each operator.

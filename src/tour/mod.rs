@@ -230,11 +230,17 @@ pub struct Tour {
 impl Tour {
     /// `(cost - lower_bound) / cost`, 0 when optimal.
     pub fn gap(&self) -> f64 {
-        if self.cost > 0.0 {
-            (self.cost - self.lower_bound).max(0.0) / self.cost
-        } else {
-            0.0
-        }
+        relative_gap(self.cost, self.lower_bound)
+    }
+}
+
+/// `(value - bound) / value`, at least 0; 0 for a value of 0: how far a solution can be from
+/// the optimum, as a share of its value.
+fn relative_gap(value: f64, bound: f64) -> f64 {
+    if value > 0.0 {
+        (value - bound).max(0.0) / value
+    } else {
+        0.0
     }
 }
 

@@ -122,10 +122,11 @@ pub fn plan(m: &Mission, s: &TrajSettings) -> Result<Plan, PlanError> {
     s.validate()?;
     let t0 = Instant::now();
     let tour = tour::plan(m, s.cost, &TourSettings::default())?;
+    let t1 = Instant::now();
     let plan = plan_tour(m, s, tour)?;
     Ok(Plan {
         times: StageTimes {
-            tour: t0.elapsed() - plan.times.guess - plan.times.optimize,
+            tour: t1 - t0,
             ..plan.times.clone()
         },
         ..plan
