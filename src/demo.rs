@@ -5,12 +5,16 @@
 //! flight tells the sim when the plan starts (faults given in mission time, `m+T`), and both
 //! sign with the same key. [`fly`] runs the sim in a task, flies, lets the sim run on for
 //! [`SETTLE`] seconds of sim time, so that its account shows the vehicle settled in whatever
-//! state the flight left it, then stops it.
+//! state the flight left it, then stops it. [`fly_fleet`] does the same for a fleet: one sim
+//! per vehicle, each on its own port with its own faults, and the fleet flown by
+//! [`crate::fleet::fly`].
 
+use crate::fleet::{self, FleetReport, FleetSettings};
 use crate::flight::{self, FlightReport, FlySettings, PlanSource};
 use crate::link::Address;
-use crate::mission::Mission;
+use crate::mission::{Fleet, Mission};
 use crate::sim::{Sim, SimError, SimReport, SimSettings};
+use crate::traj::FleetPlan;
 use std::time::Duration;
 use tokio_util::sync::CancellationToken;
 
@@ -68,21 +72,83 @@ pub async fn fly(
     s: FlySettings,
     cancel: CancellationToken,
 ) -> DemoReport {
-    let settle = Duration::from_secs_f64(SETTLE / sim.settings().speed.max(0.01));
-    let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
-    let vehicle = tokio::spawn(sim.run(async {
-        let _ = stopped.await;
-    }));
+    let running = Running::start(vec![sim]);
     let report = flight::fly(m, source, s, cancel).await;
-    tokio::time::sleep(settle).await;
-    let _ = stop.send(());
-    let sim = match vehicle.await {
-        Ok(Ok(r)) => SimEnd::Report(r),
-        Ok(Err(e)) => SimEnd::Failed(e),
-        Err(e) => SimEnd::Abnormal(e.to_string()),
-    };
+    let sim = running.settle().await.pop().expect("one sim");
     DemoReport {
         flight: report,
         sim,
+    }
+}
+
+/// How a fleet's demo went: the fleet's report and each sim's account, in the fleet's order.
+#[derive(Debug)]
+pub struct FleetDemoReport {
+    /// The fleet, as [`fleet::fly`] reports it.
+    pub fleet: FleetReport,
+    /// Each vehicle's sim at the end.
+    pub sims: Vec<SimEnd>,
+}
+
+/// Flies fleet `f` with its plan against one sim per vehicle (`sims`, each wired to its
+/// vehicle's settings in `s` by [`on_loopback`]): the sims in tasks, the fleet until every
+/// flight ends or `cancel` turns true, [`SETTLE`] sim seconds, then every sim is stopped.
+pub async fn fly_fleet(
+    f: &Fleet,
+    plan: &FleetPlan,
+    sims: Vec<Sim>,
+    s: FleetSettings,
+    cancel: CancellationToken,
+) -> FleetDemoReport {
+    let running = Running::start(sims);
+    let report = fleet::fly(f, plan, s, cancel).await;
+    FleetDemoReport {
+        fleet: report,
+        sims: running.settle().await,
+    }
+}
+
+/// A sim running in its task.
+type SimTask = tokio::task::JoinHandle<Result<SimReport, SimError>>;
+
+/// Sims running in tasks, until [`Running::settle`].
+struct Running {
+    settle: Duration,
+    each: Vec<(tokio::sync::oneshot::Sender<()>, SimTask)>,
+}
+
+impl Running {
+    fn start(sims: Vec<Sim>) -> Self {
+        let speed = sims
+            .iter()
+            .map(|s| s.settings().speed)
+            .fold(f64::INFINITY, f64::min);
+        let settle = Duration::from_secs_f64(SETTLE / speed.clamp(0.01, 1e6));
+        let each = sims
+            .into_iter()
+            .map(|sim| {
+                let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
+                let task = tokio::spawn(sim.run(async {
+                    let _ = stopped.await;
+                }));
+                (stop, task)
+            })
+            .collect();
+        Running { settle, each }
+    }
+
+    /// Lets the sims run on [`SETTLE`] sim seconds, stops them, and takes their accounts.
+    async fn settle(self) -> Vec<SimEnd> {
+        tokio::time::sleep(self.settle).await;
+        let mut out = Vec::new();
+        for (stop, task) in self.each {
+            let _ = stop.send(());
+            out.push(match task.await {
+                Ok(Ok(r)) => SimEnd::Report(r),
+                Ok(Err(e)) => SimEnd::Failed(e),
+                Err(e) => SimEnd::Abnormal(e.to_string()),
+            });
+        }
+        out
     }
 }

@@ -9,6 +9,7 @@
 pub mod autopilot;
 pub mod coord;
 pub mod demo;
+pub mod fleet;
 pub mod flight;
 pub mod flightlog;
 pub mod link;

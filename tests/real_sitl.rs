@@ -1,6 +1,8 @@
 //! Flights on the real autopilots, as test peers: ArduCopter SITL flies every mission in
 //! `missions/`, PX4 SIH flies a field-scale mission (`tests/data/field-sih.toml`, boxes of
-//! 2 m and more, since SIH's position estimate wanders 0.3–0.7 m).
+//! 2 m and more, since SIH's position estimate wanders 0.3–0.7 m). A fleet: two ArduCopter
+//! instances fly `missions/fleet/mockup-pair.toml`, two PX4 SIH instances
+//! `tests/data/field-sih-pair.toml`, each pair from one companion (`fly --connect NAME=URL`).
 //!
 //! PX4 flies it four times: twice as soon as the stack is ready and after 20 s and 45 s on the
 //! ground, since PX4's local estimate moves while the vehicle waits; each reaches mission
@@ -12,7 +14,7 @@
 //! ArduCopter track within twice the stack's own hold error (0.06 m mean, measured with
 //! pymavlink: 0.12 m rms).
 //!
-//! The stacks are built by `../shared/sitl/build-real-sitl.sh WORKSHOP MIRRORS` (about half an
+//! The stacks are built by `sitl/build-real-sitl.sh WORKSHOP MIRRORS` (about half an
 //! hour on 2 cores), which writes `WORKSHOP/px4/start_sitl.sh` and
 //! `WORKSHOP/ardupilot/start_sitl.sh`. The tests run when `HANDOVER_PX4_SITL` and
 //! `HANDOVER_ARDUPILOT_SITL` name those two folders:
@@ -48,14 +50,20 @@ fn stack(var: &str) -> Option<PathBuf> {
     Some(dir)
 }
 
-/// A running stack, stopped when dropped.
-struct Sitl(PathBuf);
+/// A running stack, stopped when dropped: its folder and its instance flags (`-I N`).
+struct Sitl(PathBuf, Vec<String>);
 
 impl Sitl {
     /// A fresh start with parameters `params` (NAME=VALUE), waiting for READY.
     fn start(dir: &Path, params: &[&str]) -> Sitl {
+        Sitl::start_instance(dir, &[], params)
+    }
+
+    /// A fresh start of instance `instance` (`["-I", "1"]`; none: instance 0).
+    fn start_instance(dir: &Path, instance: &[&str], params: &[&str]) -> Sitl {
         let out = Command::new("bash")
             .arg(dir.join("start_sitl.sh"))
+            .args(instance)
             .args(params)
             .output()
             .expect("start_sitl.sh runs");
@@ -66,7 +74,10 @@ impl Sitl {
             dir.display(),
             String::from_utf8_lossy(&out.stderr)
         );
-        Sitl(dir.to_path_buf())
+        Sitl(
+            dir.to_path_buf(),
+            instance.iter().map(|s| s.to_string()).collect(),
+        )
     }
 }
 
@@ -74,6 +85,7 @@ impl Drop for Sitl {
     fn drop(&mut self) {
         let _ = Command::new("bash")
             .arg(self.0.join("start_sitl.sh"))
+            .args(&self.1)
             .arg("stop")
             .output();
     }
@@ -313,6 +325,99 @@ fn every_mission_flies_on_real_arducopter() {
             f.mission,
             f.tracking_rms
         );
+    }
+}
+
+#[test]
+fn a_pair_flies_on_two_real_arducopters_from_one_companion() {
+    let Some(dir) = stack("HANDOVER_ARDUPILOT_SITL") else {
+        return;
+    };
+    // Instance 0 on TCP 5760 (system id 1), instance 1 on 5770 (system id 2).
+    let _one = Sitl::start_instance(&dir, &["-I", "0"], &[]);
+    let _two = Sitl::start_instance(&dir, &["-I", "1"], &[]);
+    fly_pair(
+        "ArduCopter",
+        "missions/fleet/mockup-pair.toml",
+        &["uav1=tcpout:127.0.0.1:5760", "uav2=tcpout:127.0.0.1:5770"],
+        &["--ready-timeout", "120"],
+    );
+}
+
+#[test]
+fn a_field_pair_flies_on_two_real_px4_sih_from_one_companion() {
+    let Some(dir) = stack("HANDOVER_PX4_SITL") else {
+        return;
+    };
+    // Instance 0 offboard on UDP 14540 (system id 1), instance 1 on 14541 (system id 2);
+    // hold, not POSCTL, if a stream ever stopped.
+    let _one = Sitl::start_instance(&dir, &["-i", "0"], &["COM_OBL_RC_ACT=5"]);
+    let _two = Sitl::start_instance(&dir, &["-i", "1"], &["COM_OBL_RC_ACT=5"]);
+    fly_pair(
+        "PX4 SIH",
+        "tests/data/field-sih-pair.toml",
+        &["uav1=udpin:0.0.0.0:14540", "uav2=udpin:0.0.0.0:14541"],
+        &[],
+    );
+}
+
+/// Flies the two-vehicle fleet `mission` from one companion over `connects` (NAME=URL):
+/// satisfied, both to the end, landed and disarmed, no failsafe, never closer than `D`, and
+/// each vehicle's log read back satisfied.
+fn fly_pair(stack: &str, mission: &str, connects: &[&str], args: &[&str]) {
+    let stamp = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
+    let log = log_dir().join(format!("{stamp}-pair.mcap"));
+    let mut a = vec![
+        "fly".to_string(),
+        mission.to_string(),
+        "--log".into(),
+        arg(&log),
+    ];
+    for c in connects {
+        a.extend(["--connect".to_string(), c.to_string()]);
+    }
+    a.extend(args.iter().map(|s| s.to_string()));
+    let r = handover(&a);
+    eprintln!("{}", r.stdout);
+    let fleet = r.stdout.split("── the fleet ──").nth(1).unwrap_or("");
+    assert_eq!(r.code, 0, "{}\n{}", r.stdout, r.stderr);
+    for name in ["uav1", "uav2"] {
+        assert!(
+            fleet.contains(&format!("{name}: flew the mission to its end")),
+            "{fleet}"
+        );
+    }
+    let closest: f64 = fleet
+        .split("separation: closest ")
+        .nth(1)
+        .and_then(|l| l.split_whitespace().next())
+        .and_then(|x| x.parse().ok())
+        .expect("the closest separation");
+    assert!(closest >= 0.0, "{fleet}");
+    assert!(
+        !r.stdout.contains("left OFFBOARD") && !r.stdout.contains("left GUIDED"),
+        "a failsafe took a vehicle"
+    );
+    assert_eq!(
+        r.stdout
+            .matches("vehicle: land: landed and disarmed")
+            .count(),
+        2
+    );
+    assert!(r.stdout.contains("system 1)") && r.stdout.contains("system 2)"));
+    for name in ["uav1", "uav2"] {
+        let each = log.with_file_name(format!("{stamp}-pair-{name}.mcap"));
+        let i = handover(&["inspect", &arg(&each), "--json"]);
+        assert_eq!(i.code, 0, "{name}: {}", i.stderr);
+        let j: serde_json::Value = serde_json::from_str(&i.stdout).unwrap();
+        let rho = j["flown"]["rho"].as_f64().unwrap_or(f64::NAN);
+        eprintln!(
+            "real {stack} pair: {name} flown rho {rho:.3}, tracking rms {} m; closest {closest:.3} m beyond D",
+            j["tracking"]["rms"]
+        );
+        assert!(rho > 0.0, "{name}: rho {rho}");
     }
 }
 

@@ -53,6 +53,21 @@ pub fn flight(r: &FlightReport) -> Exit {
     }
 }
 
+/// A fleet's exit code: 4 when any vehicle's safe state was not confirmed, 1 when none flew,
+/// 0 when the fleet's flown score is satisfied, else 3.
+pub fn fleet(r: &handover::fleet::FleetReport) -> Exit {
+    let each: Vec<Exit> = r.flights.iter().map(flight).collect();
+    if each.contains(&Exit::Unsafe) {
+        Exit::Unsafe
+    } else if each.iter().all(|e| *e == Exit::Failure) {
+        Exit::Failure
+    } else if r.satisfied() {
+        Exit::Success
+    } else {
+        Exit::Unsatisfied
+    }
+}
+
 /// Usage errors are bad input (exit 2); `--help` and `--version` are a success.
 pub fn usage(e: clap::Error) -> ExitCode {
     let code = if e.use_stderr() {

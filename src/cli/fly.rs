@@ -17,15 +17,16 @@ use std::path::PathBuf;
 #[derive(clap::Args)]
 pub struct FlyCommand {
     /// The mission file.
-    mission: PathBuf,
-    /// Where the autopilot is (see the grammar below).
+    pub(super) mission: PathBuf,
+    /// Where the autopilot is (see the grammar below). For a fleet, NAME=URL once per
+    /// vehicle: one link each.
     #[arg(
         help_heading = "Connection",
         long,
         default_value = "udpin:0.0.0.0:14540",
         value_name = "URL"
     )]
-    connect: handover::link::Address,
+    pub(super) connect: Vec<String>,
     /// The companion's MAVLink system id (the vehicle's own, for a companion on board).
     #[arg(
         help_heading = "Connection",
@@ -33,7 +34,7 @@ pub struct FlyCommand {
         default_value_t = 1,
         value_name = "N"
     )]
-    system_id: u8,
+    pub(super) system_id: u8,
     /// The companion's MAVLink component id (191: onboard computer).
     #[arg(
         help_heading = "Connection",
@@ -41,11 +42,11 @@ pub struct FlyCommand {
         default_value_t = 191,
         value_name = "N"
     )]
-    component_id: u8,
+    pub(super) component_id: u8,
     /// MAVLink 2 signing key file: 64 hex characters (the 32-byte key), or a passphrase
     /// hashed with SHA-256 as MAVProxy does. [default: unsigned]
     #[arg(help_heading = "Connection", long, value_name = "FILE")]
-    signing_key: Option<PathBuf>,
+    pub(super) signing_key: Option<PathBuf>,
     /// Wait this long for an autopilot's heartbeat, seconds.
     #[arg(
         help_heading = "Connection",
@@ -53,20 +54,20 @@ pub struct FlyCommand {
         default_value_t = 10.0,
         value_name = "SECONDS"
     )]
-    heartbeat_timeout: f64,
+    pub(super) heartbeat_timeout: f64,
     #[command(flatten)]
-    fly: FlyArgs,
+    pub(super) fly: FlyArgs,
 }
 
 /// `handover demo`'s flags.
 #[derive(clap::Args)]
 pub struct DemoCommand {
     /// The mission file (default: the mock-up, built in).
-    mission: Option<PathBuf>,
+    pub(super) mission: Option<PathBuf>,
     /// Sign MAVLink 2 on both sides with this key file (as `fly --signing-key`).
     /// [default: unsigned]
     #[arg(help_heading = "Connection", long, value_name = "FILE")]
-    signing_key: Option<PathBuf>,
+    pub(super) signing_key: Option<PathBuf>,
     /// An operator steps somewhere else during the flight: NAME,T,X,Y,Z[,HEADING] (mission
     /// time T, seconds; the new position, and heading, in the mission frame); repeatable.
     #[arg(
@@ -75,21 +76,34 @@ pub struct DemoCommand {
         value_name = "NAME,T,X,Y,Z[,H]",
         allow_negative_numbers = true
     )]
-    move_operator: Vec<String>,
+    pub(super) move_operator: Vec<String>,
     /// Sim time stands still while the companion replans, so the flight in sim time is the
     /// same however long planning takes on this machine (a busy machine, a slow one). For
     /// tests and comparisons: a real vehicle flies on while the companion plans, and by
     /// default the sim does too.
     #[arg(help_heading = "Sim vehicle", long)]
-    sim_waits_for_plans: bool,
+    pub(super) sim_waits_for_plans: bool,
+    /// A fleet's vehicle leaves the mission at mission time T, into its --on-abort safe state,
+    /// as one whose link is lost or a pilot takes: NAME,T (repeatable). The others cover its
+    /// operators not yet served (unless --no-cover). [default: none]
+    #[arg(help_heading = "Faults", long = "drop", value_name = "NAME,T")]
+    pub(super) drop: Vec<String>,
+    /// A fleet flies on without covering a vehicle that leaves: its operators not yet served
+    /// stay unserved (for comparisons). [default: cover]
+    #[arg(help_heading = "Faults", long)]
+    pub(super) no_cover: bool,
     #[command(flatten)]
-    vehicle: VehicleArgs,
+    pub(super) vehicle: VehicleArgs,
     #[command(flatten)]
-    fly: FlyArgs,
+    pub(super) fly: FlyArgs,
 }
 
 /// `handover fly`: connect, plan, fly, land; the summary; the exit code of the flight.
 pub fn fly(a: FlyCommand) -> Result<Exit, Failure> {
+    if a.connect.iter().any(|c| named(c).is_some()) {
+        let (fleet, bytes) = mission::load_fleet_with_bytes(&a.mission)?;
+        return super::fleet::fly(a, fleet, bytes);
+    }
     let FlyCommand {
         mission: path,
         connect,
@@ -99,6 +113,17 @@ pub fn fly(a: FlyCommand) -> Result<Exit, Failure> {
         heartbeat_timeout,
         fly,
     } = a;
+    let connect = match connect.as_slice() {
+        [one] => one
+            .parse::<handover::link::Address>()
+            .map_err(|e| bad_input(format!("--connect {one}: {e}")))?,
+        _ => {
+            return Err(bad_input(format!(
+                "--connect is given {} times: one vehicle takes one URL (NAME=URL, once per vehicle, is for a fleet)",
+                connect.len()
+            )))
+        }
+    };
     let mut settings = fly.settings(connect)?;
     settings.system_id = system_id;
     settings.component_id = component_id;
@@ -125,9 +150,27 @@ pub fn fly(a: FlyCommand) -> Result<Exit, Failure> {
     finish_flight(&report, fly.trace.as_deref())
 }
 
+/// `--connect NAME=URL`: the vehicle's name and the URL (`None`: a URL alone). A URL's own
+/// `=` comes after its scheme's `:`.
+pub(super) fn named(text: &str) -> Option<(&str, &str)> {
+    let (name, url) = text.split_once('=')?;
+    (!name.contains(':')).then_some((name.trim(), url.trim()))
+}
+
 /// `handover demo`: the same flight against the built-in sim in this process, and the sim's
 /// account of the vehicle at the end.
 pub fn demo(a: DemoCommand) -> Result<Exit, Failure> {
+    if let Some(p) = &a.mission {
+        let (fleet, bytes) = mission::load_fleet_with_bytes(p)?;
+        if fleet.vehicles.len() > 1 {
+            return super::fleet::demo(a, fleet, bytes);
+        }
+    }
+    if let Some(d) = a.drop.first() {
+        return Err(bad_input(format!(
+            "--drop {d}: a vehicle of a fleet leaves; this mission has one vehicle"
+        )));
+    }
     let DemoCommand {
         mission: path,
         signing_key,
@@ -135,6 +178,7 @@ pub fn demo(a: DemoCommand) -> Result<Exit, Failure> {
         sim_waits_for_plans,
         vehicle,
         fly,
+        ..
     } = a;
     // Every number is checked before any file is read or anything starts.
     let sim_base = vehicle.settings(5.0)?;
@@ -229,11 +273,11 @@ pub struct FlyArgs {
     /// companion's. A mode the station commands (hold, RTL, land) is a pilot taking over.
     /// [default: none]
     #[arg(help_heading = "Connection", long, value_name = "URL")]
-    forward: Vec<handover::link::Address>,
+    pub(super) forward: Vec<handover::link::Address>,
     /// Fly this plan (from `handover plan --out`) instead of planning after connecting.
     /// [default: plan after connecting]
     #[arg(help_heading = "Planning", long, value_name = "PLAN.json")]
-    plan: Option<PathBuf>,
+    pub(super) plan: Option<PathBuf>,
     /// Where the mission is: `depot` puts the vehicle, where it stands, below the mission's
     /// start (a mission's [frame] origin takes precedence); `local` takes mission coordinates
     /// as the autopilot's local ENU frame.
@@ -246,7 +290,7 @@ pub struct FlyArgs {
         default_value_t = 50.0,
         value_name = "HZ"
     )]
-    rate: f64,
+    pub(super) rate: f64,
     /// What to do when the plan is flown.
     #[arg(help_heading = "Flight", long, value_enum, default_value_t = SafeArg::Land)]
     end: SafeArg,
@@ -261,7 +305,7 @@ pub struct FlyArgs {
     if_unsatisfiable: UnsatArg,
     /// Upload the workspace as the autopilot's own geofence before take-off.
     #[arg(help_heading = "Flight", long)]
-    geofence: bool,
+    pub(super) geofence: bool,
     /// Refuse to fly below this battery level, percent.
     #[arg(
         help_heading = "Flight",
@@ -269,7 +313,7 @@ pub struct FlyArgs {
         default_value_t = 30,
         value_name = "PERCENT"
     )]
-    min_battery: u8,
+    pub(super) min_battery: u8,
     /// Wait this long (autopilot seconds) for the vehicle to be ready: a position
     /// estimate, home and the estimator's flags (ArduCopter SITL takes about 42 s).
     #[arg(
@@ -278,17 +322,17 @@ pub struct FlyArgs {
         default_value_t = 60.0,
         value_name = "SECONDS"
     )]
-    ready_timeout: f64,
+    pub(super) ready_timeout: f64,
     /// After a lost link comes back, end with --on-abort instead of replanning and flying on.
     #[arg(help_heading = "Flight", long)]
-    no_resume: bool,
+    pub(super) no_resume: bool,
     /// Write the flown trajectory (telemetry in the mission frame, on the mission's time grid)
     /// as CSV, for `handover eval --trace`. [default: not written]
     #[arg(help_heading = "Flight", long, value_name = "FILE")]
-    trace: Option<PathBuf>,
+    pub(super) trace: Option<PathBuf>,
     /// Only warnings and the summary.
     #[arg(help_heading = "Flight", long)]
-    quiet: bool,
+    pub(super) quiet: bool,
     /// Energy weight W of the planner (as `handover plan`).
     #[arg(
         help_heading = "Planning",
@@ -296,11 +340,11 @@ pub struct FlyArgs {
         default_value_t = 0.0,
         value_name = "W"
     )]
-    energy_weight: f64,
+    pub(super) energy_weight: f64,
     /// Watch only: the monitor reports its triggers but the plan is never changed in flight
     /// (a lost link still replans to resume, unless --no-resume).
     #[arg(help_heading = "Monitoring", long)]
-    no_replan: bool,
+    pub(super) no_replan: bool,
     /// Replan when the predicted rho (flown so far + the rest of the plan) falls below this, m.
     #[arg(
         help_heading = "Monitoring",
@@ -308,7 +352,7 @@ pub struct FlyArgs {
         default_value_t = 0.05,
         value_name = "M"
     )]
-    replan_margin: f64,
+    pub(super) replan_margin: f64,
     /// Replan when the tracking error stays above --tracking-tolerance (m) for
     /// --tracking-time (s).
     #[arg(
@@ -317,7 +361,7 @@ pub struct FlyArgs {
         default_value_t = 0.35,
         value_name = "M"
     )]
-    tracking_tolerance: f64,
+    pub(super) tracking_tolerance: f64,
     /// See --tracking-tolerance.
     #[arg(
         help_heading = "Monitoring",
@@ -325,7 +369,7 @@ pub struct FlyArgs {
         default_value_t = 0.5,
         value_name = "SECONDS"
     )]
-    tracking_time: f64,
+    pub(super) tracking_time: f64,
     /// Re-time replans: the most time a replan spends searching the schedule of the rest (leg
     /// lengths, approach leads), seconds of wall time; the new plan takes over late enough to
     /// cover it. A dwell broken by a gust needs it: the dwell is flown again and what follows
@@ -338,37 +382,40 @@ pub struct FlyArgs {
         default_value_t = 0.08,
         value_name = "SECONDS"
     )]
-    replan_search: f64,
+    pub(super) replan_search: f64,
     /// Site updates at given mission times: a file of JSON lines, each with "at" (seconds),
     /// e.g. {"at": 3, "operator": "ho1", "position": [2, 1, 0]} (docs/monitoring.md).
     /// [default: none]
     #[arg(help_heading = "Monitoring", long, value_name = "FILE")]
-    updates: Option<PathBuf>,
+    pub(super) updates: Option<PathBuf>,
     /// Take site updates as JSON lines on this UDP port of 127.0.0.1 while flying (0: any free
     /// one, said when the flight connects). [default: none]
     #[arg(help_heading = "Monitoring", long, value_name = "PORT")]
-    updates_port: Option<u16>,
+    pub(super) updates_port: Option<u16>,
     /// Write the flight log (MCAP: raw MAVLink both ways, telemetry, setpoints, plans, the
     /// monitor, events; docs/logs.md) here. Default: logs/<UTC time>-<mission>.mcap. An
     /// existing file is never overwritten.
     #[arg(help_heading = "Log", long, value_name = "FILE.mcap")]
-    log: Option<PathBuf>,
+    pub(super) log: Option<PathBuf>,
     /// Write no flight log.
     #[arg(help_heading = "Log", long, conflicts_with_all = ["log", "live"])]
-    no_log: bool,
+    pub(super) no_log: bool,
     /// Refuse to fly when the log's disk has less than this free, MiB (a flight of the
     /// mock-up takes about 1 MiB; a minute about 2).
     #[arg(help_heading = "Log", long, default_value_t = 64, value_name = "MIB")]
-    log_min_free: u64,
+    pub(super) log_min_free: u64,
     /// Serve the log's channels live over the Foxglove WebSocket protocol while flying
     /// (default address 127.0.0.1:8765; in Foxglove: Open connection, Foxglove WebSocket).
     #[arg(help_heading = "Log", long, value_name = "ADDR", num_args = 0..=1, default_missing_value = "127.0.0.1:8765")]
-    live: Option<std::net::SocketAddr>,
+    pub(super) live: Option<std::net::SocketAddr>,
 }
 
 impl FlyArgs {
     /// The executor's settings from these flags, connecting to `address`.
-    fn settings(&self, address: handover::link::Address) -> Result<FlySettings, Failure> {
+    pub(super) fn settings(
+        &self,
+        address: handover::link::Address,
+    ) -> Result<FlySettings, Failure> {
         let f = self;
         let mut s = FlySettings::new(address);
         s.forward = f.forward.clone();
@@ -404,21 +451,45 @@ impl FlyArgs {
         bytes: Vec<u8>,
         s: &handover::flight::FlySettings,
     ) -> Option<(flightlog::LogSettings, flightlog::LogHeader)> {
+        self.log_setup_for(m, mission_file, bytes, s, None)
+    }
+
+    /// [`FlyArgs::log_setup`] for vehicle `(v, NAME)` of a fleet: its own log, `OUT-NAME.mcap`
+    /// of --log (or the default's), live on --live's port + v.
+    pub(super) fn log_setup_for(
+        &self,
+        m: &mission::Mission,
+        mission_file: &str,
+        bytes: Vec<u8>,
+        s: &handover::flight::FlySettings,
+        vehicle: Option<(usize, &str)>,
+    ) -> Option<(flightlog::LogSettings, flightlog::LogHeader)> {
         let f = self;
         if f.no_log {
             return None;
         }
-        let mut ls = match &f.log {
-            Some(p) => flightlog::LogSettings::at(p.clone()),
-            None => flightlog::LogSettings {
+        let mut ls = match (&f.log, vehicle) {
+            (Some(p), None) => flightlog::LogSettings::at(p.clone()),
+            (Some(p), Some((_, name))) => {
+                flightlog::LogSettings::at(super::plan::per_vehicle(p, name))
+            }
+            (None, _) => flightlog::LogSettings {
                 numbered: true,
                 ..flightlog::LogSettings::at(flightlog::default_path(
                     std::path::Path::new("logs"),
-                    &m.name,
+                    &match vehicle {
+                        Some((_, name)) => format!("{}-{name}", m.name),
+                        None => m.name.clone(),
+                    },
                 ))
             },
         };
-        ls.live = f.live;
+        ls.live = f.live.map(|mut a| {
+            if let Some((v, _)) = vehicle {
+                a.set_port(a.port().saturating_add(v as u16));
+            }
+            a
+        });
         ls.min_free = f.log_min_free.saturating_mul(1 << 20);
         ls.inject_panic = s
             .inject_panic
@@ -516,7 +587,7 @@ fn injected_panic() -> Result<Option<handover::flight::InjectPanic>, Failure> {
 
 /// Reads `--updates FILE` and checks every update, with `--move-operator`'s, against the
 /// mission before anything flies: an unknown operator or an impossible position is bad input.
-fn read_update_files(
+pub(super) fn read_update_files(
     f: &FlyArgs,
     m: &mission::Mission,
     s: &mut handover::flight::FlySettings,
@@ -582,7 +653,7 @@ fn move_operator(text: &str) -> Result<(f64, handover::mission::Update), Failure
 }
 
 /// The plan to fly: read and checked against the mission when given, else planned in flight.
-fn plan_source(
+pub(super) fn plan_source(
     m: &mission::Mission,
     bytes: &[u8],
     plan: Option<&std::path::Path>,
@@ -598,7 +669,7 @@ fn plan_source(
 }
 
 /// A token cancelled on Ctrl-C.
-fn ctrl_c_token() -> tokio_util::sync::CancellationToken {
+pub(super) fn ctrl_c_token() -> tokio_util::sync::CancellationToken {
     let token = tokio_util::sync::CancellationToken::new();
     let cancel = token.clone();
     tokio::spawn(async move {
@@ -610,7 +681,7 @@ fn ctrl_c_token() -> tokio_util::sync::CancellationToken {
 }
 
 /// Prints the summary, writes the flown trace, and picks the exit code.
-fn finish_flight(
+pub(super) fn finish_flight(
     report: &handover::flight::FlightReport,
     trace: Option<&std::path::Path>,
 ) -> Result<Exit, Failure> {

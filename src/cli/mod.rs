@@ -8,6 +8,7 @@
 //! - [`exit`]: the exit codes, mapped from every outcome in one place.
 
 pub mod exit;
+pub mod fleet;
 pub mod fly;
 pub mod logs;
 pub mod plan;
@@ -114,11 +115,17 @@ handover sim --udp-out 127.0.0.1:14550 --param COM_OBL_RC_ACT=0 --wind 0,2,0")]
     /// The same flight and summary as `fly`, with the sim's own account of the vehicle at the
     /// end (on stderr). --speed (default 5) and --autopilot pass to the sim, as do its faults
     /// (--wind, --gust, --blackout, --pilot-at, ...; see `handover sim --help`).
+    ///
+    /// A fleet (`[[vehicles]]`) flies from this one companion against one sim per vehicle, one
+    /// flight each: `NAME:` before a fault's value gives it to that vehicle alone, --drop
+    /// NAME,T makes one leave the mission and the others cover its workers (docs/fleet.md).
     #[command(after_help = "Examples:\n  handover demo\n  \
 handover demo --autopilot ardupilot --speed 10\n  \
 handover demo missions/substation.toml --trace flown.csv\n  \
 handover eval missions/substation.toml flown.csv --trace     # score what was flown\n  \
 handover demo --blackout 12,15 --speed 2\n  \
+handover demo missions/fleet/mockup-pair.toml --gust uav2:m+3,1,4,0,0\n  \
+handover demo missions/fleet/substation-crew.toml --drop uav2,8      # the others cover\n  \
 handover demo --speed 1 --live        # and in Foxglove: Open connection, ws://127.0.0.1:8765")]
     Demo(Box<fly::DemoCommand>),
     /// Draw a plan file or a flight log to SVG and PNG.

@@ -37,7 +37,9 @@ pub struct SimArgs {
     vehicle: VehicleArgs,
 }
 
-/// The simulated vehicle and what goes wrong with it (`sim` and `demo`).
+/// The simulated vehicle and what goes wrong with it (`sim` and `demo`). In a fleet's demo
+/// every fault flag takes `NAME:` before its value for one vehicle only (`--gust
+/// uav2:m+5,2,6,0,0`); without it, the value is every vehicle's.
 
 #[derive(clap::Args)]
 pub struct VehicleArgs {
@@ -68,7 +70,7 @@ pub struct VehicleArgs {
         value_name = "N,E,D",
         allow_negative_numbers = true
     )]
-    wind: Option<String>,
+    wind: Vec<String>,
     /// A gust: START,DURATION,NORTH,EAST,DOWN (START in sim seconds, or in `demo` m+T,
     /// mission seconds after the plan starts; s; m/s); repeatable.
     /// [default: none, or the scenario's]
@@ -95,7 +97,7 @@ pub struct VehicleArgs {
         value_name = "N,E,D",
         allow_negative_numbers = true
     )]
-    position_drift: Option<String>,
+    position_drift: Vec<String>,
     /// Fraction of frames lost in each direction (0..1). [default: 0, or the scenario's]
     #[arg(help_heading = "Faults", long, value_name = "FRACTION")]
     loss: Option<f64>,
@@ -105,23 +107,23 @@ pub struct VehicleArgs {
     /// No frame gets through between these times: START,END (sim seconds, or in `demo` both
     /// in mission seconds: m+12,m+15). [default: none, or the scenario's]
     #[arg(help_heading = "Faults", long, value_name = "START,END")]
-    blackout: Option<String>,
+    blackout: Vec<String>,
     /// The estimator fails at this time (sim seconds; in `demo` also m+T, mission seconds).
     /// [default: never, or the scenario's]
     #[arg(help_heading = "Faults", long, value_name = "TIME")]
-    estimator_failure_at: Option<String>,
+    estimator_failure_at: Vec<String>,
     /// The battery drops to 15% at this time (sim seconds; in `demo` also m+T).
     /// [default: never, or the scenario's]
     #[arg(help_heading = "Faults", long, value_name = "TIME")]
-    low_battery_at: Option<String>,
+    low_battery_at: Vec<String>,
     /// A pilot takes the vehicle out of offboard/guided at this time (sim seconds; in `demo`
     /// also m+T, mission seconds). [default: never, or the scenario's]
     #[arg(help_heading = "Faults", long, value_name = "TIME")]
-    pilot_at: Option<String>,
+    pilot_at: Vec<String>,
     /// The autopilot refuses to arm, with this reason (a failing pre-arm check).
     /// [default: arming allowed, or the scenario's]
     #[arg(help_heading = "Faults", long, value_name = "REASON")]
-    deny_arming: Option<String>,
+    deny_arming: Vec<String>,
     /// Seed of the random faults (noise, loss). [default: 0, or the scenario's]
     #[arg(help_heading = "Faults", long, value_name = "N")]
     seed: Option<u64>,
@@ -158,6 +160,16 @@ impl VehicleArgs {
     /// the vehicle and scenario files read, the flags merged onto them
     /// ([`handover::sim::settings::merge`]).
     pub fn settings(&self, default_speed: f64) -> Result<handover::sim::SimSettings, Failure> {
+        self.settings_for(default_speed, None)
+    }
+
+    /// [`VehicleArgs::settings`] for vehicle `who.0` of a fleet of `who.1`: the faults marked
+    /// for it (`NAME:`) and the unmarked.
+    pub fn settings_for(
+        &self,
+        default_speed: f64,
+        who: Option<(&str, &[&str])>,
+    ) -> Result<handover::sim::SimSettings, Failure> {
         let unreadable = |e: handover::sim::FileError| bad_input(e.to_string());
         let vehicle = self
             .vehicle_file
@@ -171,37 +183,101 @@ impl VehicleArgs {
             .map(handover::sim::Scenario::read)
             .transpose()
             .map_err(unreadable)?;
-        handover::sim::settings::merge(scenario, vehicle, &self.into(), default_speed)
+        handover::sim::settings::merge(scenario, vehicle, &overrides(self, who)?, default_speed)
             .map_err(|e| bad_input(e.to_string()))
     }
 }
 
-/// The flags as the sim's overrides, their values as given (the library checks them).
-impl From<&VehicleArgs> for handover::sim::Overrides {
-    fn from(v: &VehicleArgs) -> Self {
-        handover::sim::Overrides {
-            personality: v.autopilot.into(),
-            speed: v.speed,
-            params: v.params.clone(),
-            origin: v.origin.clone(),
-            ready_after: v.ready_after,
-            takeoff_delay: v.takeoff_delay,
-            wind: v.wind.clone(),
-            gusts: v.gusts.clone(),
-            position_noise: v.position_noise,
-            position_wander: v.position_wander,
-            position_drift: v.position_drift.clone(),
-            loss: v.loss,
-            latency: v.latency,
-            blackout: v.blackout.clone(),
-            estimator_failure_at: v.estimator_failure_at.clone(),
-            low_battery_at: v.low_battery_at.clone(),
-            pilot_at: v.pilot_at.clone(),
-            deny_arming: v.deny_arming.clone(),
-            seed: v.seed,
-            free_run: v.free_run,
+/// The flags as the sim's overrides, their values as given (the library checks them): for
+/// the one vehicle (`who` none), or for vehicle `who.0` of a fleet of `who.1`, which takes
+/// the values marked `NAME:` for it and those unmarked.
+fn overrides(
+    v: &VehicleArgs,
+    who: Option<(&str, &[&str])>,
+) -> Result<handover::sim::Overrides, Failure> {
+    let many = |flag: &str, values: &[String]| pick_all(flag, values, who);
+    let one = |flag: &str, values: &[String]| -> Result<Option<String>, Failure> {
+        let mut got = pick_all(flag, values, who)?;
+        match got.len() {
+            0 | 1 => Ok(got.pop()),
+            _ => Err(bad_input(format!(
+                "--{flag} is given {} times{}: give it once",
+                got.len(),
+                who.map_or(String::new(), |(n, _)| format!(" for {n}"))
+            ))),
+        }
+    };
+    Ok(handover::sim::Overrides {
+        personality: v.autopilot.into(),
+        speed: v.speed,
+        params: many("param", &v.params)?,
+        origin: v.origin.clone(),
+        ready_after: v.ready_after,
+        takeoff_delay: v.takeoff_delay,
+        wind: one("wind", &v.wind)?,
+        gusts: many("gust", &v.gusts)?,
+        position_noise: v.position_noise,
+        position_wander: v.position_wander,
+        position_drift: one("position-drift", &v.position_drift)?,
+        loss: v.loss,
+        latency: v.latency,
+        blackout: one("blackout", &v.blackout)?,
+        estimator_failure_at: one("estimator-failure-at", &v.estimator_failure_at)?,
+        low_battery_at: one("low-battery-at", &v.low_battery_at)?,
+        pilot_at: one("pilot-at", &v.pilot_at)?,
+        deny_arming: one("deny-arming", &v.deny_arming)?,
+        // Each vehicle its own noise.
+        seed: match who {
+            Some((n, names)) => {
+                let i = names.iter().position(|x| *x == n).unwrap_or(0) as u64;
+                Some(v.seed.unwrap_or(0).wrapping_add(i))
+            }
+            None => v.seed,
+        },
+        free_run: v.free_run,
+    })
+}
+
+/// The values of `--FLAG` that are vehicle `who.0`'s: `NAME:VALUE` for it, and the unmarked.
+/// A `NAME:` of no vehicle of the fleet is bad input; for one vehicle (`who` none) every value
+/// is its own, and a `NAME:` is refused.
+fn pick_all(
+    flag: &str,
+    values: &[String],
+    who: Option<(&str, &[&str])>,
+) -> Result<Vec<String>, Failure> {
+    let mut out = Vec::new();
+    for value in values {
+        // A reason (`--deny-arming`) may hold a colon of its own: only a leading name counts.
+        let marked = value
+            .split_once(':')
+            .filter(|(n, _)| {
+                let mut c = n.chars();
+                c.next().is_some_and(|c| c.is_ascii_alphabetic())
+                    && c.all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
+            })
+            .filter(|(n, _)| flag != "deny-arming" || who.is_some_and(|(_, ns)| ns.contains(n)));
+        match (marked, who) {
+            (None, _) => out.push(value.clone()),
+            (Some((n, rest)), Some((me, names))) => {
+                if !names.contains(&n) {
+                    return Err(bad_input(format!(
+                        "--{flag} {value}: no vehicle {n} in this fleet ({})",
+                        names.join(", ")
+                    )));
+                }
+                if n == me {
+                    out.push(rest.to_string());
+                }
+            }
+            (Some((n, _)), None) => {
+                return Err(bad_input(format!(
+                "--{flag} {value}: `{n}:` picks a vehicle of a fleet; this mission has one vehicle"
+            )))
+            }
         }
     }
+    Ok(out)
 }
 
 /// `handover sim`: the simulated vehicle until Ctrl-C.

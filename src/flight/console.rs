@@ -15,6 +15,9 @@ pub struct Console {
     /// Every event, in order, for the report.
     pub events: Vec<String>,
     log: Recorder,
+    /// `NAME: ` before every line on the terminal: a vehicle of a fleet, whose lines mix
+    /// with the others' (and no status line, which they would fight over).
+    label: String,
 }
 
 impl Console {
@@ -27,7 +30,16 @@ impl Console {
             last_status: None,
             events: Vec::new(),
             log,
+            label: String::new(),
         }
+    }
+
+    /// This console for vehicle `name` of a fleet: its lines marked with its name, no status
+    /// line.
+    pub fn for_vehicle(mut self, name: &str) -> Self {
+        self.label = format!("{name}: ");
+        self.tty = false;
+        self
     }
 
     fn clear(&mut self) {
@@ -46,7 +58,7 @@ impl Console {
         });
         if !self.quiet {
             self.clear();
-            say(format_args!("{s}\n"));
+            say(format_args!("{}{s}\n", self.label));
         }
     }
 
@@ -66,7 +78,7 @@ impl Console {
             text: s.to_string(),
         });
         self.clear();
-        say(format_args!("warning: {s}\n"));
+        say(format_args!("{}warning: {s}\n", self.label));
     }
 
     /// The live status line (on a terminal, at most 5 times a second).

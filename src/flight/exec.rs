@@ -60,32 +60,10 @@ pub(crate) async fn fly_with(
     replanner: Replanner,
 ) -> FlightReport {
     let mut console = Console::new(s.quiet, s.log.clone());
-    let mut report = FlightReport {
-        mission: m.clone(),
-        connection: s.connect.to_string(),
-        autopilot: None,
-        anchor: None,
-        outcome: Outcome::Refused(String::new()),
-        safety: Safety::Untouched,
-        plan_rho: None,
-        flown: None,
-        partial: None,
-        tracking: None,
-        jitter: None,
-        prestreamed: Vec::new(),
-        ground_drift: None,
-        takeoff: None,
-        replans: Vec::new(),
-        replan_tally: String::new(),
-        replan_latency_ms: Vec::new(),
-        triggers: Vec::new(),
-        monitor: None,
-        join_max: None,
-        round_trips: None,
-        events: Vec::new(),
-        panic: None,
-        link: LinkCounts::default(),
-    };
+    if let Some(seat) = &s.crew {
+        console = console.for_vehicle(&seat.name());
+    }
+    let mut report = FlightReport::refused(m.clone(), s.connect.to_string(), "");
     if let Err(e) = s.validate() {
         report.outcome = Outcome::Refused(e.to_string());
         return report;
@@ -282,6 +260,13 @@ impl Flight {
         )
         .await
         {
+            if let Some(seat) = &self.sess.settings.crew {
+                let (what, why) = e.parts();
+                seat.leave(
+                    None,
+                    &why.map_or(what.to_string(), |w| format!("{what}: {w}")),
+                );
+            }
             report.outcome = e;
             return;
         }
@@ -289,6 +274,17 @@ impl Flight {
             Err(e) => Stop::aborted(self.sess.settings.on_abort, format!("taking off: {e}")),
             Ok(()) => self.mission_loop(report).await,
         };
+        // In a fleet the others learn at once: they cover for a vehicle that left while it
+        // is being made safe.
+        if let Some(seat) = &self.sess.settings.crew {
+            match &stop {
+                Stop::Done => seat.done(),
+                other => seat.leave(
+                    self.course.here(&self.sess.state).map(|(p, _)| p),
+                    &other.why(),
+                ),
+            }
+        }
         self.end_action = match &stop {
             Stop::Done => Some(self.sess.settings.end),
             Stop::Aborted { action, .. } => Some(*action),
@@ -361,6 +357,9 @@ impl Flight {
             .warn(&format!("{why}; making the vehicle safe"));
         report.panic = Some(msg.to_string());
         report.outcome = Outcome::Aborted(why.clone());
+        if let Some(seat) = &self.sess.settings.crew {
+            seat.leave(self.course.here(&self.sess.state).map(|(p, _)| p), &why);
+        }
         self.end_action = Some(self.sess.settings.on_abort);
         self.setpoints
             .restart_if_dead(&self.sess, &self.course)
@@ -398,7 +397,24 @@ impl Flight {
         };
         let order = crate::spec::handover_order(track.schedule.iter().map(|s| s.task));
         let live = Live::new(self.course.mission(), order).ok();
-        self.course.start(self.sess.now(), live);
+        let crew = self.sess.settings.crew.clone();
+        // A fleet's vehicles share mission time 0: each waits at its start for the others.
+        let t0 = match &crew {
+            None => self.sess.now(),
+            Some(seat) => match self.gather(seat).await {
+                Ok(t0) => t0,
+                Err(e) => match self.interrupted(e, report).await {
+                    Recovery::Ended(stop) => return stop,
+                    Recovery::Resumed => self.sess.now(),
+                },
+            },
+        };
+        self.course.start(t0, live);
+        if let Some(seat) = &crew {
+            seat.flying();
+            seat.post_plan(&track.trajectory.p);
+        }
+        let mut posted = self.replanning.version();
         if let Some(cell) = &self.sess.settings.mission_start {
             let _ = cell.set(self.course.t0());
         }
@@ -436,8 +452,17 @@ impl Flight {
                         .watch(t, error, &mut self.sess, &mut self.course);
                     self.replanning
                         .poll_updates(t, &mut self.sess, &mut self.course);
+                    if let Some(seat) = &crew {
+                        self.crew_step(seat, t, &mut posted);
+                    }
                     if t >= horizon {
                         return Stop::Done;
+                    }
+                    if let Some(at) = self.sess.settings.leave_at.filter(|at| t >= *at) {
+                        return Stop::aborted(
+                            self.sess.settings.on_abort,
+                            format!("left the mission at {at:.2} s, as told (--drop)"),
+                        );
                     }
                 }
                 Ok(_) => {}
@@ -466,6 +491,79 @@ impl Flight {
                 return Stop::Panicked(msg);
             }
             self.status();
+        }
+    }
+
+    /// At the start, in a fleet: waits (the stream holding the vehicle there) until every
+    /// vehicle is at its start or gone, and returns the autopilot time of the fleet's mission
+    /// time 0.
+    async fn gather(&mut self, seat: &super::Seat) -> Result<f64, FlightError> {
+        let said = Instant::now();
+        let mut told = false;
+        loop {
+            if let Some(at) = seat.at_gate() {
+                if Instant::now() >= at {
+                    let clock = self.sess.clock.lock().map(|c| c.at(at));
+                    return Ok(clock.unwrap_or_else(|_| self.sess.now()));
+                }
+            } else if !told && said.elapsed() > Duration::from_secs(1) {
+                self.sess
+                    .console
+                    .event("at the start: waiting for the fleet's other vehicles");
+                told = true;
+            }
+            self.sess.pass(0.01 * self.sess.rate().max(0.1)).await?;
+        }
+    }
+
+    /// A fleet's share of a sample at mission time `t`: where this vehicle is, what it has
+    /// served, the plan it flies (when a replan took over since `posted`), the operators
+    /// handed to it, and the separation ahead.
+    fn crew_step(&mut self, seat: &super::Seat, t: f64, posted: &mut u64) {
+        let Some((p, v)) = self.course.here(&self.sess.state) else {
+            return;
+        };
+        seat.post_position(t, p, v);
+        if let Some(live) = self.course.live() {
+            let served = self
+                .course
+                .mission()
+                .operators
+                .iter()
+                .zip(&live.status().operators)
+                .filter(|(_, s)| **s == crate::monitor::TaskState::Served)
+                .map(|(o, _)| o.name.clone())
+                .collect();
+            seat.post_served(served);
+        }
+        if self.replanning.version() != *posted {
+            *posted = self.replanning.version();
+            if let Some(track) = self.course.track() {
+                seat.post_plan(&track.trajectory.p);
+            }
+        }
+        for u in seat.take_inbox() {
+            self.replanning
+                .apply_update(u, t, &mut self.sess, &mut self.course);
+        }
+        let threat = self
+            .course
+            .track()
+            .and_then(|track| seat.threat(t, &track.trajectory.p, p));
+        // Beyond the next seconds: this vehicle's plan against the plans of those it yields
+        // to, as they stand (two replans at once may have crossed).
+        let dt = self.course.mission().timing.sample_time;
+        let k = (t / dt).max(0.0) as usize;
+        let ahead = || {
+            self.course
+                .track()
+                .and_then(|track| seat.clearance(&track.trajectory.p, k, true))
+                .filter(|c| c.0 < 0.0)
+        };
+        if let Some((margin, with, at)) = threat.or_else(ahead) {
+            let cause = super::replanning::Cause::Separation { with, margin, at };
+            self.replanning
+                .separation(t, cause, &mut self.sess, &mut self.course);
         }
     }
 

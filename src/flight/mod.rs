@@ -23,6 +23,7 @@ mod clock;
 mod connect;
 mod console;
 mod course;
+mod crew;
 mod exec;
 mod fence;
 mod link_loss;
@@ -45,8 +46,9 @@ mod track;
 pub use crate::autopilot::SafeAction;
 pub use anchor::{Anchor, Placement};
 pub use console::say;
+pub use crew::{Board, Member, Phase, Seat, GATE_LEAD, SEPARATION_LOOKAHEAD};
 pub use exec::fly;
-pub use logged::with_log;
+pub use logged::{with_log, with_logs};
 pub use report::{FlightReport, GroundDrift, Jitter, LinkCounts, Outcome, Safety, Takeoff};
 pub use supervise::{InjectPanic, InjectPanicError, PanicPoint};
 
@@ -127,6 +129,13 @@ pub struct FlySettings {
     /// waits for the planner (`demo --sim-waits-for-plans`). Default none: the vehicle flies
     /// on while the companion plans, as a real one does.
     pub planning: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
+    /// This vehicle's seat in a fleet flown by this companion ([`Seat`]): one mission time 0
+    /// for all, the others' plans kept apart from, operators handed over. Default none (a
+    /// vehicle alone).
+    pub crew: Option<Seat>,
+    /// Leave the mission at this mission time, s, into the `--on-abort` safe state, as a
+    /// vehicle of a fleet that drops out (`demo --drop NAME,T`). Default none.
+    pub leave_at: Option<f64>,
 }
 
 impl FlySettings {
@@ -163,6 +172,8 @@ impl FlySettings {
             inject_panic: None,
             mission_start: None,
             planning: None,
+            crew: None,
+            leave_at: None,
         }
     }
 

@@ -211,6 +211,37 @@ impl fmt::Display for LinkCounts {
 }
 
 impl FlightReport {
+    /// The report of a flight of `m` over `connection` that flew nothing, refused for `why`
+    /// (what a flight's report is until it goes further).
+    pub fn refused(mission: Mission, connection: String, why: &str) -> Self {
+        FlightReport {
+            mission,
+            connection,
+            autopilot: None,
+            anchor: None,
+            outcome: Outcome::Refused(why.to_string()),
+            safety: Safety::Untouched,
+            plan_rho: None,
+            flown: None,
+            partial: None,
+            tracking: None,
+            jitter: None,
+            prestreamed: Vec::new(),
+            ground_drift: None,
+            takeoff: None,
+            replans: Vec::new(),
+            replan_tally: String::new(),
+            replan_latency_ms: Vec::new(),
+            triggers: Vec::new(),
+            monitor: None,
+            join_max: None,
+            round_trips: None,
+            events: Vec::new(),
+            panic: None,
+            link: LinkCounts::default(),
+        }
+    }
+
     /// Whether the flown trajectory satisfies the mission.
     pub fn satisfied(&self) -> bool {
         self.flown.as_ref().is_some_and(|f| f.score.rho > 0.0)

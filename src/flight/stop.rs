@@ -36,6 +36,18 @@ pub(super) enum Stop {
 }
 
 impl Stop {
+    /// Why the flight stopped flying the mission, in words.
+    pub(super) fn why(&self) -> String {
+        match self {
+            Stop::Done => "the mission was flown".into(),
+            Stop::Aborted { why, .. }
+            | Stop::Unsatisfiable(why)
+            | Stop::Taken(why)
+            | Stop::LinkGone { why, .. } => why.clone(),
+            Stop::Panicked(msg) => format!("internal error: {msg}"),
+        }
+    }
+
     /// An abort with `action` for `why`.
     pub(super) fn aborted(action: SafeAction, why: impl Into<String>) -> Self {
         Stop::Aborted {

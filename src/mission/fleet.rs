@@ -112,17 +112,28 @@ impl Mission {
     /// This mission with only the operators `u[q]` to serve: the others still stand where
     /// they are, so their body and behind regions stay keep-out, as obstacles (as
     /// [`Mission::remaining`] keeps those of operators served).
+    ///
+    /// The others' operators are kept as they stand in [`Mission::others`], so that a site
+    /// update can hand one of them to this vehicle ([`crate::mission::Update::Serve`]).
     pub fn serving(&self, u: &[bool]) -> Mission {
         let others: Vec<bool> = (0..self.operators.len())
             .map(|q| !u.get(q).copied().unwrap_or(false))
             .collect();
-        self.remaining(
+        let mut m = self.remaining(
             0,
             self.vehicle.start,
             self.vehicle.start_velocity,
             &others,
             self.vehicle.tools_at_start,
-        )
+        );
+        m.others.extend(
+            self.operators
+                .iter()
+                .zip(&others)
+                .filter(|(_, o)| **o)
+                .map(|(op, _)| op.clone()),
+        );
+        m
     }
 }
 

@@ -60,6 +60,12 @@ pub struct Mission {
     /// empty for every mission read, and then nothing here changes.
     #[serde(skip)]
     pub traffic: Vec<Traffic>,
+    /// The operators of the site that other vehicles of a fleet serve, as they stand: their
+    /// bodies and behind regions are among the obstacles, and a site update
+    /// ([`Update::Serve`]) hands one of them to this vehicle. Never in a file: empty for every
+    /// mission read.
+    #[serde(skip)]
+    pub others: Vec<Operator>,
 }
 
 /// `[timing]`, checked: every duration is a whole number of samples.

@@ -12,7 +12,11 @@
 //! {"operator": "ho2", "position": [-2.0, 1.0, 0.0], "heading": 0.3}
 //! {"obstacle": "tower", "min": [-0.2, -0.2, 0.0], "max": [0.2, 0.2, 4.5]}
 //! {"at": 6.0, "operator": "ho1", "position": [2.0, 1.0, 0.0]}
+//! {"serve": "ho4"}
 //! ```
+//!
+//! `serve` is a fleet's: another vehicle left the mission, and this vehicle now serves one of
+//! its operators (one of [`Mission::others`]).
 //!
 //! `heading` is optional (the operator keeps theirs); `at` (mission time, seconds) is for
 //! update files: it says when the update happens.
@@ -33,6 +37,13 @@ pub enum Update {
         /// Where they face now.
         heading: Option<f64>,
     },
+    /// This vehicle of a fleet now serves operator `name`, whom another vehicle was to
+    /// serve ([`Mission::others`]): their keep-out regions stop being obstacles and become
+    /// theirs again, and they join the operators to serve.
+    Serve {
+        /// The operator's name.
+        name: String,
+    },
     /// An obstacle is now the box `min..max` (axis-aligned).
     Obstacle {
         /// The obstacle's name.
@@ -48,6 +59,7 @@ struct RawUpdate {
     at: Option<f64>,
     operator: Option<String>,
     obstacle: Option<String>,
+    serve: Option<String>,
     position: Option<[f64; 3]>,
     heading: Option<f64>,
     min: Option<[f64; 3]>,
@@ -106,6 +118,20 @@ impl Update {
                     "\"at\" = {t} is not a mission time >= 0"
                 )));
             }
+        }
+        if let Some(name) = r.serve {
+            if r.operator.is_some()
+                || r.obstacle.is_some()
+                || r.position.is_some()
+                || r.heading.is_some()
+                || r.min.is_some()
+                || r.max.is_some()
+            {
+                return Err(UpdateError::Malformed(
+                    "a \"serve\" update names the operator and nothing else".into(),
+                ));
+            }
+            return Ok((r.at, Update::Serve { name }));
         }
         let u = match (r.operator, r.obstacle) {
             (Some(name), None) => {
@@ -189,6 +215,7 @@ impl Update {
                 }
                 j
             }
+            Update::Serve { name } => serde_json::json!({ "serve": name }),
             Update::Obstacle { name, region } => serde_json::json!({
                 "obstacle": name,
                 "min": region.min.to_array(),
@@ -214,6 +241,7 @@ impl Update {
                     .map(|h| format!(" facing {h:.2} rad"))
                     .unwrap_or_default()
             ),
+            Update::Serve { name } => format!("now serving operator {name}"),
             Update::Obstacle { name, region } => format!(
                 "obstacle {name} now ({:.2}, {:.2}, {:.2})..({:.2}, {:.2}, {:.2})",
                 region.min.x, region.min.y, region.min.z, region.max.x, region.max.y, region.max.z
@@ -301,6 +329,23 @@ impl Mission {
                 op.position = Some(p);
                 op.heading = Some(h);
             }
+            Update::Serve { name } => {
+                let q = m
+                    .others
+                    .iter()
+                    .position(|o| o.name == *name)
+                    .ok_or_else(|| UpdateError::NoSuch {
+                        kind: "operator served by another vehicle",
+                        name: name.clone(),
+                    })?;
+                let op = m.others.remove(q);
+                let theirs: Vec<String> = op
+                    .keep_out()
+                    .map(|(what, _)| format!("{name} {what}"))
+                    .collect();
+                m.obstacles.retain(|o| !theirs.contains(&o.name));
+                m.operators.push(op);
+            }
             Update::Obstacle { name, region } => {
                 let o = m
                     .obstacles
@@ -359,6 +404,7 @@ mod tests {
             r#"{"operator": "ho2", "position": [-2.0, 1.25, 0.0], "heading": 0.3}"#,
             r#"{"operator": "ho1", "position": [2.0, 1.0, 0.1]}"#,
             r#"{"obstacle": "tower", "min": [-0.2, -0.2, 0.0], "max": [0.2, 0.2, 4.5]}"#,
+            r#"{"serve": "ho2"}"#,
         ] {
             let (_, u) = Update::parse(line).unwrap();
             assert_eq!(Update::parse(&u.to_line()).unwrap(), (None, u));
@@ -367,6 +413,44 @@ mod tests {
 
     fn mockup() -> Mission {
         super::super::load(std::path::Path::new("missions/mockup.toml")).unwrap()
+    }
+
+    #[test]
+    fn serving_an_operator_of_another_vehicle_makes_them_a_task_and_no_longer_keep_out() {
+        let m = mockup();
+        // ho2 is another vehicle's: its body and behind are keep-out, as obstacles.
+        let mine = m.serving(&[true, false]);
+        assert_eq!(mine.operators.len(), 1);
+        assert_eq!(mine.others.len(), 1);
+        let kept_out = |m: &Mission| {
+            m.obstacles
+                .iter()
+                .filter(|o| o.name.starts_with("ho2 "))
+                .count()
+        };
+        assert!(kept_out(&mine) > 0);
+        let serve = Update::Serve { name: "ho2".into() };
+        let both = mine.apply(&serve).unwrap();
+        assert_eq!(
+            both.operators
+                .iter()
+                .map(|o| o.name.as_str())
+                .collect::<Vec<_>>(),
+            ["ho1", "ho2"]
+        );
+        assert!(both.others.is_empty());
+        assert_eq!(
+            kept_out(&both),
+            0,
+            "ho2's own regions are no obstacle to the vehicle serving them"
+        );
+        assert_eq!(both.obstacles.len(), m.obstacles.len());
+        // Twice, or someone no other vehicle serves: refused, with the reason.
+        let again = both.apply(&serve).unwrap_err().to_string();
+        assert!(
+            again.contains("operator served by another vehicle"),
+            "{again}"
+        );
     }
 
     #[test]

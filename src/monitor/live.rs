@@ -205,12 +205,18 @@ impl Live {
         })
     }
 
-    /// The same flight watched against an updated mission: the samples so far are fed again.
+    /// The same flight watched against an updated mission (an operator moved, an obstacle
+    /// changed, an operator handed over): the samples so far are fed again.
     ///
     /// # Errors
     /// Too many operators.
     pub fn rebuild(&mut self, m: &Mission) -> Result<(), ScoreError> {
         self.last_prediction = None;
+        // An operator handed over from another vehicle: the plan's order no longer names
+        // every operator, and the orders are the file's until the next plan says.
+        if m.operators.len() != self.m.operators.len() {
+            self.orders = vec![(0..m.operators.len()).collect()];
+        }
         let mut monitor = Monitor::new(m, &self.orders)?;
         for p in &self.grid {
             monitor.push(*p);
@@ -371,7 +377,12 @@ impl Live {
                 });
             }
         }
-        if let Some((task, start)) = next {
+        // A task of another site (a plan not yet retargeted after an update) has no window.
+        let known = |t: &Task| match *t {
+            Task::Handover(q) => q < self.m.operators.len(),
+            Task::Refill(i) | Task::End(i) => i < self.m.stations.len(),
+        };
+        if let Some((task, start)) = next.filter(|(t, _)| known(t)) {
             let left = start as f64 * self.m.timing.sample_time - t;
             let target = task.region(&self.m);
             let d = target.nearest_point(p) - p;

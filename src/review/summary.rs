@@ -207,7 +207,28 @@ impl LogSummary {
         let text = std::str::from_utf8(bytes)
             .map_err(|_| bad(format!("the mission attachment {file} is not UTF-8")))?;
         let label = format!("{}:{file}", log.path.display());
-        let mut m = mission::parse(text, &label).map_err(|e| bad(e.to_string()))?;
+        let mut m = match log.meta("handover", "fleet_vehicle") {
+            None => mission::parse(text, &label).map_err(|e| bad(e.to_string()))?,
+            // One vehicle's log of a fleet's flight: its part of the fleet's mission.
+            Some(name) => {
+                let f = mission::parse_fleet(text, &label).map_err(|e| bad(e.to_string()))?;
+                let serves: Vec<&str> = log.meta("handover", "serves").map_or_else(Vec::new, |s| {
+                    s.split(',').filter(|x| !x.is_empty()).collect()
+                });
+                let v = f
+                    .vehicles
+                    .iter()
+                    .find(|v| v.name == name)
+                    .ok_or_else(|| bad(format!("the fleet has no vehicle {name}")))?;
+                let u: Vec<bool> = v
+                    .mission
+                    .operators
+                    .iter()
+                    .map(|o| serves.contains(&o.name.as_str()))
+                    .collect();
+                v.mission.serving(&u)
+            }
+        };
         for u in &log.updates {
             let (_, up) = Update::parse(&u.line)
                 .map_err(|e| bad(format!("site update at {:.2} s: {e}", u.t)))?;

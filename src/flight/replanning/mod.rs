@@ -165,6 +165,8 @@ pub(in crate::flight) struct Replanning {
     retrigger: Option<Cause>,
     /// Mission time of the last replan's trigger.
     last_replan: f64,
+    /// A separation threat was said with replanning off.
+    separation_said: bool,
     /// The plan version being flown (0 for the first plan).
     version: u64,
     /// Replans so far.
@@ -184,6 +186,9 @@ pub(in crate::flight) struct Replanning {
     promised: Option<f64>,
     /// Whether the flight already said it flies a best effort (the rest cannot be met).
     best_effort: bool,
+    /// Operators handed over (a fleet's) whose replan has not been judged yet, with the site
+    /// before the first of them: taken only when the replan is taken.
+    on_trial: Option<(Vec<String>, Mission)>,
 }
 
 impl Replanning {
@@ -194,6 +199,7 @@ impl Replanning {
             pending: None,
             retrigger: None,
             last_replan: f64::NEG_INFINITY,
+            separation_said: false,
             version: 0,
             replans: Vec::new(),
             triggers: Vec::new(),
@@ -203,6 +209,7 @@ impl Replanning {
             kept_at: f64::INFINITY,
             promised: None,
             best_effort: false,
+            on_trial: None,
         }
     }
 

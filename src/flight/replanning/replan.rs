@@ -157,6 +157,30 @@ impl Replanning {
         self.start_replan(Cause::Monitor(trigger), t, sess, course);
     }
 
+    /// A fleet's separation predicted lost at mission time `t` ([`crate::flight::Seat::threat`]):
+    /// a replan around the others' current plans, as the monitor's triggers start one (one at
+    /// a time, `min_interval` apart); with replanning off, said once.
+    pub(in crate::flight) fn separation(
+        &mut self,
+        t: f64,
+        cause: Cause,
+        sess: &mut Session,
+        course: &mut Course,
+    ) {
+        if !sess.settings.monitor.replan {
+            if !self.separation_said {
+                sess.console
+                    .warn(&format!("at {t:.2} s: {cause} (replanning is off)"));
+                self.separation_said = true;
+            }
+            return;
+        }
+        if self.pending.is_some() || t - self.last_replan < sess.settings.monitor.min_interval {
+            return;
+        }
+        self.start_replan(cause, t, sess, course);
+    }
+
     /// Starts a replan in the background for `cause` at mission time `t`.
     pub(super) fn start_replan(
         &mut self,
@@ -224,7 +248,11 @@ impl Replanning {
             served: served.clone(),
             tools,
         };
-        let (m, prev) = (course.mission().clone(), course.plan().cloned());
+        let (mut m, prev) = (course.mission().clone(), course.plan().cloned());
+        // In a fleet: apart from the others' plans as they stand now.
+        if let Some(seat) = &sess.settings.crew {
+            m.traffic = seat.traffic();
+        }
         let mut ts = sess.settings.traj.clone();
         ts.time_limit = limit;
         if s.search_time > 0.0 {
@@ -271,6 +299,49 @@ impl Replanning {
             search,
         });
         self.last_replan = t;
+    }
+
+    /// Operators handed over on trial, judged with the replan that serves them: taken with
+    /// it when it still meets every task of this vehicle's own (only the handed may fall
+    /// short); else declined: the site goes back to what it was, the board hears, and the
+    /// current plan flies on. Covering never costs a vehicle's own workers. Returns the
+    /// operators declined, in words.
+    fn try_handed(
+        &mut self,
+        verdict: &Verdict,
+        p: &Pending,
+        plan: &Plan,
+        sess: &mut Session,
+        course: &mut Course,
+    ) -> Option<String> {
+        let (names, before) = self.on_trial.take()?;
+        let declined = match verdict {
+            // Planned for an older site: judged again with the replan that follows.
+            Verdict::Discarded(_) => None,
+            _ if p.mission != *course.mission() => None,
+            Verdict::Taken { .. } => Some(!own_met(&p.mission, &p.served, plan, &names)),
+            _ => Some(true),
+        };
+        match declined {
+            None => {
+                self.on_trial = Some((names, before));
+                return None;
+            }
+            Some(false) => return None,
+            Some(true) => {}
+        }
+        let who = names.join(", ");
+        sess.console.warn(&format!(
+            "declined operator {who}, handed over: no plan serving them too meets this vehicle's own tasks and keeps clear; flying on with the plan without them"
+        ));
+        course.change_site(before);
+        course.predict(self.version, sess.settings.monitor.recovery);
+        if let Some(seat) = &sess.settings.crew {
+            for n in &names {
+                seat.decline(n);
+            }
+        }
+        Some(format!("operator {who}"))
     }
 
     /// A replan finished: judge it ([`judge`]), then take it, keep the current plan, or end
@@ -327,7 +398,8 @@ impl Replanning {
         };
         let old = course.track().cloned()?;
         let mut track = old.clone();
-        track.splice(course.mission(), p.k0, &p.served, &plan);
+        // On the site it was planned for (a site update meanwhile discards it below).
+        track.splice(&p.mission, p.k0, &p.served, &plan);
         // Both judged by the same prediction: the flight so far, then each plan with the
         // error now decaying (the recovery model).
         let tau = sess.settings.monitor.recovery;
@@ -337,6 +409,22 @@ impl Replanning {
                 l.predict_parts(&track.trajectory, tau),
             ),
             None => (None, None),
+        };
+        // In a fleet the live prediction does not see the others: each plan's separation
+        // from their plans, from the takeover on, counts as its safety.
+        let (ours, theirs) = match &sess.settings.crew {
+            Some(seat) => {
+                let sep = |tr: &[crate::coord::Enu]| {
+                    seat.clearance(tr, p.k0, false)
+                        .map_or(f64::INFINITY, |c| c.0)
+                };
+                let fold = |x: Option<(f64, f64)>, s: f64| x.map(|(r, q)| (r.min(s), q.min(s)));
+                (
+                    fold(ours, sep(&old.trajectory.p)),
+                    fold(theirs, sep(&track.trajectory.p)),
+                )
+            }
+            None => (ours, theirs),
         };
         let facts = Facts {
             now,
@@ -356,6 +444,11 @@ impl Replanning {
             margin: sess.settings.traj.safety_margin,
         };
         let verdict = judge(&facts);
+        if let Some(stop) = self.try_handed(&verdict, &p, &plan, sess, course) {
+            let outcome = format!("declined {stop}: kept the current plan");
+            self.replans.push(record(verdict, outcome));
+            return None;
+        }
         // When the rest cannot be met: why, with the predicted shortfall of each failing
         // task (the task lines of the summary give the final ones).
         let best_effort = match &verdict {
@@ -488,6 +581,23 @@ impl Replanning {
 /// Why the best plan `plan` of the rest (of mission `m` from sample time `from`, operators
 /// `served` done) does not meet it: each task it still fails, by name, with its shortfall,
 /// and the lower bound `needs` on the time the rest takes against the time left.
+/// Whether `plan` of the rest (from `served`) meets every task but the handovers of
+/// operators `handed`: each with robustness above 0.
+fn own_met(m: &Mission, served: &[bool], plan: &Plan, handed: &[String]) -> bool {
+    let open: Vec<usize> = (0..m.operators.len())
+        .filter(|q| !served.get(*q).copied().unwrap_or(false))
+        .collect();
+    plan.score.schedule.iter().all(|x| match x.task {
+        Task::Handover(i) => {
+            x.value > 0.0
+                || open
+                    .get(i)
+                    .is_some_and(|q| handed.contains(&m.operators[*q].name))
+        }
+        _ => x.value > 0.0,
+    })
+}
+
 fn unmet(m: &Mission, served: &[bool], plan: &Plan, from: f64, needs: Option<f64>) -> String {
     let dt = m.timing.sample_time;
     let open: Vec<usize> = (0..m.operators.len())

@@ -76,7 +76,15 @@ impl Replanning {
         }
     }
 
-    fn apply_update(&mut self, u: Update, t: f64, sess: &mut Session, course: &mut Course) {
+    /// Applies site update `u` at mission time `t` and replans for it (a fleet's operator
+    /// handed over comes this way too).
+    pub(in crate::flight) fn apply_update(
+        &mut self,
+        u: Update,
+        t: f64,
+        sess: &mut Session,
+        course: &mut Course,
+    ) {
         let what = u.describe();
         let m2 = match course.mission().apply(&u) {
             Ok(m2) => m2,
@@ -97,6 +105,11 @@ impl Replanning {
                     .event(&format!("at {t:.2} s: {what}: served already; noted"));
                 return;
             }
+        }
+        if let Update::Serve { name } = &u {
+            let before = course.mission().clone();
+            let trial = self.on_trial.get_or_insert_with(|| (Vec::new(), before));
+            trial.0.push(name.clone());
         }
         sess.console.event(&format!("at {t:.2} s: {what}"));
         sess.settings.log.record(Record::Update(

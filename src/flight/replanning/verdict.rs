@@ -14,6 +14,16 @@ pub enum Cause {
     SiteUpdate(String),
     /// The link came back after a loss, and the flight resumes.
     LinkBack,
+    /// A fleet's separation is predicted lost: to `with` by `margin` m (below 0) at mission
+    /// time `at`.
+    Separation {
+        /// The other vehicle.
+        with: String,
+        /// The predicted `|p - q| - D`, m.
+        margin: f64,
+        /// When, mission time, s.
+        at: f64,
+    },
 }
 
 impl fmt::Display for Cause {
@@ -22,6 +32,11 @@ impl fmt::Display for Cause {
             Cause::Monitor(t) => write!(f, "{t}"),
             Cause::SiteUpdate(what) => write!(f, "site update: {what}"),
             Cause::LinkBack => f.write_str("the link came back"),
+            Cause::Separation { with, margin, at } => write!(
+                f,
+                "separation from {with} predicted lost by {:.2} m at {at:.2} s",
+                -margin
+            ),
         }
     }
 }

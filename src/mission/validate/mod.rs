@@ -65,7 +65,7 @@ pub(super) fn parse_one(text: &str) -> Result<Mission, Vec<Diagnostic>> {
             names.join(", ")
         ),
     )
-    .fix("`check` and `eval MISSION A.csv B.csv ...` take a fleet (docs/fleet.md); to plan or fly one vehicle's part, write it as a mission with [vehicle]");
+    .fix("`check`, `tour`, `plan`, `eval MISSION A.csv B.csv ...`, `demo` and `fly --connect NAME=URL ...` (once per vehicle) take a fleet (docs/fleet.md); to fly one vehicle's part alone, write it as a mission with [vehicle]");
     if let Ok(source) = Source::parse(text) {
         d.at = Some(source.locate(&path));
     }
@@ -249,6 +249,7 @@ impl Checker {
             operators,
             shorthand,
             traffic: Vec::new(),
+            others: Vec::new(),
         };
         self.dwells_fit(&m, &vehicles);
         Some(Parsed {
