@@ -17,6 +17,7 @@ fn header() -> LogHeader {
         mission_bytes: bytes,
         mission_file: "mockup.toml".into(),
         metadata: BTreeMap::new(),
+        vehicles: Vec::new(),
     }
 }
 

@@ -64,17 +64,42 @@ fn a_pair_flies_a_horizon_one_vehicle_cannot_and_keeps_apart() {
         .parse()
         .unwrap();
     assert!(rho > 0.0, "{fleet}");
-    // Each vehicle's own flight: its own sim and system id, and a log of its own that
-    // `inspect` reads back satisfied.
+    // Each vehicle's own flight: its own sim and system id.
     assert_contains(&r.stdout, "(system 1)");
     assert_contains(&r.stdout, "(system 2)");
+    // One log for the fleet: `inspect` gives each vehicle's summary, read back satisfied,
+    // and the fleet's flown score, the same as the flight's.
+    let i = handover(&["inspect", &arg(&log), "--json"]);
+    assert_eq!(i.code, 0, "{}\n{}", i.stdout, i.stderr);
+    let j: serde_json::Value = serde_json::from_str(&i.stdout).unwrap();
     for name in ["uav1", "uav2"] {
-        let each = dir.path().join(format!("pair-{name}.mcap"));
-        let i = handover(&["inspect", &arg(&each)]);
-        assert_eq!(i.code, 0, "{name}: {}\n{}", i.stdout, i.stderr);
-        let flown: f64 = line_after(&i.stdout, "rho = ").trim().parse().unwrap();
+        let flown = j["vehicles"][name]["flown"]["rho"].as_f64().unwrap();
         assert!(flown > 0.0, "{name}: {}", i.stdout);
     }
+    let logged = j["fleet"]["rho"].as_f64().unwrap();
+    assert!(
+        (logged - rho).abs() < 0.02,
+        "the log's {logged} against the flight's {rho}"
+    );
+    assert!(j["fleet"]["separation"].as_f64().unwrap() >= 0.0);
+    let text = handover(&[
+        "inspect",
+        &arg(&log),
+        "--csv",
+        &arg(&dir.path().join("flown.csv")),
+    ]);
+    assert_eq!(text.code, 0, "{}", text.stderr);
+    assert_contains(&text.stdout, "── uav1 ──");
+    assert_contains(&text.stdout, "── the fleet ──");
+    for name in ["uav1", "uav2"] {
+        let csv = dir.path().join(format!("flown-{name}.csv"));
+        let text = std::fs::read_to_string(&csv).unwrap();
+        assert!(text.starts_with("t,x,y,z"), "{name}: {text}");
+    }
+    // The fleet's log is no single vehicle's picture: said so, not a parse error.
+    let p = handover(&["plot", &arg(&log)]);
+    assert_eq!(p.code, 2);
+    assert_contains(&p.stderr, "a fleet's log (uav1, uav2)");
     // Every line on the terminal says which vehicle it is of.
     for l in r.stderr.lines().filter(|l| l.contains("mission time 0")) {
         assert!(l.starts_with("uav1: ") || l.starts_with("uav2: "), "{l}");
@@ -83,9 +108,11 @@ fn a_pair_flies_a_horizon_one_vehicle_cannot_and_keeps_apart() {
 
 #[test]
 fn a_dropped_vehicle_holds_apart_and_its_workers_are_covered_or_reported() {
-    // uav2 leaves before serving anyone: its two workers.
-    let covered = fleet_demo(CREW, &["--no-log", "--drop", "uav2,0.5"]);
-    let alone = fleet_demo(CREW, &["--no-log", "--drop", "uav2,0.5", "--no-cover"]);
+    // uav2 leaves before serving anyone: its two workers. At twice real time, so that the
+    // three flights keep their streams on a busy machine as they would on their own.
+    let drop = ["--no-log", "--speed", "2", "--drop", "uav2,0.5"];
+    let covered = fleet_demo(CREW, &drop);
+    let alone = fleet_demo(CREW, &[&drop[..], &["--no-cover"]].concat());
     for r in [&covered, &alone] {
         let fleet = fleet_part(r);
         assert_contains(fleet, "uav2: left the mission at (-2.5");

@@ -407,18 +407,22 @@ fn fly_pair(stack: &str, mission: &str, connects: &[&str], args: &[&str]) {
         2
     );
     assert!(r.stdout.contains("system 1)") && r.stdout.contains("system 2)"));
+    // The fleet's one log: each vehicle read back satisfied.
+    let i = handover(&["inspect", &arg(&log), "--json"]);
+    assert_eq!(i.code, 0, "{}", i.stderr);
+    let j: serde_json::Value = serde_json::from_str(&i.stdout).unwrap();
     for name in ["uav1", "uav2"] {
-        let each = log.with_file_name(format!("{stamp}-pair-{name}.mcap"));
-        let i = handover(&["inspect", &arg(&each), "--json"]);
-        assert_eq!(i.code, 0, "{name}: {}", i.stderr);
-        let j: serde_json::Value = serde_json::from_str(&i.stdout).unwrap();
-        let rho = j["flown"]["rho"].as_f64().unwrap_or(f64::NAN);
+        let v = &j["vehicles"][name];
+        let rho = v["flown"]["rho"].as_f64().unwrap_or(f64::NAN);
         eprintln!(
             "real {stack} pair: {name} flown rho {rho:.3}, tracking rms {} m; closest {closest:.3} m beyond D",
-            j["tracking"]["rms"]
+            v["tracking"]["rms"]
         );
         assert!(rho > 0.0, "{name}: rho {rho}");
     }
+    let fleet_rho = j["fleet"]["rho"].as_f64().unwrap_or(f64::NAN);
+    eprintln!("real {stack} pair: the log's fleet flown rho {fleet_rho:.3}");
+    assert!(fleet_rho > 0.0);
 }
 
 #[test]

@@ -71,14 +71,15 @@ pub fn fly(a: FlyCommand, f: mission::Fleet, bytes: Vec<u8>) -> Result<Exit, Fai
             f.site().name
         ));
     }
-    let flights = with_logs(&a.fly, &plan, &label, &bytes, each);
+    let log = fleet_log(&a.fly, &f, &plan, &label, &bytes, &each);
     let cover = true;
     let rt = runtime()?;
     let report = rt.block_on(async {
         let cancel = ctrl_c_token();
         handover::flight::with_logs(
-            flights,
-            |r: &FleetReport, v| r.flights[v].autopilot.is_some(),
+            log,
+            each,
+            |r: &FleetReport| r.flights.iter().any(|f| f.autopilot.is_some()),
             |vehicles: Vec<FlySettings>| {
                 handover::fleet::fly(&f, &plan, FleetSettings { vehicles, cover }, cancel)
             },
@@ -137,14 +138,15 @@ pub fn demo(a: DemoCommand, f: mission::Fleet, bytes: Vec<u8>) -> Result<Exit, F
         bound.push(sim);
         wired.push(s);
     }
-    let flights = with_logs(&a.fly, &plan, &label, &bytes, wired);
+    let log = fleet_log(&a.fly, &f, &plan, &label, &bytes, &wired);
     let cover = !a.no_cover;
     let rt = runtime()?;
     let ran = rt.block_on(async {
         let cancel = ctrl_c_token();
         handover::flight::with_logs(
-            flights,
-            |r: &demo::FleetDemoReport, v| r.fleet.flights[v].autopilot.is_some(),
+            log,
+            wired,
+            |r: &demo::FleetDemoReport| r.fleet.flights.iter().any(|f| f.autopilot.is_some()),
             |vehicles: Vec<FlySettings>| {
                 demo::fly_fleet(&f, &plan, bound, FleetSettings { vehicles, cover }, cancel)
             },
@@ -200,31 +202,42 @@ fn plan(f: &mission::Fleet, s: &FlySettings, quiet: bool) -> Result<traj::FleetP
     Ok(plan)
 }
 
-/// Each vehicle's settings with its log (`--no-log`: none): `OUT-NAME.mcap`, its part of
-/// the fleet's mission, and which part it is in the metadata (`inspect` reads it back).
-fn with_logs(
+/// The fleet's one log (`--no-log`: none), each vehicle's topics under its name: its part
+/// of the fleet's mission and its connection in its metadata (`inspect` reads each back).
+fn fleet_log(
     fly: &FlyArgs,
+    f: &mission::Fleet,
     plan: &traj::FleetPlan,
     label: &str,
     bytes: &[u8],
-    each: Vec<FlySettings>,
-) -> Vec<(Option<(LogSettings, LogHeader)>, FlySettings)> {
-    each.into_iter()
-        .enumerate()
-        .map(|(v, s)| {
-            let part = &plan.tour.vehicles[v];
-            let m = &part.mission;
-            let mut log = fly.log_setup_for(m, label, bytes.to_vec(), &s, Some((v, &part.name)));
-            if let Some((_, header)) = &mut log {
-                let serves: Vec<&str> = m.operators.iter().map(|o| o.name.as_str()).collect();
-                header
-                    .metadata
-                    .insert("fleet_vehicle".into(), part.name.clone());
-                header.metadata.insert("serves".into(), serves.join(","));
-            }
-            (log, s)
-        })
-        .collect()
+    each: &[FlySettings],
+) -> Option<(LogSettings, LogHeader)> {
+    let (ls, mut header) = fly.log_setup(f.site(), label, bytes.to_vec(), &each[0])?;
+    let mut connections = Vec::new();
+    for (part, s) in plan.tour.vehicles.iter().zip(each) {
+        let serves: Vec<&str> = part
+            .mission
+            .operators
+            .iter()
+            .map(|o| o.name.as_str())
+            .collect();
+        let meta = [
+            ("fleet_vehicle", part.name.clone()),
+            ("serves", serves.join(",")),
+            ("connection", s.connect.to_string()),
+        ]
+        .into_iter()
+        .map(|(k, v)| (k.to_string(), v))
+        .collect();
+        connections.push(format!("{}={}", part.name, s.connect));
+        header
+            .vehicles
+            .push((part.name.clone(), meta, part.mission.clone()));
+    }
+    header
+        .metadata
+        .insert("connection".into(), connections.join(" "));
+    Some((ls, header))
 }
 
 /// Writes each vehicle's flown trace (`--trace OUT.csv`: `OUT-NAME.csv`), prints the fleet's

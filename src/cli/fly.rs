@@ -444,52 +444,28 @@ impl FlyArgs {
     }
 
     /// The flight log of `fly` or `demo` (`None` with --no-log), and its header.
-    fn log_setup(
+    pub(super) fn log_setup(
         &self,
         m: &mission::Mission,
         mission_file: &str,
         bytes: Vec<u8>,
         s: &handover::flight::FlySettings,
-    ) -> Option<(flightlog::LogSettings, flightlog::LogHeader)> {
-        self.log_setup_for(m, mission_file, bytes, s, None)
-    }
-
-    /// [`FlyArgs::log_setup`] for vehicle `(v, NAME)` of a fleet: its own log, `OUT-NAME.mcap`
-    /// of --log (or the default's), live on --live's port + v.
-    pub(super) fn log_setup_for(
-        &self,
-        m: &mission::Mission,
-        mission_file: &str,
-        bytes: Vec<u8>,
-        s: &handover::flight::FlySettings,
-        vehicle: Option<(usize, &str)>,
     ) -> Option<(flightlog::LogSettings, flightlog::LogHeader)> {
         let f = self;
         if f.no_log {
             return None;
         }
-        let mut ls = match (&f.log, vehicle) {
-            (Some(p), None) => flightlog::LogSettings::at(p.clone()),
-            (Some(p), Some((_, name))) => {
-                flightlog::LogSettings::at(super::plan::per_vehicle(p, name))
-            }
-            (None, _) => flightlog::LogSettings {
+        let mut ls = match &f.log {
+            Some(p) => flightlog::LogSettings::at(p.clone()),
+            None => flightlog::LogSettings {
                 numbered: true,
                 ..flightlog::LogSettings::at(flightlog::default_path(
                     std::path::Path::new("logs"),
-                    &match vehicle {
-                        Some((_, name)) => format!("{}-{name}", m.name),
-                        None => m.name.clone(),
-                    },
+                    &m.name,
                 ))
             },
         };
-        ls.live = f.live.map(|mut a| {
-            if let Some((v, _)) = vehicle {
-                a.set_port(a.port().saturating_add(v as u16));
-            }
-            a
-        });
+        ls.live = f.live;
         ls.min_free = f.log_min_free.saturating_mul(1 << 20);
         ls.inject_panic = s
             .inject_panic
@@ -513,6 +489,7 @@ impl FlyArgs {
                 mission_bytes: bytes,
                 mission_file: file,
                 metadata,
+                vehicles: Vec::new(),
             },
         ))
     }

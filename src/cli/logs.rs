@@ -40,6 +40,14 @@ pub fn plot(a: PlotArgs) -> Result<Exit, Failure> {
         flightlog::is_log(&input).map_err(|e| bad_input(format!("{}: {e}", input.display())))?;
     let fig = if is_log {
         let contents = flightlog::read(&input).map_err(|e| bad_input(e.to_string()))?;
+        let fleet = contents.fleet_vehicles();
+        if !fleet.is_empty() {
+            return Err(bad_input(format!(
+                "{}: a fleet's log ({}); plot draws one vehicle's flight, and a fleet's is not drawn yet: `handover inspect` summarizes each vehicle and the fleet",
+                input.display(),
+                fleet.join(", ")
+            )));
+        }
         let summary = review::LogSummary::of(contents).map_err(|e| bad_input(e.to_string()))?;
         review::LogReview::of(&summary, compare.as_deref()).map(|r| plot::log_figure(&summary, &r))
     } else {
@@ -94,6 +102,9 @@ pub struct InspectArgs {
 /// when asked.
 pub fn inspect(a: InspectArgs) -> Result<Exit, Failure> {
     let contents = flightlog::read(&a.log).map_err(|e| bad_input(e.to_string()))?;
+    if !contents.fleet_vehicles().is_empty() {
+        return inspect_fleet(&a, &contents);
+    }
     let summary = review::LogSummary::of(contents).map_err(|e| bad_input(e.to_string()))?;
     if let Some(p) = &a.csv {
         let text = summary.csv().ok_or_else(|| {
@@ -115,6 +126,43 @@ pub fn inspect(a: InspectArgs) -> Result<Exit, Failure> {
         writeln!(out, "{}", summary.with_events())?;
     } else {
         writeln!(out, "{summary}")?;
+    }
+    Ok(Exit::Success)
+}
+
+/// `handover inspect` of a fleet's log: each vehicle's summary, then the fleet's flown score;
+/// `--csv OUT.csv` and `--tlog OUT.tlog` write one file per vehicle, `OUT-NAME.csv`.
+fn inspect_fleet(a: &InspectArgs, contents: &flightlog::LogContents) -> Result<Exit, Failure> {
+    let fleet = review::FleetLogSummary::of(contents).map_err(|e| bad_input(e.to_string()))?;
+    for (name, v) in fleet.names.iter().zip(&fleet.vehicles) {
+        if let Some(p) = &a.csv {
+            let out = super::plan::per_vehicle(p, name);
+            match v.csv() {
+                Some(text) => std::fs::write(&out, text).map_err(|e| cannot_write(&out, e))?,
+                None => say(format_args!(
+                    "{name}: nothing was flown, so no {}\n",
+                    out.display()
+                )),
+            }
+        }
+        if let Some(p) = &a.tlog {
+            let out = super::plan::per_vehicle(p, name);
+            let n = v.write_tlog(&out).map_err(|e| cannot_write(&out, e))?;
+            say(format_args!(
+                "tlog: {name}: {n} frames to {}\n",
+                out.display()
+            ));
+        }
+    }
+    let mut out = std::io::stdout().lock();
+    if a.json {
+        writeln!(out, "{}", fleet.to_json())?;
+    } else if a.events {
+        for (name, v) in fleet.names.iter().zip(&fleet.vehicles) {
+            writeln!(out, "── {name} ──\n{}", v.with_events())?;
+        }
+    } else {
+        writeln!(out, "{fleet}")?;
     }
     Ok(Exit::Success)
 }

@@ -603,7 +603,22 @@ impl Flight {
         let err = (track.sample(t).p - p).norm();
         let next = track
             .next_task(k)
-            .map(|n| format!("{} {}", n.task.kind(), n.task.name(self.course.mission())))
+            .map(|n| {
+                // A task of a site being changed (a plan not yet replanned for it) says so.
+                let m = self.course.mission();
+                let known = match n.task {
+                    crate::traj::Task::Handover(q) => q < m.operators.len(),
+                    crate::traj::Task::Refill(i) | crate::traj::Task::End(i) => {
+                        i < m.stations.len()
+                    }
+                };
+                let name = if known {
+                    n.task.name(m)
+                } else {
+                    "(replanning)"
+                };
+                format!("{} {name}", n.task.kind())
+            })
             .unwrap_or_else(|| "end".into());
         let (_, tools) = self.course.progress(k);
         // Each operator: done, in progress (in the box now), pending.

@@ -26,7 +26,7 @@ mod walk;
 mod writer;
 
 pub use jitter::Jitter;
-pub use read::{read, Corruption, LogContents, LoggedFrame, ReadError, Truncation};
+pub use read::{read, read_vehicle, Corruption, LogContents, LoggedFrame, ReadError, Truncation};
 pub use writer::{FlightLog, LogError, LogHeader, LogStats};
 
 use crate::mission::Mission;
@@ -130,8 +130,8 @@ pub enum Record {
 // per record instead.
 #[allow(clippy::large_enum_variant)]
 enum Entry {
-    /// A record, stamped (ns since the Unix epoch).
-    Record(u64, Record),
+    /// A record of vehicle `.1` (0 for a log of one), stamped (ns since the Unix epoch).
+    Record(u64, usize, Record),
     /// Close the log (after what is queued).
     Close,
 }
@@ -142,6 +142,8 @@ enum Entry {
 pub struct Recorder {
     tx: Option<SyncSender<Entry>>,
     dropped: Arc<AtomicU64>,
+    /// Which vehicle of a fleet's log it records for (0 for a log of one).
+    vehicle: usize,
 }
 
 /// Nanoseconds since the Unix epoch, now.
@@ -166,9 +168,21 @@ impl Recorder {
     /// the flight never waits for the disk.
     pub fn record(&self, r: Record) {
         if let Some(tx) = &self.tx {
-            if tx.try_send(Entry::Record(now_ns(), r)).is_err() {
+            if tx
+                .try_send(Entry::Record(now_ns(), self.vehicle, r))
+                .is_err()
+            {
                 self.dropped.fetch_add(1, Ordering::Relaxed);
             }
+        }
+    }
+
+    /// This log's recorder for vehicle `v` of a fleet's log ([`LogHeader::vehicles`]): its
+    /// records go to that vehicle's topics.
+    pub fn for_vehicle(&self, v: usize) -> Recorder {
+        Recorder {
+            vehicle: v,
+            ..self.clone()
         }
     }
 
@@ -261,6 +275,7 @@ mod tests {
         let r = Recorder {
             tx: Some(tx),
             dropped: Arc::new(AtomicU64::new(0)),
+            vehicle: 0,
         };
         let ev = || Record::Event {
             warning: false,

@@ -171,6 +171,13 @@ impl LogContents {
             .map(|a| a.2.as_slice())
     }
 
+    /// The vehicles of a fleet's log, in the fleet's order (empty: the log of one vehicle);
+    /// [`read_vehicle`] reads each.
+    pub fn fleet_vehicles(&self) -> Vec<String> {
+        self.meta("handover", "fleet_vehicles")
+            .map_or_else(Vec::new, |v| v.split(',').map(str::to_string).collect())
+    }
+
     /// A metadata value.
     pub fn meta(&self, record: &str, key: &str) -> Option<&str> {
         self.metadata
@@ -194,6 +201,8 @@ fn json<T: serde::de::DeserializeOwned>(
 /// The records read so far, decoded.
 struct Decoder<'p> {
     path: &'p Path,
+    /// `/NAME` of the vehicle read from a fleet's log (its topics only, without it), or empty.
+    prefix: String,
     c: LogContents,
     topic_of: BTreeMap<u16, String>,
     /// Every channel of the file, looked up once a message names one not defined yet.
@@ -243,6 +252,15 @@ impl Decoder<'_> {
                         return Err(
                             self.bad(format!("a message on channel {id} that was never defined"))
                         )
+                    }
+                };
+                // In a fleet's log, the vehicle's own topics, as a vehicle's log names them.
+                let topic = if self.prefix.is_empty() {
+                    topic
+                } else {
+                    match topic.strip_prefix(self.prefix.as_str()) {
+                        Some(rest) if rest.starts_with('/') => rest.to_string(),
+                        _ => return Ok(()),
                     }
                 };
                 let ns = header.log_time;
@@ -317,11 +335,32 @@ pub fn read(path: &Path) -> Result<LogContents, ReadError> {
         path: path.to_path_buf(),
         source,
     })?;
-    contents(path, &buf)
+    contents(path, &buf, "")
 }
 
-/// Reads the log `buf`, the bytes of the file at `path`.
-fn contents(path: &Path, buf: &[u8]) -> Result<LogContents, ReadError> {
+/// Reads vehicle `name` of a fleet's log at `path` ([`LogContents::fleet_vehicles`]): its
+/// topics (without the `/NAME` before them), the attachments, and the metadata with its own
+/// (`handover/NAME`) over the fleet's (`handover`): what the log of that vehicle alone holds.
+///
+/// # Errors
+/// As [`read`].
+pub fn read_vehicle(path: &Path, name: &str) -> Result<LogContents, ReadError> {
+    let buf = std::fs::read(path).map_err(|source| ReadError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let mut c = contents(path, &buf, &format!("/{name}"))?;
+    if let Some(own) = c.metadata.get(&format!("handover/{name}")).cloned() {
+        let h = c.metadata.entry("handover".into()).or_default();
+        h.remove("fleet_vehicles");
+        h.extend(own);
+    }
+    Ok(c)
+}
+
+/// Reads the log `buf`, the bytes of the file at `path`: the topics under `prefix` only
+/// (without it) when given.
+fn contents(path: &Path, buf: &[u8], prefix: &str) -> Result<LogContents, ReadError> {
     if !buf.starts_with(mcap::MAGIC) {
         return Err(ReadError::Format {
             path: path.to_path_buf(),
@@ -330,6 +369,7 @@ fn contents(path: &Path, buf: &[u8]) -> Result<LogContents, ReadError> {
     }
     let mut d = Decoder {
         path,
+        prefix: prefix.to_string(),
         c: LogContents {
             path: path.to_path_buf(),
             ..LogContents::default()
@@ -525,7 +565,7 @@ mod tests {
     }
 
     fn read_bytes(buf: &[u8]) -> LogContents {
-        contents(Path::new("x.mcap"), buf).unwrap()
+        contents(Path::new("x.mcap"), buf, "").unwrap()
     }
 
     fn xs(c: &LogContents) -> Vec<f64> {

@@ -198,12 +198,12 @@ pub fn vehicle(p: [f64; 3], q: [f64; 4], ts: Timestamp) -> PoseInFrame {
 }
 
 /// The vehicle's body frame in the site frame, at `p` turned by `q` (`[x, y, z, w]`, ENU).
-pub fn body_transform(p: [f64; 3], q: [f64; 4], ts: Timestamp) -> FrameTransforms {
+pub fn body_transform(p: [f64; 3], q: [f64; 4], body: &str, ts: Timestamp) -> FrameTransforms {
     FrameTransforms {
         transforms: vec![FrameTransform {
             timestamp: Some(ts),
             parent_frame_id: FRAME_ID.to_string(),
-            child_frame_id: BODY_FRAME_ID.to_string(),
+            child_frame_id: body.to_string(),
             translation: Some(Vector3 {
                 x: p[0],
                 y: p[1],

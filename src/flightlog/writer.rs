@@ -83,6 +83,11 @@ pub struct LogHeader {
     pub mission_file: String,
     /// Further metadata (`handover` record): connection, settings.
     pub metadata: BTreeMap<String, String>,
+    /// A fleet's log (docs/logs.md, "A fleet's log"): each vehicle's name, with its metadata
+    /// (the `handover/NAME` record) and its part of the mission; its topics are those of a
+    /// vehicle's log under `/NAME`, its plans attached as `NAME/plan-K.json`. Empty: the log
+    /// of one vehicle.
+    pub vehicles: Vec<(String, BTreeMap<String, String>, Mission)>,
 }
 
 /// A log being written. [`FlightLog::finish`] closes it.
@@ -186,8 +191,23 @@ impl FlightLog {
             "mission_hash".into(),
             crate::traj::mission_hash(&h.mission_bytes),
         );
+        if !h.vehicles.is_empty() {
+            let names: Vec<&str> = h.vehicles.iter().map(|v| v.0.as_str()).collect();
+            meta.insert("fleet_vehicles".into(), names.join(","));
+        }
         mcap.write_metadata("handover", meta).map_err(mcap_err)?;
-        let channels = Channels::new(&ctx);
+        for (name, m, _) in &h.vehicles {
+            mcap.write_metadata(&format!("handover/{name}"), m.clone())
+                .map_err(mcap_err)?;
+        }
+        let parts: Vec<Part> = if h.vehicles.is_empty() {
+            vec![Part::new(&ctx, "", h.mission.clone())]
+        } else {
+            h.vehicles
+                .iter()
+                .map(|(name, _, m)| Part::new(&ctx, name, m.clone()))
+                .collect()
+        };
         // Proves the disk takes writes before anything flies.
         mcap.flush().map_err(mcap_err)?;
         let live = match s.live {
@@ -217,18 +237,13 @@ impl FlightLog {
         let mut w = Writer {
             _ctx: ctx,
             mcap: Some(mcap),
-            ch: channels,
-            mission: h.mission.clone(),
+            parts,
             mission_bytes: h.mission_bytes.clone(),
-            flown: Vec::new(),
-            plan_path: Vec::new(),
-            flown_changed: false,
-            plan_changed: false,
             live: live.is_some(),
             stats: WriterStats::default(),
             inject_panic: s.inject_panic,
         };
-        w.site(now);
+        w.sites(now);
         let interval = s.flush_interval;
         let thread = std::thread::Builder::new()
             .name("flightlog".into())
@@ -239,6 +254,7 @@ impl FlightLog {
             recorder: Recorder {
                 tx: Some(tx),
                 dropped: Arc::new(AtomicU64::new(0)),
+                vehicle: 0,
             },
             thread: Some(thread),
             live,
@@ -356,24 +372,68 @@ struct Channels {
 }
 
 impl Channels {
-    fn new(ctx: &Arc<Context>) -> Self {
+    /// The channels of a vehicle's log, each topic under `prefix` (`/NAME`, or none).
+    fn new(ctx: &Arc<Context>, prefix: &str) -> Self {
         use topics as t;
+        let topic = |name: &str| format!("{prefix}{name}");
         Channels {
-            frames_in: ctx.channel_builder(t::MAVLINK_IN).build(),
-            frames_out: ctx.channel_builder(t::MAVLINK_OUT).build(),
-            pose: ctx.channel_builder(t::POSE).build(),
-            location: ctx.channel_builder(t::LOCATION).build(),
-            tf: ctx.channel_builder(t::TF).build(),
-            telemetry: ctx.channel_builder(t::TELEMETRY).build(),
-            flown: ctx.channel_builder(t::FLOWN).build(),
-            setpoints: ctx.channel_builder(t::SETPOINTS).build(),
-            plans: ctx.channel_builder(t::PLANS).build(),
-            monitor: ctx.channel_builder(t::MONITOR).build(),
-            updates: ctx.channel_builder(t::UPDATES).build(),
-            events: ctx.channel_builder(t::EVENTS).build(),
-            scene_site: ctx.channel_builder(t::SCENE_SITE).build(),
-            scene_paths: ctx.channel_builder(t::SCENE_PATHS).build(),
-            outcome: ctx.channel_builder(t::OUTCOME).build(),
+            frames_in: ctx.channel_builder(topic(t::MAVLINK_IN)).build(),
+            frames_out: ctx.channel_builder(topic(t::MAVLINK_OUT)).build(),
+            pose: ctx.channel_builder(topic(t::POSE)).build(),
+            location: ctx.channel_builder(topic(t::LOCATION)).build(),
+            tf: ctx.channel_builder(topic(t::TF)).build(),
+            telemetry: ctx.channel_builder(topic(t::TELEMETRY)).build(),
+            flown: ctx.channel_builder(topic(t::FLOWN)).build(),
+            setpoints: ctx.channel_builder(topic(t::SETPOINTS)).build(),
+            plans: ctx.channel_builder(topic(t::PLANS)).build(),
+            monitor: ctx.channel_builder(topic(t::MONITOR)).build(),
+            updates: ctx.channel_builder(topic(t::UPDATES)).build(),
+            events: ctx.channel_builder(topic(t::EVENTS)).build(),
+            scene_site: ctx.channel_builder(topic(t::SCENE_SITE)).build(),
+            scene_paths: ctx.channel_builder(topic(t::SCENE_PATHS)).build(),
+            outcome: ctx.channel_builder(topic(t::OUTCOME)).build(),
+        }
+    }
+}
+
+/// One vehicle's part of the log: its channels, its site and its paths for the scene.
+struct Part {
+    /// `NAME` of a fleet's vehicle, or empty.
+    name: String,
+    ch: Channels,
+    mission: Mission,
+    /// The flown path so far (thinned), for the scene.
+    flown: Vec<[f64; 3]>,
+    /// The planned path being flown, for the scene.
+    plan_path: Vec<[f64; 3]>,
+    flown_changed: bool,
+    plan_changed: bool,
+}
+
+impl Part {
+    fn new(ctx: &Arc<Context>, name: &str, mission: Mission) -> Self {
+        let prefix = if name.is_empty() {
+            String::new()
+        } else {
+            format!("/{name}")
+        };
+        Part {
+            name: name.to_string(),
+            ch: Channels::new(ctx, &prefix),
+            mission,
+            flown: Vec::new(),
+            plan_path: Vec::new(),
+            flown_changed: false,
+            plan_changed: false,
+        }
+    }
+
+    /// The body frame's name in the scene: `base_link`, `NAME/base_link` in a fleet's.
+    fn body_frame(&self) -> String {
+        if self.name.is_empty() {
+            topics::BODY_FRAME_ID.to_string()
+        } else {
+            format!("{}/{}", self.name, topics::BODY_FRAME_ID)
         }
     }
 }
@@ -382,15 +442,9 @@ struct Writer {
     /// Channels and sinks stay connected only while their context lives.
     _ctx: Arc<Context>,
     mcap: Option<McapWriterHandle<BufWriter<File>>>,
-    ch: Channels,
-    mission: Mission,
+    /// Each vehicle's part (one for the log of one vehicle).
+    parts: Vec<Part>,
     mission_bytes: Vec<u8>,
-    /// The flown path so far (thinned), for the scene.
-    flown: Vec<[f64; 3]>,
-    /// The planned path being flown, for the scene.
-    plan_path: Vec<[f64; 3]>,
-    flown_changed: bool,
-    plan_changed: bool,
     live: bool,
     stats: WriterStats,
     inject_panic: Option<f64>,
@@ -417,7 +471,7 @@ impl Writer {
         loop {
             let wait = next.saturating_duration_since(Instant::now());
             match rx.recv_timeout(wait) {
-                Ok(Entry::Record(ns, r)) => self.take(ns, r),
+                Ok(Entry::Record(ns, v, r)) => self.take(ns, v, r),
                 Ok(Entry::Close) | Err(RecvTimeoutError::Disconnected) => break,
                 Err(RecvTimeoutError::Timeout) => {}
             }
@@ -425,21 +479,23 @@ impl Writer {
                 let ns = now_ns();
                 // A viewer that connects late sees the site and the paths within two seconds.
                 if self.live && last_site.elapsed().as_secs_f64() >= 2.0 {
-                    self.site(ns);
-                    self.flown_changed = true;
-                    self.plan_changed = true;
+                    self.sites(ns);
+                    for p in &mut self.parts {
+                        p.flown_changed = true;
+                        p.plan_changed = true;
+                    }
                     last_site = Instant::now();
                 }
-                self.paths(ns);
+                self.all_paths(ns);
                 self.flush();
                 next = Instant::now() + interval;
             }
         }
         // What is still queued (records sent before the close).
-        while let Ok(Entry::Record(ns, r)) = rx.try_recv() {
-            self.take(ns, r);
+        while let Ok(Entry::Record(ns, v, r)) = rx.try_recv() {
+            self.take(ns, v, r);
         }
-        self.paths(now_ns());
+        self.all_paths(now_ns());
         if let Some(m) = self.mcap.take() {
             if let Err(e) = m.close() {
                 self.stats.error.get_or_insert(e.to_string());
@@ -458,36 +514,55 @@ impl Writer {
         }
     }
 
-    fn site(&mut self, ns: u64) {
-        let site = scene::site(&self.mission, stamp(ns));
-        put(&mut self.stats, &self.ch.scene_site, &site, ns);
+    /// Every part's site.
+    fn sites(&mut self, ns: u64) {
+        for v in 0..self.parts.len() {
+            self.site(v, ns);
+        }
     }
 
-    /// The paths that changed since they were last sent.
-    fn paths(&mut self, ns: u64) {
-        if self.flown_changed && !self.flown.is_empty() {
-            let p = scene::path("flown", &self.flown, stamp(ns));
-            put(&mut self.stats, &self.ch.scene_paths, &p, ns);
-        }
-        if self.plan_changed && !self.plan_path.is_empty() {
-            let p = scene::path("plan", &self.plan_path, stamp(ns));
-            put(&mut self.stats, &self.ch.scene_paths, &p, ns);
-        }
-        self.flown_changed = false;
-        self.plan_changed = false;
+    fn site(&mut self, v: usize, ns: u64) {
+        let p = &self.parts[v];
+        let site = scene::site(&p.mission, stamp(ns));
+        put(&mut self.stats, &p.ch.scene_site, &site, ns);
     }
 
-    fn take(&mut self, ns: u64, r: Record) {
+    /// Every part's paths that changed.
+    fn all_paths(&mut self, ns: u64) {
+        for v in 0..self.parts.len() {
+            self.paths(v, ns);
+        }
+    }
+
+    /// The paths of part `v` that changed since they were last sent.
+    fn paths(&mut self, v: usize, ns: u64) {
+        let part = &mut self.parts[v];
+        if part.flown_changed && !part.flown.is_empty() {
+            let p = scene::path("flown", &part.flown, stamp(ns));
+            put(&mut self.stats, &part.ch.scene_paths, &p, ns);
+        }
+        if part.plan_changed && !part.plan_path.is_empty() {
+            let p = scene::path("plan", &part.plan_path, stamp(ns));
+            put(&mut self.stats, &part.ch.scene_paths, &p, ns);
+        }
+        part.flown_changed = false;
+        part.plan_changed = false;
+    }
+
+    fn take(&mut self, ns: u64, v: usize, r: Record) {
         if self.mcap.is_none() && !self.live {
             return;
         }
+        // A record of no vehicle of this log is the first one's (a bug, never a lost record).
+        let v = if v < self.parts.len() { v } else { 0 };
         let st = &mut self.stats;
+        let part = &mut self.parts[v];
         match r {
             Record::Frame { out, name, bytes } => {
                 let ch = if out {
-                    &self.ch.frames_out
+                    &part.ch.frames_out
                 } else {
-                    &self.ch.frames_in
+                    &part.ch.frames_in
                 };
                 put(st, ch, &frame(name, &bytes), ns);
             }
@@ -495,37 +570,38 @@ impl Writer {
                 if let Some(p) = t.position {
                     let [roll, pitch, yaw] = t.attitude.unwrap_or_default();
                     let q = crate::coord::attitude_ned_to_enu(roll, pitch, yaw);
-                    put(st, &self.ch.pose, &scene::vehicle(p, q, stamp(ns)), ns);
-                    put(st, &self.ch.tf, &scene::body_transform(p, q, stamp(ns)), ns);
+                    put(st, &part.ch.pose, &scene::vehicle(p, q, stamp(ns)), ns);
+                    let tf = scene::body_transform(p, q, &part.body_frame(), stamp(ns));
+                    put(st, &part.ch.tf, &tf, ns);
                 }
                 // On Earth: the autopilot's own account, else the mission's geodetic origin.
                 let geodetic = t.geodetic.or_else(|| {
-                    let (o, p) = self.mission.origin.zip(t.position)?;
+                    let (o, p) = part.mission.origin.zip(t.position)?;
                     let g = o.moved(Enu::new(p[0], p[1], p[2]).to_ned());
                     Some([g.lat, g.lon, g.alt])
                 });
                 if let Some(g) = geodetic {
                     let [n, e, d] = t.ned_velocity;
                     let fix = scene::location(g, t.attitude.map(|a| a[2]), [e, n, -d], stamp(ns));
-                    put(st, &self.ch.location, &fix, ns);
+                    put(st, &part.ch.location, &fix, ns);
                 }
-                put(st, &self.ch.telemetry, &t, ns);
+                put(st, &part.ch.telemetry, &t, ns);
             }
             Record::Flown(f) => {
                 if self.inject_panic.is_some_and(|t| f.t >= t) {
                     panic!("injected panic in the Log at mission time {:.2} s", f.t);
                 }
-                let far = self.flown.last().is_none_or(|l| {
+                let far = part.flown.last().is_none_or(|l| {
                     let d: f64 = (0..3).map(|i| (l[i] - f.p[i]).powi(2)).sum();
                     d > 0.02 * 0.02
                 });
                 if far {
-                    self.flown.push(f.p);
-                    self.flown_changed = true;
+                    part.flown.push(f.p);
+                    part.flown_changed = true;
                 }
-                put(st, &self.ch.flown, &f, ns);
+                put(st, &part.ch.flown, &f, ns);
             }
-            Record::Setpoint(s) => put(st, &self.ch.setpoints, &s, ns),
+            Record::Setpoint(s) => put(st, &part.ch.setpoints, &s, ns),
             Record::Plan {
                 version,
                 reason,
@@ -535,7 +611,11 @@ impl Writer {
                 path,
             } => {
                 let file = PlanFile::new(&mission, &self.mission_bytes, &plan, settings);
-                let name = format!("plan-{version}.json");
+                let name = if part.name.is_empty() {
+                    format!("plan-{version}.json")
+                } else {
+                    format!("{}/plan-{version}.json", part.name)
+                };
                 let json = serde_json::to_vec_pretty(&file).expect("plan files serialize");
                 if let Some(m) = &self.mcap {
                     if let Err(e) = m.attach(&McapAttachment {
@@ -558,16 +638,16 @@ impl Writer {
                     attachment: name,
                     tasks: file.sequence.clone(),
                 };
-                put(st, &self.ch.plans, &msg, ns);
-                self.plan_path = path;
-                self.plan_changed = true;
-                self.paths(ns);
+                put(st, &part.ch.plans, &msg, ns);
+                part.plan_path = path;
+                part.plan_changed = true;
+                self.paths(v, ns);
             }
-            Record::Monitor(m) => put(st, &self.ch.monitor, &m, ns),
+            Record::Monitor(m) => put(st, &part.ch.monitor, &m, ns),
             Record::Update(u, m) => {
-                put(st, &self.ch.updates, &u, ns);
-                self.mission = *m;
-                self.site(ns);
+                put(st, &part.ch.updates, &u, ns);
+                part.mission = *m;
+                self.site(v, ns);
             }
             Record::Event { warning, text } => {
                 let level = if warning { Level::Warning } else { Level::Info };
@@ -579,9 +659,9 @@ impl Writer {
                     file: String::new(),
                     line: 0,
                 };
-                put(st, &self.ch.events, &log, ns);
+                put(st, &part.ch.events, &log, ns);
             }
-            Record::Outcome(o) => put(st, &self.ch.outcome, &*o, ns),
+            Record::Outcome(o) => put(st, &part.ch.outcome, &*o, ns),
             Record::Metadata(name, entries) => {
                 if let Some(m) = &self.mcap {
                     if let Err(e) = m.write_metadata(&name, entries) {
@@ -617,6 +697,7 @@ mod tests {
             mission_bytes: text.into_bytes(),
             mission_file: "mockup.toml".into(),
             metadata: BTreeMap::new(),
+            vehicles: Vec::new(),
         }
     }
 
@@ -654,5 +735,64 @@ mod tests {
             c.attachment("mockup.toml").map(<[u8]>::len),
             Some(header().mission_bytes.len())
         );
+    }
+
+    #[tokio::test]
+    async fn a_fleets_log_keeps_each_vehicles_records_under_its_name() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("fleet.mcap");
+        let mut h = header();
+        let own = |n: &str| {
+            [("serves".to_string(), n.to_string())]
+                .into_iter()
+                .collect()
+        };
+        h.vehicles = vec![
+            ("uav1".into(), own("ho1"), h.mission.clone()),
+            ("uav2".into(), own("ho2"), h.mission.clone()),
+        ];
+        let log = FlightLog::create(&LogSettings::at(path.clone()), &h)
+            .await
+            .unwrap();
+        for (v, n) in [(0, 3), (1, 5)] {
+            let r = log.recorder().for_vehicle(v);
+            for k in 0..n {
+                r.record(Record::Flown(FlownSample {
+                    t: k as f64 * 0.05,
+                    p: [v as f64, 0.0, 1.0],
+                    v: [0.0; 3],
+                    error: 0.0,
+                }));
+            }
+        }
+        let stats = log.finish().await;
+        assert!(stats.error.is_none(), "{stats}");
+        let whole = super::super::read(&path).unwrap();
+        assert_eq!(whole.fleet_vehicles(), ["uav1", "uav2"]);
+        assert!(
+            whole.flown.is_empty(),
+            "no vehicle's samples are the log's own"
+        );
+        assert_eq!(whole.counts["/uav2/flown"], 5);
+        for (name, n, x) in [("uav1", 3, 0.0), ("uav2", 5, 1.0)] {
+            let c = super::super::read_vehicle(&path, name).unwrap();
+            assert_eq!(c.flown.len(), n, "{name}");
+            assert!(
+                c.flown.iter().all(|f| f.p[0] == x),
+                "{name}: another's samples"
+            );
+            assert_eq!(
+                c.counts[topics::FLOWN],
+                n as u64,
+                "{name}: its own topics, unprefixed"
+            );
+            let serves = if name == "uav1" { "ho1" } else { "ho2" };
+            assert_eq!(c.meta("handover", "serves"), Some(serves));
+            assert_eq!(c.meta("handover", "mission_file"), Some("mockup.toml"));
+            assert!(
+                c.fleet_vehicles().is_empty(),
+                "a vehicle's part reads as one vehicle's log"
+            );
+        }
     }
 }

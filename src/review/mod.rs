@@ -6,9 +6,11 @@
 
 mod compare;
 mod ending;
+mod fleet;
 mod halts;
 mod summary;
 
 pub use compare::{other_weight, Comparison, LogReview, LoggedPlan, PlanReview, ReviewError};
+pub use fleet::FleetLogSummary;
 pub use halts::{halts, Halt, HaltKind};
 pub use summary::{FlownPart, LogSummary, SummaryError, Unscored, WithEvents};

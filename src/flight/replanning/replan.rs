@@ -302,10 +302,10 @@ impl Replanning {
     }
 
     /// Operators handed over on trial, judged with the replan that serves them: taken with
-    /// it when it still meets every task of this vehicle's own (only the handed may fall
-    /// short); else declined: the site goes back to what it was, the board hears, and the
-    /// current plan flies on. Covering never costs a vehicle's own workers. Returns the
-    /// operators declined, in words.
+    /// it when it meets every task, this vehicle's own and the handed, by the replan margin;
+    /// else declined: the site goes back to what it was, the board hears, and the current
+    /// plan flies on. Covering never costs a vehicle's own workers. Returns the operators
+    /// declined, in words.
     fn try_handed(
         &mut self,
         verdict: &Verdict,
@@ -319,7 +319,7 @@ impl Replanning {
             // Planned for an older site: judged again with the replan that follows.
             Verdict::Discarded(_) => None,
             _ if p.mission != *course.mission() => None,
-            Verdict::Taken { .. } => Some(!own_met(&p.mission, &p.served, plan, &names)),
+            Verdict::Taken { .. } => Some(!all_met(plan, sess.settings.monitor.margin)),
             _ => Some(true),
         };
         match declined {
@@ -332,7 +332,7 @@ impl Replanning {
         }
         let who = names.join(", ");
         sess.console.warn(&format!(
-            "declined operator {who}, handed over: no plan serving them too meets this vehicle's own tasks and keeps clear; flying on with the plan without them"
+            "declined operator {who}, handed over: no plan meets every task with them, this vehicle's own and theirs, and keeps clear; flying on with the plan without them"
         ));
         course.change_site(before);
         course.predict(self.version, sess.settings.monitor.recovery);
@@ -581,21 +581,11 @@ impl Replanning {
 /// Why the best plan `plan` of the rest (of mission `m` from sample time `from`, operators
 /// `served` done) does not meet it: each task it still fails, by name, with its shortfall,
 /// and the lower bound `needs` on the time the rest takes against the time left.
-/// Whether `plan` of the rest (from `served`) meets every task but the handovers of
-/// operators `handed`: each with robustness above 0.
-fn own_met(m: &Mission, served: &[bool], plan: &Plan, handed: &[String]) -> bool {
-    let open: Vec<usize> = (0..m.operators.len())
-        .filter(|q| !served.get(*q).copied().unwrap_or(false))
-        .collect();
-    plan.score.schedule.iter().all(|x| match x.task {
-        Task::Handover(i) => {
-            x.value > 0.0
-                || open
-                    .get(i)
-                    .is_some_and(|q| handed.contains(&m.operators[*q].name))
-        }
-        _ => x.value > 0.0,
-    })
+/// Whether `plan` of the rest meets every task of its sequence with at least `margin`: the
+/// handed operators and this vehicle's own alike (taking on a worker that cannot be served
+/// in full, or at the cost of an own one's margin, serves nobody better).
+fn all_met(plan: &Plan, margin: f64) -> bool {
+    plan.score.schedule.iter().all(|x| x.value >= margin)
 }
 
 fn unmet(m: &Mission, served: &[bool], plan: &Plan, from: f64, needs: Option<f64>) -> String {
