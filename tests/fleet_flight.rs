@@ -96,10 +96,19 @@ fn a_pair_flies_a_horizon_one_vehicle_cannot_and_keeps_apart() {
         let text = std::fs::read_to_string(&csv).unwrap();
         assert!(text.starts_with("t,x,y,z"), "{name}: {text}");
     }
-    // The fleet's log is no single vehicle's picture: said so, not a parse error.
-    let p = handover(&["plot", &arg(&log)]);
-    assert_eq!(p.code, 2);
-    assert_contains(&p.stderr, "a fleet's log (uav1, uav2)");
+    // Its pictures: one per vehicle, each as its own log's.
+    let p = handover(&[
+        "plot",
+        &arg(&log),
+        "--out",
+        &arg(&dir.path().join("pic.svg")),
+    ]);
+    assert_eq!(p.code, 0, "{}", p.stderr);
+    for name in ["uav1", "uav2"] {
+        let svg = dir.path().join(format!("pic-{name}.svg"));
+        let text = std::fs::read_to_string(&svg).unwrap();
+        assert!(text.contains("<svg") && text.contains("flown"), "{name}");
+    }
     // Every line on the terminal says which vehicle it is of.
     for l in r.stderr.lines().filter(|l| l.contains("mission time 0")) {
         assert!(l.starts_with("uav1: ") || l.starts_with("uav2: "), "{l}");

@@ -42,11 +42,7 @@ pub fn plot(a: PlotArgs) -> Result<Exit, Failure> {
         let contents = flightlog::read(&input).map_err(|e| bad_input(e.to_string()))?;
         let fleet = contents.fleet_vehicles();
         if !fleet.is_empty() {
-            return Err(bad_input(format!(
-                "{}: a fleet's log ({}); plot draws one vehicle's flight, and a fleet's is not drawn yet: `handover inspect` summarizes each vehicle and the fleet",
-                input.display(),
-                fleet.join(", ")
-            )));
+            return plot_fleet(&input, &fleet, compare.as_deref(), out.as_deref());
         }
         let summary = review::LogSummary::of(contents).map_err(|e| bad_input(e.to_string()))?;
         review::LogReview::of(&summary, compare.as_deref()).map(|r| plot::log_figure(&summary, &r))
@@ -73,6 +69,39 @@ pub fn plot(a: PlotArgs) -> Result<Exit, Failure> {
     let mut out = std::io::stdout().lock();
     for p in written {
         writeln!(out, "{}", p.display())?;
+    }
+    Ok(Exit::Success)
+}
+
+/// `handover plot` of a fleet's log: each vehicle's flight drawn as its own log would be,
+/// to `OUT-NAME.svg` and `.png` (`OUT` from --out, else the log's name).
+fn plot_fleet(
+    input: &std::path::Path,
+    names: &[String],
+    compare: Option<&std::path::Path>,
+    out: Option<&std::path::Path>,
+) -> Result<Exit, Failure> {
+    let mut written = Vec::new();
+    for name in names {
+        let part = flightlog::read_vehicle(input, name).map_err(|e| bad_input(e.to_string()))?;
+        let summary = review::LogSummary::of(part).map_err(|e| bad_input(e.to_string()))?;
+        let fig = review::LogReview::of(&summary, compare)
+            .map(|r| plot::log_figure(&summary, &r))
+            .map_err(|e| bad_input(format!("{}: {name}: {e}", input.display())))?;
+        written.extend(
+            match out {
+                Some(p) => plot::write(&fig, &super::plan::per_vehicle(p, name)),
+                None => plot::write_both(
+                    &fig,
+                    &super::plan::per_vehicle(&input.with_extension(""), name),
+                ),
+            }
+            .map_err(failure)?,
+        );
+    }
+    let mut o = std::io::stdout().lock();
+    for p in written {
+        writeln!(o, "{}", p.display())?;
     }
     Ok(Exit::Success)
 }

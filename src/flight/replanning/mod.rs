@@ -189,6 +189,8 @@ pub(in crate::flight) struct Replanning {
     /// Operators handed over (a fleet's) whose replan has not been judged yet, with the site
     /// before the first of them: taken only when the replan is taken.
     on_trial: Option<(Vec<String>, Mission)>,
+    /// Operators handed over and taken (the replan serving them was taken).
+    taken: Vec<String>,
 }
 
 impl Replanning {
@@ -210,6 +212,7 @@ impl Replanning {
             promised: None,
             best_effort: false,
             on_trial: None,
+            taken: Vec::new(),
         }
     }
 

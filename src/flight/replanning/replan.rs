@@ -327,21 +327,96 @@ impl Replanning {
                 self.on_trial = Some((names, before));
                 return None;
             }
-            Some(false) => return None,
+            Some(false) => {
+                self.taken.extend(names);
+                return None;
+            }
             Some(true) => {}
         }
         let who = names.join(", ");
         sess.console.warn(&format!(
             "declined operator {who}, handed over: no plan meets every task with them, this vehicle's own and theirs, and keeps clear; flying on with the plan without them"
         ));
-        course.change_site(before);
+        Some(self.give_back(&names, before, sess, course))
+    }
+
+    /// Gives handed operators `names` back: the site becomes `site` (without them), the
+    /// prediction follows, and the board hears that this vehicle does not serve them.
+    /// Returns them in words.
+    fn give_back(
+        &mut self,
+        names: &[String],
+        site: Mission,
+        sess: &mut Session,
+        course: &mut Course,
+    ) -> String {
+        course.change_site(site);
         course.predict(self.version, sess.settings.monitor.recovery);
+        self.taken.retain(|o| !names.contains(o));
         if let Some(seat) = &sess.settings.crew {
-            for n in &names {
+            for n in names {
                 seat.decline(n);
             }
         }
-        Some(format!("operator {who}"))
+        format!("operator {}", names.join(", "))
+    }
+
+    /// Operators handed over and taken, not yet served, given up when a replan to be taken
+    /// (for any cause: a gust, the separation) would fail a task of this vehicle's own: the
+    /// site goes back to what it was without them, the board hears (the fleet's owner hands
+    /// them on), and the rest is replanned for the own tasks. Returns who was released.
+    fn release_handed(
+        &mut self,
+        verdict: &Verdict,
+        p: &Pending,
+        plan: &Plan,
+        sess: &mut Session,
+        course: &mut Course,
+    ) -> Option<String> {
+        if self.taken.is_empty()
+            || !matches!(verdict, Verdict::Taken { .. })
+            || p.mission != *course.mission()
+        {
+            return None;
+        }
+        let m = course.mission();
+        let served = course.live().map(|l| l.status().operators)?;
+        let open: Vec<usize> = (0..m.operators.len())
+            .filter(|q| !p.served.get(*q).copied().unwrap_or(false))
+            .collect();
+        let handed = |q: usize| self.taken.contains(&m.operators[q].name);
+        let own_fails = plan.score.schedule.iter().any(|x| match x.task {
+            Task::Handover(i) => x.value < 0.0 && open.get(i).is_some_and(|q| !handed(*q)),
+            _ => x.value < 0.0,
+        });
+        if !own_fails {
+            return None;
+        }
+        // Those not served yet, the last of the site's operators (a handed one is added at
+        // the end): the own keep their places in the plan flown meanwhile.
+        let release: Vec<usize> = (0..m.operators.len())
+            .filter(|q| handed(*q) && served.get(*q) != Some(&crate::monitor::TaskState::Served))
+            .collect();
+        let n = m.operators.len();
+        if release.is_empty()
+            || release
+                .iter()
+                .enumerate()
+                .any(|(i, q)| *q != n - release.len() + i)
+        {
+            return None;
+        }
+        let keep: Vec<bool> = (0..n).map(|q| !release.contains(&q)).collect();
+        let names: Vec<String> = release
+            .iter()
+            .map(|q| m.operators[*q].name.clone())
+            .collect();
+        let site = m.serving(&keep);
+        let who = names.join(", ");
+        sess.console.warn(&format!(
+            "released operator {who}, handed over: the plan with them fails a task of this vehicle's own; replanning without them"
+        ));
+        Some(self.give_back(&names, site, sess, course))
     }
 
     /// A replan finished: judge it ([`judge`]), then take it, keep the current plan, or end
@@ -447,6 +522,14 @@ impl Replanning {
         if let Some(stop) = self.try_handed(&verdict, &p, &plan, sess, course) {
             let outcome = format!("declined {stop}: kept the current plan");
             self.replans.push(record(verdict, outcome));
+            return None;
+        }
+        if let Some(who) = self.release_handed(&verdict, &p, &plan, sess, course) {
+            let outcome = format!("released {who}: replanning without them");
+            self.replans.push(record(verdict, outcome));
+            let cause = Cause::SiteUpdate(format!("released {who}, handed over"));
+            let t = sess.now() - course.t0();
+            self.start_replan(cause, t, sess, course);
             return None;
         }
         // When the rest cannot be met: why, with the predicted shortfall of each failing
