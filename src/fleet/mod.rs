@@ -82,6 +82,8 @@ pub struct FleetReport {
     pub unserved: Vec<(String, String)>,
     /// Each vehicle's phase at the end (done, left and why).
     pub phases: Vec<Phase>,
+    /// The mission's sample time, s (the samples of `flown`).
+    pub sample_time: f64,
 }
 
 impl FleetReport {
@@ -138,11 +140,7 @@ pub async fn fly(
             // A flight that ended without saying so (it failed before its seat knew).
             for (i, t) in tasks.iter().enumerate() {
                 if t.is_finished() && b.active(i) {
-                    let at = b.members[i].at.map(|a| a.1);
-                    b.members[i].phase = Phase::Left {
-                        at,
-                        why: "its flight ended".into(),
-                    };
+                    b.leave(i, None, "its flight ended");
                 }
             }
             for (i, done) in covered.iter_mut().enumerate() {
@@ -216,6 +214,7 @@ pub async fn fly(
         handed,
         unserved,
         phases: b.members.iter().map(|m| m.phase.clone()).collect(),
+        sample_time: dt,
     }
 }
 
@@ -296,50 +295,39 @@ pub fn soonest(b: &Board, op: &str, tried: &[usize], f: &Fleet) -> Option<usize>
         .map(|(v, _)| v)
 }
 
-/// Positions `(t, p)` at mission samples `0..=n` (every `dt`): linear between the two heard
-/// around each sample, the first before it, the last after it (a vehicle that left holds).
+/// Positions `(t, p)` at mission samples `0..=n` (every `dt`), each [`position_at`] its time;
+/// empty for an empty trace.
 pub fn on_grid(trace: &[(f64, Enu)], n: usize, dt: f64) -> Vec<Enu> {
-    let Some(&(_, first)) = trace.first() else {
-        return Vec::new();
-    };
-    let mut out = Vec::with_capacity(n + 1);
-    let mut j = 0;
-    for k in 0..=n {
-        let t = k as f64 * dt;
-        while j + 1 < trace.len() && trace[j + 1].0 <= t {
-            j += 1;
+    (0..=n)
+        .map_while(|k| position_at(trace, k as f64 * dt))
+        .collect()
+}
+
+/// The position on `trace` (positions heard, `(t, p)` in time order) at time `t`: linear
+/// between the two heard around it, the first before it, the last after it (a vehicle that
+/// left holds); `None` for an empty trace.
+fn position_at(trace: &[(f64, Enu)], t: f64) -> Option<Enu> {
+    let j = trace.partition_point(|x| x.0 <= t);
+    match (j.checked_sub(1).map(|i| trace[i]), trace.get(j)) {
+        (Some((t0, p0)), Some(&(t1, p1))) if t1 > t0 => {
+            Some(p0 + (p1 - p0) * ((t - t0) / (t1 - t0)))
         }
-        let (t0, p0) = trace[j];
-        let p = match trace.get(j + 1) {
-            _ if t < t0 => first,
-            Some(&(t1, p1)) if t1 > t0 => p0 + (p1 - p0) * ((t - t0) / (t1 - t0)),
-            _ => p0,
-        };
-        out.push(p);
+        (Some((_, p0)), _) => Some(p0),
+        (None, Some(&(_, p1))) => Some(p1),
+        (None, None) => None,
     }
-    out
 }
 
 /// The least `|p_i(t) - p_j(t)| - D` over every position heard, each vehicle's position at
-/// another's time interpolated on its own trace ([`on_grid`]'s rule), with its time and
-/// pair.
+/// another's time taken on its own trace ([`position_at`]), with its time and pair.
 fn closest(ms: &[flight::Member], d: f64) -> Option<(f64, f64, (usize, usize))> {
-    let at = |tr: &[(f64, Enu)], t: f64| -> Option<Enu> {
-        let j = tr.partition_point(|x| x.0 <= t);
-        match (j.checked_sub(1).map(|i| tr[i]), tr.get(j)) {
-            (Some((t0, p0)), Some(&(t1, p1))) if t1 > t0 => {
-                Some(p0 + (p1 - p0) * ((t - t0) / (t1 - t0)))
-            }
-            (Some((_, p0)), _) => Some(p0),
-            (None, Some(&(_, p1))) => Some(p1),
-            (None, None) => None,
-        }
-    };
     let mut worst: Option<(f64, f64, (usize, usize))> = None;
     for i in 0..ms.len() {
         for j in i + 1..ms.len() {
             for &(t, _) in ms[i].trace.iter().chain(&ms[j].trace) {
-                let (Some(a), Some(b)) = (at(&ms[i].trace, t), at(&ms[j].trace, t)) else {
+                let (Some(a), Some(b)) =
+                    (position_at(&ms[i].trace, t), position_at(&ms[j].trace, t))
+                else {
                     continue;
                 };
                 let s = (a - b).norm() - d;
@@ -410,26 +398,13 @@ impl fmt::Display for FleetReport {
             )?;
         }
         match &self.flown {
-            Some(sc) => write!(
-                f,
-                "fleet flown: rho {} {:.4} (Sep {}, tasks {:.4}){}",
-                if sc.exact { "=" } else { ">=" },
-                sc.rho,
-                sc.separation
-                    .map_or("-".into(), |(s, _, _)| format!("{s:.4}")),
-                sc.tasks,
-                if sc.rho > 0.0 {
-                    ": satisfied"
-                } else {
-                    ": NOT satisfied"
-                }
-            ),
+            Some(sc) => write!(f, "{}", sc.flown_line(&self.names, self.sample_time)),
             None => write!(f, "fleet flown: not every vehicle flew the mission"),
         }
     }
 }
 
-/// `" (declined by A, B)"`, or nothing.
+/// `", declined by A, B"`, or nothing.
 fn declined(by: &[String]) -> String {
     if by.is_empty() {
         String::new()

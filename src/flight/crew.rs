@@ -72,8 +72,8 @@ pub struct Member {
     pub served: Vec<String>,
     /// Site updates for it, from the fleet's owner: operators handed over.
     pub inbox: Vec<Update>,
-    /// Operators handed to it that it declined (its replan with them could not keep it clear
-    /// or did no better than its plan without them), not yet seen by the owner.
+    /// Operators handed to it that it declined (no replan with them met every task) or
+    /// released (a later replan with them failed one of its own), not yet seen by the owner.
     pub declined: Vec<String>,
 }
 
@@ -88,8 +88,6 @@ pub struct Board {
     pub sample_time: f64,
     /// The wall instant of mission time 0, once every vehicle reached its start or left.
     pub release: Option<Instant>,
-    /// Changed at every plan posted (the others' traffic changed).
-    pub plans_posted: u64,
 }
 
 impl Board {
@@ -114,7 +112,6 @@ impl Board {
             separation,
             sample_time,
             release: None,
-            plans_posted: 0,
         }
     }
 
@@ -126,6 +123,18 @@ impl Board {
         m.inbox.push(Update::Serve {
             name: name.to_string(),
         });
+    }
+
+    /// Vehicle `i` left the mission at `at` (else where it was last), for `why`; the first
+    /// reason stays.
+    pub fn leave(&mut self, i: usize, at: Option<Enu>, why: &str) {
+        let m = &mut self.members[i];
+        if !matches!(m.phase, Phase::Left { .. }) {
+            m.phase = Phase::Left {
+                at: at.or(m.at.map(|a| a.1)),
+                why: why.to_string(),
+            };
+        }
     }
 
     /// Whether vehicle `i` is still in the air on the mission (at its start or flying).
@@ -195,23 +204,12 @@ impl Seat {
 
     /// Left the mission at `at`, for `why` (the first reason stays).
     pub fn leave(&self, at: Option<Enu>, why: &str) {
-        self.with(|b| {
-            let m = &mut b.members[self.index];
-            if !matches!(m.phase, Phase::Left { .. }) {
-                m.phase = Phase::Left {
-                    at: at.or(m.at.map(|a| a.1)),
-                    why: why.to_string(),
-                };
-            }
-        });
+        self.with(|b| b.leave(self.index, at, why));
     }
 
     /// The plan flown from now: its positions at the mission's samples.
     pub fn post_plan(&self, path: &[Enu]) {
-        self.with(|b| {
-            b.members[self.index].path = path.to_vec();
-            b.plans_posted += 1;
-        });
+        self.with(|b| b.members[self.index].path = path.to_vec());
     }
 
     /// Where the vehicle is at mission time `t`.
@@ -247,24 +245,12 @@ impl Seat {
     /// ends. A vehicle not yet known (no plan, no position) is left out.
     pub fn traffic(&self) -> Vec<Traffic> {
         self.with(|b| {
-            let d = b.separation;
             b.members
                 .iter()
                 .enumerate()
                 .filter(|(i, _)| *i != self.index)
-                .filter_map(|(_, m)| {
-                    let p = match &m.phase {
-                        Phase::Left { at: Some(at), .. } => vec![*at],
-                        Phase::Left { at: None, .. } => m.at.map(|a| vec![a.1])?,
-                        _ if !m.path.is_empty() => m.path.clone(),
-                        _ => m.at.map(|a| vec![a.1])?,
-                    };
-                    Some(Traffic {
-                        name: m.name.clone(),
-                        p,
-                        separation: d,
-                    })
-                })
+                .filter_map(|(_, m)| keep_clear(m, b.separation))
+                .map(|(t, _)| t)
                 .collect()
         })
     }
@@ -289,30 +275,22 @@ impl Seat {
     ) -> Option<(f64, String, f64)> {
         let b = self.lock();
         let dt = b.sample_time;
-        let at = |path: &[Enu], k: usize| path[k.min(path.len() - 1)];
-        let mut worst: Option<(f64, String, f64)> = None;
+        let mut worst = Worst::default();
         for (i, m) in b.members.iter().enumerate() {
-            if i == self.index || own.is_empty() {
+            if i == self.index {
                 continue;
             }
-            let path: Vec<Enu> = match &m.phase {
-                Phase::Left { at: Some(p), .. } => vec![*p],
-                Phase::Left { at: None, .. } => match m.at {
-                    Some(a) => vec![a.1],
-                    None => continue,
-                },
-                _ if yielding && i > self.index => continue,
-                Phase::Flying | Phase::Done if !m.path.is_empty() => m.path.clone(),
-                _ => continue,
+            let t = match keep_clear(m, b.separation) {
+                Some((t, Clear::Stopped)) => t,
+                Some((_, Clear::Plan)) if yielding && i > self.index => continue,
+                Some((t, Clear::Plan)) => t,
+                Some((_, Clear::Position)) | None => continue,
             };
             for (k, p) in own.iter().enumerate().skip(from) {
-                let margin = (*p - at(&path, k)).norm() - b.separation;
-                if worst.as_ref().is_none_or(|w| margin < w.0) {
-                    worst = Some((margin, m.name.clone(), k as f64 * dt));
-                }
+                worst.note(t.clearance(k, *p), &t.name, k as f64 * dt);
             }
         }
-        worst
+        worst.0
     }
 
     /// A predicted loss of separation: over the next [`SEPARATION_LOOKAHEAD`] s from mission
@@ -333,28 +311,65 @@ impl Seat {
         let dt = b.sample_time;
         let k0 = (t / dt).floor().max(0.0) as usize;
         let k1 = k0 + (SEPARATION_LOOKAHEAD / dt).ceil() as usize;
-        let at = |path: &[Enu], k: usize| path[k.min(path.len() - 1)];
-        let e_own = here - at(own, k0);
-        let mut worst: Option<(f64, String, f64)> = None;
+        let at = |k: usize| own[k.min(own.len() - 1)];
+        let e_own = here - at(k0);
+        let mut worst = Worst::default();
         for (i, m) in b.members.iter().enumerate() {
-            if i == self.index {
+            if i == self.index || m.phase == Phase::Preparing {
                 continue;
             }
-            let (path, e): (Vec<Enu>, Enu) = match (&m.phase, m.at) {
-                (Phase::Left { at: Some(p), .. }, _) => (vec![*p], Enu::default()),
-                (Phase::Preparing, _) => continue,
-                (_, Some((_, p, _))) if !m.path.is_empty() => (m.path.clone(), p - at(&m.path, k0)),
-                (_, Some((_, p, _))) => (vec![p], Enu::default()),
-                _ => continue,
+            // A plan is carried by the other's deviation from it now; a point stays put.
+            let (q, e) = match (keep_clear(m, b.separation), m.at) {
+                (Some((q, Clear::Plan)), Some((_, p, _))) => {
+                    let e = p - q.at(k0);
+                    (q, e)
+                }
+                (Some((_, Clear::Plan)), None) | (None, _) => continue,
+                (Some((q, _)), _) => (q, Enu::default()),
             };
             for k in k0..=k1 {
-                let margin = ((at(own, k) + e_own) - (at(&path, k) + e)).norm() - b.separation;
-                if worst.as_ref().is_none_or(|w| margin < w.0) {
-                    worst = Some((margin, m.name.clone(), k as f64 * dt));
-                }
+                worst.note(q.clearance(k, at(k) + e_own - e), &q.name, k as f64 * dt);
             }
         }
-        worst.filter(|w| w.0 < 0.0)
+        worst.0.filter(|w| w.0 < 0.0)
+    }
+}
+
+/// What the others keep clear of vehicle `m`: where it stopped, once it left; else the plan
+/// it flies; else where it is. `None` while nothing of it is known.
+fn keep_clear(m: &Member, separation: f64) -> Option<(Traffic, Clear)> {
+    let (p, kind) = match &m.phase {
+        Phase::Left { at, .. } => (vec![at.or(m.at.map(|a| a.1))?], Clear::Stopped),
+        _ if !m.path.is_empty() => (m.path.clone(), Clear::Plan),
+        _ => (vec![m.at?.1], Clear::Position),
+    };
+    let t = Traffic {
+        name: m.name.clone(),
+        p,
+        separation,
+    };
+    Some((t, kind))
+}
+
+/// Which of [`keep_clear`]'s answers it is.
+enum Clear {
+    /// Where a vehicle that left stopped.
+    Stopped,
+    /// The plan it flies.
+    Plan,
+    /// Where it is (no plan posted yet).
+    Position,
+}
+
+/// The least separation margin seen, with the other's name and the mission time.
+#[derive(Default)]
+struct Worst(Option<(f64, String, f64)>);
+
+impl Worst {
+    fn note(&mut self, margin: f64, name: &str, t: f64) {
+        if self.0.as_ref().is_none_or(|w| margin < w.0) {
+            self.0 = Some((margin, name.to_string(), t));
+        }
     }
 }
 

@@ -606,13 +606,7 @@ impl Flight {
             .map(|n| {
                 // A task of a site being changed (a plan not yet replanned for it) says so.
                 let m = self.course.mission();
-                let known = match n.task {
-                    crate::traj::Task::Handover(q) => q < m.operators.len(),
-                    crate::traj::Task::Refill(i) | crate::traj::Task::End(i) => {
-                        i < m.stations.len()
-                    }
-                };
-                let name = if known {
+                let name = if n.task.is_of(m) {
                     n.task.name(m)
                 } else {
                     "(replanning)"

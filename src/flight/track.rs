@@ -158,19 +158,28 @@ impl Track {
         t.p.extend_from_slice(&replan.trajectory.p);
         t.v.extend_from_slice(&replan.trajectory.v);
         t.a.extend_from_slice(&replan.trajectory.a);
-        let open: Vec<usize> = (0..m.operators.len()).filter(|q| !served[*q]).collect();
+        let on_site = site_numbering(m, served);
         self.schedule.retain(|p| p.start + p.dwell <= k0);
         for s in &replan.score.schedule {
-            let task = match s.task {
-                Task::Handover(i) => Task::Handover(open[i]),
-                other => other,
-            };
+            let task = on_site(s.task);
             self.schedule.push(Planned {
                 task,
                 start: k0 + s.start,
                 dwell: task.dwell(m),
             });
         }
+    }
+}
+
+/// A plan of the rest's tasks in the numbering of site `m`: the rest's operator `i` is the
+/// `i`-th of `m`'s operators not `served`.
+pub fn site_numbering(m: &Mission, served: &[bool]) -> impl Fn(Task) -> Task {
+    let open: Vec<usize> = (0..m.operators.len())
+        .filter(|q| !served.get(*q).copied().unwrap_or(false))
+        .collect();
+    move |task| match task {
+        Task::Handover(i) => Task::Handover(open[i]),
+        other => other,
     }
 }
 

@@ -378,11 +378,7 @@ impl Live {
             }
         }
         // A task of another site (a plan not yet retargeted after an update) has no window.
-        let known = |t: &Task| match *t {
-            Task::Handover(q) => q < self.m.operators.len(),
-            Task::Refill(i) | Task::End(i) => i < self.m.stations.len(),
-        };
-        if let Some((task, start)) = next.filter(|(t, _)| known(t)) {
+        if let Some((task, start)) = next.filter(|(t, _)| t.is_of(&self.m)) {
             let left = start as f64 * self.m.timing.sample_time - t;
             let target = task.region(&self.m);
             let d = target.nearest_point(p) - p;

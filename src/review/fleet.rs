@@ -100,29 +100,11 @@ impl fmt::Display for FleetLogSummary {
         writeln!(f, "── the fleet ──")?;
         match &self.flown {
             Some(s) => {
-                if let Some((sep, k, (i, j))) = s.separation {
-                    let dt = self
-                        .vehicles
-                        .first()
-                        .map_or(0.0, |v| v.mission.timing.sample_time);
-                    writeln!(
-                        f,
-                        "separation: Sep {sep:.4} m, {} and {} at {:.2} s",
-                        self.names[i],
-                        self.names[j],
-                        k as f64 * dt
-                    )?;
-                }
-                writeln!(
-                    f,
-                    "fleet flown: tasks {:.4}: {}",
-                    s.tasks,
-                    if s.rho > 0.0 {
-                        "satisfied"
-                    } else {
-                        "NOT satisfied"
-                    }
-                )?;
+                let dt = self
+                    .vehicles
+                    .first()
+                    .map_or(0.0, |v| v.mission.timing.sample_time);
+                writeln!(f, "{}", s.flown_line(&self.names, dt))?;
                 write!(f, "rho {} {:.6}", if s.exact { "=" } else { ">=" }, s.rho)
             }
             None => write!(f, "fleet flown: not every vehicle has flown samples"),

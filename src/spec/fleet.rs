@@ -182,6 +182,33 @@ fn flown_assignment(f: &Fleet, ps: &[&[Enu]]) -> Vec<Vec<usize>> {
     sets
 }
 
+impl FleetScore {
+    /// The line that gives this score of a fleet's flown paths, after its flight and in its
+    /// log's summary: `fleet flown: rho = R (Sep S m, A and B at T s; tasks Q): satisfied`,
+    /// with `names` the vehicles and `dt` the sample time.
+    pub fn flown_line(&self, names: &[String], dt: f64) -> String {
+        let sep = self.separation.map_or("Sep -".into(), |(s, k, (i, j))| {
+            format!(
+                "Sep {s:.4} m, {} and {} at {:.2} s",
+                names[i],
+                names[j],
+                k as f64 * dt
+            )
+        });
+        format!(
+            "fleet flown: rho {} {:.4} ({sep}; tasks {:.4}): {}",
+            if self.exact { "=" } else { ">=" },
+            self.rho,
+            self.tasks,
+            if self.rho > 0.0 {
+                "satisfied"
+            } else {
+                "NOT satisfied"
+            }
+        )
+    }
+}
+
 /// Everything `eval` reports of a fleet: the fleet's score, and each vehicle's evaluation on
 /// the mission of the operators it serves.
 #[derive(Clone, Debug, PartialEq)]

@@ -36,6 +36,15 @@ impl Task {
         }
     }
 
+    /// Whether the task's operator or station is one of `m`'s (a plan made for another site,
+    /// while it is being replanned, may name one the site no longer has).
+    pub fn is_of(self, m: &Mission) -> bool {
+        match self {
+            Task::Handover(q) => q < m.operators.len(),
+            Task::Refill(s) | Task::End(s) => s < m.stations.len(),
+        }
+    }
+
     /// The operator's or station's name.
     pub fn name(self, m: &Mission) -> &str {
         match self {

@@ -19,6 +19,7 @@ use crate::flight::setpoints::Setpoints;
 use crate::flight::state::Event;
 use crate::flight::stop::Stop;
 use crate::flight::stream::{Join, Reference};
+use crate::flight::track::site_numbering;
 use crate::flight::FlightError;
 use crate::flightlog::records::{MonitorMsg, TaskStatus};
 use crate::flightlog::Record;
@@ -381,12 +382,10 @@ impl Replanning {
         }
         let m = course.mission();
         let served = course.live().map(|l| l.status().operators)?;
-        let open: Vec<usize> = (0..m.operators.len())
-            .filter(|q| !p.served.get(*q).copied().unwrap_or(false))
-            .collect();
+        let on_site = site_numbering(m, &p.served);
         let handed = |q: usize| self.taken.contains(&m.operators[q].name);
-        let own_fails = plan.score.schedule.iter().any(|x| match x.task {
-            Task::Handover(i) => x.value < 0.0 && open.get(i).is_some_and(|q| !handed(*q)),
+        let own_fails = plan.score.schedule.iter().any(|x| match on_site(x.task) {
+            Task::Handover(q) => x.value < 0.0 && !handed(q),
             _ => x.value < 0.0,
         });
         if !own_fails {
@@ -395,7 +394,7 @@ impl Replanning {
         // Those not served yet, the last of the site's operators (a handed one is added at
         // the end): the own keep their places in the plan flown meanwhile.
         let release: Vec<usize> = (0..m.operators.len())
-            .filter(|q| handed(*q) && served.get(*q) != Some(&crate::monitor::TaskState::Served))
+            .filter(|q| handed(*q) && served.get(*q) != Some(&TaskState::Served))
             .collect();
         let n = m.operators.len();
         if release.is_empty()
@@ -661,9 +660,6 @@ impl Replanning {
     }
 }
 
-/// Why the best plan `plan` of the rest (of mission `m` from sample time `from`, operators
-/// `served` done) does not meet it: each task it still fails, by name, with its shortfall,
-/// and the lower bound `needs` on the time the rest takes against the time left.
 /// Whether `plan` of the rest meets every task of its sequence with at least `margin`: the
 /// handed operators and this vehicle's own alike (taking on a worker that cannot be served
 /// in full, or at the cost of an own one's margin, serves nobody better).
@@ -671,21 +667,19 @@ fn all_met(plan: &Plan, margin: f64) -> bool {
     plan.score.schedule.iter().all(|x| x.value >= margin)
 }
 
+/// Why the best plan `plan` of the rest (of mission `m` from sample time `from`, operators
+/// `served` done) does not meet it: each task it still fails, by name, with its shortfall,
+/// and the lower bound `needs` on the time the rest takes against the time left.
 fn unmet(m: &Mission, served: &[bool], plan: &Plan, from: f64, needs: Option<f64>) -> String {
     let dt = m.timing.sample_time;
-    let open: Vec<usize> = (0..m.operators.len())
-        .filter(|q| !served.get(*q).copied().unwrap_or(false))
-        .collect();
+    let on_site = site_numbering(m, served);
     let failing: Vec<String> = plan
         .score
         .schedule
         .iter()
         .filter(|x| x.value <= 0.0)
         .map(|x| {
-            let task = match x.task {
-                Task::Handover(i) => Task::Handover(open[i]),
-                other => other,
-            };
+            let task = on_site(x.task);
             format!(
                 "{} {} at {:.2} s by {:.3} m",
                 task.kind(),
