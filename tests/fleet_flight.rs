@@ -96,7 +96,8 @@ fn a_pair_flies_a_horizon_one_vehicle_cannot_and_keeps_apart() {
         let text = std::fs::read_to_string(&csv).unwrap();
         assert!(text.starts_with("t,x,y,z"), "{name}: {text}");
     }
-    // Its pictures: one per vehicle, each as its own log's.
+    // Its pictures: the fleet's (every vehicle's path, the separation over time), then one
+    // per vehicle, each as its own log's.
     let p = handover(&[
         "plot",
         &arg(&log),
@@ -104,6 +105,15 @@ fn a_pair_flies_a_horizon_one_vehicle_cannot_and_keeps_apart() {
         &arg(&dir.path().join("pic.svg")),
     ]);
     assert_eq!(p.code, 0, "{}", p.stderr);
+    let fleet_pic = std::fs::read_to_string(dir.path().join("pic.svg")).unwrap();
+    for text in [
+        "uav1 flown",
+        "uav2 flown",
+        "separation of each pair",
+        "uav1–uav2",
+    ] {
+        assert!(fleet_pic.contains(text), "the fleet's picture says {text}");
+    }
     for name in ["uav1", "uav2"] {
         let svg = dir.path().join(format!("pic-{name}.svg"));
         let text = std::fs::read_to_string(&svg).unwrap();

@@ -40,9 +40,8 @@ pub fn plot(a: PlotArgs) -> Result<Exit, Failure> {
         flightlog::is_log(&input).map_err(|e| bad_input(format!("{}: {e}", input.display())))?;
     let fig = if is_log {
         let contents = flightlog::read(&input).map_err(|e| bad_input(e.to_string()))?;
-        let fleet = contents.fleet_vehicles();
-        if !fleet.is_empty() {
-            return plot_fleet(&input, &fleet, compare.as_deref(), out.as_deref());
+        if !contents.fleet_vehicles().is_empty() {
+            return plot_fleet(&input, &contents, compare.as_deref(), out.as_deref());
         }
         let summary = review::LogSummary::of(contents).map_err(|e| bad_input(e.to_string()))?;
         review::LogReview::of(&summary, compare.as_deref()).map(|r| plot::log_figure(&summary, &r))
@@ -73,31 +72,34 @@ pub fn plot(a: PlotArgs) -> Result<Exit, Failure> {
     Ok(Exit::Success)
 }
 
-/// `handover plot` of a fleet's log: each vehicle's flight drawn as its own log would be,
-/// to `OUT-NAME.svg` and `.png` (`OUT` from --out, else the log's name).
+/// `handover plot` of a fleet's log: the fleet's picture (every vehicle's path in its
+/// colour, the separation over time) to `OUT.svg` and `.png`, then each vehicle's flight
+/// drawn as its own log would be, to `OUT-NAME.svg` and `.png` (`OUT` from --out, else the
+/// log's name).
 fn plot_fleet(
     input: &std::path::Path,
-    names: &[String],
+    contents: &flightlog::LogContents,
     compare: Option<&std::path::Path>,
     out: Option<&std::path::Path>,
 ) -> Result<Exit, Failure> {
-    let mut written = Vec::new();
-    for name in names {
-        let part = flightlog::read_vehicle(input, name).map_err(|e| bad_input(e.to_string()))?;
-        let summary = review::LogSummary::of(part).map_err(|e| bad_input(e.to_string()))?;
-        let fig = review::LogReview::of(&summary, compare)
-            .map(|r| plot::log_figure(&summary, &r))
+    let fleet = review::FleetLogSummary::of(contents).map_err(|e| bad_input(e.to_string()))?;
+    let draw = |fig: &plot::Figure, name: Option<&str>| {
+        let named = |p: &std::path::Path| match name {
+            Some(n) => super::plan::per_vehicle(p, n),
+            None => p.to_path_buf(),
+        };
+        match out {
+            Some(p) => plot::write(fig, &named(p)),
+            None => plot::write_both(fig, &named(&input.with_extension(""))),
+        }
+        .map_err(failure)
+    };
+    let mut written = draw(&plot::fleet_figure(&fleet), None)?;
+    for (name, summary) in fleet.names.iter().zip(&fleet.vehicles) {
+        let fig = review::LogReview::of(summary, compare)
+            .map(|r| plot::log_figure(summary, &r))
             .map_err(|e| bad_input(format!("{}: {name}: {e}", input.display())))?;
-        written.extend(
-            match out {
-                Some(p) => plot::write(&fig, &super::plan::per_vehicle(p, name)),
-                None => plot::write_both(
-                    &fig,
-                    &super::plan::per_vehicle(&input.with_extension(""), name),
-                ),
-            }
-            .map_err(failure)?,
-        );
+        written.extend(draw(&fig, Some(name))?);
     }
     let mut o = std::io::stdout().lock();
     for p in written {

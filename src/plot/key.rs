@@ -108,6 +108,12 @@ pub(super) fn entries(f: &Figure) -> Vec<Entry> {
             text: "flown".into(),
         });
     }
+    for (i, t) in f.fleet.iter().flat_map(|fl| fl.tracks.iter()).enumerate() {
+        v.push(Entry {
+            swatch: Swatch::Line(super::fleet::vehicle_colour(i)),
+            text: format!("{} flown", t.name),
+        });
+    }
     v.extend(f.halts.iter().map(|h| Entry {
         swatch: Swatch::Mark(h.kind),
         text: halt_text(h),

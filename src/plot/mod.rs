@@ -20,6 +20,7 @@
 
 mod clip;
 mod draw;
+mod fleet;
 mod key;
 mod output;
 mod series;
@@ -28,6 +29,7 @@ mod tests;
 mod view;
 
 pub use draw::DrawError;
+pub use fleet::{fleet_figure, FleetTracks, Track};
 pub use output::{write, write_both, Format, PlotError};
 
 use crate::mission::Mission;
@@ -115,6 +117,9 @@ pub struct Figure {
     pub energy: Option<[(String, Trajectory, f64); 2]>,
     /// Where and when the flight was aborted or held.
     pub halts: Vec<Halt>,
+    /// A fleet's vehicles, each in its own colour ([`fleet_figure`]); then the time plots
+    /// are the fleet's.
+    pub fleet: Option<FleetTracks>,
 }
 
 impl Figure {
@@ -202,6 +207,7 @@ pub fn plan_figure(m: &Mission, r: &PlanReview) -> Figure {
             (&c.trajectory, c.energy_weight),
         )),
         halts: Vec::new(),
+        fleet: None,
     }
 }
 
@@ -289,6 +295,7 @@ pub fn log_figure(s: &LogSummary, r: &LogReview) -> Figure {
             .collect(),
         energy,
         halts: r.halts.clone(),
+        fleet: None,
     }
 }
 
@@ -309,5 +316,6 @@ pub fn planned_figure(m: &Mission, traj: &Trajectory, score: &Score) -> Figure {
         monitor: Vec::new(),
         energy: None,
         halts: Vec::new(),
+        fleet: None,
     }
 }

@@ -9,7 +9,6 @@ use super::draw::{
     STATION,
 };
 use super::{Figure, FlownPath, MonitorPoint};
-use crate::mission::Box3;
 use crate::spec::{Task, Trajectory};
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -320,8 +319,34 @@ fn energy_lines(f: &Figure) -> Vec<Line> {
     lines
 }
 
+impl TimePanel {
+    /// A panel of curves against the mission's time, with horizontal lines at `limits`, the
+    /// task windows not shaded.
+    pub(super) fn new(title: &str, lines: Vec<Line>, limits: Vec<f64>) -> Self {
+        TimePanel {
+            title: title.to_string(),
+            lines,
+            limits,
+            tasks: false,
+        }
+    }
+}
+
+/// The safety margin at `p` on mission `m`: the workspace's robustness, and every keep-out
+/// box's outside distance (`min(r_W(p), min_O -r_O(p))`).
+pub(super) fn safety_at(m: &crate::mission::Mission, p: crate::coord::Enu) -> f64 {
+    m.keep_out()
+        .into_iter()
+        .fold(m.workspace.robustness(p), |s, (_, b)| {
+            s.min(-b.robustness(p))
+        })
+}
+
 /// The time plots of `f`, in the figure's order.
 pub fn time_panels(f: &Figure) -> Vec<TimePanel> {
+    if let Some(fl) = &f.fleet {
+        return super::fleet::fleet_panels(f, fl);
+    }
     let m = &f.mission;
     let lim = |l: [f64; 3]| l.iter().flat_map(|x| [*x, -*x]).collect::<Vec<f64>>();
     let panel = |title: &str, lines, limits, tasks| TimePanel {
@@ -411,17 +436,11 @@ fn task_lines(f: &Figure) -> Vec<Line> {
             }
         })
         .collect();
-    let keep: Vec<Box3> = m.keep_out().into_iter().map(|(_, b)| b).collect();
     lines.push(Line {
         flight: from_flight,
         ..line(
             "safety",
-            over(tr, t0, |k| {
-                let p = tr.p[k];
-                keep.iter()
-                    .fold(m.workspace.robustness(p), |s, b| s.min(-b.robustness(p)))
-                    .min(1.5)
-            }),
+            over(tr, t0, |k| safety_at(m, tr.p[k]).min(1.5)),
             BLACK,
             2,
         )

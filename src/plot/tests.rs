@@ -115,6 +115,7 @@ fn flight_figure() -> Figure {
             p: Some(flown.p[400]),
             why: "the link was lost".into(),
         }],
+        fleet: None,
         mission: m,
     }
 }
@@ -175,4 +176,92 @@ fn no_curve_or_path_is_drawn_outside_its_panel_in_the_png() {
         outside.len(),
         &outside[..outside.len().min(10)]
     );
+}
+
+#[test]
+fn a_fleets_picture_draws_each_vehicle_in_its_colour_and_the_separation_it_flew() {
+    let m = mockup();
+    let n = m.timing.n;
+    let a = smooth(&m, m.vehicle.start, n, 1.0);
+    let b = smooth(&m, m.vehicle.start + Enu::new(-1.5, 0.5, 0.0), n, 1.3);
+    let d = 0.8;
+    let fig = Figure {
+        title: "fleet".into(),
+        mission: m.clone(),
+        plans: Vec::new(),
+        flown: None,
+        score: crate::spec::score(&m, &a.p).unwrap(),
+        error: Vec::new(),
+        monitor: Vec::new(),
+        energy: None,
+        halts: Vec::new(),
+        fleet: Some(FleetTracks {
+            tracks: vec![
+                Track {
+                    name: "uav1".into(),
+                    p: a.p.clone(),
+                    error: vec![(0.0, 0.01), (1.0, 0.02)],
+                },
+                Track {
+                    name: "uav2".into(),
+                    p: b.p.clone(),
+                    error: Vec::new(),
+                },
+            ],
+            separation: d,
+        }),
+    };
+    // The separation plotted is Sep's: its least value, at its time.
+    let curves = fig.curves();
+    let sep = curves
+        .iter()
+        .find(|c| c.panel.starts_with("separation of each pair"))
+        .expect("a separation panel");
+    assert_eq!(sep.name, "uav1–uav2");
+    let (want, k, _) = crate::spec::fleet::separation(&[&a.p, &b.p], d).unwrap();
+    let least = sep
+        .points
+        .iter()
+        .copied()
+        .min_by(|x, y| x.1.total_cmp(&y.1))
+        .unwrap();
+    assert!(
+        (least.1 - want).abs() < 1e-12,
+        "{least:?} against Sep {want}"
+    );
+    assert!((least.0 - k as f64 * m.timing.sample_time).abs() < 1e-9);
+    assert!(curves
+        .iter()
+        .any(|c| c.panel.starts_with("safety") && c.name == "uav2"));
+    // Each vehicle's path in its colour in the top view, and in the key.
+    let Raster {
+        rgb: pixels,
+        size,
+        layout,
+    } = raster(&fig).unwrap();
+    let (xs, ys) = &layout.panels[0];
+    let count = |c: plotters::style::RGBColor,
+                 (xs, ys): (&std::ops::Range<i32>, &std::ops::Range<i32>)| {
+        pixels
+            .chunks(3)
+            .enumerate()
+            .filter(|(i, px)| {
+                let (x, y) = ((i % size.0 as usize) as i32, (i / size.0 as usize) as i32);
+                xs.contains(&x) && ys.contains(&y) && px[..] == rgb(c)[..]
+            })
+            .count()
+    };
+    for i in 0..2 {
+        let c = fleet::vehicle_colour(i);
+        assert!(
+            count(c, (xs, ys)) > 50,
+            "vehicle {i}'s path in the top view"
+        );
+        assert!(
+            count(c, (&layout.key.0, &layout.key.1)) > 10,
+            "vehicle {i} in the key"
+        );
+    }
+    let text: Vec<String> = key::entries(&fig).into_iter().map(|e| e.text).collect();
+    assert!(text.contains(&"uav1 flown".to_string()) && text.contains(&"uav2 flown".to_string()));
 }

@@ -1,10 +1,12 @@
 //! The views of the site (top, side, front): every box filled in its kind's colour and named
 //! after its owner (the obstacle, the operator, the station), the plans each in its version's
-//! colour, the flown path, and where the flight was aborted or held. The key under the title
+//! colour, the flown path (a fleet's: each vehicle's in its colour), and where the flight
+//! was aborted or held. The key under the title
 //! says what the colours mean.
 
 use super::clip::{stroke, Chart};
 use super::draw::{plan_colour, s, Area, Target, FLOWN, LABEL, R};
+use super::fleet::vehicle_colour;
 use super::key::{fill, mark};
 use super::Figure;
 use crate::coord::Enu;
@@ -232,11 +234,24 @@ pub(super) fn view<DB: DrawingBackend>(
         let pts: Vec<(f64, f64)> = fl.traj.p.iter().map(|q| pick(*q)).collect();
         stroke(&chart, &pts, FLOWN.stroke_width(2), target)?;
     }
-    if let Some(p) = f.plans.first().and_then(|p| p.traj.p.first()) {
-        let p = pick(*p);
+    // Where each path starts: the first plan's, or each vehicle's of a fleet.
+    let mut starts: Vec<(Enu, RGBColor)> = f
+        .plans
+        .first()
+        .and_then(|p| p.traj.p.first())
+        .map(|p| (*p, plan_colour(0)))
+        .into_iter()
+        .collect();
+    for (i, t) in f.fleet.iter().flat_map(|fl| fl.tracks.iter()).enumerate() {
+        let pts: Vec<(f64, f64)> = t.p.iter().map(|q| pick(*q)).collect();
+        stroke(&chart, &pts, vehicle_colour(i).stroke_width(2), target)?;
+        starts.extend(t.p.first().map(|p| (*p, vehicle_colour(i))));
+    }
+    for (p, colour) in starts {
+        let p = pick(p);
         if (x0..=x1).contains(&p.0) && (y0..=y1).contains(&p.1) {
             chart
-                .draw_series(std::iter::once(Circle::new(p, 4, plan_colour(0).filled())))
+                .draw_series(std::iter::once(Circle::new(p, 4, colour.filled())))
                 .map_err(s)?;
         }
     }

@@ -5,7 +5,7 @@
 use super::summary::{LogSummary, SummaryError};
 use crate::coord::Enu;
 use crate::flightlog::{read_vehicle, LogContents};
-use crate::mission;
+use crate::mission::{self, Fleet};
 use crate::spec::{fleet_score, FleetScore};
 use std::fmt;
 
@@ -16,9 +16,14 @@ pub struct FleetLogSummary {
     pub names: Vec<String>,
     /// Each vehicle's summary.
     pub vehicles: Vec<LogSummary>,
-    /// The fleet's exact score of the flown paths (docs/semantics.md, "Fleets"): each
-    /// vehicle's flown samples on the mission's grid, held at its last beyond where they stop
-    /// (a vehicle that left holds there). `None` when a vehicle has none.
+    /// The fleet, as the log's mission attachment gives it.
+    pub fleet: Fleet,
+    /// Each vehicle's flown positions on the mission's grid, from mission time 0, held at its
+    /// last beyond where they stop (a vehicle that left holds there); `None` when a vehicle
+    /// has none.
+    pub paths: Option<Vec<Vec<Enu>>>,
+    /// The fleet's exact score of the flown [`paths`](Self::paths) (docs/semantics.md,
+    /// "Fleets"). `None` when a vehicle has none.
     pub flown: Option<FleetScore>,
 }
 
@@ -58,13 +63,15 @@ impl FleetLogSummary {
                 Some((0..=n).map(|k| p.get(k).copied().unwrap_or(last)).collect())
             })
             .collect();
-        let flown = paths.and_then(|ps| {
+        let flown = paths.as_ref().and_then(|ps| {
             let ps: Vec<&[Enu]> = ps.iter().map(Vec::as_slice).collect();
             fleet_score(&fleet, &ps).ok()
         });
         Ok(FleetLogSummary {
             names,
             vehicles,
+            fleet,
+            paths,
             flown,
         })
     }

@@ -148,6 +148,7 @@ pub(super) fn qp_for(
         floors,
         goal,
         trust,
+        block: super::problem::steps_per_block(m.timing.n),
     }
 }
 
