@@ -308,3 +308,75 @@ fn fly_flies_a_pair_on_two_autopilots_of_their_own() {
     assert_contains(fleet_part(&r), "fleet flown: rho = ");
     assert!(closest(&r) >= 0.0, "{}", fleet_part(&r));
 }
+
+#[test]
+fn fly_flies_a_pair_on_one_link_told_apart_by_system_id() {
+    // Two `handover sim` processes, as two autopilots sending to one companion port, as
+    // vehicles sharing a radio or a router's port.
+    let port = free_port();
+    let sims: Vec<std::process::Child> = (1..=2)
+        .map(|sys| {
+            std::process::Command::new(env!("CARGO_BIN_EXE_handover"))
+                .args(["sim", "--speed", "5", "--system-id", &sys.to_string()])
+                .args(["--udp-out", &format!("127.0.0.1:{port}")])
+                .stdout(std::process::Stdio::null())
+                .stderr(std::process::Stdio::null())
+                .spawn()
+                .unwrap()
+        })
+        .collect();
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("one-link.mcap");
+    let r = handover(&[
+        "fly",
+        PAIR,
+        "--log",
+        &arg(&log),
+        "--connect",
+        &format!("udpin:127.0.0.1:{port}"),
+    ]);
+    for mut s in sims {
+        let _ = s.kill();
+        let _ = s.wait();
+    }
+    assert_eq!(r.code, 0, "{}\n{}", r.stdout, r.stderr);
+    assert_contains(&r.stdout, "(system 1)");
+    assert_contains(&r.stdout, "(system 2)");
+    assert_contains(&r.stderr, "uav2: waiting for the heartbeat of system 2");
+    assert_contains(fleet_part(&r), "fleet flown: rho = ");
+    assert!(closest(&r) >= 0.0, "{}", fleet_part(&r));
+    // Each vehicle's part of the log is of its own autopilot.
+    let j = handover(&["inspect", &arg(&log), "--json"]);
+    assert_eq!(j.code, 0, "{}", j.stderr);
+    let j: serde_json::Value = serde_json::from_str(&j.stdout).unwrap();
+    assert!(j["fleet"]["rho"].as_f64().unwrap() > 0.0, "{j}");
+    for (name, sys) in [("uav1", "1"), ("uav2", "2")] {
+        let v = &j["vehicles"][name]["metadata"];
+        assert_eq!(v["vehicle"]["system"], sys, "{name}: {v}");
+        assert_eq!(v["handover"]["fleet_vehicle"], name, "{name}: {v}");
+    }
+}
+
+#[test]
+fn vehicles_on_one_link_need_system_ids_of_their_own() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(PAIR).unwrap();
+    for (what, edited, says) in [
+        (
+            "none",
+            text.replacen("system_id = 2\n", "", 1),
+            "vehicles uav1, uav2 share udpin:127.0.0.1:9: give each [[vehicles]] entry its autopilot's system_id",
+        ),
+        (
+            "the same",
+            text.replacen("system_id = 2\n", "system_id = 1\n", 1),
+            "vehicles[1].system_id: system id 1 is already vehicles[0]'s",
+        ),
+    ] {
+        let file = dir.path().join("pair.toml");
+        std::fs::write(&file, edited).unwrap();
+        let r = handover(&["fly", &arg(&file), "--connect", "udpin:127.0.0.1:9"]);
+        assert_eq!(r.code, 2, "{what}: {}", r.stderr);
+        assert_contains(&r.stderr, says);
+    }
+}

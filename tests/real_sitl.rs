@@ -2,7 +2,8 @@
 //! `missions/`, PX4 SIH flies a field-scale mission (`tests/data/field-sih.toml`, boxes of
 //! 2 m and more, since SIH's position estimate wanders 0.3–0.7 m). A fleet: two ArduCopter
 //! instances fly `missions/fleet/mockup-pair.toml`, two PX4 SIH instances
-//! `tests/data/field-sih-pair.toml`, each pair from one companion (`fly --connect NAME=URL`).
+//! `tests/data/field-sih-pair.toml`, each pair from one companion (`fly --connect NAME=URL`),
+//! the PX4 pair also on one link (both instances sending to one port, `fly --connect URL`).
 //!
 //! PX4 flies it four times: twice as soon as the stack is ready and after 20 s and 45 s on the
 //! ground, since PX4's local estimate moves while the vehicle waits; each reaches mission
@@ -56,15 +57,22 @@ struct Sitl(PathBuf, Vec<String>);
 impl Sitl {
     /// A fresh start with parameters `params` (NAME=VALUE), waiting for READY.
     fn start(dir: &Path, params: &[&str]) -> Sitl {
-        Sitl::start_instance(dir, &[], params)
+        Sitl::start_instance(dir, &[], params, &[])
     }
 
-    /// A fresh start of instance `instance` (`["-I", "1"]`; none: instance 0).
-    fn start_instance(dir: &Path, instance: &[&str], params: &[&str]) -> Sitl {
+    /// A fresh start of instance `instance` (`["-I", "1"]`; none: instance 0), the start
+    /// script's environment `env` beside.
+    fn start_instance(
+        dir: &Path,
+        instance: &[&str],
+        params: &[&str],
+        env: &[(&str, &str)],
+    ) -> Sitl {
         let out = Command::new("bash")
             .arg(dir.join("start_sitl.sh"))
             .args(instance)
             .args(params)
+            .envs(env.iter().copied())
             .output()
             .expect("start_sitl.sh runs");
         let text = String::from_utf8_lossy(&out.stdout);
@@ -334,8 +342,8 @@ fn a_pair_flies_on_two_real_arducopters_from_one_companion() {
         return;
     };
     // Instance 0 on TCP 5760 (system id 1), instance 1 on 5770 (system id 2).
-    let _one = Sitl::start_instance(&dir, &["-I", "0"], &[]);
-    let _two = Sitl::start_instance(&dir, &["-I", "1"], &[]);
+    let _one = Sitl::start_instance(&dir, &["-I", "0"], &[], &[]);
+    let _two = Sitl::start_instance(&dir, &["-I", "1"], &[], &[]);
     fly_pair(
         "ArduCopter",
         "missions/fleet/mockup-pair.toml",
@@ -351,12 +359,30 @@ fn a_field_pair_flies_on_two_real_px4_sih_from_one_companion() {
     };
     // Instance 0 offboard on UDP 14540 (system id 1), instance 1 on 14541 (system id 2);
     // hold, not POSCTL, if a stream ever stopped.
-    let _one = Sitl::start_instance(&dir, &["-i", "0"], &["COM_OBL_RC_ACT=5"]);
-    let _two = Sitl::start_instance(&dir, &["-i", "1"], &["COM_OBL_RC_ACT=5"]);
+    let _one = Sitl::start_instance(&dir, &["-i", "0"], &["COM_OBL_RC_ACT=5"], &[]);
+    let _two = Sitl::start_instance(&dir, &["-i", "1"], &["COM_OBL_RC_ACT=5"], &[]);
     fly_pair(
         "PX4 SIH",
         "tests/data/field-sih-pair.toml",
         &["uav1=udpin:0.0.0.0:14540", "uav2=udpin:0.0.0.0:14541"],
+        &[],
+    );
+}
+
+#[test]
+fn a_field_pair_flies_on_two_real_px4_sih_sharing_one_link() {
+    let Some(dir) = stack("HANDOVER_PX4_SITL") else {
+        return;
+    };
+    // Both instances' offboard links send to UDP 14540 (system ids 1 and 2), as two
+    // vehicles on one radio or one router port: one --connect for the fleet.
+    let env = [("OFFBOARD_PORT", "14540")];
+    let _one = Sitl::start_instance(&dir, &["-i", "0"], &["COM_OBL_RC_ACT=5"], &env);
+    let _two = Sitl::start_instance(&dir, &["-i", "1"], &["COM_OBL_RC_ACT=5"], &env);
+    fly_pair(
+        "PX4 SIH (one link)",
+        "tests/data/field-sih-pair.toml",
+        &["udpin:0.0.0.0:14540"],
         &[],
     );
 }
@@ -411,8 +437,12 @@ fn fly_pair(stack: &str, mission: &str, connects: &[&str], args: &[&str]) {
     let i = handover(&["inspect", &arg(&log), "--json"]);
     assert_eq!(i.code, 0, "{}", i.stderr);
     let j: serde_json::Value = serde_json::from_str(&i.stdout).unwrap();
-    for name in ["uav1", "uav2"] {
+    for (name, sys) in [("uav1", "1"), ("uav2", "2")] {
         let v = &j["vehicles"][name];
+        assert_eq!(
+            v["metadata"]["vehicle"]["system"], sys,
+            "{name}'s autopilot"
+        );
         let rho = v["flown"]["rho"].as_f64().unwrap_or(f64::NAN);
         eprintln!(
             "real {stack} pair: {name} flown rho {rho:.3}, tracking rms {} m; closest {closest:.3} m beyond D",

@@ -22,8 +22,16 @@ pub fn fly(a: FlyCommand, f: mission::Fleet, bytes: Vec<u8>) -> Result<Exit, Fai
     let mut urls: Vec<Option<handover::link::Address>> = vec![None; names.len()];
     for c in &a.connect {
         let Some((name, url)) = named(c) else {
+            // One URL alone: every vehicle on that one link.
+            if a.connect.len() == 1 {
+                let url: handover::link::Address = c
+                    .parse()
+                    .map_err(|e| bad_input(format!("--connect {c}: {e}")))?;
+                urls.iter_mut().for_each(|u| *u = Some(url.clone()));
+                continue;
+            }
             return Err(bad_input(format!(
-                "--connect {c}: a fleet's vehicle is connected as NAME=URL ({})",
+                "--connect {c}: a fleet's vehicle is connected as NAME=URL ({}), or every vehicle on one link as --connect URL alone",
                 names.join(", ")
             )));
         };
@@ -47,7 +55,7 @@ pub fn fly(a: FlyCommand, f: mission::Fleet, bytes: Vec<u8>) -> Result<Exit, Fai
     for (v, url) in urls.into_iter().enumerate() {
         let url = url.ok_or_else(|| {
             bad_input(format!(
-                "{label}: vehicle {} has no --connect {}=URL (one link per vehicle)",
+                "{label}: vehicle {} has no --connect {}=URL (one link per vehicle, or one for all)",
                 names[v], names[v]
             ))
         })?;
@@ -62,6 +70,7 @@ pub fn fly(a: FlyCommand, f: mission::Fleet, bytes: Vec<u8>) -> Result<Exit, Fai
     for s in &mut each {
         s.signing_key = key;
     }
+    let links = shared_links(&f, &each, &label)?;
     let plan = plan(&f, &each[0], a.fly.quiet)?;
     if !a.fly.quiet {
         say(format_args!(
@@ -75,6 +84,15 @@ pub fn fly(a: FlyCommand, f: mission::Fleet, bytes: Vec<u8>) -> Result<Exit, Fai
     let cover = true;
     let rt = runtime()?;
     let report = rt.block_on(async {
+        for l in &links {
+            let hub =
+                handover::link::hub::open(&l.address, a.system_id, a.component_id, key, &l.systems)
+                    .await
+                    .map_err(|e| failure(format!("{e} (the link of {})", l.names(&names))))?;
+            for (&v, port) in l.vehicles.iter().zip(hub.ports) {
+                each[v].shared = Some(port);
+            }
+        }
         let cancel = ctrl_c_token();
         handover::flight::with_logs(
             log,
@@ -85,9 +103,62 @@ pub fn fly(a: FlyCommand, f: mission::Fleet, bytes: Vec<u8>) -> Result<Exit, Fai
             },
         )
         .await
+        .map_err(failure)
     });
-    let report = report.map_err(failure)?;
+    let report = report?;
     finish(&names, &report, &a.fly)
+}
+
+/// One link that several vehicles share, told apart by their system ids.
+struct SharedLink {
+    address: handover::link::Address,
+    /// The vehicles on it, in the fleet's order.
+    vehicles: Vec<usize>,
+    /// Their system ids.
+    systems: Vec<u8>,
+}
+
+impl SharedLink {
+    fn names(&self, names: &[&str]) -> String {
+        let on: Vec<&str> = self.vehicles.iter().map(|&v| names[v]).collect();
+        on.join(", ")
+    }
+}
+
+/// The links of `each` that several vehicles share: each such vehicle needs its
+/// `system_id` in the fleet's file (which `check` keeps distinct).
+fn shared_links(
+    f: &mission::Fleet,
+    each: &[FlySettings],
+    label: &str,
+) -> Result<Vec<SharedLink>, Failure> {
+    let mut links: Vec<SharedLink> = Vec::new();
+    for (v, s) in each.iter().enumerate() {
+        match links.iter_mut().find(|l| l.address == s.connect) {
+            Some(l) => l.vehicles.push(v),
+            None => links.push(SharedLink {
+                address: s.connect.clone(),
+                vehicles: vec![v],
+                systems: Vec::new(),
+            }),
+        }
+    }
+    links.retain(|l| l.vehicles.len() > 1);
+    let names = f.names();
+    for l in &mut links {
+        for &v in &l.vehicles {
+            let sys = f.vehicles[v].system_id.ok_or_else(|| {
+                bad_input(format!(
+                    "{label}: vehicles {} share {}: give each [[vehicles]] entry its autopilot's system_id, which tells them apart on one link ({} has none)",
+                    l.names(&names),
+                    l.address,
+                    names[v]
+                ))
+            })?;
+            l.systems.push(sys);
+        }
+    }
+    Ok(links)
 }
 
 /// `handover demo FLEET.toml`.

@@ -19,7 +19,8 @@ pub struct FlyCommand {
     /// The mission file.
     pub(super) mission: PathBuf,
     /// Where the autopilot is (see the grammar below). For a fleet, NAME=URL once per
-    /// vehicle: one link each.
+    /// vehicle: one link each; vehicles given the same URL, or a URL alone (every vehicle),
+    /// share one link and are told apart by the system_id of their [[vehicles]] entry.
     #[arg(
         help_heading = "Connection",
         long,
@@ -103,6 +104,13 @@ pub fn fly(a: FlyCommand) -> Result<Exit, Failure> {
     if a.connect.iter().any(|c| named(c).is_some()) {
         let (fleet, bytes) = mission::load_fleet_with_bytes(&a.mission)?;
         return super::fleet::fly(a, fleet, bytes);
+    }
+    if let [_] = a.connect.as_slice() {
+        // One URL: every vehicle of a fleet on that one link.
+        let (fleet, bytes) = mission::load_fleet_with_bytes(&a.mission)?;
+        if fleet.vehicles.len() > 1 {
+            return super::fleet::fly(a, fleet, bytes);
+        }
     }
     let FlyCommand {
         mission: path,

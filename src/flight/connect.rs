@@ -91,7 +91,8 @@ pub(super) async fn open_stations(
     Ok(Stations { to, from })
 }
 
-/// Opens the connection of `s`, by `deadline` and unless `cancel` fires first.
+/// Opens the connection of `s` (or takes its port on a shared link), by `deadline` and
+/// unless `cancel` fires first.
 ///
 /// # Errors
 /// The transport's error, the deadline, or Ctrl-C, said for the summary.
@@ -101,6 +102,24 @@ pub(super) async fn open(
     cancel: &CancellationToken,
     deadline: Instant,
 ) -> Result<Connection, ConnectError> {
+    if let Some(port) = &s.shared {
+        console.event(&format!(
+            "waiting for the heartbeat of system {} on {} (shared, {} s)",
+            port.system_id(),
+            s.connect,
+            s.heartbeat_timeout
+        ));
+        // A port is taken once: a second flight on it has no link.
+        return port.take().ok_or_else(|| {
+            ConnectError::Open(LinkError::Open {
+                address: s.connect.to_string(),
+                source: std::io::Error::other(format!(
+                    "the port of system {} on this shared link is taken",
+                    port.system_id()
+                )),
+            })
+        });
+    }
     console.event(&format!(
         "waiting for {} on {} ({} s)",
         match s.connect {

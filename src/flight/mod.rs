@@ -63,6 +63,10 @@ use crate::traj::{Plan, TrajSettings};
 pub struct FlySettings {
     /// Where the autopilot is.
     pub connect: Address,
+    /// The vehicle's port on a link it shares with others (a fleet's one link carrying
+    /// several system ids, [`crate::link::hub`]), opened on `connect` by the caller: taken
+    /// instead of opening `connect`. Default none.
+    pub shared: Option<crate::link::hub::Port>,
     /// Ground stations' endpoints (`--forward`): the vehicle's frames go out to each, and
     /// what they send goes to the vehicle but for setpoints ([`crate::link::forward`]).
     /// Default none.
@@ -143,6 +147,7 @@ impl FlySettings {
     pub fn new(connect: Address) -> Self {
         FlySettings {
             connect,
+            shared: None,
             forward: Vec::new(),
             system_id: 1,
             component_id: 191,

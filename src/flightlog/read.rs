@@ -350,10 +350,22 @@ pub fn read_vehicle(path: &Path, name: &str) -> Result<LogContents, ReadError> {
         source,
     })?;
     let mut c = contents(path, &buf, &format!("/{name}"))?;
-    if let Some(own) = c.metadata.get(&format!("handover/{name}")).cloned() {
-        let h = c.metadata.entry("handover".into()).or_default();
+    let fleet = c.fleet_vehicles();
+    if let Some(h) = c.metadata.get_mut("handover") {
         h.remove("fleet_vehicles");
-        h.extend(own);
+    }
+    // Every record of its own (`X/NAME`) over the fleet's `X`; the other vehicles' go.
+    let records: Vec<String> = c.metadata.keys().cloned().collect();
+    for r in records {
+        let Some((base, of)) = r.rsplit_once('/') else {
+            continue;
+        };
+        if of == name {
+            let own = c.metadata.remove(&r).unwrap_or_default();
+            c.metadata.entry(base.to_string()).or_default().extend(own);
+        } else if fleet.iter().any(|v| v == of) {
+            c.metadata.remove(&r);
+        }
     }
     Ok(c)
 }

@@ -663,6 +663,13 @@ impl Writer {
             }
             Record::Outcome(o) => put(st, &part.ch.outcome, &*o, ns),
             Record::Metadata(name, entries) => {
+                // A fleet's vehicle's own record: NAME after it (`vehicle/uav2`), which
+                // reading that vehicle's part puts over the fleet's.
+                let name = if part.name.is_empty() {
+                    name
+                } else {
+                    format!("{name}/{}", part.name)
+                };
                 if let Some(m) = &self.mcap {
                     if let Err(e) = m.write_metadata(&name, entries) {
                         st.error.get_or_insert(e.to_string());

@@ -51,6 +51,14 @@ enum Transport {
         write: Pin<Box<dyn AsyncWrite + Send>>,
         read: mpsc::Receiver<Result<Received, DecodeError>>,
     },
+    /// One vehicle's share of a link that carries several ([`super::hub`]): frames out go
+    /// to the hub with the vehicle's system id, frames in come from the hub, only that
+    /// vehicle's.
+    Port {
+        system: u8,
+        to: mpsc::Sender<(u8, Vec<u8>)>,
+        from: mpsc::Receiver<Result<Received, LinkError>>,
+    },
 }
 
 /// A MAVLink 2 connection with our own identity (system and component id).
@@ -135,6 +143,19 @@ impl Connection {
         Self::with(t, system_id, component_id, key)
     }
 
+    /// Vehicle `system`'s share of a hub's link ([`super::hub`]).
+    pub(super) fn port(
+        system: u8,
+        to: mpsc::Sender<(u8, Vec<u8>)>,
+        from: mpsc::Receiver<Result<Received, LinkError>>,
+        system_id: u8,
+        component_id: u8,
+        key: Option<[u8; 32]>,
+    ) -> Self {
+        let t = Transport::Port { system, to, from };
+        Self::with(t, system_id, component_id, key)
+    }
+
     fn with(transport: Transport, system_id: u8, component_id: u8, key: Option<[u8; 32]>) -> Self {
         Connection {
             transport,
@@ -148,7 +169,7 @@ impl Connection {
     pub fn local_addr(&self) -> Option<SocketAddr> {
         match &self.transport {
             Transport::Udp { sock, .. } => sock.local_addr().ok(),
-            Transport::Stream { .. } => None,
+            Transport::Stream { .. } | Transport::Port { .. } => None,
         }
     }
 
@@ -180,6 +201,38 @@ impl Connection {
                 write.write_all(frame).await?;
                 Ok(true)
             }
+            Transport::Port { system, to, .. } => {
+                to.send((*system, frame.to_vec()))
+                    .await
+                    .map_err(|_| LinkError::Closed)?;
+                Ok(true)
+            }
+        }
+    }
+
+    /// Sends a frame to `to` on `udpin:` (a hub's vehicle, where it was last heard from;
+    /// `None`: not heard yet, nothing is sent and `false` comes back); as [`Self::send_raw`]
+    /// on every other transport.
+    ///
+    /// # Errors
+    /// The socket or stream fails.
+    pub(super) async fn send_raw_to(
+        &mut self,
+        frame: &[u8],
+        to: Option<SocketAddr>,
+    ) -> Result<bool, LinkError> {
+        match (&mut self.transport, to) {
+            (Transport::Udp { fixed: false, .. }, None) => Ok(false),
+            (
+                Transport::Udp {
+                    sock, fixed: false, ..
+                },
+                Some(a),
+            ) => {
+                sock.send_to(frame, a).await?;
+                Ok(true)
+            }
+            _ => self.send_raw(frame).await,
         }
     }
 
@@ -188,7 +241,7 @@ impl Connection {
     pub fn peer_addr(&self) -> Option<SocketAddr> {
         match &self.transport {
             Transport::Udp { peer, .. } => *peer,
-            Transport::Stream { .. } => None,
+            Transport::Stream { .. } | Transport::Port { .. } => None,
         }
     }
 
@@ -237,6 +290,10 @@ impl Connection {
             },
             Transport::Stream { read, .. } => match read.recv().await {
                 Some(r) => Ok(r?),
+                None => Err(LinkError::Closed),
+            },
+            Transport::Port { from, .. } => match from.recv().await {
+                Some(r) => r,
                 None => Err(LinkError::Closed),
             },
         }

@@ -51,7 +51,7 @@ pub struct Codec {
 }
 
 /// A frame that was not accepted.
-#[derive(Debug, thiserror::Error)]
+#[derive(Clone, Debug, thiserror::Error)]
 pub enum DecodeError {
     /// Not a valid frame of the dialect (bad CRC, unknown id, truncated), or a frame whose
     /// signature is missing or wrong when signing is required.
