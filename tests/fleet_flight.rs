@@ -82,6 +82,50 @@ fn a_pair_flies_a_horizon_one_vehicle_cannot_and_keeps_apart() {
         "the log's {logged} against the flight's {rho}"
     );
     assert!(j["fleet"]["separation"].as_f64().unwrap() >= 0.0);
+    // Its Foxglove layout shows every vehicle, on channels the log has.
+    let layout = dir.path().join("layout.json");
+    let l = handover(&["inspect", &arg(&log), "--foxglove-layout", &arg(&layout)]);
+    assert_eq!(l.code, 0, "{}", l.stderr);
+    let text = std::fs::read_to_string(&layout).unwrap();
+    let l: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let c = &l["configById"];
+    let mut named: Vec<String> = c["3D!site"]["topics"]
+        .as_object()
+        .unwrap()
+        .keys()
+        .cloned()
+        .collect();
+    for plot in ["Plot!robustness", "Plot!error"] {
+        for p in c[plot]["paths"].as_array().unwrap() {
+            let v = p["value"].as_str().unwrap();
+            named.push(v.split('.').next().unwrap().to_string());
+        }
+    }
+    named.extend(
+        c["map!location"]["topicColors"]
+            .as_object()
+            .unwrap()
+            .keys()
+            .cloned(),
+    );
+    for name in ["uav1", "uav2"] {
+        let events = &c[format!("RosOut!events-{name}")]["topicToRender"];
+        named.push(events.as_str().unwrap().to_string());
+    }
+    for name in ["uav1", "uav2"] {
+        let own: Vec<&String> = named
+            .iter()
+            .filter(|t| t.starts_with(&format!("/{name}/")))
+            .collect();
+        assert!(own.len() >= 6, "{name} in the layout: {own:?}");
+        for t in own {
+            let bare = &t[name.len() + 1..];
+            assert!(
+                j["vehicles"][name]["topics"][bare].as_u64().unwrap_or(0) > 0,
+                "{t}: not in the log"
+            );
+        }
+    }
     let text = handover(&[
         "inspect",
         &arg(&log),

@@ -127,12 +127,30 @@ pub struct InspectArgs {
     /// them (`event_list`).
     #[arg(long)]
     events: bool,
+    /// Write a Foxglove (or Lichtblick) layout for this log: for one vehicle
+    /// docs/foxglove-layout.json; for a fleet's, every vehicle in the 3D view, on the map,
+    /// in the plots and its events (Layouts, Import from file).
+    #[arg(long, value_name = "OUT.json")]
+    foxglove_layout: Option<PathBuf>,
+}
+
+/// Writes the Foxglove layout of a log of `vehicles` (none: one vehicle's) to `p`.
+fn write_layout(p: &std::path::Path, vehicles: &[String]) -> Result<(), Failure> {
+    let names: Vec<&str> = vehicles.iter().map(String::as_str).collect();
+    let text = serde_json::to_string_pretty(&flightlog::foxglove_layout(&names))
+        .expect("a layout serializes");
+    std::fs::write(p, text + "\n").map_err(|e| cannot_write(p, e))?;
+    say(format_args!("layout: {}\n", p.display()));
+    Ok(())
 }
 
 /// `handover inspect`: the summary of a flight log, and its flown trajectory or raw MAVLink
 /// when asked.
 pub fn inspect(a: InspectArgs) -> Result<Exit, Failure> {
     let contents = flightlog::read(&a.log).map_err(|e| bad_input(e.to_string()))?;
+    if let Some(p) = &a.foxglove_layout {
+        write_layout(p, &contents.fleet_vehicles())?;
+    }
     if !contents.fleet_vehicles().is_empty() {
         return inspect_fleet(&a, &contents);
     }

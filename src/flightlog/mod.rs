@@ -18,6 +18,7 @@
 //! each, [`records`]). Attachments: the mission file and every plan as a plan file.
 
 mod jitter;
+mod layout;
 mod live;
 mod read;
 pub mod records;
@@ -26,6 +27,7 @@ mod walk;
 mod writer;
 
 pub use jitter::Jitter;
+pub use layout::foxglove_layout;
 pub use read::{read, read_vehicle, Corruption, LogContents, LoggedFrame, ReadError, Truncation};
 pub use writer::{FlightLog, LogError, LogHeader, LogStats};
 
