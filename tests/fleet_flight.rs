@@ -307,6 +307,24 @@ fn fly_connects_each_vehicle_by_name_and_refuses_what_does_not_add_up() {
     assert_contains(&r.stderr, "one vehicle takes one URL");
 }
 
+/// One `handover sim` process per port, at 5x, as vehicle `v`'s autopilot (system id
+/// `v + 1`) sending to `127.0.0.1:ports[v]`.
+fn autopilots(ports: &[u16]) -> Vec<std::process::Child> {
+    ports
+        .iter()
+        .enumerate()
+        .map(|(v, p)| {
+            std::process::Command::new(env!("CARGO_BIN_EXE_handover"))
+                .args(["sim", "--speed", "5", "--system-id", &(v + 1).to_string()])
+                .args(["--udp-out", &format!("127.0.0.1:{p}")])
+                .stdout(std::process::Stdio::null())
+                .stderr(std::process::Stdio::null())
+                .spawn()
+                .unwrap()
+        })
+        .collect()
+}
+
 /// A free UDP port of 127.0.0.1 (bound, then let go).
 fn free_port() -> u16 {
     std::net::UdpSocket::bind("127.0.0.1:0")
@@ -320,28 +338,23 @@ fn free_port() -> u16 {
 fn fly_flies_a_pair_on_two_autopilots_of_their_own() {
     // Two `handover sim` processes, as two vehicles' autopilots, each with its system id.
     let ports = [free_port(), free_port()];
-    let sims: Vec<std::process::Child> = ports
-        .iter()
-        .enumerate()
-        .map(|(v, p)| {
-            std::process::Command::new(env!("CARGO_BIN_EXE_handover"))
-                .args(["sim", "--speed", "5", "--system-id", &(v + 1).to_string()])
-                .args(["--udp-out", &format!("127.0.0.1:{p}")])
-                .stdout(std::process::Stdio::null())
-                .stderr(std::process::Stdio::null())
-                .spawn()
-                .unwrap()
-        })
-        .collect();
-    let r = handover(&[
-        "fly",
-        PAIR,
-        "--no-log",
-        "--connect",
-        &format!("uav1=udpin:127.0.0.1:{}", ports[0]),
-        "--connect",
-        &format!("uav2=udpin:127.0.0.1:{}", ports[1]),
-    ]);
+    fly_pair_on(
+        &ports,
+        &[
+            "--no-log",
+            "--connect",
+            &format!("uav1=udpin:127.0.0.1:{}", ports[0]),
+            "--connect",
+            &format!("uav2=udpin:127.0.0.1:{}", ports[1]),
+        ],
+    );
+}
+
+/// Flies the pair with `fly ARGS` against a `handover sim` per port (`autopilots`): both
+/// systems connected, the fleet satisfied and never closer than `D`.
+fn fly_pair_on(ports: &[u16], args: &[&str]) -> Run {
+    let sims = autopilots(ports);
+    let r = handover(&[&["fly", PAIR][..], args].concat());
     for mut s in sims {
         let _ = s.kill();
         let _ = s.wait();
@@ -351,6 +364,7 @@ fn fly_flies_a_pair_on_two_autopilots_of_their_own() {
     assert_contains(&r.stdout, "(system 2)");
     assert_contains(fleet_part(&r), "fleet flown: rho = ");
     assert!(closest(&r) >= 0.0, "{}", fleet_part(&r));
+    r
 }
 
 #[test]
@@ -358,37 +372,11 @@ fn fly_flies_a_pair_on_one_link_told_apart_by_system_id() {
     // Two `handover sim` processes, as two autopilots sending to one companion port, as
     // vehicles sharing a radio or a router's port.
     let port = free_port();
-    let sims: Vec<std::process::Child> = (1..=2)
-        .map(|sys| {
-            std::process::Command::new(env!("CARGO_BIN_EXE_handover"))
-                .args(["sim", "--speed", "5", "--system-id", &sys.to_string()])
-                .args(["--udp-out", &format!("127.0.0.1:{port}")])
-                .stdout(std::process::Stdio::null())
-                .stderr(std::process::Stdio::null())
-                .spawn()
-                .unwrap()
-        })
-        .collect();
     let dir = tempfile::tempdir().unwrap();
     let log = dir.path().join("one-link.mcap");
-    let r = handover(&[
-        "fly",
-        PAIR,
-        "--log",
-        &arg(&log),
-        "--connect",
-        &format!("udpin:127.0.0.1:{port}"),
-    ]);
-    for mut s in sims {
-        let _ = s.kill();
-        let _ = s.wait();
-    }
-    assert_eq!(r.code, 0, "{}\n{}", r.stdout, r.stderr);
-    assert_contains(&r.stdout, "(system 1)");
-    assert_contains(&r.stdout, "(system 2)");
+    let url = format!("udpin:127.0.0.1:{port}");
+    let r = fly_pair_on(&[port, port], &["--log", &arg(&log), "--connect", &url]);
     assert_contains(&r.stderr, "uav2: waiting for the heartbeat of system 2");
-    assert_contains(fleet_part(&r), "fleet flown: rho = ");
-    assert!(closest(&r) >= 0.0, "{}", fleet_part(&r));
     // Each vehicle's part of the log is of its own autopilot.
     let j = handover(&["inspect", &arg(&log), "--json"]);
     assert_eq!(j.code, 0, "{}", j.stderr);
