@@ -265,10 +265,24 @@ fn plan_assigns_the_operators_keeps_the_vehicles_apart_and_writes_a_csv_each() {
         })
         .collect();
     assert_ne!(ends[0], ends[1], "{ends:?}");
-    // A fleet's plan has no single picture or plan file yet, and says so.
-    let r = handover(&["plan", PAIR, "--svg", "x.svg"]);
+    // A fleet's plan has no single plan file yet, and says so.
+    let r = handover(&["plan", PAIR, "--out", "x.json"]);
     assert_eq!(r.code, 2);
-    assert_contains(&r.stderr, "--svg is for one vehicle");
+    assert_contains(&r.stderr, "--out is for one vehicle");
+    // Its picture is the fleet's: every vehicle's plan, the separation over time.
+    let dir = tempfile::tempdir().unwrap();
+    let svg = dir.path().join("pair.svg");
+    let r = handover(&["plan", PAIR, "--svg", &arg(&svg)]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    let text = std::fs::read_to_string(&svg).unwrap();
+    for want in [
+        "uav1 plan",
+        "uav2 plan",
+        "separation of each pair",
+        "plan of fleet",
+    ] {
+        assert!(text.contains(want), "the fleet's picture says {want}");
+    }
 }
 
 #[test]

@@ -258,7 +258,7 @@ fn plan_fleet(
 ) -> Result<Exit, Failure> {
     let refuse = |flag: &str| {
         Err(bad_input(format!(
-            "{}: {flag} is for one vehicle; a fleet's plan writes one CSV per vehicle (--csv OUT.csv)",
+            "{}: {flag} is for one vehicle; a fleet's plan writes one CSV per vehicle (--csv OUT.csv) and draws the fleet (--svg)",
             a.mission.display()
         )))
     };
@@ -267,9 +267,6 @@ fn plan_fleet(
     }
     if a.out.is_some() {
         return refuse("--out");
-    }
-    if a.svg.is_some() {
-        return refuse("--svg");
     }
     if a.cost != CostArg::Time {
         return refuse("--cost distance");
@@ -283,6 +280,10 @@ fn plan_fleet(
             let out = per_vehicle(p, &v.name);
             std::fs::write(&out, t.to_csv()).map_err(|e| cannot_write(&out, e))?;
         }
+    }
+    if let Some(p) = &a.svg {
+        let fig = plot::planned_fleet_figure(fleet, &plan.trajectories(), &plan.score);
+        plot::write(&fig, p).map_err(failure)?;
     }
     let mut out = std::io::stdout().lock();
     if a.json {

@@ -1,7 +1,7 @@
 //! The site and the paths as Foxglove scene entities, in the `site` frame (the mission frame:
 //! x east, y north, z up, metres), coloured by role like `handover plot`.
 
-use super::records::topics::{BODY_FRAME_ID, FRAME_ID};
+use super::records::topics::FRAME_ID;
 use crate::coord::Enu;
 use crate::mission::{Box3, Mission};
 use foxglove::messages::{
@@ -220,16 +220,18 @@ pub fn body_transform(p: [f64; 3], q: [f64; 4], body: &str, ts: Timestamp) -> Fr
 }
 
 /// Where the vehicle is on Earth, `g` = latitude, longitude (degrees), altitude (m AMSL), with
-/// its heading (NED yaw: clockwise from north, as `LocationFix` wants) and its ENU velocity.
+/// its heading (NED yaw: clockwise from north, as `LocationFix` wants) and its ENU velocity;
+/// the fix is of body frame `body` (`base_link`, `NAME/base_link` in a fleet's log).
 pub fn location(
     g: [f64; 3],
     heading: Option<f64>,
     velocity_enu: [f64; 3],
+    body: &str,
     ts: Timestamp,
 ) -> LocationFix {
     LocationFix {
         timestamp: Some(ts),
-        frame_id: BODY_FRAME_ID.to_string(),
+        frame_id: body.to_string(),
         latitude: g[0],
         longitude: g[1],
         altitude: g[2],

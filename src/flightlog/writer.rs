@@ -582,7 +582,9 @@ impl Writer {
                 });
                 if let Some(g) = geodetic {
                     let [n, e, d] = t.ned_velocity;
-                    let fix = scene::location(g, t.attitude.map(|a| a[2]), [e, n, -d], stamp(ns));
+                    let heading = t.attitude.map(|a| a[2]);
+                    let body = part.body_frame();
+                    let fix = scene::location(g, heading, [e, n, -d], &body, stamp(ns));
                     put(st, &part.ch.location, &fix, ns);
                 }
                 put(st, &part.ch.telemetry, &t, ns);
@@ -771,6 +773,12 @@ mod tests {
                     error: 0.0,
                 }));
             }
+            // Each vehicle's autopilot, in a record of the same name for both.
+            let system = [("system".to_string(), (v + 1).to_string())];
+            r.record(Record::Metadata(
+                "vehicle".into(),
+                system.into_iter().collect(),
+            ));
         }
         let stats = log.finish().await;
         assert!(stats.error.is_none(), "{stats}");
@@ -795,6 +803,14 @@ mod tests {
             );
             let serves = if name == "uav1" { "ho1" } else { "ho2" };
             assert_eq!(c.meta("handover", "serves"), Some(serves));
+            let system = if name == "uav1" { "1" } else { "2" };
+            assert_eq!(c.meta("vehicle", "system"), Some(system), "{name}'s own");
+            let other = if name == "uav1" {
+                "vehicle/uav2"
+            } else {
+                "vehicle/uav1"
+            };
+            assert!(!c.metadata.contains_key(other), "{name}: not the other's");
             assert_eq!(c.meta("handover", "mission_file"), Some("mockup.toml"));
             assert!(
                 c.fleet_vehicles().is_empty(),

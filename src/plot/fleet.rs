@@ -1,15 +1,16 @@
-//! The picture of a fleet's flight (`plot FLEET-LOG.mcap`): the site's views with every
-//! vehicle's flown path in its own colour and where it started, and time plots of the
-//! separation of every pair against `D` (`|p_i(k) - p_j(k)| - D`, docs/semantics.md,
-//! "Fleets": below 0 is closer than allowed), each vehicle's safety margin and its position
-//! error against its plan.
+//! The picture of a fleet's flight (`plot FLEET-LOG.mcap`) or plan (`plan FLEET --svg`): the
+//! site's views with every vehicle's path in its own colour and where it started, and time
+//! plots of the separation of every pair against `D` (`|p_i(k) - p_j(k)| - D`,
+//! docs/semantics.md, "Fleets": below 0 is closer than allowed), each vehicle's safety
+//! margin and, flown, its position error against its plan.
 
 use super::draw::{flight, line, plan_colour, Line, FLOWN};
 use super::series::TimePanel;
 use super::Figure;
 use crate::coord::Enu;
+use crate::mission::Fleet;
 use crate::review::FleetLogSummary;
-use crate::spec::{Method, Score};
+use crate::spec::{FleetScore, Method, Score, Trajectory};
 use plotters::style::RGBColor;
 
 /// The vehicles of a fleet's figure.
@@ -19,6 +20,8 @@ pub struct FleetTracks {
     pub tracks: Vec<Track>,
     /// `D`, metres.
     pub separation: f64,
+    /// Whether the paths are flown (a log's) rather than planned.
+    pub flown: bool,
 }
 
 /// One vehicle of a fleet's figure.
@@ -55,7 +58,6 @@ fn pair_colour(k: usize, n: usize) -> RGBColor {
 
 /// The figure of a fleet's log, as [`FleetLogSummary`] reads it.
 pub fn fleet_figure(s: &FleetLogSummary) -> Figure {
-    let site = s.fleet.site().clone();
     let paths = s.paths.clone().unwrap_or_default();
     let tracks = s
         .names
@@ -70,29 +72,64 @@ pub fn fleet_figure(s: &FleetLogSummary) -> Figure {
         .collect();
     let title = match &s.flown {
         Some(f) => format!(
-            "flight of fleet \"{}\": flown rho {} {:.3} m, Sep = {:.3} m",
-            site.name,
-            if f.exact { "=" } else { ">=" },
-            f.rho,
-            f.separation.map_or(f64::INFINITY, |x| x.0)
+            "flight of fleet \"{}\": flown {}",
+            s.fleet.site().name,
+            score_text(f)
         ),
         None => format!(
             "flight of fleet \"{}\": not every vehicle has flown samples",
-            site.name
+            s.fleet.site().name
         ),
     };
+    of_tracks(&s.fleet, title, tracks, s.flown.as_ref(), true)
+}
+
+/// The figure of fleet `f`'s plan: each vehicle's trajectory `trajs[v]`, scored `score`.
+pub fn planned_fleet_figure(f: &Fleet, trajs: &[&Trajectory], score: &FleetScore) -> Figure {
+    let tracks = f
+        .vehicles
+        .iter()
+        .zip(trajs)
+        .map(|(v, t)| Track {
+            name: v.name.clone(),
+            p: t.p.clone(),
+            error: Vec::new(),
+        })
+        .collect();
+    let title = format!("plan of fleet \"{}\": {}", f.site().name, score_text(score));
+    of_tracks(f, title, tracks, Some(score), false)
+}
+
+/// `rho = 0.190 m, Sep = 1.005 m` (`>=` for a bound).
+fn score_text(f: &FleetScore) -> String {
+    format!(
+        "rho {} {:.3} m, Sep = {:.3} m",
+        if f.exact { "=" } else { ">=" },
+        f.rho,
+        f.separation.map_or(f64::INFINITY, |x| x.0)
+    )
+}
+
+/// A fleet's figure of `tracks`.
+fn of_tracks(
+    f: &Fleet,
+    title: String,
+    tracks: Vec<Track>,
+    score: Option<&FleetScore>,
+    flown: bool,
+) -> Figure {
     // No task windows are shaded: each vehicle's are in its own picture.
     let score = Score {
-        rho: s.flown.as_ref().map_or(f64::NAN, |f| f.rho),
+        rho: score.map_or(f64::NAN, |s| s.rho),
         safety: f64::NAN,
         safety_at: 0,
-        tasks: s.flown.as_ref().map_or(f64::NAN, |f| f.tasks),
+        tasks: score.map_or(f64::NAN, |s| s.tasks),
         schedule: Vec::new(),
         method: Method::Exact,
     };
     Figure {
         title,
-        mission: site,
+        mission: f.site().clone(),
         plans: Vec::new(),
         flown: None,
         score,
@@ -102,7 +139,8 @@ pub fn fleet_figure(s: &FleetLogSummary) -> Figure {
         halts: Vec::new(),
         fleet: Some(FleetTracks {
             tracks,
-            separation: s.fleet.separation,
+            separation: f.separation,
+            flown,
         }),
     }
 }
@@ -113,6 +151,8 @@ pub(super) fn fleet_panels(f: &Figure, fl: &FleetTracks) -> Vec<TimePanel> {
     let m = &f.mission;
     let dt = m.timing.sample_time;
     let t = &fl.tracks;
+    // Curves of a flight are the flight's.
+    let mark = |l: Line| if fl.flown { flight(l) } else { l };
     let mut pairs = Vec::new();
     for i in 0..t.len() {
         for j in i + 1..t.len() {
@@ -135,7 +175,7 @@ pub(super) fn fleet_panels(f: &Figure, fl: &FleetTracks) -> Vec<TimePanel> {
     let per_vehicle = |value: &dyn Fn(&Track) -> Vec<(f64, f64)>| -> Vec<Line> {
         t.iter()
             .enumerate()
-            .map(|(i, tr)| flight(line(&tr.name, value(tr), vehicle_colour(i), 2)))
+            .map(|(i, tr)| mark(line(&tr.name, value(tr), vehicle_colour(i), 2)))
             .collect()
     };
     let safety = per_vehicle(&|tr: &Track| {

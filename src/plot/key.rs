@@ -108,11 +108,14 @@ pub(super) fn entries(f: &Figure) -> Vec<Entry> {
             text: "flown".into(),
         });
     }
-    for (i, t) in f.fleet.iter().flat_map(|fl| fl.tracks.iter()).enumerate() {
-        v.push(Entry {
-            swatch: Swatch::Line(super::fleet::vehicle_colour(i)),
-            text: format!("{} flown", t.name),
-        });
+    if let Some(fl) = &f.fleet {
+        let what = if fl.flown { "flown" } else { "plan" };
+        for (i, t) in fl.tracks.iter().enumerate() {
+            v.push(Entry {
+                swatch: Swatch::Line(super::fleet::vehicle_colour(i)),
+                text: format!("{} {what}", t.name),
+            });
+        }
     }
     v.extend(f.halts.iter().map(|h| Entry {
         swatch: Swatch::Mark(h.kind),

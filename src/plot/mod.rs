@@ -29,7 +29,7 @@ mod tests;
 mod view;
 
 pub use draw::DrawError;
-pub use fleet::{fleet_figure, FleetTracks, Track};
+pub use fleet::{fleet_figure, planned_fleet_figure, FleetTracks, Track};
 pub use output::{write, write_both, Format, PlotError};
 
 use crate::mission::Mission;

@@ -209,6 +209,7 @@ fn a_fleets_picture_draws_each_vehicle_in_its_colour_and_the_separation_it_flew(
                 },
             ],
             separation: d,
+            flown: true,
         }),
     };
     // The separation plotted is Sep's: its least value, at its time.
