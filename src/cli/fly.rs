@@ -105,41 +105,36 @@ pub fn fly(a: FlyCommand) -> Result<Exit, Failure> {
         let (fleet, bytes) = mission::load_fleet_with_bytes(&a.mission)?;
         return super::fleet::fly(a, fleet, bytes);
     }
-    if let [_] = a.connect.as_slice() {
-        // One URL: every vehicle of a fleet on that one link.
-        let (fleet, bytes) = mission::load_fleet_with_bytes(&a.mission)?;
-        if fleet.vehicles.len() > 1 {
-            return super::fleet::fly(a, fleet, bytes);
-        }
-    }
-    let FlyCommand {
-        mission: path,
-        connect,
-        system_id,
-        component_id,
-        signing_key,
-        heartbeat_timeout,
-        fly,
-    } = a;
-    let connect = match connect.as_slice() {
+    let connect = match a.connect.as_slice() {
         [one] => one
             .parse::<handover::link::Address>()
             .map_err(|e| bad_input(format!("--connect {one}: {e}")))?,
         _ => {
             return Err(bad_input(format!(
                 "--connect is given {} times: one vehicle takes one URL (NAME=URL, once per vehicle, is for a fleet)",
-                connect.len()
+                a.connect.len()
             )))
         }
     };
-    let mut settings = fly.settings(connect)?;
-    settings.system_id = system_id;
-    settings.component_id = component_id;
-    settings.heartbeat_timeout = heartbeat_timeout;
+    let mut settings = a.fly.settings(connect)?;
+    settings.system_id = a.system_id;
+    settings.component_id = a.component_id;
+    settings.heartbeat_timeout = a.heartbeat_timeout;
     // Every number is checked before any file is read or anything connects.
     settings.validate().map_err(|e| bad_input(e.to_string()))?;
+    // Read once: one vehicle's mission, or a fleet whose vehicles share this one link.
+    let (fleet, bytes) = mission::load_fleet_with_bytes(&a.mission)?;
+    if fleet.vehicles.len() > 1 {
+        return super::fleet::fly(a, fleet, bytes);
+    }
+    let FlyCommand {
+        mission: path,
+        signing_key,
+        fly,
+        ..
+    } = a;
     settings.signing_key = read_key(signing_key.as_deref())?;
-    let (m, bytes) = mission::load_with_bytes(&path)?;
+    let m = fleet.site().clone();
     read_update_files(&fly, &m, &mut settings)?;
     let source = plan_source(&m, &bytes, fly.plan.as_deref())?;
     let log = fly.log_setup(&m, &path.display().to_string(), bytes, &settings);
@@ -168,12 +163,20 @@ pub(super) fn named(text: &str) -> Option<(&str, &str)> {
 /// `handover demo`: the same flight against the built-in sim in this process, and the sim's
 /// account of the vehicle at the end.
 pub fn demo(a: DemoCommand) -> Result<Exit, Failure> {
-    if let Some(p) = &a.mission {
-        let (fleet, bytes) = mission::load_fleet_with_bytes(p)?;
-        if fleet.vehicles.len() > 1 {
-            return super::fleet::demo(a, fleet, bytes);
+    // Read once: one vehicle's mission, or a fleet (one sim per vehicle).
+    let (m, bytes) = match &a.mission {
+        Some(p) => {
+            let (fleet, bytes) = mission::load_fleet_with_bytes(p)?;
+            if fleet.vehicles.len() > 1 {
+                return super::fleet::demo(a, fleet, bytes);
+            }
+            (fleet.site().clone(), bytes)
         }
-    }
+        None => (
+            mission::parse(MOCKUP, "missions/mockup.toml (built in)")?,
+            MOCKUP.as_bytes().to_vec(),
+        ),
+    };
     if let Some(d) = a.drop.first() {
         return Err(bad_input(format!(
             "--drop {d}: a vehicle of a fleet leaves; this mission has one vehicle"
@@ -188,7 +191,6 @@ pub fn demo(a: DemoCommand) -> Result<Exit, Failure> {
         fly,
         ..
     } = a;
-    // Every number is checked before any file is read or anything starts.
     let sim_base = vehicle.settings(5.0)?;
     let placeholder =
         handover::link::Address::UdpIn(std::net::SocketAddr::from(([127, 0, 0, 1], 0)));
@@ -198,13 +200,6 @@ pub fn demo(a: DemoCommand) -> Result<Exit, Failure> {
     for mv in &moves {
         moved.push(move_operator(mv)?);
     }
-    let (m, bytes) = match &path {
-        Some(p) => mission::load_with_bytes(p)?,
-        None => (
-            mission::parse(MOCKUP, "missions/mockup.toml (built in)")?,
-            MOCKUP.as_bytes().to_vec(),
-        ),
-    };
     settings.updates.extend(moved);
     read_update_files(&fly, &m, &mut settings)?;
     let source = plan_source(&m, &bytes, fly.plan.as_deref())?;

@@ -29,8 +29,8 @@ pub struct FleetTracks {
 pub struct Track {
     /// Its name.
     pub name: String,
-    /// Its flown positions on the mission's grid from mission time 0, held at its last
-    /// beyond where they stop.
+    /// Its positions on the mission's grid from mission time 0: flown (held at its last
+    /// beyond where they stop) or planned.
     pub p: Vec<Enu>,
     /// Its position error against its plan over mission time: (t, m).
     pub error: Vec<(f64, f64)>,
@@ -178,10 +178,11 @@ pub(super) fn fleet_panels(f: &Figure, fl: &FleetTracks) -> Vec<TimePanel> {
             .map(|(i, tr)| mark(line(&tr.name, value(tr), vehicle_colour(i), 2)))
             .collect()
     };
+    let safety_at = super::series::safety_of(m);
     let safety = per_vehicle(&|tr: &Track| {
         tr.p.iter()
             .enumerate()
-            .map(|(k, p)| (k as f64 * dt, super::series::safety_at(m, *p).min(1.5)))
+            .map(|(k, p)| (k as f64 * dt, safety_at(*p).min(1.5)))
             .collect()
     });
     let mut out = vec![

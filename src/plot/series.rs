@@ -9,6 +9,7 @@ use super::draw::{
     STATION,
 };
 use super::{Figure, FlownPath, MonitorPoint};
+use crate::mission::Box3;
 use crate::spec::{Task, Trajectory};
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -332,14 +333,14 @@ impl TimePanel {
     }
 }
 
-/// The safety margin at `p` on mission `m`: the workspace's robustness, and every keep-out
-/// box's outside distance (`min(r_W(p), min_O -r_O(p))`).
-pub(super) fn safety_at(m: &crate::mission::Mission, p: crate::coord::Enu) -> f64 {
-    m.keep_out()
-        .into_iter()
-        .fold(m.workspace.robustness(p), |s, (_, b)| {
-            s.min(-b.robustness(p))
-        })
+/// The safety margin on mission `m` at a position: the workspace's robustness, and every
+/// keep-out box's outside distance (`min(r_W(p), min_O -r_O(p))`), the boxes read once.
+pub(super) fn safety_of(m: &crate::mission::Mission) -> impl Fn(crate::coord::Enu) -> f64 + '_ {
+    let keep: Vec<Box3> = m.keep_out().into_iter().map(|(_, b)| b).collect();
+    move |p| {
+        keep.iter()
+            .fold(m.workspace.robustness(p), |s, b| s.min(-b.robustness(p)))
+    }
 }
 
 /// The time plots of `f`, in the figure's order.
@@ -410,6 +411,7 @@ fn task_lines(f: &Figure) -> Vec<Line> {
         (None, Some(p)) => (&p.traj, p.t0, false),
         (None, None) => return Vec::new(),
     };
+    let safety = safety_of(m);
     let palette = [
         HANDOVER,
         STATION,
@@ -440,7 +442,7 @@ fn task_lines(f: &Figure) -> Vec<Line> {
         flight: from_flight,
         ..line(
             "safety",
-            over(tr, t0, |k| safety_at(m, tr.p[k]).min(1.5)),
+            over(tr, t0, |k| safety(tr.p[k]).min(1.5)),
             BLACK,
             2,
         )
